@@ -1,0 +1,63 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Packaging for colcon (ament_python) and for plain pip installs."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'pneumatic_servo'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
+    ],
+    python_requires='>=3.10',
+    install_requires=[
+        'setuptools',
+        'numpy>=1.21',
+        'scipy>=1.8',
+        'pyyaml>=5.4',
+        'rosbags>=0.11,<0.12',
+        'matplotlib>=3.5',
+    ],
+    extras_require={
+        'test': ['pytest>=7', 'hypothesis>=6', 'ruff>=0.4'],
+        'nomad': ['PyNomadBBO>=4.4'],
+        'nidaqmx': ['nidaqmx>=0.9'],
+    },
+    zip_safe=True,
+    maintainer='pneumatic_servo maintainers',
+    maintainer_email='maintainers@users.noreply.pneumaticservo.example',
+    description='Position control of on/off-valve pneumatic cylinders: SMC and DVMPC.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'pneumatic-servo = pneumatic_servo.cli:main',
+            'controller = pneumatic_servo.nodes.controller:main',
+            'plant = pneumatic_servo.nodes.plant:main',
+            'trajectory = pneumatic_servo.nodes.trajectory:main',
+            'metrics = pneumatic_servo.nodes.metrics:main',
+            'daq = pneumatic_servo.nodes.daq:main',
+            'evaluate = pneumatic_servo.cli:evaluate_main',
+        ],
+    },
+)
