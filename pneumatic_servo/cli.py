@@ -1,0 +1,252 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The `pneumatic-servo` command: simulate, evaluate and compare controllers without ROS.
+
+Units at this edge are the thesis's: flags in mm, ms and kg, tables in mm and s. Every error on
+bad input is one line on stderr naming what is wrong, exit code 2, and nothing is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+import sys
+from typing import NoReturn, Sequence
+
+from pneumatic_servo.bag import BagError, read_run, write_run
+from pneumatic_servo.control.registry import available_controllers
+from pneumatic_servo.errors import ConfigError
+from pneumatic_servo.evaluation import score_run
+from pneumatic_servo.metrics import RunMetrics
+from pneumatic_servo.runner import CYLINDERS, ESTIMATORS, NOMINAL_MASS, RunConfig, simulate
+from pneumatic_servo.trajectories import TRAJECTORIES
+
+PROG = 'pneumatic-servo'
+
+
+class UsageError(Exception):
+    """Bad input from the command line: printed as one line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(message)
+
+
+def _fmt(value: float | None, scale: float = 1.0, digits: int = 2) -> str:
+    return 'N/A' if value is None else f'{value * scale:.{digits}f}'
+
+
+def _cells(m: RunMetrics, n_steps: int, field: str, scale: float) -> str:
+    vals = [getattr(s, field) for s in m.steps] + [None] * (n_steps - len(m.steps))
+    return ' '.join(f'{_fmt(v, scale):>5}' for v in vals)
+
+
+def format_table(rows: Sequence[tuple[str, RunMetrics]]) -> str:
+    """A table like the thesis's: RMSE, SPS, SSE, ts, OS (averages), then the per-step values."""
+    n_steps = max((len(m.steps) for _, m in rows), default=0)
+    width = max([len('run')] + [len(label) for label, _ in rows])
+    head = (f'{"run":<{width}}  {"RMSE":>7}  {"SPS":>6}  {"SSE":>6}  {"ts":>5}  {"OS":>6}')
+    unit = (f'{"":<{width}}  {"[mm]":>7}  {"[1/s]":>6}  {"[mm]":>6}  {"[s]":>5}  {"[mm]":>6}')
+    if n_steps:
+        idx = ' '.join(f'{i + 1:>5}' for i in range(n_steps))
+        head += f'  | SSE_i [mm] {idx} | ts_i [s] {idx} | OS_i [mm] {idx}'
+        pad = ' ' * len(idx)
+        unit += f'  | {"":10} {pad} | {"":8} {pad} | {"":9} {pad}'
+    lines = [head, unit.rstrip()]
+    for label, m in rows:
+        line = (f'{label:<{width}}  {_fmt(m.rmse, 1e3):>7}  {_fmt(m.sps, 1, 1):>6}  '
+                f'{_fmt(m.sse, 1e3):>6}  {_fmt(m.ts):>5}  {_fmt(m.os, 1e3):>6}')
+        if n_steps:
+            line += (f'  | {"":10} {_cells(m, n_steps, "sse", 1e3)} | {"":8} '
+                     f'{_cells(m, n_steps, "ts", 1.0)} | {"":9} {_cells(m, n_steps, "os", 1e3)}')
+        lines.append(line)
+    return '\n'.join(lines)
+
+
+def _json_line(bag: str, m: RunMetrics) -> str:
+    d = m.to_mm_dict()
+    return json.dumps({'bag': bag, 'rmse_mm': d['rmse_mm'], 'sps': d['sps'],
+                       'sse_mm': d['sse_mm'], 'ts_s': d['ts_s'], 'os_mm': d['os_mm'],
+                       'steps': [{k: s[k] for k in ('sse_mm', 'ts_s', 'os_mm')}
+                                 for s in d['steps']]})
+
+
+def _new_path(path: Path, what: str) -> Path:
+    if path.exists():
+        raise UsageError(f'{what} {path} exists; choose a new path (nothing was written)')
+    if not path.parent.is_dir():
+        raise UsageError(f'{what} {path}: directory {path.parent} does not exist')
+    return path
+
+
+def _config(args: argparse.Namespace, controller: str) -> RunConfig:
+    cfg = RunConfig(cylinder=args.cylinder, controller=controller, zoh_ms=args.zoh_ms,
+                    mass=args.mass_kg, model_mass=args.model_mass_kg,
+                    trajectory=getattr(args, 'trajectory', 'multistep'), seed=args.seed,
+                    estimator=args.estimator, sensors=not args.no_sensors)
+    try:
+        cfg.validate()
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    return cfg
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """Run one controller, write its bag, print its metrics."""
+    bag = _new_path(Path(args.bag), 'bag')
+    cfg = _config(args, args.controller)
+    result = simulate(cfg)
+    write_run(bag, result.run)
+    if args.json:
+        print(_json_line(str(bag), result.metrics))
+    else:
+        print(format_table([(cfg.controller, result.metrics)]))
+        print(f'bag: {bag}  (simulated {result.trajectory.duration:g} s in '
+              f'{result.wall_time:.2f} s)')
+    return 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    """Score bags with the thesis metrics; all bags are checked before anything is printed."""
+    scored = []
+    for name in args.bags:
+        try:
+            scored.append((name, score_run(read_run(name))))
+        except BagError as exc:
+            raise UsageError(str(exc)) from None
+    if args.json:
+        for name, m in scored:
+            print(_json_line(name, m))
+    else:
+        print(format_table(scored))
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    """Run every available controller on one setting; one table, bags and PNGs under --out."""
+    from pneumatic_servo.plotting import plot_comparison, plot_run
+    label = f'{args.cylinder}_zoh{args.zoh_ms}ms_{args.mass_kg:g}kg'
+    if args.out is None:
+        out = Path(f'compare_{label}')
+        k = 1
+        while out.exists():
+            out, k = Path(f'compare_{label}_{k}'), k + 1
+    else:
+        out = _new_path(Path(args.out), 'output directory')
+    names = args.controllers.split(',') if args.controllers else list(available_controllers())
+    configs = [_config(args, name) for name in names]
+    results, skipped = [], []
+    for cfg in configs:
+        try:
+            results.append(simulate(cfg))
+        except (ValueError, ConfigError) as exc:
+            skipped.append(f'{cfg.controller}: skipped ({exc})')
+    if not results:
+        raise UsageError('no controller could run: ' + '; '.join(skipped))
+    out.mkdir()
+    for r in results:
+        write_run(out / r.config.controller, r.run)
+        plot_run(r.run, out / f'{r.config.controller}.png',
+                 f'{r.config.controller.upper()} on the {args.cylinder.upper()}, '
+                 f'ZOH {args.zoh_ms} ms, payload {args.mass_kg:g} kg')
+    plot_comparison([(r.config.controller, r.run) for r in results], out / 'compare.png',
+                    f'{args.cylinder.upper()} multistep, ZOH {args.zoh_ms} ms, '
+                    f'payload {args.mass_kg:g} kg (model {args.model_mass_kg:g} kg)')
+    print(f'{args.cylinder.upper()}, ZOH {args.zoh_ms} ms, payload {args.mass_kg:g} kg, '
+          f'controller model {args.model_mass_kg:g} kg, seed {args.seed}, '
+          f'estimator {args.estimator}')
+    print(format_table([(r.config.controller, r.metrics) for r in results]))
+    for line in skipped:
+        print(line)
+    rtf = ', '.join(f'{r.config.controller} {r.trajectory.duration / r.wall_time:.0f}x'
+                    for r in results)
+    print(f'real-time factor: {rtf}')
+    print(f'bags and figures: {out}/ (compare.png, <controller>.png, <controller>/ bags)')
+    return 0
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not an integer') from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f'{value} is negative; must be >= 0')
+    return value
+
+
+def _add_setting(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--cylinder', default='hfc', choices=CYLINDERS,
+                   help='cylinder preset (default: hfc)')
+    p.add_argument('--zoh-ms', type=_non_negative_int, default=0,
+                   help='zero-order hold period of the controller in ms; 0 = none (default 0)')
+    p.add_argument('--mass-kg', type=float, default=NOMINAL_MASS,
+                   help=f'simulated payload mass in kg (default {NOMINAL_MASS})')
+    p.add_argument('--model-mass-kg', type=float, default=NOMINAL_MASS,
+                   help=f"mass in the model-based controllers' model (default {NOMINAL_MASS})")
+    p.add_argument('--seed', type=_non_negative_int, default=0,
+                   help='seed of the sensor noise (default 0)')
+    p.add_argument('--estimator', default='filtered', choices=ESTIMATORS,
+                   help='velocity/acceleration estimator: filtered encoder (default) or ideal '
+                        "(the plant's true state, for diagnosis)")
+    p.add_argument('--no-sensors', action='store_true',
+                   help='ideal sensors: no quantization, noise or filter')
+
+
+def parser() -> argparse.ArgumentParser:
+    """The argument parser of `pneumatic-servo`."""
+    p = _Parser(prog=PROG, description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest='command', required=True, parser_class=_Parser)
+    s = sub.add_parser('simulate', help='run one controller, write a bag, print its metrics')
+    _add_setting(s)
+    s.add_argument('--controller', required=True, help='smc3, smc7, smci3, smci7 or dvmpc')
+    s.add_argument('--trajectory', default='multistep', choices=TRAJECTORIES,
+                   help="reference trajectory (default: the cylinder's multistep)")
+    s.add_argument('--bag', required=True, help='output bag directory (must not exist)')
+    s.add_argument('--json', action='store_true', help='print the metrics as one JSON line')
+    s.set_defaults(func=cmd_simulate)
+    e = sub.add_parser('evaluate', help='score bags with the thesis metrics')
+    e.add_argument('bags', nargs='+', metavar='BAG', help='bag directories')
+    e.add_argument('--json', action='store_true', help='one JSON object per bag, per line')
+    e.set_defaults(func=cmd_evaluate)
+    c = sub.add_parser('compare', help='run every controller: table, bags and figures')
+    _add_setting(c)
+    c.add_argument('--controllers', default=None,
+                   help='comma-separated subset (default: all available)')
+    c.add_argument('--out', default=None,
+                   help='output directory (must not exist; default compare_<setting>)')
+    c.set_defaults(func=cmd_compare)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of `pneumatic-servo` and `python -m pneumatic_servo`."""
+    try:
+        args = parser().parse_args(argv)
+        return args.func(args)
+    except UsageError as exc:
+        print(f'{PROG}: error: {exc}', file=sys.stderr)
+        return 2
+    except ConfigError as exc:
+        print(f'{PROG}: error: {exc}', file=sys.stderr)
+        return 2
+
+
+def evaluate_main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of `ros2 run pneumatic_servo evaluate BAG...`."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    return main(['evaluate', *args])
