@@ -260,7 +260,8 @@ def _align(path: Path, samples: list[Sample], refs: dict, cmds: dict, states: di
 
 def run_arrays(run: Run) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Return (t, y, y_ref, valve commands n x 4) of a run, for the metrics."""
-    t = np.fromiter((s.t for s in run.samples), float, len(run.samples))
+    # On the stamps' nanosecond grid, so a run in memory and the same run read from a bag agree.
+    t = np.fromiter((itf.canonical_time(s.t) for s in run.samples), float, len(run.samples))
     y = np.fromiter((s.y for s in run.samples), float, len(run.samples))
     yr = np.fromiter((r.y for r in run.references), float, len(run.references))
     u = np.array(run.commands, dtype=bool).reshape(-1, 4)

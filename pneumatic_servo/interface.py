@@ -114,8 +114,17 @@ def stamp_parts(t: float) -> tuple[int, int]:
 
 
 def stamp_seconds(stamp: Any) -> float:
-    """Return a builtin_interfaces/Time (any implementation) as seconds."""
-    return stamp.sec + stamp.nanosec * 1e-9
+    """Return a builtin_interfaces/Time (any implementation) as seconds.
+
+    The division of the integer nanoseconds is correctly rounded, so a time that `canonical_time`
+    produced comes back bit for bit.
+    """
+    return (stamp.sec * 1_000_000_000 + stamp.nanosec) / 1e9
+
+
+def canonical_time(t: float) -> float:
+    """Round a time in s to the nanosecond grid of message stamps (the time of sample k)."""
+    return round(t * 1e9) / 1e9
 
 
 def to_nanoseconds(t: float) -> int:

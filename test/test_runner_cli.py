@@ -1,0 +1,117 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The headless runner and the pneumatic-servo CLI: determinism, bag scoring, bad input."""
+
+import json
+
+import pytest
+
+from pneumatic_servo.bag import read_run, run_arrays, write_run
+from pneumatic_servo.cli import main
+from pneumatic_servo.evaluation import score_run, steps_from_reference
+from pneumatic_servo.runner import RunConfig, simulate
+
+
+@pytest.fixture(scope='module')
+def smc3_run():
+    return simulate(RunConfig(controller='smc3', seed=3))
+
+
+def test_same_seed_gives_identical_bag_contents(tmp_path, smc3_run):
+    again = simulate(RunConfig(controller='smc3', seed=3))
+    write_run(tmp_path / 'a', smc3_run.run)
+    write_run(tmp_path / 'b', again.run)
+    a, b = read_run(tmp_path / 'a'), read_run(tmp_path / 'b')
+    assert a.samples == b.samples and a.commands == b.commands
+    assert a.internals == b.internals and a.truths == b.truths
+
+
+def test_another_seed_gives_other_sensor_noise(smc3_run):
+    other = simulate(RunConfig(controller='smc3', seed=4))
+    assert [s.pa for s in other.run.samples[:50]] != [s.pa for s in smc3_run.run.samples[:50]]
+
+
+def test_steps_found_in_the_reference_are_the_trajectory_steps(smc3_run):
+    t, y, y_ref, _ = run_arrays(smc3_run.run)
+    found = steps_from_reference(t, y, y_ref)
+    assert [s[0] for s in found] == pytest.approx([0.0, 1.0, 2.0, 3.0], abs=1e-9)
+    assert [s[1] for s in found] == [s[1] for s in smc3_run.trajectory.steps]
+
+
+def test_evaluate_of_the_runner_bag_equals_the_in_memory_metrics(tmp_path, smc3_run, capsys):
+    write_run(tmp_path / 'bag', smc3_run.run)
+    assert score_run(read_run(tmp_path / 'bag')) == smc3_run.metrics
+    assert main(['evaluate', '--json', str(tmp_path / 'bag')]) == 0
+    row = json.loads(capsys.readouterr().out.strip())
+    assert set(row) == {'bag', 'rmse_mm', 'sps', 'sse_mm', 'ts_s', 'os_mm', 'steps'}
+    assert row['rmse_mm'] == pytest.approx(smc3_run.metrics.rmse * 1e3)
+    assert len(row['steps']) == 4 and set(row['steps'][0]) == {'sse_mm', 'ts_s', 'os_mm'}
+
+
+def test_simulate_writes_its_bag_and_prints_the_table(tmp_path, capsys):
+    assert main(['simulate', '--controller', 'smc7', '--zoh-ms', '5', '--mass-kg', '3.24',
+                 '--bag', str(tmp_path / 'run')]) == 0
+    out = capsys.readouterr().out
+    assert 'smc7' in out and 'RMSE' in out
+    assert read_run(tmp_path / 'run').controller == 'smc7'
+
+
+def test_compare_writes_bags_figures_and_one_table(tmp_path, capsys):
+    out = tmp_path / 'cmp'
+    assert main(['compare', '--controllers', 'smc3,smci7', '--out', str(out)]) == 0
+    text = capsys.readouterr().out
+    assert 'smc3' in text and 'smci7' in text
+    assert {p.name for p in out.iterdir()} == {'smc3', 'smci7', 'smc3.png', 'smci7.png',
+                                               'compare.png'}
+    assert (out / 'compare.png').read_bytes()[:4] == b'\x89PNG'
+
+
+def _fails(argv, capsys, *words):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    for w in words:
+        assert w in err, err
+    return err
+
+
+@pytest.mark.parametrize('argv, words', [
+    (['simulate', '--controller', 'pid'], ['controller', 'pid', 'smc3']),
+    (['simulate', '--controller', 'smc3', '--cylinder', 'xfc'], ['cylinder', 'xfc']),
+    (['simulate', '--controller', 'smc3', '--zoh-ms', '-5'], ['zoh-ms', '-5']),
+    (['simulate', '--controller', 'smc3', '--mass-kg', '-1'], ['mass', '-1']),
+    (['compare', '--controllers', 'smc3,foo'], ['controller', 'foo']),
+])
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, argv, words):
+    bag = tmp_path / 'never'
+    extra = ['--bag', str(bag)] if argv[0] == 'simulate' else ['--out', str(bag)]
+    _fails(argv + extra, capsys, *words)
+    assert not bag.exists()
+
+
+def test_existing_output_paths_are_refused_and_kept(tmp_path, capsys):
+    (tmp_path / 'taken').mkdir()
+    (tmp_path / 'taken' / 'keep.txt').write_text('mine')
+    _fails(['simulate', '--controller', 'smc3', '--bag', str(tmp_path / 'taken')], capsys,
+           'exists')
+    _fails(['compare', '--out', str(tmp_path / 'taken')], capsys, 'exists')
+    assert [p.name for p in (tmp_path / 'taken').iterdir()] == ['keep.txt']
+
+
+def test_evaluate_names_missing_corrupt_and_foreign_bags(tmp_path, capsys):
+    _fails(['evaluate', str(tmp_path / 'nothing')], capsys, 'nothing', 'no such bag')
+    (tmp_path / 'junk').mkdir()
+    (tmp_path / 'junk' / 'metadata.yaml').write_text('rosbag2_bagfile_information: 3')
+    _fails(['evaluate', str(tmp_path / 'junk')], capsys, 'junk')
