@@ -185,23 +185,16 @@ class Plant:
                 v_new = v + 0.5 * (a + a_new) * h
             else:
                 v_new = 0.0
-            # 4. stick-slip at zero crossings, end stops
-            if v_new * direction <= 0.0:
+            # 4. stick-slip at zero crossings and inelastic end stops: the static law decides
+            if v_new * direction <= 0.0 or (y_new == ya0 and v_new <= 0.0) or \
+                    (y_new == yb0 and v_new >= 0.0):
                 v_new = 0.0
                 f_neg, f_pos = static_limits(law, dp)
                 if fp > f_pos:
-                    a_new = (fp - f_pos) * inv_m
+                    a_new = 0.0 if y_new == yb0 else (fp - f_pos) * inv_m
                 elif fp < f_neg:
-                    a_new = (fp - f_neg) * inv_m
+                    a_new = 0.0 if y_new == ya0 else (fp - f_neg) * inv_m
                 else:
-                    a_new = 0.0
-            if y_new == ya0 and v_new <= 0.0:
-                v_new = 0.0
-                if a_new < 0.0:
-                    a_new = 0.0
-            elif y_new == yb0 and v_new >= 0.0:
-                v_new = 0.0
-                if a_new > 0.0:
                     a_new = 0.0
             y, v, a = y_new, v_new, a_new
         self._y, self._v, self._a, self._pa, self._pb = y, v, a, pa, pb
