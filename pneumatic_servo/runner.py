@@ -110,7 +110,7 @@ def build(config: RunConfig) -> tuple[CylinderParams, Plant, Trajectory, Any]:
 def simulate(config: RunConfig) -> RunResult:
     """Run one closed-loop simulation over the trajectory's duration."""
     cylinder, plant, trajectory, controller = build(config)
-    t_ref, y_ref, v_ref, a_ref = trajectory.sample_arrays(cylinder.dt)
+    _, y_ref, v_ref, a_ref = trajectory.sample_arrays(cylinder.dt)
     run = Run(controller=controller.name, metadata=config.describe())
     samples, commands, refs = run.samples, run.commands, run.references
     truths, internals = run.truths, run.internals
@@ -118,8 +118,8 @@ def simulate(config: RunConfig) -> RunResult:
     start = time.perf_counter()
     sample = plant.reset(trajectory.initial_position)
     controller.reset()
-    for k in range(len(t_ref)):
-        ref = Reference(sample.t, float(y_ref[k]), float(v_ref[k]), float(a_ref[k]))
+    for y_k, v_k, a_k in zip(y_ref.tolist(), v_ref.tolist(), a_ref.tolist(), strict=True):
+        ref = Reference(sample.t, y_k, v_k, a_k)
         truth = plant.truth
         if wants_truth:
             controller.observe_truth(truth)
