@@ -58,7 +58,7 @@ def _balanced_pa(cyl, pb, force):
     return (force + pb * g.area_b + cyl.gas.p0 * (g.area_a - g.area_b)) / g.area_a
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=150, deadline=None)
 @given(name=names, fy=fractions, fa=fractions, fb=fractions, v=st.floats(-0.5, 0.5),
        sequence=segments)
 def test_random_valve_sequences_keep_a_physical_state(name, fy, fa, fb, v, sequence):
