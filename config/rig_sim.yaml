@@ -1,0 +1,62 @@
+# The thesis rig in simulation: the plant model of config/hfc.yaml behind the sim backend, with
+# the same channels, scales and safety settings as config/rig_ni_pcie6365.yaml, so that the DAQ
+# path (counts and volts, calibration, safety) runs without a DAQ. Loaded by
+# pneumatic_servo.hardware.config.load_rig; every number is {value, unit, source}, SI.
+name: rig_sim
+description: HFC rig of the thesis simulated behind the hardware-level interface
+backend: sim
+cylinder: hfc
+rate: {value: 1000.0, unit: Hz, source: 'notes.md rig / thesis 5.2.1: controlled at 1 kHz'}
+daq:
+  device: Dev1
+  # the sim backend is paced by the loop's steady-clock software timer
+  timing: software
+  encoder:
+    counter: Dev1/ctr0
+    a_input: /Dev1/PFI8    # X series default CTR 0 A (SRC) terminal
+    b_input: /Dev1/PFI10   # X series default CTR 0 B (AUX) terminal
+    decoding: X4
+    resolution: {value: 1.0e-05, unit: m, source: 'notes.md rig: linear encoder, 0.01 mm resolution (one count after X4 decoding)'}
+    direction: {value: 1, unit: '1', source: 'assumption: counts increase as the piston moves towards chamber B (y grows); set -1 if a move towards B reads negative'}
+    offset: {value: 0.222, unit: m, source: 'assumption: the simulated piston starts where the thesis multistep starts (222 mm, thesis 5.2.2), counter zero there'}
+  pressure:
+    terminal_config: RSE   # 3-wire P51 sensors referenced to AI GND
+    input_min: {value: 0.0, unit: V, source: 'P51-100-A-B-I36-5V output is 0.5-4.5 V: the DAQ input range is 0-5 V (the card picks its +-5 V range)'}
+    input_max: {value: 5.0, unit: V, source: 'P51-100-A-B-I36-5V output is 0.5-4.5 V: the DAQ input range is 0-5 V'}
+    chamber_a:
+      channel: Dev1/ai0
+      v_low: {value: 0.5, unit: V, source: 'SSI P51-100-A-B-I36-5V: 0.5 V at 0 psia'}
+      v_high: {value: 4.5, unit: V, source: 'SSI P51-100-A-B-I36-5V: 4.5 V at 100 psia'}
+      p_low: {value: 0.0, unit: Pa, source: 'SSI P51-100-A: 0 psia (absolute sensor)'}
+      p_high: {value: 689475.7293168361, unit: Pa, source: 'SSI P51-100-A: 100 psia = 100 * 6894.757293168 Pa'}
+      tolerance: {value: 0.1, unit: V, source: 'assumption: P51 total error band about +-1 % FS (0.04 V) plus noise; outside 0.4-4.6 V the sensor or its wiring is broken (an open input reads near 0 V)'}
+    chamber_b:
+      channel: Dev1/ai1
+      v_low: {value: 0.5, unit: V, source: 'SSI P51-100-A-B-I36-5V: 0.5 V at 0 psia'}
+      v_high: {value: 4.5, unit: V, source: 'SSI P51-100-A-B-I36-5V: 4.5 V at 100 psia'}
+      p_low: {value: 0.0, unit: Pa, source: 'SSI P51-100-A: 0 psia (absolute sensor)'}
+      p_high: {value: 689475.7293168361, unit: Pa, source: 'SSI P51-100-A: 100 psia = 100 * 6894.757293168 Pa'}
+      tolerance: {value: 0.1, unit: V, source: 'assumption: as chamber_a'}
+    supply:
+      channel: Dev1/ai2
+      v_low: {value: 0.5, unit: V, source: 'SSI P51-100-A-B-I36-5V: 0.5 V at 0 psia'}
+      v_high: {value: 4.5, unit: V, source: 'SSI P51-100-A-B-I36-5V: 4.5 V at 100 psia'}
+      p_low: {value: 0.0, unit: Pa, source: 'SSI P51-100-A: 0 psia (absolute sensor)'}
+      p_high: {value: 689475.7293168361, unit: Pa, source: 'SSI P51-100-A: 100 psia = 100 * 6894.757293168 Pa'}
+      tolerance: {value: 0.1, unit: V, source: 'assumption: as chamber_a'}
+  valves:
+    v1: Dev1/port0/line0   # fills chamber A
+    v2: Dev1/port0/line1   # vents chamber A
+    v3: Dev1/port0/line2   # fills chamber B
+    v4: Dev1/port0/line3   # vents chamber B
+safety:
+  # hold: all valves de-energised (closed), the state the normally-closed MAC valves also take
+  # on a power loss; vent: V2 + V4 open, both chambers exhaust (no stored energy, piston free)
+  safe_state: hold
+  watchdog_period: {value: 0.02, unit: s, source: 'assumption: 20 missed 1 kHz commands; above the slowest published DVMPC solve (8 ms, notes.md) so that a busy controller is not taken for a dead one, short enough that at 1 m/s the piston travels at most 20 mm unattended'}
+  soft_limit: {value: 0.025, unit: m, source: 'assumption: 25 mm from either stroke end, outside the 222-422 mm multistep; leaves room to brake from about 1 m/s on the trapped air before the end cap'}
+  max_speed: {value: 5.0, unit: m/s, source: 'assumption: about twice the highest speed the 600 kPa supply can give this 2.14 kg piston through the valves; a larger jump between samples is a lost or spurious count'}
+  supply_min: {value: 450000.0, unit: Pa, source: 'assumption: 75 % of the 600 kPa absolute supply (config/hfc.yaml); below it the controllers lose the authority their gains assume'}
+sim:
+  initial_position: {value: 0.222, unit: m, source: 'thesis 5.2.2: the multistep starts at rest at 222 mm'}
+  seed: {value: 0, unit: '1', source: 'assumption: fixed seed of the simulated sensor noise, for reproducible runs'}

@@ -1,0 +1,88 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The hardware-level backend interface: encoder counts and sensor volts in, four lines out.
+
+A backend knows nothing of metres, pascals or safety: it moves raw values between the DAQ (or
+the simulated plant) and `pneumatic_servo.hardware.loop.DaqLoop`, which calibrates them and runs
+the safety supervisor. So the whole path above the backend is the same on the rig and in the
+simulation, and is tested here with the sim backend.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass
+from typing import Tuple
+
+from pneumatic_servo.signals import ValveCommand
+
+#: Order of the pressure sensors in `RawSample.volts` and in every per-sensor tuple.
+SENSORS: Tuple[str, str, str] = ('chamber_a', 'chamber_b', 'supply')
+
+
+class HardwareUnavailable(RuntimeError):
+    """The backend cannot start: a Python package, driver or device is missing or refused.
+
+    The message names what is missing and how to get it, so that a node can fail at start with
+    it as its only output.
+    """
+
+
+@dataclass(frozen=True, slots=True)
+class RawSample:
+    """One raw reading of the rig.
+
+    `t` [s] is the backend's time of the sample since `open()` (sample-clock time on a
+    hardware-timed DAQ, plant time in the simulation, the steady clock otherwise); `counts` is the
+    encoder count (integer-valued; a float so that a broken read can be NaN); `volts` [V] are the
+    pressure sensor outputs in the order of `SENSORS`.
+    """
+
+    t: float
+    counts: float
+    volts: Tuple[float, float, float]
+
+
+class HardwareBackend(abc.ABC):
+    """A DAQ (or a simulated one) with one encoder, three pressure sensors and four DO lines."""
+
+    #: Short name for status reports, e.g. 'nidaqmx' or 'sim'.
+    name: str = 'backend'
+
+    @property
+    @abc.abstractmethod
+    def hardware_timed(self) -> bool:
+        """True if `read()` blocks until the next hardware sample clock tick (no sleep needed)."""
+
+    @property
+    def hardware_id(self) -> str:
+        """What the status reports as the hardware: device and product where known."""
+        return self.name
+
+    @abc.abstractmethod
+    def open(self) -> None:
+        """Acquire the hardware and write all lines low; raises HardwareUnavailable."""
+
+    @abc.abstractmethod
+    def read(self) -> RawSample:
+        """Return the next raw sample (blocking until it is due on a hardware-timed backend)."""
+
+    @abc.abstractmethod
+    def write(self, lines: ValveCommand) -> None:
+        """Drive the four valve lines V1..V4 (True = energised) now."""
+
+    @abc.abstractmethod
+    def close(self) -> None:
+        """Release the hardware; idempotent. The lines keep their last written level."""

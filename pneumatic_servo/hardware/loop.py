@@ -1,0 +1,410 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The ROS-free 1 kHz DAQ loop: backend + calibration + safety, behind five calls.
+
+A DAQ node is a thin shell around `DaqLoop`: `start()` once (it raises `HardwareUnavailable`
+with what is missing), then per period `read()` -> publish the Sample, `apply(command or None,
+time.monotonic())` whenever a command arrives and at least once per period, `status()` ->
+diagnostics at a low rate, `reset_safety()` from a std_srvs/Trigger service, and `shutdown()` in
+a `finally`. No call raises after `start()`: every exception trips the supervisor, the safe state
+is written and the status says why.
+
+`read()` blocks until the next sample is due: on the hardware sample clock for a hardware-timed
+backend, else on a steady-clock software timer (sleep, then a short spin) whose measured period
+statistics are reported in the status.
+"""
+
+from __future__ import annotations
+
+import collections
+from dataclasses import dataclass, field
+import enum
+import math
+import threading
+import time
+from typing import Any, Callable, Optional
+
+from pneumatic_servo.hardware.base import HardwareBackend, HardwareUnavailable, RawSample, SENSORS
+from pneumatic_servo.hardware.config import RigConfig
+from pneumatic_servo.hardware.safety import Fault, SafetySupervisor, Trip
+from pneumatic_servo.signals import Sample, ValveCommand
+
+#: Diagnostic status name of the DAQ loop.
+STATUS_NAME = 'pneumatic_servo/daq'
+#: Number of recent periods the timing statistics are computed over (1 s at 1 kHz).
+PERIOD_WINDOW = 1000
+#: The software timer sleeps until this long before the deadline, then spins on the clock.
+SPIN_S = 2e-4
+#: A period longer than this many nominal periods counts as an overrun.
+OVERRUN_FACTOR = 1.5
+
+
+class Level(enum.IntEnum):
+    """Diagnostic levels, numerically those of diagnostic_msgs/DiagnosticStatus."""
+
+    OK = 0
+    WARN = 1
+    ERROR = 2
+
+
+@dataclass(frozen=True)
+class HardwareStatus:
+    """A plain status report: level, one-line reason, and the values behind it."""
+
+    level: Level
+    message: str
+    hardware_id: str
+    fault: Optional[str] = None
+    values: dict[str, Any] = field(default_factory=dict)
+    name: str = STATUS_NAME
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def hardware_status_to_fields(status: HardwareStatus) -> dict[str, Any]:
+    """Map a status to the fields of one diagnostic_msgs/DiagnosticStatus, as plain data.
+
+    Returns {'level': int (0 OK, 1 WARN, 2 ERROR), 'name', 'message', 'hardware_id': str,
+    'values': [(key, value as str), ...]}; a node builds DiagnosticStatus(level=bytes([level]),
+    ..., values=[KeyValue(key=k, value=v) for k, v in values]) in a DiagnosticArray.
+    """
+    return {
+        'level': int(status.level),
+        'name': status.name,
+        'message': status.message,
+        'hardware_id': status.hardware_id,
+        'values': [(k, _fmt(v)) for k, v in status.values.items()],
+    }
+
+
+def make_backend(config: RigConfig, backend: Optional[str] = None) -> HardwareBackend:
+    """Build the backend named in the config (or `backend`: 'nidaqmx' or 'sim')."""
+    name = backend or config.backend
+    if name == 'sim':
+        from pneumatic_servo.hardware.sim import SimBackend
+        return SimBackend(config)
+    if name == 'nidaqmx':
+        from pneumatic_servo.hardware.nidaqmx_backend import NidaqmxBackend
+        return NidaqmxBackend(config)
+    raise ValueError(f'unknown backend {name!r}; choose nidaqmx or sim')
+
+
+def _percentile(sorted_values: list[float], q: float) -> float:
+    """Nearest-rank percentile of an ascending list (q in [0, 100])."""
+    if not sorted_values:
+        return math.nan
+    rank = max(1, math.ceil(q / 100.0 * len(sorted_values)))
+    return sorted_values[rank - 1]
+
+
+class DaqLoop:
+    """The rig behind read / apply / status / reset_safety / shutdown, safety in the core."""
+
+    def __init__(self, config: RigConfig, backend: Optional[HardwareBackend] = None, *,
+                 clock: Callable[[], float] = time.monotonic,
+                 sleep: Callable[[float], None] = time.sleep,
+                 pace: Optional[bool] = None) -> None:
+        """Wrap `backend` (default: the config's); `clock` is the steady clock [s].
+
+        `pace=None` paces with the software timer unless the backend is hardware-timed;
+        `pace=False` runs as fast as read() is called (tests with a fake clock, lockstep).
+        """
+        self._cfg = config
+        self._backend = backend if backend is not None else make_backend(config)
+        self._clock = clock
+        self._sleep = sleep
+        self._pace_option = pace
+        self._pace = False
+        cal = config.encoder.calibration
+        self._enc = cal
+        self._cals = config.pressure.calibrations
+        self._safety = SafetySupervisor(config.safety, cal.resolution, self._cals)
+        self._dt = config.dt
+        self._lock = threading.RLock()
+        self._state = 'stopped'
+        self._outputs: ValveCommand = config.safety.safe_state
+        self._held: ValveCommand = config.safety.safe_state
+        self._outputs_ok = False
+        self._raw: Optional[RawSample] = None
+        self._sample: Optional[Sample] = None
+        self._periods: collections.deque[float] = collections.deque(maxlen=PERIOD_WINDOW)
+        self._last_read = math.nan
+        self._next = math.nan
+        self._samples = 0
+        self._overruns = 0
+        self._exceptions = 0
+        self._trip_written = math.nan
+        self._nan_t = math.nan
+
+    # -- properties --------------------------------------------------------------------------
+
+    @property
+    def config(self) -> RigConfig:
+        """The rig config."""
+        return self._cfg
+
+    @property
+    def backend(self) -> HardwareBackend:
+        """The hardware backend."""
+        return self._backend
+
+    @property
+    def outputs(self) -> ValveCommand:
+        """The valve lines as last written."""
+        return self._outputs
+
+    @property
+    def trip(self) -> Optional[Trip]:
+        """The latched trip, or None."""
+        return self._safety.tripped
+
+    @property
+    def hardware_timed(self) -> bool:
+        """True if the sample instants come from the DAQ's sample clock."""
+        return self._backend.hardware_timed
+
+    # -- lifecycle ---------------------------------------------------------------------------
+
+    def start(self) -> None:
+        """Open the backend and write the safe state; raises HardwareUnavailable if it cannot."""
+        with self._lock:
+            if self._state != 'stopped':
+                raise RuntimeError(f'DaqLoop.start() called twice (state {self._state})')
+            self._backend.open()
+            # after open(): an 'auto' backend knows only now whether it got a hardware clock
+            self._pace = (not self._backend.hardware_timed if self._pace_option is None
+                          else self._pace_option)
+            self._state = 'running'
+            self._write(self._cfg.safety.safe_state)
+            self._next = self._clock()
+
+    def shutdown(self) -> None:
+        """Write the safe state, latch SHUTDOWN and close the backend; never raises."""
+        with self._lock:
+            if self._state in ('shutdown', 'stopped'):
+                self._state = 'shutdown'
+                return
+            now = self._clock()
+            self._safety.trip(Fault.SHUTDOWN, 'loop shut down', now)
+            self._enter_safe(now)
+            self._state = 'shutdown'
+            try:
+                self._backend.close()
+            except Exception:  # noqa: BLE001 - shutdown must finish; the outputs are already safe
+                self._exceptions += 1
+
+    # -- the cycle ---------------------------------------------------------------------------
+
+    def read(self) -> Sample:
+        """Wait for and return the next calibrated Sample; checks it and trips on a fault.
+
+        On a failed read the Sample holds NaN (the safe state is already written).
+        """
+        if self._state != 'running':
+            return self._nan_sample()
+        try:
+            if self._pace:
+                self._wait_next()
+            raw = self._backend.read()
+        except Exception as exc:  # noqa: BLE001 - any backend failure must end in the safe state
+            self.report_exception(exc, 'read')
+            return self._nan_sample()
+        with self._lock:
+            now = self._clock()
+            try:
+                if not math.isnan(self._last_read):
+                    period = now - self._last_read
+                    self._periods.append(period)
+                    if period > OVERRUN_FACTOR * self._dt:
+                        self._overruns += 1
+                self._last_read = now
+                self._samples += 1
+                cal = self._cals
+                sample = Sample(t=raw.t, y=self._enc.to_position(raw.counts),
+                                pa=cal[0].to_pascal(raw.volts[0]),
+                                pb=cal[1].to_pascal(raw.volts[1]),
+                                ps=cal[2].to_pascal(raw.volts[2]))
+                self._raw, self._sample = raw, sample
+                self._nan_t = math.nan
+                tripped = self._safety.check_sample(raw, sample, self._held, now) is not None
+                if tripped or (self._safety.tripped is not None and not self._outputs_ok):
+                    self._enter_safe(now)
+                return sample
+            except Exception as exc:  # noqa: BLE001 - e.g. a malformed raw sample
+                self.report_exception(exc, 'read')
+                return self._nan_sample()
+
+    def apply(self, command: Optional[ValveCommand], now: Optional[float] = None
+              ) -> ValveCommand:
+        """Apply a fresh command (or None: none arrived) at steady-clock time `now`.
+
+        Writes the command if the supervisor allows it, else the safe state; with None the
+        previous command is held until the watchdog expires. Returns the lines now written.
+        """
+        with self._lock:
+            if self._state != 'running':
+                return self._outputs
+            try:
+                now = self._clock() if now is None else now
+                if command is None:
+                    trip = self._safety.check_watchdog(now)
+                    wanted = self._safety.output(self._held)
+                elif self._sample is None:
+                    return self._outputs  # no position known yet: stay idle, not armed
+                else:
+                    command = self._validate(command)
+                    trip = self._safety.check_command(command, self._sample.y, now)
+                    wanted = self._safety.output(command)
+                    if trip is None:
+                        self._held = wanted
+                if trip is not None:
+                    self._enter_safe(now)
+                elif wanted != self._outputs or command is not None or not self._outputs_ok:
+                    self._write(wanted)
+                return self._outputs
+            except Exception as exc:  # noqa: BLE001 - any failure must end in the safe state
+                self.report_exception(exc, 'apply')
+                return self._outputs
+
+    def reset_safety(self) -> tuple[bool, str]:
+        """Clear a latched trip (the std_srvs/Trigger service); returns (success, message)."""
+        with self._lock:
+            if self._state != 'running':
+                return False, f'the loop is {self._state}'
+            ok, message = self._safety.reset(self._raw, self._sample)
+            if ok:
+                self._held = self._cfg.safety.safe_state
+                self._trip_written = math.nan
+            return ok, message
+
+    def report_exception(self, exc: BaseException, where: str = 'node') -> None:
+        """Trip on an exception raised anywhere in the loop (the node reports its own too)."""
+        with self._lock:
+            self._exceptions += 1
+            now = self._clock()
+            self._safety.trip(Fault.EXCEPTION, f'{type(exc).__name__} in {where}: {exc}', now,
+                              {})
+            self._enter_safe(now)
+
+    # -- status ------------------------------------------------------------------------------
+
+    def status(self) -> HardwareStatus:
+        """Return the current status: ERROR while tripped, WARN on timing overruns, else OK."""
+        with self._lock:
+            trip = self._safety.tripped
+            now = self._clock()
+            periods = sorted(self._periods)
+            late = sum(1 for p in periods if p > OVERRUN_FACTOR * self._dt)
+            values: dict[str, Any] = {
+                'state': self._state,
+                'backend': self._backend.name,
+                'timing': 'hardware' if self._backend.hardware_timed else 'software',
+                'rate_hz': self._cfg.rate,
+                'samples': self._samples,
+                'period_p50_s': _percentile(periods, 50.0),
+                'period_p99_s': _percentile(periods, 99.0),
+                'period_max_s': periods[-1] if periods else math.nan,
+                'overruns': self._overruns,
+                'safe_state': self._cfg.safety.safe_state_name,
+                'outputs': ''.join('1' if x else '0' for x in self._outputs),
+                'outputs_confirmed': self._outputs_ok,
+                'armed': self._safety.armed,
+                'command_age_s': self._safety.command_age(now),
+                'trips': self._safety.trip_count,
+                'exceptions': self._exceptions,
+            }
+            if self._sample is not None:
+                values.update(y_m=self._sample.y, pa_pa=self._sample.pa,
+                              pb_pa=self._sample.pb, ps_pa=self._sample.ps)
+            if self._raw is not None:
+                values['encoder_counts'] = self._raw.counts
+                values.update({f'{name}_volts': v
+                               for name, v in zip(SENSORS, self._raw.volts, strict=True)})
+            if trip is not None:
+                values.update(fault=trip.fault.value, trip_time_s=trip.time,
+                              safe_written_s=self._trip_written)
+                values.update(trip.values)
+                level = Level.WARN if trip.fault is Fault.SHUTDOWN else Level.ERROR
+                if not self._outputs_ok:
+                    level = Level.ERROR
+                message = f'{trip.fault.value}: {trip.reason}; outputs ' + (
+                    f'in the safe state ({self._cfg.safety.safe_state_name})'
+                    if self._outputs_ok else 'NOT confirmed safe (write failed)')
+                return HardwareStatus(level, message, self._backend.hardware_id,
+                                      trip.fault.value, values)
+            if self._state != 'running':
+                return HardwareStatus(Level.WARN, f'loop {self._state}',
+                                      self._backend.hardware_id, None, values)
+            if not self._safety.armed:
+                return HardwareStatus(Level.OK, 'idle: outputs in the safe state until a '
+                                      'fresh valve command', self._backend.hardware_id, None,
+                                      values)
+            if late:
+                return HardwareStatus(Level.WARN, f'{late} of the last {len(periods)} periods '
+                                      f'overran {OVERRUN_FACTOR:g} x {self._dt:g} s',
+                                      self._backend.hardware_id, None, values)
+            return HardwareStatus(Level.OK, 'running', self._backend.hardware_id, None, values)
+
+    # -- internals ---------------------------------------------------------------------------
+
+    def _validate(self, command: Any) -> ValveCommand:
+        if len(command) != 4 or not all(isinstance(x, (bool, int)) for x in command):
+            raise ValueError(f'valve command {command!r} is not four booleans')
+        return tuple(bool(x) for x in command)  # type: ignore[return-value]
+
+    def _write(self, lines: ValveCommand) -> None:
+        """Write lines; on failure the outputs are unconfirmed and the exception propagates."""
+        self._outputs_ok = False
+        self._backend.write(lines)
+        self._outputs = lines
+        self._outputs_ok = True
+
+    def _enter_safe(self, now: float) -> None:
+        """Write the safe state now; a failing write is counted and retried every call."""
+        self._held = self._cfg.safety.safe_state
+        try:
+            self._write(self._cfg.safety.safe_state)
+            if math.isnan(self._trip_written) and self._safety.tripped is not None:
+                self._trip_written = self._clock()
+        except Exception:  # noqa: BLE001 - reported through outputs_confirmed = false
+            self._exceptions += 1
+
+    def _wait_next(self) -> None:
+        """Sleep (then spin) on the steady clock until the next period starts."""
+        deadline = self._next
+        remaining = deadline - self._clock()
+        if remaining > SPIN_S:
+            self._sleep(remaining - SPIN_S)
+        while self._clock() < deadline:
+            pass
+        late = self._clock() - deadline
+        self._next = deadline + self._dt if late < self._dt else self._clock() + self._dt
+
+    def _nan_sample(self) -> Sample:
+        """A Sample for a period whose reading failed: NaN values, time one period on."""
+        self._nan_t = (self._sample.t if self._sample is not None else 0.0) \
+            if math.isnan(self._nan_t) else self._nan_t
+        self._nan_t += self._dt
+        return Sample(t=self._nan_t, y=math.nan, pa=math.nan, pb=math.nan, ps=math.nan)
+
+
+__all__ = ['DaqLoop', 'HardwareStatus', 'HardwareUnavailable', 'Level',
+           'hardware_status_to_fields', 'make_backend', 'STATUS_NAME']

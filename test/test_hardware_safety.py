@@ -1,0 +1,337 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Fault injection through the sim backend: every fault reaches the safe state in time.
+
+For each fault: the outputs are safe by the end of the call that detected it (within one
+sample), the status names the cause, no exception escapes, the trip latches after the cause is
+gone, and normal operation resumes only after reset and a fresh command. The loop runs on a
+fake steady clock advanced by one period per cycle, so no test sleeps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Callable, Optional
+
+import pytest
+
+from pneumatic_servo.hardware.config import load_rig, RigConfig, SAFE_STATES, SimConfig
+from pneumatic_servo.hardware.loop import DaqLoop, hardware_status_to_fields, Level
+from pneumatic_servo.hardware.safety import command_direction
+from pneumatic_servo.hardware.sim import SimBackend
+from pneumatic_servo.signals import Sample, ValveCommand
+
+FILL_BOTH: ValveCommand = (True, False, True, False)   # direction 0: Aa = Ab, piston stays
+PUSH_B: ValveCommand = (True, False, False, True)      # fill A + vent B: towards +y
+PUSH_A: ValveCommand = (False, True, True, False)      # vent A + fill B: towards -y
+HOLD = SAFE_STATES['hold']
+VENT = SAFE_STATES['vent']
+
+
+class FakeClock:
+    """A steady clock the test advances by hand."""
+
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+class Rig:
+    """Loop + sim backend + fake clock, one `cycle()` per sampling period."""
+
+    def __init__(self, cfg: Optional[RigConfig] = None) -> None:
+        self.cfg = cfg or load_rig('rig_sim')
+        self.clock = FakeClock()
+        self.backend = SimBackend(self.cfg, clock=self.clock)
+        self.loop = DaqLoop(self.cfg, self.backend, clock=self.clock, pace=False)
+        self.loop.start()
+        self.safe = self.cfg.safety.safe_state
+
+    def cycle(self, u: Optional[ValveCommand]) -> Sample:
+        """read(), then apply(u) at the same clock time, then one period passes."""
+        s = self.loop.read()
+        self.loop.apply(u, self.clock())
+        self.clock.t += self.cfg.dt
+        return s
+
+    def run_until_trip(self, u: Optional[ValveCommand], limit: int) -> int:
+        """Cycle until a trip; return how many cycles that took; assert safe in that cycle."""
+        for n in range(1, limit + 1):
+            s = self.loop.read()
+            if self.loop.trip is not None:
+                assert self.backend.lines == self.safe, 'safe state not written by read()'
+            self.loop.apply(u, self.clock())
+            if self.loop.trip is not None:
+                assert self.backend.lines == self.safe, 'safe state not written by apply()'
+                assert isinstance(s, Sample)
+                return n
+            self.clock.t += self.cfg.dt
+        raise AssertionError(f'no trip within {limit} cycles')
+
+
+def _warm(rig: Rig, n: int = 5) -> None:
+    for _ in range(n):
+        rig.cycle(FILL_BOTH)
+    assert rig.backend.lines == FILL_BOTH
+    assert rig.loop.status().level is Level.OK
+
+
+# (name, injection, clear, command sent while faulty, fault id, text in the message, cycles)
+CASES: list[tuple[str, Callable[[SimBackend], None], Callable[[SimBackend], None],
+                  Optional[ValveCommand], str, str, int]] = [
+    ('nan_pressure', lambda b: b.inject_volts('chamber_b', math.nan), SimBackend.clear_faults,
+     FILL_BOTH, 'sensor_nan', 'chamber_b', 1),
+    ('nan_encoder', SimBackend.inject_encoder_nan, SimBackend.clear_faults, FILL_BOTH,
+     'sensor_nan', 'encoder', 1),
+    ('volts_low', lambda b: b.inject_volts('chamber_a', 0.05), SimBackend.clear_faults,
+     FILL_BOTH, 'sensor_range', 'chamber_a', 1),
+    ('volts_high', lambda b: b.inject_volts('supply', 4.9), SimBackend.clear_faults, FILL_BOTH,
+     'sensor_range', 'supply', 1),
+    ('encoder_jump', lambda b: b.inject_encoder_jump(600), lambda b: None, FILL_BOTH,
+     'encoder_jump', 'encoder moved', 1),
+    ('supply_drop', lambda b: b.inject_supply_drop(4.0e5), SimBackend.clear_faults, FILL_BOTH,
+     'supply_low', 'supply pressure', 1),
+    ('read_exception', lambda b: b.inject_read_error(OSError('DAQ read timed out')),
+     SimBackend.clear_faults, FILL_BOTH, 'exception', 'DAQ read timed out', 1),
+    # watchdog: 20 ms period at 1 kHz -> the first check with a command age > 20 ms, i.e. the
+    # 21st cycle without a command (clock advanced 21 periods past the last command)
+    ('watchdog', lambda b: None, lambda b: None, None, 'watchdog', 'no valve command', 21),
+]
+
+
+@pytest.mark.parametrize('name, inject, clear, during, fault, text, cycles', CASES,
+                         ids=[c[0] for c in CASES])
+def test_fault_reaches_safe_state_latches_and_resets(name, inject, clear, during, fault, text,
+                                                     cycles) -> None:
+    rig = Rig()
+    _warm(rig)
+    inject(rig.backend)
+    n = rig.run_until_trip(during, limit=cycles + 5)
+    assert n == cycles
+    status = rig.loop.status()
+    assert status.level is Level.ERROR
+    assert status.fault == fault
+    assert text in status.message
+    assert status.values['outputs_confirmed'] is True
+    # latched: a faulty and then a healthy rig keeps the safe state while commands arrive
+    rig.clock.t += rig.cfg.dt
+    for _ in range(3):
+        rig.cycle(FILL_BOTH)
+        assert rig.backend.lines == rig.safe
+    clear(rig.backend)
+    for _ in range(3):
+        rig.cycle(FILL_BOTH)
+        assert rig.backend.lines == rig.safe
+    assert rig.loop.status().fault == fault
+    ok, message = rig.loop.reset_safety()
+    assert ok, message
+    # reset alone does not re-apply anything: the next fresh command does
+    rig.loop.read()
+    assert rig.backend.lines == rig.safe
+    rig.loop.apply(FILL_BOTH, rig.clock())
+    assert rig.backend.lines == FILL_BOTH
+    rig.clock.t += rig.cfg.dt
+    rig.cycle(FILL_BOTH)
+    assert rig.loop.trip is None
+    # a failed read leaves a two-period gap between good samples: reported as a timing overrun
+    assert rig.loop.status().level is (Level.WARN if name == 'read_exception' else Level.OK)
+
+
+def test_watchdog_holds_the_last_command_until_the_period_expires() -> None:
+    rig = Rig()
+    _warm(rig)
+    for _ in range(20):  # up to 20 ms without a command: the last command is held
+        rig.cycle(None)
+        assert rig.backend.lines == FILL_BOTH
+    rig.cycle(None)
+    assert rig.backend.lines == HOLD
+    assert rig.loop.trip.fault.value == 'watchdog'
+    assert rig.loop.trip.values['command_age_s'] == pytest.approx(0.021)
+
+
+def test_watchdog_runs_from_read_alone() -> None:
+    """A node that calls apply() only when commands arrive is still watched by read()."""
+    rig = Rig()
+    _warm(rig)
+    for _ in range(21):
+        rig.loop.read()
+        rig.clock.t += rig.cfg.dt
+    rig.loop.read()
+    assert rig.loop.trip is not None and rig.loop.trip.fault.value == 'watchdog'
+    assert rig.backend.lines == HOLD
+
+
+def test_encoder_jump_within_physical_speed_is_accepted() -> None:
+    # 400 counts = 4 mm in 1 ms = 4 m/s < max_speed 5 m/s: possible, no trip
+    rig = Rig()
+    _warm(rig)
+    rig.backend.inject_encoder_jump(400)
+    for _ in range(5):
+        rig.cycle(FILL_BOTH)
+    assert rig.loop.trip is None
+
+
+def test_reset_is_refused_while_the_cause_persists() -> None:
+    rig = Rig()
+    _warm(rig)
+    rig.backend.inject_supply_drop(3.0e5)
+    rig.cycle(FILL_BOTH)
+    ok, message = rig.loop.reset_safety()
+    assert not ok and 'supply pressure' in message
+    assert rig.loop.trip.fault.value == 'supply_low'
+    rig.backend.clear_faults()
+    rig.cycle(FILL_BOTH)
+    assert rig.loop.reset_safety()[0]
+
+
+def test_idle_until_the_first_command() -> None:
+    rig = Rig()
+    for _ in range(50):  # no command yet: safe outputs, no watchdog trip, status OK
+        rig.cycle(None)
+    assert rig.backend.lines == HOLD
+    assert rig.loop.trip is None
+    status = rig.loop.status()
+    assert status.level is Level.OK and 'idle' in status.message
+
+
+def test_command_direction_matches_the_modes() -> None:
+    assert command_direction(PUSH_B) == 1
+    assert command_direction((True, False, False, False)) == 1   # fill A only
+    assert command_direction((False, False, False, True)) == 1   # vent B only
+    assert command_direction(PUSH_A) == -1
+    assert command_direction((False, True, False, False)) == -1  # vent A only
+    assert command_direction((False, False, True, False)) == -1  # fill B only
+    assert command_direction(HOLD) == 0
+    assert command_direction(VENT) == 0
+    assert command_direction(FILL_BOTH) == 0
+
+
+def _near_b_end(gap: float) -> RigConfig:
+    """The sim rig with the piston starting `gap` below the chamber-B end."""
+    cfg = load_rig('rig_sim')
+    start = cfg.safety.y_max - gap
+    return dataclasses.replace(cfg, sim=SimConfig(initial_position=start, seed=0))
+
+
+def test_soft_limit_refuses_a_command_towards_the_near_end() -> None:
+    rig = Rig(_near_b_end(0.010))  # 10 mm from the end, inside the 25 mm soft limit
+    rig.cycle(None)
+    rig.loop.apply(PUSH_B, rig.clock())
+    assert rig.backend.lines == HOLD
+    status = rig.loop.status()
+    assert status.fault == 'soft_limit' and 'chamber-B end' in status.message
+
+
+def test_soft_limit_allows_moving_away_and_holding() -> None:
+    rig = Rig(_near_b_end(0.010))
+    for u in (FILL_BOTH, PUSH_A, PUSH_A):
+        rig.cycle(u)
+        assert rig.backend.lines == u
+    assert rig.loop.trip is None
+
+
+def test_soft_limit_trips_within_one_sample_of_entering_while_commanded() -> None:
+    rig = Rig(_near_b_end(0.027))  # 2 mm outside the soft-limit zone
+    high = rig.cfg.safety.y_max - rig.cfg.safety.soft_limit
+    ys = []
+    for _ in range(2000):
+        ys.append(rig.loop.read().y)
+        if rig.loop.trip is not None:
+            break
+        rig.loop.apply(PUSH_B, rig.clock())
+        rig.clock.t += rig.cfg.dt
+    assert rig.loop.trip is not None and rig.loop.trip.fault.value == 'soft_limit'
+    assert rig.backend.lines == HOLD
+    assert ys[-1] >= high > ys[-2]  # the first sample inside the zone tripped it
+
+
+def test_write_failure_reports_unconfirmed_outputs_and_retries() -> None:
+    rig = Rig()
+    _warm(rig)
+    rig.backend.inject_write_error(OSError('DO write failed'))
+    rig.cycle(PUSH_A)  # apply() raises inside, is caught; the safe write fails too
+    status = rig.loop.status()
+    assert status.level is Level.ERROR and status.fault == 'exception'
+    assert 'NOT confirmed' in status.message and 'DO write failed' in status.message
+    assert status.values['outputs_confirmed'] is False
+    rig.backend.clear_faults()
+    rig.loop.read()  # the next cycle retries the safe write
+    assert rig.backend.lines == HOLD
+    assert rig.loop.status().values['outputs_confirmed'] is True
+
+
+def test_malformed_command_and_node_exceptions_trip() -> None:
+    rig = Rig()
+    _warm(rig)
+    rig.loop.apply((True, False, True), rig.clock())  # type: ignore[arg-type]
+    assert rig.backend.lines == HOLD and rig.loop.trip.fault.value == 'exception'
+    assert rig.loop.reset_safety()[0]
+    rig.cycle(FILL_BOTH)
+    rig.loop.report_exception(RuntimeError('publisher died'), 'node')
+    assert rig.backend.lines == HOLD
+    assert 'publisher died' in rig.loop.status().message
+
+
+def test_vent_safe_state_opens_v2_and_v4() -> None:
+    cfg = load_rig('rig_sim')
+    cfg = dataclasses.replace(cfg, safety=dataclasses.replace(
+        cfg.safety, safe_state_name='vent', safe_state=VENT))
+    rig = Rig(cfg)
+    assert rig.backend.lines == VENT  # also the idle state
+    _warm(rig)
+    rig.backend.inject_volts('chamber_a', math.nan)
+    rig.cycle(FILL_BOTH)
+    assert rig.backend.lines == VENT
+
+
+def test_shutdown_writes_the_safe_state_and_cannot_be_reset() -> None:
+    rig = Rig()
+    _warm(rig)
+    rig.loop.shutdown()
+    assert rig.backend.lines == HOLD
+    status = rig.loop.status()
+    assert status.fault == 'shutdown' and status.level is Level.WARN
+    assert rig.loop.reset_safety()[0] is False
+    s = rig.loop.read()  # no exception after shutdown, no hardware access
+    assert math.isnan(s.y)
+    assert rig.loop.apply(FILL_BOTH, rig.clock()) == HOLD
+    rig.loop.shutdown()  # idempotent
+
+
+def test_shutdown_after_a_fault_keeps_the_cause_and_is_safe() -> None:
+    rig = Rig()
+    _warm(rig)
+    rig.backend.inject_read_error(OSError('cable'))
+    rig.cycle(FILL_BOTH)
+    rig.loop.shutdown()
+    assert rig.backend.lines == HOLD
+    assert 'cable' in rig.loop.status().message
+
+
+def test_status_fields_are_plain_diagnostic_data() -> None:
+    rig = Rig()
+    _warm(rig)
+    rig.backend.inject_supply_drop(2.0e5)
+    rig.cycle(FILL_BOTH)
+    fields = hardware_status_to_fields(rig.loop.status())
+    assert fields['level'] == 2 and fields['name'] == 'pneumatic_servo/daq'
+    assert 'supply_low' in fields['message']
+    values = dict(fields['values'])
+    assert all(isinstance(v, str) for v in values.values())
+    assert values['fault'] == 'supply_low' and values['outputs'] == '0000'
+    assert float(values['supply_pa']) == pytest.approx(2.0e5, rel=1e-9)
