@@ -1,0 +1,614 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The nodes' ROS parameters as plain data, their validation, and the params-file format.
+
+One source: the defaults are those of the headless runner's `RunConfig` (which the CLI uses
+too) and of the gain files `config/controllers.yaml` / `config/dvmpc.yaml`; the validators are
+the core's own (`RunConfig.validate`, `make_controller`, `make_trajectory`), so a value the CLI
+refuses is refused by a node with the same words. The node shells turn `ParamSpec`s into
+rclpy declarations and call `ParamSet.propose` from their on-set-parameters callback.
+
+Units: parameters are SI unless the name says otherwise (`zoh_ms`, `*_kg`, `*_ms`), the
+thesis's edge units, as on the CLI.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+import math
+from pathlib import Path
+from typing import Any, Callable, Generic, Iterable, Mapping, Sequence, TypeVar
+
+import yaml
+
+from pneumatic_servo.control.registry import available_controllers, make_controller
+from pneumatic_servo.errors import ConfigError
+from pneumatic_servo.hardware.config import SAFE_STATES
+from pneumatic_servo.model.params import CylinderParams, load_cylinder, load_yaml
+from pneumatic_servo.resources import config_path
+from pneumatic_servo.runner import CYLINDERS, ESTIMATORS, RunConfig
+from pneumatic_servo.trajectories import make_trajectory, TRAJECTORIES, Trajectory
+
+T = TypeVar('T')
+
+
+class ParamError(ValueError):
+    """A rejected parameter value; the message names the parameter, the value and the rule."""
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One ROS parameter: name, default (its type fixes the ROS type), unit, range, meaning.
+
+    `low`/`high` are inclusive bounds (numbers), `choices` the allowed strings; `read_only`
+    parameters are set at start (launch, params file) and refused at runtime.
+    """
+
+    name: str
+    default: bool | int | float | str
+    description: str
+    unit: str = ''
+    read_only: bool = False
+    choices: tuple[str, ...] = ()
+    low: float | None = None
+    high: float | None = None
+    range_note: str = ''
+
+    @property
+    def kind(self) -> type:
+        """The Python type of the value: bool, int, float or str."""
+        return type(self.default)
+
+    def range_text(self) -> str:
+        """The allowed values as text, e.g. '[0, 1000] ms' or 'one of smc3, smc7'."""
+        if self.choices:
+            return 'one of ' + ', '.join(self.choices)
+        if self.range_note:
+            return self.range_note
+        unit = f' {self.unit}' if self.unit else ''
+        low = '-inf' if self.low is None else f'{self.low:g}'
+        high = 'inf' if self.high is None else f'{self.high:g}'
+        return f'[{low}, {high}]{unit}'
+
+    def check(self, value: Any) -> Any:
+        """Return value as this parameter's type; ParamError naming name, value and range."""
+        kind = self.kind
+        if kind is bool:
+            if not isinstance(value, bool):
+                raise ParamError(f'{self.name} = {value!r} must be true or false')
+            return value
+        if kind is str:
+            if not isinstance(value, str):
+                raise ParamError(f'{self.name} = {value!r} must be a string')
+            if self.choices and value not in self.choices:
+                raise ParamError(f'{self.name} = {value!r} is not allowed: '
+                                 f'{self.range_text()}')
+            return value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParamError(f'{self.name} = {value!r} must be a number ({self.range_text()})')
+        if kind is int:
+            if isinstance(value, float) and not value.is_integer():
+                raise ParamError(f'{self.name} = {value!r} must be an integer')
+            value = int(value)
+        else:
+            value = float(value)
+            if not math.isfinite(value):
+                raise ParamError(f'{self.name} = {value!r} must be finite')
+        if (self.low is not None and value < self.low) or \
+                (self.high is not None and value > self.high):
+            raise ParamError(f'{self.name} = {value!r} is out of range {self.range_text()}')
+        return value
+
+    def descriptor_text(self) -> str:
+        """The description shown by `ros2 param describe`: meaning, unit and range."""
+        unit = f' [{self.unit}]' if self.unit else ''
+        ro = ' Read-only: set at start.' if self.read_only else ''
+        return f'{self.description}{unit}. Allowed: {self.range_text()}.{ro}'
+
+
+@dataclass(frozen=True)
+class Proposal(Generic[T]):
+    """The outcome of proposing parameter changes: all apply together, or none."""
+
+    ok: bool
+    reason: str
+    values: dict[str, Any]
+    config: T | None
+
+
+class ParamSet(Generic[T]):
+    """The accepted values of a node's parameters and the rule that turns them into a config.
+
+    `propose(changes)` checks every changed value against its spec, then builds the whole
+    candidate configuration with `build(values)`, which raises ValueError/ConfigError for
+    combinations that the core refuses. Only if all of that succeeds is the proposal ok;
+    `commit` then makes it current. Nothing changes on a refusal.
+    """
+
+    def __init__(self, specs: Sequence[ParamSpec], build: Callable[[dict[str, Any]], T],
+                 values: Mapping[str, Any] | None = None):
+        self.specs = {s.name: s for s in specs}
+        if len(self.specs) != len(specs):
+            raise ValueError('duplicate parameter names in specs')
+        self._build = build
+        start = {s.name: s.default for s in specs}
+        if values:
+            unknown = sorted(set(values) - set(start))
+            if unknown:
+                raise ParamError(f'unknown parameter(s) {", ".join(unknown)}; known: '
+                                 f'{", ".join(sorted(start))}')
+            start.update({k: self.specs[k].check(v) for k, v in values.items()})
+        self.values = start
+        self.config: T = build(dict(start))
+
+    def propose(self, changes: Mapping[str, Any], *, at_start: bool = False) -> Proposal[T]:
+        """Check a set of changes as one; read-only parameters refuse unless at_start."""
+        candidate = dict(self.values)
+        try:
+            for name, value in changes.items():
+                spec = self.specs.get(name)
+                if spec is None:
+                    raise ParamError(f'{name} is not a parameter of this node')
+                if spec.read_only and not at_start and value != self.values[name]:
+                    raise ParamError(f'{name} is read-only at runtime (set it at start in the '
+                                     f'launch file or params file); it stays '
+                                     f'{self.values[name]!r}')
+                candidate[name] = spec.check(value)
+            config = self._build(dict(candidate))
+        except (ValueError, ConfigError) as exc:
+            return Proposal(False, _one_line(exc), dict(self.values), None)
+        return Proposal(True, '', candidate, config)
+
+    def commit(self, proposal: Proposal[T]) -> T:
+        """Make an accepted proposal current and return its configuration."""
+        if not proposal.ok or proposal.config is None:
+            raise ValueError(f'cannot commit a refused proposal: {proposal.reason}')
+        self.values = dict(proposal.values)
+        self.config = proposal.config
+        return proposal.config
+
+
+def _one_line(exc: BaseException) -> str:
+    return ' '.join(str(exc).split())
+
+
+# --------------------------------------------------------------------------------------------
+# Defaults shared with the runner and CLI
+# --------------------------------------------------------------------------------------------
+
+DEFAULTS = RunConfig()
+
+#: ROS parameter name -> RunConfig field, for the parameters that define a simulated run.
+RUN_FIELDS = {
+    'cylinder': 'cylinder',
+    'controller': 'controller',
+    'zoh_ms': 'zoh_ms',
+    'mass_kg': 'mass',
+    'model_mass_kg': 'model_mass',
+    'trajectory': 'trajectory',
+    'trajectory_params': 'trajectory_params',
+    'seed': 'seed',
+    'estimator': 'estimator',
+    'sensors': 'sensors',
+}
+
+SAFE_STATE_NAMES = tuple(SAFE_STATES)
+
+
+def _cylinder_spec() -> ParamSpec:
+    return ParamSpec('cylinder', DEFAULTS.cylinder, 'Cylinder preset (config/<name>.yaml)',
+                     read_only=True, choices=CYLINDERS)
+
+
+def _safe_state_spec(default: str = 'hold') -> ParamSpec:
+    return ParamSpec('safe_state', default,
+                     'Valve state on shutdown, Ctrl-C or error: hold = all de-energised '
+                     '(both chambers sealed), vent = V2 and V4 open (both chambers exhausted)',
+                     choices=SAFE_STATE_NAMES)
+
+
+def format_trajectory_params(params: Mapping[str, Any]) -> str:
+    """Write trajectory parameters as the one-line YAML mapping the parameter holds."""
+    if not params:
+        return ''
+    return yaml.safe_dump(dict(params), default_flow_style=True, width=10_000).strip()
+
+
+def parse_trajectory_params(text: str) -> dict[str, Any]:
+    """Read the `trajectory_params` string: '' or a YAML mapping such as '{amplitude: 0.05}'."""
+    if not text.strip():
+        return {}
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ParamError(f'trajectory_params = {text!r} is not YAML ({_one_line(exc)})') from None
+    if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
+        raise ParamError(f'trajectory_params = {text!r} must be a YAML mapping of parameter '
+                         f"names to values, e.g. '{{amplitude: 0.05, frequency_hz: 1.0}}'")
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in value.items()}
+
+
+def _trajectory_specs(read_only: bool) -> list[ParamSpec]:
+    return [
+        ParamSpec('trajectory', DEFAULTS.trajectory, 'Reference trajectory kind',
+                  read_only=read_only, choices=TRAJECTORIES),
+        ParamSpec('trajectory_params', format_trajectory_params(DEFAULTS.trajectory_params),
+                  "The trajectory's parameters as a YAML mapping in SI units (m, s, Hz), "
+                  "e.g. '{amplitude: 0.05, frequency_hz: 1.0}'; empty = the cylinder's "
+                  'defaults', read_only=read_only),
+    ]
+
+
+# --------------------------------------------------------------------------------------------
+# controller node
+# --------------------------------------------------------------------------------------------
+
+def _gain_file(name: str) -> Path:
+    return config_path('dvmpc' if name == 'dvmpc' else 'controllers')
+
+
+def _gain_defaults(name: str, cylinder: CylinderParams, hold_ms: int) -> dict[str, float]:
+    """The gains a controller takes from its config file, as the registry's builders do."""
+    from pneumatic_servo.control import smc
+    if name in smc.SMC_NAMES:
+        return smc.load_gains(name)
+    raise ParamError(f'controller {name!r} exposes no gain table to the nodes')
+
+
+def _gain_units(name: str) -> dict[str, str]:
+    doc = load_yaml(_gain_file(name))
+    units = {}
+    for section in (name, 'estimator'):
+        for gain, leaf in (doc.get(section) or {}).items():
+            if isinstance(leaf, dict) and 'unit' in leaf:
+                units.setdefault(gain, str(leaf['unit']))
+    return units
+
+
+def gain_specs(cylinder: str = DEFAULTS.cylinder,
+               hold_ms: int = DEFAULTS.zoh_ms) -> list[ParamSpec]:
+    """A `<controller>.<gain>` double parameter for every gain of every available controller.
+
+    Defaults come from the gain files (as the runner builds controllers); ranges are checked
+    by the controllers' own loaders when a change is proposed.
+    """
+    cyl = load_cylinder(cylinder)
+    specs = []
+    for name in available_controllers():
+        units = _gain_units(name)
+        for gain, value in _gain_defaults(name, cyl, hold_ms).items():
+            unit = units.get(gain, '')
+            specs.append(ParamSpec(f'{name}.{gain}', float(value),
+                                   f'{name.upper()} gain {gain}',
+                                   unit=unit if unit != '1' else '',
+                                   range_note=f'the range {_gain_file(name).name} allows '
+                                              "(checked by the controller's loader)"))
+    return specs
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """What the controller node runs: controller, hold, model mass, estimator and all gains."""
+
+    cylinder: str
+    controller: str
+    zoh_ms: int
+    model_mass: float
+    estimator: str
+    warmup_ms: int
+    safe_state: str
+    gains: dict[str, dict[str, float]] = field(default_factory=dict)
+
+    def overrides(self) -> dict[str, float]:
+        """The gains of the selected controller, as `make_controller` overrides."""
+        return dict(self.gains.get(self.controller, {}))
+
+
+def controller_specs(cylinder: str = DEFAULTS.cylinder,
+                     zoh_ms: int = DEFAULTS.zoh_ms) -> list[ParamSpec]:
+    """Parameters of the `controller` node; gain defaults may depend on cylinder and hold."""
+    return [
+        _cylinder_spec(),
+        ParamSpec('controller', DEFAULTS.controller,
+                  'Control law; a change takes effect at the next sample, bumplessly',
+                  choices=available_controllers()),
+        ParamSpec('zoh_ms', DEFAULTS.zoh_ms,
+                  'Zero-order hold of the command, 0 = recompute every sample', unit='ms',
+                  low=0, high=1000),
+        ParamSpec('model_mass_kg', DEFAULTS.model_mass,
+                  "Moving mass in the model-based controllers' model", unit='kg',
+                  low=1e-3, high=100.0),
+        ParamSpec('estimator', DEFAULTS.estimator,
+                  "Velocity/acceleration estimator: filtered encoder, or ideal (the plant's "
+                  'truth topic, simulation diagnosis only)', choices=ESTIMATORS),
+        ParamSpec('warmup_ms', 100,
+                  'History a newly selected controller observes before it takes over (its '
+                  'estimator settles; see switching.py)', unit='ms', low=0, high=10_000),
+        _safe_state_spec(),
+    ] + gain_specs(cylinder, zoh_ms)
+
+
+def build_controller_config(values: Mapping[str, Any]) -> ControllerConfig:
+    """Validate the controller node's values as a whole (every controller's gains included)."""
+    gains: dict[str, dict[str, float]] = {}
+    for key, value in values.items():
+        if '.' in key:
+            name, gain = key.split('.', 1)
+            gains.setdefault(name, {})[gain] = float(value)
+    config = ControllerConfig(
+        cylinder=values['cylinder'], controller=values['controller'],
+        zoh_ms=int(values['zoh_ms']), model_mass=float(values['model_mass_kg']),
+        estimator=values['estimator'], warmup_ms=int(values['warmup_ms']),
+        safe_state=values['safe_state'], gains=gains)
+    cylinder = load_cylinder(config.cylinder)
+    for name, overrides in gains.items():
+        make_controller(name, cylinder, hold_ms=config.zoh_ms, model_mass=config.model_mass,
+                        estimator=config.estimator, overrides=overrides)
+    return config
+
+
+# --------------------------------------------------------------------------------------------
+# plant node
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """What the plant node simulates and how it keeps time with the graph."""
+
+    run: RunConfig
+    lockstep: bool
+    command_timeout_ms: int
+    expected_subscribers: int
+    start_delay_ms: int
+    safe_state: str
+
+
+def plant_specs() -> list[ParamSpec]:
+    """Parameters of the `plant` node (the simulated rig)."""
+    return [
+        _cylinder_spec(),
+        ParamSpec('mass_kg', DEFAULTS.mass, 'Simulated moving mass (payload)', unit='kg',
+                  read_only=True, low=1e-3, high=100.0),
+        ParamSpec('seed', DEFAULTS.seed, 'Seed of the simulated sensor noise', read_only=True,
+                  low=0, high=2 ** 31 - 1),
+        ParamSpec('sensors', DEFAULTS.sensors,
+                  'Realistic sensors (encoder quantisation, pressure noise and filter); false = '
+                  'ideal', read_only=True),
+        *[replace(s, description=s.description + ' (the plant starts at its initial position)')
+          for s in _trajectory_specs(read_only=True)],
+        ParamSpec('lockstep', True,
+                  'Lockstep: the plant owns /clock and waits for each command; false = real '
+                  'time on a 1 kHz wall-clock timer', read_only=True),
+        ParamSpec('command_timeout_ms', 1000,
+                  'Lockstep: longest wait for the command answering a sample, then it counts as '
+                  'missed and the last command is held', unit='ms', low=1, high=60_000),
+        ParamSpec('expected_subscribers', 1,
+                  'Lockstep: subscribers of the sample topic to wait for before the first '
+                  'sample', read_only=True, low=0, high=100),
+        ParamSpec('start_delay_ms', 500,
+                  'Settling time after the graph is connected before the first sample',
+                  unit='ms', read_only=True, low=0, high=60_000),
+        _safe_state_spec(),
+    ]
+
+
+def build_plant_config(values: Mapping[str, Any]) -> PlantConfig:
+    """Validate the plant node's values; the run part exactly as the runner validates it."""
+    run = replace(DEFAULTS, cylinder=values['cylinder'], mass=float(values['mass_kg']),
+                  seed=int(values['seed']), sensors=bool(values['sensors']),
+                  trajectory=values['trajectory'],
+                  trajectory_params=parse_trajectory_params(values['trajectory_params']))
+    run.validate()
+    build_trajectory(run)
+    return PlantConfig(run=run, lockstep=bool(values['lockstep']),
+                       command_timeout_ms=int(values['command_timeout_ms']),
+                       expected_subscribers=int(values['expected_subscribers']),
+                       start_delay_ms=int(values['start_delay_ms']),
+                       safe_state=values['safe_state'])
+
+
+def build_trajectory(run: RunConfig) -> Trajectory:
+    """The run's trajectory, built as the runner builds it (stroke limits of the cylinder)."""
+    return make_trajectory(run.trajectory, load_cylinder(run.cylinder), **run.trajectory_params)
+
+
+# --------------------------------------------------------------------------------------------
+# trajectory node
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class TrajectoryConfig:
+    """The trajectory the node plays, and what it does at the end."""
+
+    run: RunConfig
+    auto_start: bool
+    exit_on_end: bool
+
+
+def trajectory_specs() -> list[ParamSpec]:
+    """Parameters of the `trajectory` node."""
+    return [
+        _cylinder_spec(),
+        *[replace(s, description=s.description + '; a change applies at the next (re)start')
+          for s in _trajectory_specs(read_only=False)],
+        ParamSpec('auto_start', True, 'Start with the first sample received; false = wait for '
+                  'the ~/restart service'),
+        ParamSpec('exit_on_end', False,
+                  'Exit the node when the trajectory has ended (a launch file can end with it)'),
+    ]
+
+
+def build_trajectory_config(values: Mapping[str, Any]) -> TrajectoryConfig:
+    """Validate the trajectory node's values by building the trajectory."""
+    run = replace(DEFAULTS, cylinder=values['cylinder'], trajectory=values['trajectory'],
+                  trajectory_params=parse_trajectory_params(values['trajectory_params']))
+    run.validate()
+    build_trajectory(run)
+    return TrajectoryConfig(run=run, auto_start=bool(values['auto_start']),
+                            exit_on_end=bool(values['exit_on_end']))
+
+
+# --------------------------------------------------------------------------------------------
+# metrics node
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class MetricsConfig:
+    """How the metrics node reports."""
+
+    settle_band: float
+    report_every: int
+
+
+def metrics_specs() -> list[ParamSpec]:
+    """Parameters of the `metrics` node."""
+    from pneumatic_servo.metrics import SETTLE_BAND
+    return [
+        ParamSpec('settle_band_m', SETTLE_BAND,
+                  'Settling band of the settling time ts (thesis 5.2.3: 1 mm)', unit='m',
+                  low=1e-6, high=0.1),
+        ParamSpec('report_every', 100,
+                  'Publish the running RMSE and SPS every this many samples', low=1,
+                  high=1_000_000),
+    ]
+
+
+def build_metrics_config(values: Mapping[str, Any]) -> MetricsConfig:
+    """The metrics node's values as a config."""
+    return MetricsConfig(settle_band=float(values['settle_band_m']),
+                         report_every=int(values['report_every']))
+
+
+# --------------------------------------------------------------------------------------------
+# params files (ROS 2 format) and the run they describe
+# --------------------------------------------------------------------------------------------
+
+def _flatten(prefix: str, mapping: Mapping[str, Any], out: dict[str, Any]) -> None:
+    for key, value in mapping.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, Mapping):
+            _flatten(name + '.', value, out)
+        else:
+            out[name] = value
+
+
+def _is_wildcard(pattern: str) -> bool:
+    return pattern.strip() in ('/**', '**', '/*', '*')
+
+
+def _node_matches(pattern: str, node: str) -> bool:
+    """True if a params-file key (/**, /*, /node, node, /ns/node) names node `node`."""
+    return _is_wildcard(pattern) or pattern.strip().lstrip('/').split('/')[-1] == node
+
+
+def _entries(path: str | Path, node: str) -> list[tuple[bool, dict[str, Any]]]:
+    """The (is_wildcard, flattened parameters) entries of a params file that match `node`."""
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ParamError(f'{path}: cannot read params file ({_one_line(exc)})') from None
+    if not isinstance(doc, dict):
+        raise ParamError(f'{path}: a params file is a mapping of node names to ros__parameters')
+    out = []
+    for key, entry in doc.items():
+        if not isinstance(entry, dict) or set(entry) != {'ros__parameters'} or \
+                not isinstance(entry['ros__parameters'], dict):
+            raise ParamError(f'{path}: entry {key!r} must hold exactly one mapping '
+                             "'ros__parameters'")
+        if _node_matches(str(key), node):
+            flat: dict[str, Any] = {}
+            _flatten('', entry['ros__parameters'], flat)
+            out.append((_is_wildcard(str(key)), flat))
+    return out
+
+
+def read_params_file(path: str | Path, node: str) -> dict[str, Any]:
+    """Return the parameters a ROS 2 params file gives node `node` (dotted names).
+
+    Entries apply in file order, later ones overriding earlier ones, as rcl does; `/**` and
+    `/*` match every node. Raises ParamError naming the file for a malformed document.
+    """
+    out: dict[str, Any] = {}
+    for _, flat in _entries(path, node):
+        out.update(flat)
+    return out
+
+
+#: The node names of the simulated graph and their parameter specs.
+SIM_NODES: dict[str, Callable[[], list[ParamSpec]]] = {
+    'plant': plant_specs,
+    'trajectory': trajectory_specs,
+    'controller': controller_specs,
+    'metrics': metrics_specs,
+}
+
+
+def check_params_file(path: str | Path, nodes: Iterable[str] = SIM_NODES) -> dict[str, dict]:
+    """Read a params file for each node and check every value against the node's specs.
+
+    Returns node -> {name: value}. A name in a node's own entry that the node does not declare
+    is an error (a typo would otherwise be ignored by ROS); a wildcard entry (/**) may hold
+    names that only some nodes declare, as ROS ignores overrides of undeclared parameters.
+    """
+    result = {}
+    for node in nodes:
+        specs = {s.name: s for s in SIM_NODES[node]()}
+        values = {}
+        for wildcard, flat in _entries(path, node):
+            for name, value in flat.items():
+                if name == 'use_sim_time' or (wildcard and name not in specs):
+                    continue
+                if name not in specs:
+                    raise ParamError(f'{path}: node {node} has no parameter {name!r}; it has '
+                                     f'{", ".join(sorted(specs))}')
+                try:
+                    values[name] = specs[name].check(value)
+                except ParamError as exc:
+                    raise ParamError(f'{path}: node {node}: {exc}') from None
+        result[node] = values
+    return result
+
+
+def run_config_from_params(node_values: Mapping[str, Mapping[str, Any]]) -> RunConfig:
+    """The RunConfig a graph with these node parameters simulates (defaults where unset).
+
+    Each run field is owned by one node: the plant's mass, seed, sensors; the controller's
+    controller, zoh_ms, model mass, estimator; the trajectory node's trajectory; all agree on
+    the cylinder (ParamError if not).
+    """
+    owners = {
+        'plant': ('mass_kg', 'seed', 'sensors'),
+        'controller': ('controller', 'zoh_ms', 'model_mass_kg', 'estimator'),
+        'trajectory': ('trajectory', 'trajectory_params'),
+    }
+    changes: dict[str, Any] = {}
+    for node, names in owners.items():
+        values = node_values.get(node, {})
+        for name in names:
+            if name in values:
+                value = values[name]
+                if name == 'trajectory_params':
+                    value = parse_trajectory_params(value)
+                changes[RUN_FIELDS[name]] = value
+    cylinders = {v['cylinder'] for v in node_values.values() if 'cylinder' in v}
+    if len(cylinders) > 1:
+        raise ParamError(f'the nodes disagree on the cylinder: {", ".join(sorted(cylinders))}')
+    if cylinders:
+        changes['cylinder'] = cylinders.pop()
+    run = replace(DEFAULTS, **changes)
+    run.validate()
+    return run
+

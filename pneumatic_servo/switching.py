@@ -1,0 +1,124 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The controller node's core: run one controller, swap it for another at a sample boundary.
+
+A change of configuration (another controller, other gains, another hold, estimator or model
+mass) is requested at any time, from the parameter callback; it takes effect at the start of the
+next sample, as a whole, and the sample is answered by the new controller. Between a request
+and the boundary, a later request replaces the earlier one (the last accepted configuration
+wins, never a mix).
+
+Bumpless transfer (the swap must not kick the piston):
+
+- Carried over, by letting the new controller observe the last `warmup` samples (and their
+  references) before it answers, as if it had run in the background: the velocity and
+  acceleration estimates. The 50 Hz Butterworth of the filtered estimator has poles of radius
+  0.80 at 1 kHz, so after 100 samples its state is that of a controller that had run all along
+  to 1e-9; without this it would start 'at rest' (v = a = 0) and the first sliding variable
+  would be wrong by c1*v + c2*a, i.e. a wrong mode at speed.
+- Carried over: the valve command. The last command stays applied until the new controller's
+  first one, which answers the boundary sample itself, so no sample goes unanswered.
+- Restarts: the integral of e (SMCI) starts from the window's integral, not the old
+  controller's: the old one belongs to another surface (SMC has none; another e_limit bounds it
+  differently), and starting it afresh avoids carrying a wound-up value into new gains.
+- Restarts: the SMC7/SMCI7 dwell timer and mode memory (they belong to the old mode table);
+  the zero-order hold phase (the new controller computes at the boundary, then every N).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from typing import Callable, Generic, TypeVar
+
+from pneumatic_servo.control.base import Controller
+from pneumatic_servo.signals import Reference, Sample, Truth, ValveCommand
+
+C = TypeVar('C')
+
+
+@dataclass(frozen=True)
+class Switch(Generic[C]):
+    """A swap that happened: at which sample time, from which config to which."""
+
+    t: float
+    old: C
+    new: C
+    warmup_samples: int
+
+
+class ControllerCore(Generic[C]):
+    """One active controller, a pending configuration, and the history for warm-up.
+
+    `build(config)` makes a fresh controller (e.g. `make_controller(...)` wrapped in its hold)
+    and `warmup(config)` says how many past samples it observes before taking over.
+    """
+
+    def __init__(self, config: C, build: Callable[[C], Controller],
+                 warmup: Callable[[C], int], history: int = 10_000):
+        self._build = build
+        self._warmup = warmup
+        self.config = config
+        self.controller = build(config)
+        self.controller.reset()
+        self._pending: tuple[C, Controller] | None = None
+        self._history: deque[tuple[Sample, Reference, Truth | None]] = deque(maxlen=history)
+        self.switches: list[Switch[C]] = []
+
+    @property
+    def pending(self) -> C | None:
+        """The configuration waiting for the next sample boundary, if any."""
+        return None if self._pending is None else self._pending[0]
+
+    def request(self, config: C) -> None:
+        """Take effect at the next sample: build now (so errors surface here), swap then."""
+        self._pending = (config, self._build(config))
+
+    def step(self, sample: Sample, ref: Reference, truth: Truth | None = None) -> ValveCommand:
+        """Answer one sample; a pending configuration takes over first, warmed up."""
+        if self._pending is not None:
+            self._swap(sample.t)
+        controller = self.controller
+        if truth is not None and controller.needs_truth:
+            controller.observe_truth(truth)
+        u = controller.step(sample, ref)
+        self._history.append((sample, ref, truth))
+        return u
+
+    def internals(self) -> dict[str, float]:
+        """The active controller's internals of its last step."""
+        return self.controller.internals()
+
+    def reset(self) -> None:
+        """Start a new run: the active controller forgets everything, the history too."""
+        self.controller.reset()
+        self._history.clear()
+
+    def _swap(self, t: float) -> None:
+        assert self._pending is not None
+        config, controller = self._pending
+        self._pending = None
+        controller.reset()
+        n = min(self._warmup(config), len(self._history))
+        past = list(self._history)[len(self._history) - n:]
+        for sample, ref, truth in past:
+            if controller.needs_truth:
+                if truth is None:
+                    continue
+                controller.observe_truth(truth)
+            controller.observe(sample, ref)
+        self.switches.append(Switch(t, self.config, config, n))
+        self.config = config
+        self.controller = controller

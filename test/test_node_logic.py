@@ -1,0 +1,443 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The node shells' ROS-free logic: parameters, the controller swap, lockstep bookkeeping."""
+
+from dataclasses import replace
+import math
+
+import pytest
+
+from pneumatic_servo import interface as itf
+from pneumatic_servo import node_params as npar
+from pneumatic_servo.bag import MESSAGES
+from pneumatic_servo.control.registry import make_controller
+from pneumatic_servo.lockstep import CommandGate, Offer, PlantLoop, StampMatcher, StartGate
+from pneumatic_servo.model.params import load_cylinder
+from pneumatic_servo.runner import build, RunConfig, simulate
+from pneumatic_servo.signals import ALL_CLOSED, Reference, Sample
+from pneumatic_servo.switching import ControllerCore
+from pneumatic_servo.trajectory_player import (
+    decode_status,
+    encode_status,
+    State,
+    TrajectoryPlayer,
+)
+
+HFC = load_cylinder('hfc')
+MS = 1_000_000  # ns
+
+
+# ------------------------------------------------------------------------------------------
+# parameters
+# ------------------------------------------------------------------------------------------
+
+def controller_params():
+    return npar.ParamSet(npar.controller_specs(), npar.build_controller_config)
+
+
+def test_spec_rejections_name_parameter_value_and_range():
+    zoh = next(s for s in npar.controller_specs() if s.name == 'zoh_ms')
+    with pytest.raises(npar.ParamError, match=r'zoh_ms = 1001 is out of range \[0, 1000\] ms'):
+        zoh.check(1001)
+    with pytest.raises(npar.ParamError, match=r'zoh_ms = 2\.5 must be an integer'):
+        zoh.check(2.5)
+    ctrl = next(s for s in npar.controller_specs() if s.name == 'controller')
+    with pytest.raises(npar.ParamError, match=r"controller = 'pid' is not allowed: one of smc3"):
+        ctrl.check('pid')
+    mass = next(s for s in npar.plant_specs() if s.name == 'mass_kg')
+    with pytest.raises(npar.ParamError, match='mass_kg = nan must be finite'):
+        mass.check(math.nan)
+    with pytest.raises(npar.ParamError, match='must be true or false'):
+        next(s for s in npar.plant_specs() if s.name == 'lockstep').check(1)
+
+
+def test_gain_rejection_comes_from_the_controllers_loader():
+    params = controller_params()
+    p = params.propose({'smc3.omega': -1.0})
+    assert not p.ok
+    assert 'omega = -1.0 rad/s is out of range (0, 10000]' in p.reason
+    p = params.propose({'smc7.beta': 0.0001})   # below eps = 0.5 mm: beta must enclose eps
+    assert not p.ok and 'smc7.beta = 0.0001 m must exceed smc7.eps' in p.reason
+
+
+def test_multi_parameter_change_is_atomic():
+    params = controller_params()
+    before_values, before_config = dict(params.values), params.config
+    # a valid controller change together with an invalid gain: nothing applies
+    p = params.propose({'controller': 'smc7', 'zoh_ms': 5, 'smc7.tau': -0.5})
+    assert not p.ok and 'tau' in p.reason
+    assert params.values == before_values and params.config is before_config
+    with pytest.raises(ValueError, match='refused'):
+        params.commit(p)
+    # the same change without the bad gain applies as a whole
+    p = params.propose({'controller': 'smc7', 'zoh_ms': 5, 'smc7.tau': 0.02})
+    assert p.ok
+    cfg = params.commit(p)
+    assert (cfg.controller, cfg.zoh_ms, cfg.gains['smc7']['tau']) == ('smc7', 5, 0.02)
+    assert params.values['controller'] == 'smc7'
+
+
+def test_beta_and_eps_changed_together_are_checked_together():
+    # raising eps above the current beta is only valid together with a larger beta
+    params = controller_params()
+    assert not params.propose({'smc7.eps': 0.003}).ok
+    assert params.propose({'smc7.eps': 0.003, 'smc7.beta': 0.004}).ok
+
+
+def test_read_only_parameters_refuse_at_runtime_but_not_at_start():
+    params = controller_params()
+    p = params.propose({'cylinder': 'lfc'})
+    assert not p.ok and 'cylinder is read-only at runtime' in p.reason and "'hfc'" in p.reason
+    assert params.propose({'cylinder': 'lfc'}, at_start=True).ok
+    assert params.propose({'cylinder': 'hfc'}).ok  # unchanged value is no change
+
+
+def test_unknown_parameter_is_refused():
+    p = controller_params().propose({'gain': 1.0})
+    assert not p.ok and 'gain is not a parameter' in p.reason
+
+
+def test_trajectory_params_string_is_validated_by_the_trajectory_factory():
+    params = npar.ParamSet(npar.trajectory_specs(), npar.build_trajectory_config)
+    p = params.propose({'trajectory': 'sine', 'trajectory_params': '{amplitude: 0.9}'})
+    assert not p.ok and 'leaves the stroke limits' in p.reason
+    p = params.propose({'trajectory': 'sine', 'trajectory_params': '{amplitude: -1.0}'})
+    assert not p.ok and 'amplitude = -1 is out of range' in p.reason
+    p = params.propose({'trajectory_params': '{amplitude: 0.01}'})   # not a multistep parameter
+    assert not p.ok and 'unknown parameter(s) amplitude' in p.reason
+    assert not params.propose({'trajectory_params': '[1, 2]'}).ok
+    assert not params.propose({'trajectory_params': '{a: [}'}).ok
+    p = params.propose({'trajectory': 'sine', 'trajectory_params': '{frequency_hz: 1.0}'})
+    assert p.ok and p.config.run.trajectory_params == {'frequency_hz': 1.0}
+
+
+def test_trajectory_params_round_trip():
+    text = npar.format_trajectory_params({'targets': [0.3, 0.4], 'hold': 1.0})
+    assert npar.parse_trajectory_params(text) == {'targets': (0.3, 0.4), 'hold': 1.0}
+    assert npar.format_trajectory_params({}) == ''
+
+
+# ------------------------------------------------------------------------------------------
+# params files == the CLI's configuration
+# ------------------------------------------------------------------------------------------
+
+def test_sim_params_file_loads_into_the_cli_defaults():
+    from pneumatic_servo.cli import _config, parser
+    path = npar.config_path('sim_params')
+    values = npar.check_params_file(path)
+    run = npar.run_config_from_params(values)
+    args = parser().parse_args(['simulate', '--controller', run.controller, '--bag', 'unused'])
+    assert run == _config(args, 'smc3') == RunConfig()
+    # every node accepts its section at start
+    for node, specs in npar.SIM_NODES.items():
+        assert npar.ParamSet(specs(), _BUILDERS[node], values[node]).config is not None
+
+
+_BUILDERS = {'plant': npar.build_plant_config, 'trajectory': npar.build_trajectory_config,
+             'controller': npar.build_controller_config,
+             'metrics': npar.build_metrics_config}
+
+
+def test_a_gain_in_a_params_file_reaches_the_controller(tmp_path):
+    f = tmp_path / 'p.yaml'
+    f.write_text('controller:\n  ros__parameters: {controller: smc7, smc7: {beta: 0.003}}\n')
+    values = npar.check_params_file(f, ['controller'])
+    cfg = npar.ParamSet(npar.controller_specs(), npar.build_controller_config,
+                        values['controller']).config
+    assert cfg.overrides()['beta'] == 0.003
+    # the others stay at the gain file's values, as the runner's controllers have them
+    for spec in npar.gain_specs():
+        name, gain = spec.name.split('.')
+        if (name, gain) != ('smc7', 'beta'):
+            assert cfg.gains[name][gain] == spec.default
+
+
+def test_params_file_precedence_and_errors(tmp_path):
+    f = tmp_path / 'p.yaml'
+    f.write_text('/**:\n  ros__parameters: {cylinder: lfc, zoh_ms: 5}\n'
+                 'controller:\n  ros__parameters: {zoh_ms: 10, smc3: {omega: 30.0}}\n'
+                 '/ns/plant:\n  ros__parameters: {mass_kg: 3.24}\n')
+    assert npar.read_params_file(f, 'controller') == {'cylinder': 'lfc', 'zoh_ms': 10,
+                                                      'smc3.omega': 30.0}
+    assert npar.read_params_file(f, 'plant') == {'cylinder': 'lfc', 'zoh_ms': 5, 'mass_kg': 3.24}
+    # zoh_ms in the wildcard entry is the controller's: the plant ignores it, as ROS does
+    assert npar.check_params_file(f, ['plant'])['plant'] == {'cylinder': 'lfc', 'mass_kg': 3.24}
+    f.write_text('plant:\n  ros__parameters: {mass: 3.24}\n')
+    with pytest.raises(npar.ParamError, match="node plant has no parameter 'mass'"):
+        npar.check_params_file(f, ['plant'])
+    f.write_text('plant:\n  ros__parameters: {mass_kg: -3.0}\n')
+    with pytest.raises(npar.ParamError, match=r'node plant: mass_kg = -3.0 is out of range'):
+        npar.check_params_file(f, ['plant'])
+    f.write_text('controller: {zoh_ms: 5}\n')
+    with pytest.raises(npar.ParamError, match='ros__parameters'):
+        npar.read_params_file(f, 'controller')
+
+
+def test_nodes_disagreeing_on_the_cylinder_are_refused():
+    with pytest.raises(npar.ParamError, match='disagree on the cylinder'):
+        npar.run_config_from_params({'plant': {'cylinder': 'hfc'},
+                                     'controller': {'cylinder': 'lfc'}})
+
+
+# ------------------------------------------------------------------------------------------
+# the controller swap
+# ------------------------------------------------------------------------------------------
+
+def _make(cfg):
+    name, hold = cfg
+    return make_controller(name, HFC, hold_ms=hold)
+
+
+def _moving_samples(n):
+    """An open-loop record: the piston moves at 0.1 m/s (so estimates are non-zero)."""
+    return [Sample(k * 1e-3, 0.3 + 0.1 * k * 1e-3, 4e5, 3e5, 6e5) for k in range(n)]
+
+
+def test_swap_happens_at_the_next_sample_and_is_warmed_up():
+    samples = _moving_samples(400)
+    ref = Reference(0.0, 0.35)
+    core = ControllerCore(('smc3', 0), _make, warmup=lambda cfg: 100)
+    for s in samples[:200]:
+        core.step(s, ref)
+    core.request(('smc7', 0))
+    assert core.pending == ('smc7', 0) and core.controller.name == 'smc3'
+    core.step(samples[200], ref)
+    assert core.controller.name == 'smc7' and core.pending is None
+    assert core.switches[-1].t == samples[200].t and core.switches[-1].warmup_samples == 100
+    # the estimator carried over: the same estimate as an smc7 that ran all along
+    ref_ctrl = make_controller('smc7', HFC)
+    for s in samples[:201]:
+        ref_ctrl.step(s, ref)
+    got, want = core.internals(), ref_ctrl.internals()
+    assert got['v_est'] == pytest.approx(0.1, rel=1e-6)
+    assert got['v_est'] == pytest.approx(want['v_est'], rel=1e-9)
+    assert got['a_est'] == pytest.approx(want['a_est'], abs=1e-6)
+    assert got['s'] == pytest.approx(want['s'], rel=1e-9)
+
+
+def test_swap_without_warmup_starts_at_rest():
+    samples = _moving_samples(300)
+    ref = Reference(0.0, 0.35)
+    core = ControllerCore(('smc3', 0), _make, warmup=lambda cfg: 0)
+    for s in samples[:200]:
+        core.step(s, ref)
+    core.request(('smc7', 0))
+    core.step(samples[200], ref)
+    assert core.internals()['v_est'] == 0.0   # the first sample of a fresh estimator
+
+
+def test_last_request_before_the_boundary_wins_and_hold_phase_restarts():
+    samples = _moving_samples(50)
+    ref = Reference(0.0, 0.35)
+    core = ControllerCore(('smc3', 5), _make, warmup=lambda cfg: 10)
+    for s in samples[:12]:
+        core.step(s, ref)
+    core.request(('smc7', 0))
+    core.request(('smci3', 10))
+    core.step(samples[12], ref)
+    assert core.controller.name == 'smci3'
+    assert [sw.new for sw in core.switches] == [('smci3', 10)]
+    held = [core.internals()['held']]
+    for s in samples[13:23]:
+        core.step(s, ref)
+        held.append(core.internals()['held'])
+    # computes at the boundary, holds 9 samples, computes again 10 samples later
+    assert held == [0.0] + [1.0] * 9 + [0.0]
+
+
+def test_a_request_that_cannot_be_built_raises_and_leaves_nothing_pending():
+    core = ControllerCore(('smc3', 0), _make, warmup=lambda cfg: 10)
+    with pytest.raises(ValueError):
+        core.request(('smc3', -5))
+    assert core.pending is None
+
+
+# ------------------------------------------------------------------------------------------
+# lockstep bookkeeping
+# ------------------------------------------------------------------------------------------
+
+def test_gate_accepts_the_answer_and_classifies_the_rest():
+    gate = CommandGate(timeout=0.1)
+    gate.expect(5 * MS, now=10.0)
+    assert gate.offer(4 * MS, (1, 0, 0, 0)) is Offer.STALE
+    assert gate.offer(6 * MS, (1, 0, 0, 0)) is Offer.UNEXPECTED
+    assert not gate.ready
+    assert gate.offer(5 * MS, (1, 0, 0, 1)) is Offer.ACCEPTED
+    assert gate.offer(5 * MS, (0, 1, 0, 0)) is Offer.DUPLICATE
+    r = gate.release()
+    assert (r.stamp_ns, r.command, r.missed) == (5 * MS, (True, False, False, True), False)
+    assert (gate.received, gate.stale, gate.unexpected, gate.duplicate) == (1, 1, 1, 1)
+    assert gate.offer(5 * MS, (0, 0, 0, 0)) is Offer.STALE  # after its release: too late
+
+
+def test_gate_deadline_and_missed_commands_hold_the_last_one():
+    gate = CommandGate(timeout=0.05)
+    gate.expect(0, now=1.0)
+    gate.offer(0, (0, 1, 1, 0))
+    gate.release()
+    gate.expect(MS, now=2.0)
+    assert gate.deadline == pytest.approx(2.05)
+    assert not gate.expired(2.049)
+    assert gate.expired(2.05)
+    r = gate.release()
+    assert r.missed and r.command == (False, True, True, False)
+    gate.expect(2 * MS, now=3.0, timeout=0.001)   # real time: the next tick
+    assert gate.expired(3.001)
+    gate.release()
+    assert (gate.missed, gate.consecutive_missed) == (2, 2)
+    gate.expect(3 * MS, now=4.0)
+    gate.offer(3 * MS, ALL_CLOSED)
+    assert not gate.expired(100.0)   # answered: never expires
+    gate.release()
+    assert gate.consecutive_missed == 0
+
+
+def test_gate_protocol_errors():
+    gate = CommandGate(timeout=1.0)
+    with pytest.raises(RuntimeError, match='without a sample'):
+        gate.release()
+    gate.expect(10, now=0.0)
+    with pytest.raises(RuntimeError, match='still waiting'):
+        gate.expect(11, now=0.0)
+    gate.release()
+    with pytest.raises(ValueError, match='must increase'):
+        gate.expect(10, now=0.0)
+    with pytest.raises(ValueError, match='timeout'):
+        CommandGate(timeout=0.0)
+
+
+def test_gate_force_holds_the_safe_state():
+    gate = CommandGate(timeout=1.0)
+    gate.expect(0, now=0.0)
+    gate.offer(0, (1, 0, 0, 1))
+    gate.force((False, True, False, True))
+    r = gate.release()
+    assert r.missed and r.command == (False, True, False, True)
+
+
+def test_start_gate_waits_for_the_graph_then_the_delay():
+    gate = StartGate(subscribers=3, delay=0.5)
+    assert not gate.update(2, 1, now=0.0)
+    assert not gate.update(3, 0, now=0.1)
+    assert not gate.update(3, 1, now=0.2)
+    assert not gate.update(2, 1, now=0.6)     # dropped: the delay restarts
+    assert not gate.update(3, 1, now=0.7)
+    assert not gate.update(3, 1, now=1.19)
+    assert gate.update(3, 1, now=1.2)
+    assert gate.update(0, 0, now=1.3)         # once open, stays open
+
+
+def test_stamp_matcher_pairs_by_stamp_and_drops_what_can_no_longer_pair():
+    m = StampMatcher(('sample', 'ref'), capacity=3)
+    assert m.put('sample', 1, 's1') is None
+    assert m.put('sample', 2, 's2') is None
+    assert m.put('ref', 2, 'r2') == ('s2', 'r2')
+    assert m.dropped == 1            # stamp 1 can no longer pair
+    assert m.put('ref', 1, 'r1') is None and m.late == 1
+    for k in (3, 4, 5, 6):
+        m.put('sample', k, k)
+    assert m.dropped == 2            # capacity 3: the oldest went
+    assert m.put('ref', 3, 'r3') is None
+    assert m.put('ref', 6, 'r6') == (6, 'r6')
+
+
+# ------------------------------------------------------------------------------------------
+# trajectory player
+# ------------------------------------------------------------------------------------------
+
+def test_player_plays_the_runners_arrays_then_holds_at_rest():
+    traj = npar.build_trajectory(replace(RunConfig(), trajectory='sine'))
+    t, y, v, a = traj.sample_arrays(HFC.dt)
+    player = TrajectoryPlayer(traj, HFC.dt)
+    start = 7 * MS
+    refs = []
+    for k in range(len(t)):
+        ref, changed = player.answer(start + k * MS, 0.007 + k * 1e-3)
+        assert changed == (k == 0)
+        refs.append(ref)
+    assert [r.y for r in refs] == list(y) and [r.v for r in refs] == list(v)
+    assert player.state is State.RUNNING
+    ref, changed = player.answer(start + len(t) * MS, 99.0)
+    assert changed and player.state is State.ENDED
+    assert (ref.t, ref.y, ref.v, ref.a) == (99.0, y[-1], 0.0, 0.0)
+
+
+def test_player_waits_for_a_start_and_restarts_with_a_new_trajectory():
+    ms = npar.build_trajectory(RunConfig())
+    player = TrajectoryPlayer(ms, HFC.dt, auto_start=False)
+    assert player.answer(0, 0.0) == (None, False)
+    sq = npar.build_trajectory(replace(RunConfig(), trajectory='square'))
+    player.restart(sq)
+    ref, changed = player.answer(MS, 0.001)
+    assert changed and player.trajectory is sq and player.start_ns == MS
+    status = player.status()
+    assert status.steps[0][0] == pytest.approx(0.001 + sq.steps[0][0])
+    back = decode_status(encode_status(MESSAGES, 0.001, status))
+    assert back == status
+
+
+# ------------------------------------------------------------------------------------------
+# the whole protocol, through the messages, equals the headless runner
+# ------------------------------------------------------------------------------------------
+
+def _graph_protocol_run(config: RunConfig, controller_config):
+    """Plant loop, trajectory player and controller core wired by encoded messages."""
+    m = MESSAGES
+    cylinder, plant, trajectory, _ = build(config)
+    loop = PlantLoop(plant, trajectory.initial_position, CommandGate(timeout=1.0),
+                     n_samples=len(trajectory.sample_arrays(cylinder.dt)[0]))
+    player = TrajectoryPlayer(trajectory, cylinder.dt)
+    core = ControllerCore(
+        controller_config,
+        lambda c: make_controller(c.controller, cylinder, hold_ms=c.zoh_ms,
+                                  model_mass=c.model_mass, estimator=c.estimator,
+                                  overrides=c.overrides()),
+        warmup=lambda c: c.warmup_ms)
+    matcher = StampMatcher(('sample', 'reference'))
+    samples, refs, cmds = [], [], []
+    sample = loop.start(now=0.0)
+    while sample is not None:
+        s_msg = itf.encode_sample(m, sample)
+        ns = itf.to_nanoseconds(sample.t)
+        # trajectory node
+        decoded = itf.decode_sample(s_msg)
+        ref, _ = player.answer(ns, decoded.t)
+        r_msg = itf.encode_reference(m, ref)
+        # controller node (the reference may arrive before the sample)
+        assert matcher.put('reference', ns, itf.decode_reference(r_msg)) is None
+        s_in, r_in = matcher.put('sample', ns, itf.decode_sample(s_msg))
+        u = core.step(s_in, r_in)
+        stamp, u_in = itf.decode_command(itf.encode_command(m, s_in.t, u))
+        assert loop.gate.offer(itf.to_nanoseconds(stamp), u_in) is Offer.ACCEPTED
+        samples.append(decoded)
+        refs.append(itf.decode_reference(r_msg))
+        cmds.append(u_in)
+        _, sample = loop.advance(now=0.0)
+    return samples, refs, cmds
+
+
+@pytest.mark.parametrize('controller', ['smc3', 'smci7'])
+def test_graph_protocol_equals_the_headless_runner(controller):
+    config = replace(RunConfig(), controller=controller, zoh_ms=5, seed=3)
+    params = controller_params()
+    ccfg = params.commit(params.propose({'controller': controller, 'zoh_ms': 5}))
+    samples, refs, cmds = _graph_protocol_run(config, ccfg)
+    run = simulate(config).run
+    assert len(samples) == len(run.samples) == 4000
+    # the runner's samples, seen through a message (stamps on the ns grid)
+    want = [itf.decode_sample(itf.encode_sample(MESSAGES, s)) for s in run.samples]
+    assert samples == want
+    assert cmds == run.commands
+    assert [(r.y, r.v, r.a) for r in refs] == [(r.y, r.v, r.a) for r in run.references]
