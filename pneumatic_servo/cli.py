@@ -97,7 +97,8 @@ def _config(args: argparse.Namespace, controller: str) -> RunConfig:
     cfg = RunConfig(cylinder=args.cylinder, controller=controller, zoh_ms=args.zoh_ms,
                     mass=args.mass_kg, model_mass=args.model_mass_kg,
                     trajectory=getattr(args, 'trajectory', 'multistep'), seed=args.seed,
-                    estimator=args.estimator, sensors=not args.no_sensors)
+                    estimator=args.estimator, sensors=not args.no_sensors,
+                    gains=dict(args.gain))
     try:
         cfg.validate()
     except ValueError as exc:
@@ -189,6 +190,17 @@ def _non_negative_int(text: str) -> int:
     return value
 
 
+def _gain(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition('=')
+    try:
+        number = float(value)
+    except ValueError:
+        number = None
+    if not sep or not name or number is None:
+        raise argparse.ArgumentTypeError(f'{text!r} is not NAME=VALUE with a number in SI units')
+    return name, number
+
+
 def _add_setting(p: argparse.ArgumentParser) -> None:
     p.add_argument('--cylinder', default='hfc', choices=CYLINDERS,
                    help='cylinder preset (default: hfc)')
@@ -205,6 +217,8 @@ def _add_setting(p: argparse.ArgumentParser) -> None:
                         "(the plant's true state, for diagnosis)")
     p.add_argument('--no-sensors', action='store_true',
                    help='ideal sensors: no quantization, noise or filter')
+    p.add_argument('--gain', type=_gain, action='append', default=[], metavar='NAME=VALUE',
+                   help='override a controller gain in SI units, e.g. eps=0.001 (repeatable)')
 
 
 def parser() -> argparse.ArgumentParser:

@@ -56,6 +56,8 @@ class RunConfig:
     seed: int = 0
     estimator: str = 'filtered'
     sensors: bool = True
+    #: Controller gain overrides in SI units (e.g. {'eps': 1e-3}), validated by the controller.
+    gains: dict[str, float] = field(default_factory=dict)
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field, its value and the allowed values."""
@@ -96,20 +98,26 @@ class RunResult:
     wall_time: float
 
 
-def build(config: RunConfig) -> tuple[CylinderParams, Plant, Trajectory, Any]:
-    """Construct the plant, trajectory and controller of a validated configuration."""
+def build(config: RunConfig, cylinder: CylinderParams | None = None,
+          ) -> tuple[CylinderParams, Plant, Trajectory, Any]:
+    """Construct the plant, trajectory and controller of a validated configuration.
+
+    `cylinder` replaces the preset's parameters (a study of an unpublished value, say); the
+    plant and a model-based controller's nominal model then both use it.
+    """
     config.validate()
-    cylinder = load_cylinder(config.cylinder)
+    cylinder = load_cylinder(config.cylinder) if cylinder is None else cylinder
     plant = Plant(cylinder, mass=config.mass, seed=config.seed, sensors=config.sensors)
     trajectory = make_trajectory(config.trajectory, cylinder, **config.trajectory_params)
     controller = make_controller(config.controller, cylinder, hold_ms=config.zoh_ms,
-                                 model_mass=config.model_mass, estimator=config.estimator)
+                                 model_mass=config.model_mass, estimator=config.estimator,
+                                 overrides=dict(config.gains) or None)
     return cylinder, plant, trajectory, controller
 
 
-def simulate(config: RunConfig) -> RunResult:
-    """Run one closed-loop simulation over the trajectory's duration."""
-    cylinder, plant, trajectory, controller = build(config)
+def simulate(config: RunConfig, cylinder: CylinderParams | None = None) -> RunResult:
+    """Run one closed-loop simulation over the trajectory's duration (see `build`)."""
+    cylinder, plant, trajectory, controller = build(config, cylinder)
     _, y_ref, v_ref, a_ref = trajectory.sample_arrays(cylinder.dt)
     run = Run(controller=controller.name, metadata=config.describe())
     samples, commands, refs = run.samples, run.commands, run.references

@@ -93,6 +93,9 @@ def _fails(argv, capsys, *words):
     (['simulate', '--controller', 'smc3', '--zoh-ms', '-5'], ['zoh-ms', '-5']),
     (['simulate', '--controller', 'smc3', '--mass-kg', '-1'], ['mass', '-1']),
     (['compare', '--controllers', 'smc3,foo'], ['controller', 'foo']),
+    (['simulate', '--controller', 'smc3', '--gain', 'eps=-1'], ['eps', '-1', 'range']),
+    (['simulate', '--controller', 'smc3', '--gain', 'beta=0.003'], ['beta', 'smc3']),
+    (['simulate', '--controller', 'smc3', '--gain', 'eps'], ['--gain', 'NAME=VALUE']),
 ])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, argv, words):
     bag = tmp_path / 'never'
@@ -115,3 +118,10 @@ def test_evaluate_names_missing_corrupt_and_foreign_bags(tmp_path, capsys):
     (tmp_path / 'junk').mkdir()
     (tmp_path / 'junk' / 'metadata.yaml').write_text('rosbag2_bagfile_information: 3')
     _fails(['evaluate', str(tmp_path / 'junk')], capsys, 'junk')
+
+
+def test_a_gain_override_changes_the_controller_and_is_recorded(tmp_path):
+    wide = simulate(RunConfig(controller='smc3', gains={'eps': 0.02}))
+    # A 20 mm deadband leaves the piston short of the first 200 mm step by about that much.
+    assert 0.005 < abs(wide.metrics.steps[0].sse) <= 0.03
+    assert wide.run.metadata['gains'] == "{'eps': 0.02}"
