@@ -52,27 +52,27 @@ def _fmt(value: float | None, scale: float = 1.0, digits: int = 2) -> str:
 
 def _cells(m: RunMetrics, n_steps: int, field: str, scale: float) -> str:
     vals = [getattr(s, field) for s in m.steps] + [None] * (n_steps - len(m.steps))
-    return ' '.join(f'{_fmt(v, scale):>5}' for v in vals)
+    return ' '.join(f'{_fmt(v, scale):>4}' if v is None else f'{v * scale:4.2f}'
+                    for v in vals)
 
 
 def format_table(rows: Sequence[tuple[str, RunMetrics]]) -> str:
     """A table like the thesis's: RMSE, SPS, SSE, ts, OS (averages), then the per-step values."""
-    n_steps = max((len(m.steps) for _, m in rows), default=0)
+    n = max((len(m.steps) for _, m in rows), default=0)
     width = max([len('run')] + [len(label) for label, _ in rows])
-    head = (f'{"run":<{width}}  {"RMSE":>7}  {"SPS":>6}  {"SSE":>6}  {"ts":>5}  {"OS":>6}')
-    unit = (f'{"":<{width}}  {"[mm]":>7}  {"[1/s]":>6}  {"[mm]":>6}  {"[s]":>5}  {"[mm]":>6}')
-    if n_steps:
-        idx = ' '.join(f'{i + 1:>5}' for i in range(n_steps))
-        head += f'  | SSE_i [mm] {idx} | ts_i [s] {idx} | OS_i [mm] {idx}'
-        pad = ' ' * len(idx)
-        unit += f'  | {"":10} {pad} | {"":8} {pad} | {"":9} {pad}'
-    lines = [head, unit.rstrip()]
+    group = 5 * n - 1
+    head = f'{"run":<{width}}  {"RMSE":>6} {"SPS":>5} {"SSE":>5} {"ts":>5} {"OS":>5}'
+    unit = f'{"":<{width}}  {"[mm]":>6} {"[1/s]":>5} {"[mm]":>5} {"[s]":>5} {"[mm]":>5}'
+    if n:
+        head += (f' | {f"SSE_1..{n} [mm]":<{group}} | {f"ts_1..{n} [s]":<{group}}'
+                 f' | OS_1..{n} [mm]')
+    lines = [head, unit]
     for label, m in rows:
-        line = (f'{label:<{width}}  {_fmt(m.rmse, 1e3):>7}  {_fmt(m.sps, 1, 1):>6}  '
-                f'{_fmt(m.sse, 1e3):>6}  {_fmt(m.ts):>5}  {_fmt(m.os, 1e3):>6}')
-        if n_steps:
-            line += (f'  | {"":10} {_cells(m, n_steps, "sse", 1e3)} | {"":8} '
-                     f'{_cells(m, n_steps, "ts", 1.0)} | {"":9} {_cells(m, n_steps, "os", 1e3)}')
+        line = (f'{label:<{width}}  {_fmt(m.rmse, 1e3):>6} {_fmt(m.sps, 1, 1):>5} '
+                f'{_fmt(m.sse, 1e3):>5} {_fmt(m.ts):>5} {_fmt(m.os, 1e3):>5}')
+        if n:
+            line += (f' | {_cells(m, n, "sse", 1e3)} | {_cells(m, n, "ts", 1.0)}'
+                     f' | {_cells(m, n, "os", 1e3)}')
         lines.append(line)
     return '\n'.join(lines)
 
