@@ -253,3 +253,18 @@ def encode_metrics(m: MessageSet, t: float, values: Mapping[str, float | None],
         values=[m.KeyValue(key=k, value='nan' if v is None else repr(float(v)))
                 for k, v in values.items()])
     return m.DiagnosticArray(header=_header(m, t), status=[status])
+
+
+# -- hardware diagnostics (DAQ helper; a separate block on purpose) ----------------------------
+
+def encode_diagnostics(m: MessageSet, t: float, statuses: Sequence[Mapping[str, Any]]) -> Any:
+    """Build a /diagnostics DiagnosticArray from plain status fields.
+
+    Each status is {'level': 0 OK | 1 WARN | 2 ERROR, 'name', 'message', 'hardware_id',
+    'values': [(key, value as str), ...]}, as `hardware.loop.hardware_status_to_fields` returns.
+    """
+    return m.DiagnosticArray(header=_header(m, t), status=[
+        m.DiagnosticStatus(level=bytes([int(s['level'])]), name=s['name'], message=s['message'],
+                           hardware_id=s['hardware_id'],
+                           values=[m.KeyValue(key=k, value=v) for k, v in s['values']])
+        for s in statuses])

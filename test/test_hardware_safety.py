@@ -335,3 +335,26 @@ def test_status_fields_are_plain_diagnostic_data() -> None:
     assert all(isinstance(v, str) for v in values.values())
     assert values['fault'] == 'supply_low' and values['outputs'] == '0000'
     assert float(values['supply_pa']) == pytest.approx(2.0e5, rel=1e-9)
+
+
+def test_encode_diagnostics_builds_one_status_per_report() -> None:
+    import types
+
+    from pneumatic_servo.interface import encode_diagnostics, MessageSet
+
+    def cls(**kwargs):
+        return types.SimpleNamespace(**kwargs)
+
+    m = MessageSet(Time=cls, Header=cls, DynamicJointState=cls, InterfaceValue=cls,
+                   DiagnosticArray=cls, DiagnosticStatus=cls, KeyValue=cls, Clock=cls,
+                   float_array=list)
+    rig = Rig()
+    _warm(rig)
+    rig.backend.inject_volts('chamber_a', 0.0)
+    rig.cycle(FILL_BOTH)
+    msg = encode_diagnostics(m, 2.5, [hardware_status_to_fields(rig.loop.status())])
+    assert msg.header.stamp.sec == 2 and msg.header.stamp.nanosec == 500_000_000
+    (status,) = msg.status
+    assert status.level == b'\x02' and status.hardware_id == 'sim:hfc'
+    assert status.message.startswith('sensor_range: chamber_a sensor reads 0 V')
+    assert {kv.key: kv.value for kv in status.values}['chamber_a_volts'] == '0.0'
