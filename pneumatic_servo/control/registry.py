@@ -107,6 +107,7 @@ def make_controller(name: str, cylinder: Any, *, hold_ms: int = 0, model_mass: f
             or not (math.isfinite(model_mass) and model_mass > 0.0):
         raise ValueError(f'model_mass = {model_mass!r} kg must be a finite number > 0')
     steps = hold_steps(hold_ms, cylinder.dt)
+    extra = {'hold_steps': steps} if getattr(builder, 'needs_hold', False) else {}
     controller = builder(cylinder, model_mass=float(model_mass), estimator=estimator,
-                         overrides=dict(overrides) if overrides else None)
+                         overrides=dict(overrides) if overrides else None, **extra)
     return ZeroOrderHold(controller, steps)

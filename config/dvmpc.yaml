@@ -1,0 +1,56 @@
+# DVMPC (thesis 4.4): published weights per (cylinder, ZOH) and the choices the thesis left open.
+# Every number is {value, unit, source}; SI units. Loaded and validated by
+# pneumatic_servo.control.dvmpc.load_settings; a missing (cylinder, hold) pair is an error.
+common:
+  d: {value: 1.0e-3, unit: s^2, source: 'assumption (gap in notes.md): V = e^2 + d*e_dot^2 weighs a velocity error like the position error it makes in sqrt(d) = 32 ms, about half the 75 ms HFC horizon; so the ellipse V < V_threshold is 0.5 mm by 16 mm/s'}
+  v_threshold: {value: 2.5e-7, unit: m^2, source: 'assumption (gap in notes.md): (0.5 mm)^2, the SMC3/SMC7 deadband eps = 0.5 mm; inside it (4.4.7) only asks V to stay small, so the piston may rest within 0.5 mm without being forced to move'}
+  pressure_switch: {value: 2.0e-3, unit: m, source: 'notes.md: w_ps replaces w_p when |e| < 2 mm; |e| is the measured error of the current sample (one weight per solve, like the thesis cost)'}
+  velocity_window: {value: 0.005, unit: s, source: 'assumption: thesis 4.4.2 step 3 backward difference (y_k - y_{k-n})/(n*Ts) over 5 samples: the 0.01 mm encoder gives 2 mm/s steps (10 mm/s over 1 sample) for 2.5 ms lag, less than the 5 ms of the SMC low-pass'}
+  beam_width: {value: 64, unit: '1', source: 'assumption: nodes kept per level of the default solver; within 1 % of exhaustive on the benchmark states (benchmarks/dvmpc.py)'}
+  node_budget: {value: 20000, unit: '1', source: 'assumption: children evaluated per solve at most; 64*8*20 = 10240 covers N_p = 20 unpruned-width levels, so it binds only on oversized problems'}
+  time_budget: {value: 0.0, unit: s, source: 'assumption: 0 = off, in simulation, so that runs are deterministic; set it (e.g. 0.8 of the control period) on a rig'}
+  nomad_max_bb_eval: {value: 200, unit: '1', source: 'assumption: NOMAD blackbox evaluations per solve for the baseline solver'}
+  substeps: {value: 1, unit: '1', source: 'thesis 4.4.2: one Verlet/Euler step per prediction step; benchmarks/dvmpc.py reports the prediction error against 1 ms internal steps'}
+  valve_delays: true
+  solver: beam
+# Published weights (thesis ch. 5 via notes.md), per cylinder and ZOH in ms. hold 1 is ours.
+weights:
+  hfc:
+    '5':
+      n_p: {value: 15, unit: '1', source: 'notes.md published DVMPC table, HFC ZOH 5 ms'}
+      w_v: {value: 2.0e-6, unit: s^3/m, source: 'notes.md published DVMPC table, HFC ZOH 5 ms'}
+      w_du: {value: 5.63e-5, unit: s m, source: 'notes.md published DVMPC table, HFC ZOH 5 ms'}
+      w_p: {value: 3.0e-17, unit: s^5 m^3 kg^-2, source: 'notes.md published DVMPC table, HFC ZOH 5 ms'}
+      w_ps: {value: 1.5e-16, unit: s^5 m^3 kg^-2, source: 'notes.md published DVMPC table, HFC ZOH 5 ms'}
+    '10':
+      n_p: {value: 10, unit: '1', source: 'notes.md published DVMPC table, HFC ZOH 10 ms'}
+      w_v: {value: 2.0e-7, unit: s^3/m, source: 'notes.md published DVMPC table, HFC ZOH 10 ms'}
+      w_du: {value: 5.43e-5, unit: s m, source: 'notes.md published DVMPC table, HFC ZOH 10 ms'}
+      w_p: {value: 3.0e-18, unit: s^5 m^3 kg^-2, source: 'notes.md published DVMPC table, HFC ZOH 10 ms'}
+      w_ps: {value: 1.5e-17, unit: s^5 m^3 kg^-2, source: 'notes.md published DVMPC table, HFC ZOH 10 ms'}
+    '1':
+      n_p: {value: 15, unit: '1', source: 'assumption (not published): 1 kHz DVMPC; 15 ms horizon in 7 decision blocks'}
+      w_v: {value: 2.0e-6, unit: s^3/m, source: 'assumption: HFC ZOH 5 ms value; per-step sums scale as 1/Ts, so w_v, w_p keep their balance with the ITAE'}
+      w_du: {value: 2.815e-4, unit: s m, source: 'assumption: HFC ZOH 5 ms value x 5: the switch count does not scale with 1/Ts like the other sums'}
+      w_p: {value: 3.0e-17, unit: s^5 m^3 kg^-2, source: 'assumption: HFC ZOH 5 ms value'}
+      w_ps: {value: 1.5e-16, unit: s^5 m^3 kg^-2, source: 'assumption: HFC ZOH 5 ms value'}
+      blocks: [1, 1, 1, 2, 2, 4, 4]
+  lfc:
+    '5':
+      n_p: {value: 20, unit: '1', source: 'notes.md published DVMPC table, LFC ZOH 5 ms'}
+      w_v: {value: 2.0e-9, unit: s^3/m, source: 'notes.md published DVMPC table, LFC ZOH 5 ms'}
+      w_du: {value: 1.4e-5, unit: s m, source: 'notes.md published DVMPC table, LFC ZOH 5 ms'}
+      w_p: {value: 3.0e-17, unit: s^5 m^3 kg^-2, source: 'notes.md published DVMPC table, LFC ZOH 5 ms'}
+      w_ps: {value: 1.5e-16, unit: s^5 m^3 kg^-2, source: 'notes.md published DVMPC table, LFC ZOH 5 ms'}
+    '10':
+      n_p: {value: 10, unit: '1', source: 'notes.md published DVMPC table, LFC ZOH 10 ms'}
+      w_v: {value: 2.0e-8, unit: s^3/m, source: 'notes.md published DVMPC table, LFC ZOH 10 ms'}
+      w_du: {value: 9.0e-6, unit: s m, source: 'notes.md published DVMPC table, LFC ZOH 10 ms'}
+      w_p: {value: 9.0e-18, unit: s^5 m^3 kg^-2, source: 'notes.md published DVMPC table, LFC ZOH 10 ms'}
+      w_ps: {value: 9.0e-17, unit: s^5 m^3 kg^-2, source: 'notes.md published DVMPC table, LFC ZOH 10 ms'}
+    '20':
+      n_p: {value: 6, unit: '1', source: 'notes.md published DVMPC table, LFC ZOH 20 ms'}
+      w_v: {value: 2.0e-8, unit: s^3/m, source: 'notes.md published DVMPC table, LFC ZOH 20 ms'}
+      w_du: {value: 3.0e-6, unit: s m, source: 'notes.md published DVMPC table, LFC ZOH 20 ms'}
+      w_p: {value: 0.0, unit: s^5 m^3 kg^-2, source: 'notes.md published DVMPC table, LFC ZOH 20 ms'}
+      w_ps: {value: 1.5e-17, unit: s^5 m^3 kg^-2, source: 'notes.md published DVMPC table, LFC ZOH 20 ms'}

@@ -1,0 +1,299 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Discrete-valued model predictive control, DVMPC (thesis 4.4), as a `Controller`.
+
+At every control instant (the first sample of each hold period) it builds the problem of
+`dvmpc_solvers` from the measured sample and solves it: modes M1-M8, cost (4.4.1)-(4.4.2),
+constraint (4.4.7), prediction with the controller's own nominal model (`prediction`).
+Choices where the thesis is silent (each a parameter in config/dvmpc.yaml):
+
+- velocity of the initial state: backward difference of the encoder over `velocity_window`
+  (thesis step 3); the initial acceleration is the model's at the measured pressures;
+- the reference over the horizon: the current reference extrapolated with its own velocity and
+  acceleration (the controller interface gives no preview; on the multistep both are zero);
+- valve delay states in the prediction (default on): the controller replays its own commands
+  through the valve model (3.6.7) to know each valve's switching state, so that a valve it
+  opens is predicted to flow only once fully open (4 ms), as the plant's does;
+- the warm start is the previous plan shifted by one step (its last mode repeated).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+import math
+import time
+from typing import Any, Mapping
+
+from pneumatic_servo.control.base import Controller
+from pneumatic_servo.control.dvmpc_solvers import (
+    BeamSolver,
+    ExhaustiveSolver,
+    NomadSolver,
+    Problem,
+    Solver,
+)
+from pneumatic_servo.control.modes import DVMPC_ALLOWED, mode_of
+from pneumatic_servo.control.prediction import NominalModel, ValveTables
+from pneumatic_servo.errors import ConfigError
+from pneumatic_servo.model.params import (
+    check_keys,
+    CylinderParams,
+    load_yaml,
+    read_bool,
+    read_choice,
+    read_int,
+    read_quantity,
+)
+from pneumatic_servo.resources import config_path
+from pneumatic_servo.signals import Reference, Sample, ValveCommand
+
+SOLVERS = ('beam', 'exhaustive', 'nomad')
+_COMMON_NUM = {
+    'd': ('s^2', 0.0, 10.0), 'v_threshold': ('m^2', 0.0, 1.0),
+    'pressure_switch': ('m', 0.0, 1.0), 'velocity_window': ('s', 0.0, 1.0),
+    'time_budget': ('s', 0.0, 10.0),
+}
+_COMMON_INT = {'beam_width': (1, 1 << 20), 'node_budget': (1, 1 << 30),
+               'nomad_max_bb_eval': (1, 1 << 20), 'substeps': (1, 100)}
+_WEIGHTS = {'w_v': 's^3/m', 'w_du': 's m', 'w_p': 's^5 m^3 kg^-2', 'w_ps': 's^5 m^3 kg^-2'}
+
+
+@dataclass(frozen=True, slots=True)
+class DvmpcSettings:
+    """Validated DVMPC parameters for one (cylinder, hold) pair, SI units."""
+
+    n_p: int
+    w_v: float
+    w_du: float
+    w_p: float
+    w_ps: float
+    blocks: tuple[int, ...] | None
+    d: float
+    v_threshold: float
+    pressure_switch: float
+    velocity_window: float
+    beam_width: int
+    node_budget: int
+    time_budget: float      # s, 0 = no time budget
+    nomad_max_bb_eval: int
+    substeps: int
+    valve_delays: bool
+    solver: str
+
+
+def load_settings(cylinder: str, hold_ms: int, path: str | None = None,
+                  overrides: Mapping[str, Any] | None = None) -> DvmpcSettings:
+    """Read config/dvmpc.yaml (or `path`) for `cylinder` at ZOH `hold_ms`; ConfigError if bad.
+
+    `overrides` maps any DvmpcSettings field to a replacement value (checked the same way).
+    """
+    file = path or config_path('dvmpc')
+    doc = load_yaml(file)
+    check_keys(doc, '', ('common', 'weights'), file)
+    check_keys(doc, 'common', tuple(_COMMON_NUM) + tuple(_COMMON_INT) +
+               ('valve_delays', 'solver'), file)
+    values: dict[str, Any] = {}
+    for key, (unit, low, high) in _COMMON_NUM.items():
+        values[key] = read_quantity(doc, f'common.{key}', unit, low, high, file,
+                                    low_open=key != 'time_budget' and key != 'v_threshold')
+    for key, (low, high) in _COMMON_INT.items():
+        values[key] = read_int(doc, f'common.{key}', low, high, file)
+    values['valve_delays'] = read_bool(doc, 'common.valve_delays', file)
+    values['solver'] = read_choice(doc, 'common.solver', SOLVERS, file)
+    table = check_keys(doc, 'weights', ('hfc', 'lfc'), file)
+    if cylinder not in table:
+        raise ConfigError(f'{file}: weights has no cylinder {cylinder!r}; known: '
+                          f'{", ".join(table)}')
+    holds = check_keys(doc, f'weights.{cylinder}', tuple(table[cylinder]), file)
+    key = str(max(int(hold_ms), 1))
+    if key not in holds:
+        raise ConfigError(f'{file}: weights.{cylinder} has no entry for a {hold_ms} ms hold; '
+                          f'published: {", ".join(sorted(holds, key=int))} ms')
+    base = f'weights.{cylinder}.{key}'
+    check_keys(doc, base, ('n_p', 'blocks') + tuple(_WEIGHTS), file)
+    values['n_p'] = read_int(doc, f'{base}.n_p', 1, 200, file)
+    for name, unit in _WEIGHTS.items():
+        values[name] = read_quantity(doc, f'{base}.{name}', unit, 0.0, 1.0, file)
+    blocks = holds[key].get('blocks')
+    if blocks is not None:
+        if not (isinstance(blocks, list) and blocks and
+                all(isinstance(b, int) and not isinstance(b, bool) and b >= 1 for b in blocks)
+                and sum(blocks) == values['n_p']):
+            raise ConfigError(f'{file}: {base}.blocks = {blocks!r} must be positive integers '
+                              f'summing to n_p = {values["n_p"]}')
+        blocks = tuple(blocks)
+    values['blocks'] = blocks
+    settings = DvmpcSettings(**values)
+    if overrides:
+        unknown = sorted(set(overrides) - set(DvmpcSettings.__slots__))
+        if unknown:
+            raise ConfigError(f'dvmpc overrides: unknown key(s) {", ".join(unknown)}; '
+                              f'allowed: {", ".join(DvmpcSettings.__slots__)}')
+        settings = _override(settings, overrides)
+    return settings
+
+
+def _override(s: DvmpcSettings, overrides: Mapping[str, Any]) -> DvmpcSettings:
+    fields = {k: getattr(s, k) for k in DvmpcSettings.__slots__}
+    for k, v in overrides.items():
+        old = fields[k]
+        if isinstance(old, bool) or k in ('solver', 'blocks'):
+            ok = (k == 'solver' and v in SOLVERS) or (k == 'blocks' and (
+                v is None or sum(v) == fields['n_p'])) or (isinstance(old, bool) and
+                                                         isinstance(v, bool))
+        elif isinstance(old, int):
+            ok = isinstance(v, int) and not isinstance(v, bool) and v >= (0 if k == 'n_p' else 1)
+        else:
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 0.0 and \
+                not math.isnan(v)
+        if not ok:
+            raise ConfigError(f'dvmpc overrides: {k} = {v!r} is not allowed')
+        fields[k] = tuple(v) if k == 'blocks' and v is not None else v
+    if fields['blocks'] is not None and sum(fields['blocks']) != fields['n_p']:
+        fields['blocks'] = None
+    return DvmpcSettings(**fields)
+
+
+def make_solver(settings: DvmpcSettings, seed: int = 0) -> Solver:
+    """Build the solver named in `settings`."""
+    if settings.solver == 'beam':
+        return BeamSolver(settings.beam_width, settings.node_budget,
+                          settings.time_budget or math.inf)
+    if settings.solver == 'exhaustive':
+        return ExhaustiveSolver()
+    return NomadSolver(settings.nomad_max_bb_eval, seed)
+
+
+class Dvmpc(Controller):
+    """DVMPC; `step` solves at each control instant, `observe` tracks the held samples."""
+
+    INTERNALS = ('e', 'v_est', 'mode', 'cost', 'constraint_ok', 'lyapunov', 'solve_time',
+                 'nodes', 'exact', 'budget_hit')
+
+    __slots__ = ('cylinder', 'settings', 'model', 'tables', 'solver', 'hold_steps', 'h',
+                 '_window', '_ys', '_valves', '_inc', '_cmd', '_plan', '_last')
+
+    def __init__(self, cylinder: CylinderParams, settings: DvmpcSettings, *,
+                 model_mass: float = 2.14, hold_steps: int = 1, solver: Solver | None = None):
+        super().__init__('dvmpc', self.INTERNALS)
+        self.cylinder = cylinder
+        self.settings = settings
+        self.hold_steps = max(1, int(hold_steps))
+        self.h = self.hold_steps * cylinder.dt
+        self.model = NominalModel.from_cylinder(cylinder, model_mass)
+        self.tables = ValveTables(self.model, self.hold_steps, settings.substeps,
+                                  settings.valve_delays)
+        self.solver = solver if solver is not None else make_solver(settings)
+        self._window = max(1, round(settings.velocity_window / cylinder.dt))
+        va, vb = cylinder.valves.a, cylinder.valves.b
+        dt = cylinder.dt
+        self._inc = ((dt / va.tau_open, dt / va.tau_close), (dt / va.tau_open, dt / va.tau_close),
+                     (dt / vb.tau_open, dt / vb.tau_close), (dt / vb.tau_open, dt / vb.tau_close))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the position history, valve states and the previous plan."""
+        self._ys: deque[float] = deque(maxlen=self._window + 1)
+        self._valves = [0.0, 0.0, 0.0, 0.0]
+        self._cmd: ValveCommand = DVMPC_ALLOWED[0]
+        self._plan: tuple[int, ...] | None = None
+        self._last = dict.fromkeys(self.INTERNALS, 0.0)
+        self._last['mode'] = 1.0
+
+    def _track(self, sample: Sample) -> None:
+        self._ys.append(sample.y)
+
+    def _apply(self, cmd: ValveCommand) -> None:
+        """Advance the replayed valve switching states (3.6.7) by one sample under `cmd`."""
+        for i, u in enumerate(cmd):
+            inc_open, inc_close = self._inc[i]
+            s = self._valves[i] + inc_open if u else self._valves[i] - inc_close
+            self._valves[i] = 1.0 if s >= 1.0 - 1e-9 else max(0.0, s)
+
+    def observe(self, sample: Sample, ref: Reference) -> None:
+        """A held sample: track the position and the valves under the held command."""
+        self._track(sample)
+        self._apply(self._cmd)
+
+    def velocity(self) -> float:
+        """Backward-difference velocity over the window (fewer samples at the start)."""
+        ys = self._ys
+        n = len(ys) - 1
+        return 0.0 if n < 1 else (ys[-1] - ys[0]) / (n * self.cylinder.dt)
+
+    def problem(self, sample: Sample, ref: Reference) -> Problem:
+        """The optimisation problem of this control instant (the sample must be tracked)."""
+        s = self.settings
+        v = self.velocity()
+        h, n = self.h, s.n_p
+        ts = [h * i for i in range(1, n + 1)]
+        yd = [ref.y + ref.v * t + 0.5 * ref.a * t * t for t in ts]
+        vd = [ref.v + ref.a * t for t in ts]
+        e = sample.y - ref.y
+        w_p = s.w_ps if abs(e) < s.pressure_switch else s.w_p
+        blocks = s.blocks or (1,) * n
+        warm = None
+        if self._plan is not None:
+            shifted = self._plan[1:] + self._plan[-1:]
+            starts, i = [], 0
+            for b in blocks:
+                starts.append(shifted[i])
+                i += b
+            warm = starts
+        ca = self.tables.state_index('a', self._valves[0], self._valves[1])
+        cb = self.tables.state_index('b', self._valves[2], self._valves[3])
+        return Problem(self.model, self.tables, h, y=sample.y, v=v, pa=sample.pa, pb=sample.pb,
+                       yd=yd, vd=vd, y_ref=ref.y, v_ref=ref.v, w_v=s.w_v, w_du=s.w_du, w_p=w_p,
+                       d=s.d, v_threshold=s.v_threshold, prev_mode=mode_of(DVMPC_ALLOWED,
+                                                                           self._cmd),
+                       ca=ca, cb=cb, blocks=blocks, warm=warm)
+
+    def step(self, sample: Sample, ref: Reference) -> ValveCommand:
+        """Solve at this control instant and return the first mode's valve command."""
+        self._track(sample)
+        t0 = time.perf_counter()
+        prob = self.problem(sample, ref)
+        sol = self.solver.solve(prob)
+        elapsed = time.perf_counter() - t0
+        self._plan = sol.sequence
+        self._cmd = DVMPC_ALLOWED[sol.first - 1]
+        self._last = {
+            'e': sample.y - ref.y, 'v_est': prob.v, 'mode': float(sol.first),
+            'cost': sol.cost, 'constraint_ok': float(sol.constraint_ok), 'lyapunov': prob.v0,
+            'solve_time': elapsed, 'nodes': float(sol.nodes), 'exact': float(sol.exact),
+            'budget_hit': float(sol.budget_hit)}
+        self._apply(self._cmd)
+        return self._cmd
+
+    def internals(self) -> dict[str, float]:
+        """Signals of the last solve (solve time in s, cost J, (4.4.7) held, mode, nodes)."""
+        return dict(self._last)
+
+
+def build(cylinder: CylinderParams, *, model_mass: float = 2.14, estimator: str = 'filtered',
+          overrides: Mapping[str, Any] | None = None, hold_steps: int = 1) -> Dvmpc:
+    """Registry builder: DVMPC for `cylinder` with its published weights at this hold.
+
+    `estimator` is accepted for the common builder signature; DVMPC uses the encoder's
+    backward difference (thesis step 3) whatever it is. The prediction step is the hold.
+    """
+    hold_ms = round(max(1, hold_steps) * cylinder.dt * 1e3)
+    settings = load_settings(cylinder.name, hold_ms, overrides=overrides)
+    return Dvmpc(cylinder, settings, model_mass=model_mass, hold_steps=hold_steps)
+
+
+#: The registry passes the hold length (samples) to builders that declare they need it.
+build.needs_hold = True
