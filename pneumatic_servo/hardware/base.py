@@ -60,6 +60,8 @@ class HardwareBackend(abc.ABC):
 
     #: Short name for status reports, e.g. 'nidaqmx' or 'sim'.
     name: str = 'backend'
+    #: Why the backend runs software-timed although hardware timing was asked for ('' if not).
+    timing_note: str = ''
 
     @property
     @abc.abstractmethod

@@ -322,6 +322,7 @@ class DaqLoop:
                 'period_p50_s': _percentile(periods, 50.0),
                 'period_p99_s': _percentile(periods, 99.0),
                 'period_max_s': periods[-1] if periods else math.nan,
+                'jitter_p99_s': _percentile(sorted(abs(x - self._dt) for x in periods), 99.0),
                 'overruns': self._overruns,
                 'safe_state': self._cfg.safety.safe_state_name,
                 'outputs': ''.join('1' if x else '0' for x in self._outputs),
@@ -331,6 +332,8 @@ class DaqLoop:
                 'trips': self._safety.trip_count,
                 'exceptions': self._exceptions,
             }
+            if self._backend.timing_note:
+                values['timing_note'] = self._backend.timing_note
             if self._sample is not None:
                 values.update(y_m=self._sample.y, pa_pa=self._sample.pa,
                               pb_pa=self._sample.pb, ps_pa=self._sample.ps)

@@ -67,7 +67,6 @@ class NidaqmxBackend(HardwareBackend):
         self._ai_reader: Any = None
         self._ci_reader: Any = None
         self._do_writer: Any = None
-        #: Why the backend fell back to software timing ('' when hardware-timed or not asked).
         self.timing_note = ''
 
     @property
