@@ -1,0 +1,267 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""DVMPC: cost by hand, solvers against brute force, constraint, budget, config, NOMAD."""
+
+import importlib.util
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from pneumatic_servo.control.dvmpc import load_settings
+from pneumatic_servo.control.dvmpc_solvers import (
+    BeamSolver,
+    evaluate,
+    ExhaustiveSolver,
+    NomadSolver,
+    Problem,
+)
+from pneumatic_servo.control.prediction import (
+    ChildKernel,
+    initial_accel,
+    integrate,
+    NominalModel,
+    OPT_A,
+    OPT_B,
+    ValveTables,
+)
+from pneumatic_servo.errors import ConfigError
+from pneumatic_servo.model.params import load_cylinder
+from pneumatic_servo.model.valves import valve_state_step
+
+HFC = load_cylinder('hfc')
+MODEL = NominalModel.from_cylinder(HFC, 2.14)
+H = 0.005
+
+
+def _problem(rng, n, delays=False, blocks=None, warm=None, w=(2e-6, 5.63e-5, 3e-17)):
+    tables = ValveTables(MODEL, 5, 1, delays)
+    y = rng.uniform(0.15, 0.5)
+    v = rng.uniform(-0.3, 0.3) if rng.random() < 0.6 else 0.0
+    pa, pb = rng.uniform(1.2e5, 5.5e5, size=2)
+    yr = y + rng.choice([0.0003, 0.002, -0.01, 0.05, -0.1])
+    return Problem(MODEL, tables, H, y=y, v=v, pa=pa, pb=pb, yd=[yr] * n, vd=[0.0] * n,
+                   y_ref=yr, v_ref=0.0, w_v=w[0], w_du=w[1], w_p=w[2], d=1e-3,
+                   v_threshold=2.5e-7, prev_mode=int(rng.integers(1, 9)), blocks=blocks,
+                   warm=warm)
+
+
+def _brute_force(p):
+    """Evaluate every sequence one at a time (itertools) and apply the documented rule."""
+    rows = [evaluate(p, np.array([seq])) + (seq,)
+            for seq in itertools.product(range(1, 9), repeat=len(p.blocks))]
+    feasible = [r for r in rows if r[1][0] < p.v0 or r[1][0] < p.v_threshold]
+    if feasible:
+        best = min(feasible, key=lambda r: r[0][0])
+        return float(best[0][0]), True
+    v_min = min(r[1][0] for r in rows)
+    return v_min, False
+
+
+def test_cost_by_hand_two_steps():
+    """At rest at P0, fill A for one step (too little force to break away), then close."""
+    tables = ValveTables(MODEL, 5, 1, False)
+    y, yr, vd = 0.3, 0.31, 0.02
+    w_v, w_du, w_p = 2e-6, 5.63e-5, 3e-17
+    p0, ps = HFC.gas.p0, HFC.ps
+    p = Problem(MODEL, tables, H, y=y, v=0.0, pa=p0, pb=p0, yd=[yr, yr], vd=[vd, vd],
+                y_ref=yr, v_ref=vd, w_v=w_v, w_du=w_du, w_p=w_p, d=1e-3, v_threshold=2.5e-7,
+                prev_mode=1)
+    cost, v_end, pa_end, pb_end = evaluate(p, np.array([[2, 1]]))
+    # Euler step of (4.2.3) at v = 0 with the choked fill c*Ps (P0 < 0.29*Ps):
+    krt = HFC.gas.K * HFC.gas.R * HFC.gas.T
+    area = HFC.geometry.area_a
+    pa1 = p0 + H * krt * HFC.valves.a.c_choked_fill * ps / (area * y)
+    assert (pa1 - p0) * area < HFC.friction.fs0_p     # stays stuck: y and v do not change
+    pd = 0.5 * (p0 + ps)
+    itae = 1 * H * abs(y - yr) + 2 * H * abs(y - yr)
+    vc = w_v * 2 * vd ** 2
+    pc = w_p * ((pa1 - pd) ** 2 + (p0 - pd) ** 2) * 2   # step 2 in M1 keeps pa1
+    sc = w_du * (1 + 1)                                 # M1 -> M2 (V1 on), M2 -> M1 (V1 off)
+    assert cost[0] == pytest.approx(itae + vc + pc + sc, rel=1e-12)
+    assert pa_end[0] == pytest.approx(pa1, rel=1e-12)
+    assert pb_end[0] == pytest.approx(p0, rel=1e-12)
+    assert v_end[0] == pytest.approx((yr - y) ** 2 + 1e-3 * vd ** 2, rel=1e-12)
+
+
+def test_child_kernel_matches_integrate():
+    rng = np.random.default_rng(3)
+    n = 40
+    y = rng.uniform(0.05, 0.6, n)
+    v = rng.uniform(-0.5, 0.5, n) * (rng.random(n) < 0.6)
+    pa, pb = rng.uniform(1.05e5, 5.95e5, (2, n))
+    a = np.array([initial_accel(MODEL, *s) for s in zip(v, pa, pb, strict=True)])
+    for delays in (False, True):
+        t = ValveTables(MODEL, 5, 1, delays)
+        ca = rng.integers(0, len(t.states_a), n)
+        cb = rng.integers(0, len(t.states_b), n)
+        fw = vw = None
+        if delays:
+            fw = np.array((t.fill_opt[0][ca, :, 0], t.fill_opt[1][cb, :, 0]))
+            vw = np.array((t.vent_opt[0][ca, :, 0], t.vent_opt[1][cb, :, 0]))
+        ch, _ = ChildKernel(MODEL, H).children(np.array((y, v, a, pa, pb)), fw, vw)
+        modes = np.arange(8)[None, :]
+        col = (slice(None), None)
+        ref = integrate(MODEL, H, y[col], v[col], a[col], pa[col], pb[col],
+                        t.fill_wa[ca[:, None], modes, 0], t.vent_wa[ca[:, None], modes, 0],
+                        t.fill_wb[cb[:, None], modes, 0], t.vent_wb[cb[:, None], modes, 0])
+        for got, want in zip(ch, ref, strict=True):
+            np.testing.assert_allclose(got, np.broadcast_to(want, got.shape), rtol=1e-12,
+                                       atol=1e-9)
+    assert list(OPT_A) == [0, 1, 2, 0, 0, 1, 2, 2] and list(OPT_B) == [0, 0, 0, 2, 1, 2, 1, 2]
+
+
+def test_valve_tables_follow_the_plant_valve_model():
+    """With delays, a valve opened from closed flows in the samples the plant's valve flows."""
+    t = ValveTables(MODEL, 5, 5, True)
+    va = HFC.valves.a
+    inc_o, inc_c = HFC.dt / va.tau_open, HFC.dt / va.tau_close
+    s, open_samples = 0.0, []
+    for _ in range(5):
+        s = valve_state_step(s, True, inc_o, inc_c)
+        open_samples.append(float(s == 1.0))
+    fill_mode = 2 - 1                                   # M2: A fills
+    np.testing.assert_array_equal(t.fill_wa[0, fill_mode], open_samples)
+    after = t.trans_a[0, fill_mode]
+    np.testing.assert_array_equal(t.fill_wa[after, fill_mode], np.ones(5))
+    np.testing.assert_array_equal(t.fill_wa[after, 0], np.zeros(5))   # closing stops at once
+    assert ValveTables(MODEL, 5, 1, True).fill_wa[0, fill_mode, 0] == pytest.approx(2 / 5)
+
+
+@pytest.mark.parametrize('n', [1, 2, 3])
+def test_exhaustive_equals_brute_force(n):
+    rng = np.random.default_rng(10 + n)
+    for _ in range(4):
+        p = _problem(rng, n)
+        sol = ExhaustiveSolver().solve(p)
+        want, ok = _brute_force(p)
+        assert sol.constraint_ok == ok and sol.exact
+        assert (sol.cost if ok else sol.v_end) == pytest.approx(want, rel=1e-12)
+
+
+def test_beam_is_exact_when_wide_enough_and_close_otherwise():
+    rng = np.random.default_rng(5)
+    ex = ExhaustiveSolver()
+    gaps = []
+    for k in range(24):
+        p = _problem(rng, 4, delays=bool(k % 2))
+        ref = ex.solve(p)
+        wide = BeamSolver(width=8 ** 3).solve(p)
+        assert wide.exact and wide.constraint_ok == ref.constraint_ok
+        assert wide.cost == pytest.approx(ref.cost, rel=1e-12)
+        assert wide.sequence == ref.sequence
+        again, *_ = evaluate(p, np.array([wide.sequence]))
+        assert again[0] == pytest.approx(wide.cost, rel=1e-12)
+        narrow = BeamSolver(width=64).solve(p)
+        assert not narrow.exact
+        if ref.constraint_ok and narrow.constraint_ok:
+            gaps.append(narrow.cost / ref.cost - 1.0)
+    gaps = np.array(gaps)
+    assert len(gaps) >= 12
+    assert gaps.min() >= -1e-12                        # never better than the optimum
+    assert np.mean(gaps <= 0.01) >= 0.9                # documented: within 1 % nearly always
+
+
+def test_beam_never_worse_than_its_warm_start():
+    rng = np.random.default_rng(8)
+    for _ in range(10):
+        warm = tuple(int(m) for m in rng.integers(1, 9, size=15))
+        p = _problem(rng, 15, warm=warm)
+        sol = BeamSolver(width=8).solve(p)
+        cost, v_end, *_ = evaluate(p, np.array([warm]))
+        warm_ok = v_end[0] < p.v0 or v_end[0] < p.v_threshold
+        if warm_ok:
+            assert sol.constraint_ok and sol.cost <= cost[0] * (1 + 1e-12)
+
+
+def test_constraint_holds_when_it_can():
+    rng = np.random.default_rng(2)
+    seen_ok = seen_fallback = 0
+    for _ in range(20):
+        p = _problem(rng, 3)
+        sol = ExhaustiveSolver().solve(p)
+        beam = BeamSolver(width=64).solve(p)
+        for s in (sol, beam):
+            cost, v_end, *_ = evaluate(p, np.array([s.sequence]))
+            assert v_end[0] == pytest.approx(s.v_end, rel=1e-12)
+        if sol.constraint_ok:
+            seen_ok += 1
+            assert sol.v_end < p.v0 or sol.v_end < p.v_threshold
+            assert beam.constraint_ok
+        else:
+            seen_fallback += 1
+            _, v_all, *_ = evaluate(p, np.array(list(itertools.product(range(1, 9), repeat=3))))
+            assert sol.v_end == pytest.approx(v_all.min(), rel=1e-6)
+    assert seen_ok and seen_fallback
+
+
+def test_node_budget_returns_a_valid_flagged_plan():
+    rng = np.random.default_rng(4)
+    p = _problem(rng, 15)
+    for budget in (1, 8, 100):
+        sol = BeamSolver(width=64, node_budget=budget).solve(p)
+        assert sol.budget_hit and not sol.exact
+        assert len(sol.sequence) == 15 and all(1 <= m <= 8 for m in sol.sequence)
+        assert sol.nodes <= budget + 15 * max(1, budget)
+        cost, *_ = evaluate(p, np.array([sol.sequence]))
+        assert cost[0] == pytest.approx(sol.cost, rel=1e-12)
+    tiny = BeamSolver(node_budget=1).solve(p)
+    assert set(tiny.sequence) == {p.prev_mode}        # nothing expanded: hold the applied mode
+    timed = BeamSolver(width=64, time_budget=1e-9).solve(p)
+    assert timed.budget_hit and len(timed.sequence) == 15
+
+
+def test_move_blocking_holds_the_mode_over_each_block():
+    rng = np.random.default_rng(6)
+    blocks = (1, 2, 3)
+    p = _problem(rng, 6, blocks=blocks)
+    sol = ExhaustiveSolver().solve(p)
+    beam = BeamSolver(width=8 ** 2).solve(p)
+    for s in (sol, beam):
+        seq = s.sequence
+        assert seq[1] == seq[2] and seq[3] == seq[4] == seq[5]
+    assert beam.cost == pytest.approx(sol.cost, rel=1e-12)
+
+
+@pytest.mark.skipif(importlib.util.find_spec('PyNomad') is None, reason='PyNomadBBO missing')
+def test_nomad_is_repeatable_and_not_better_than_exhaustive():
+    rng = np.random.default_rng(9)
+    p = _problem(rng, 3)
+    a = NomadSolver(max_bb_eval=60, seed=1).solve(p)
+    b = NomadSolver(max_bb_eval=60, seed=1).solve(p)
+    assert a == b
+    ref = ExhaustiveSolver().solve(p)
+    if a.constraint_ok:
+        assert ref.constraint_ok and a.cost >= ref.cost * (1 - 1e-12)
+
+
+def test_settings_published_and_errors(tmp_path):
+    s = load_settings('hfc', 5)
+    assert (s.n_p, s.w_v, s.w_du, s.w_p, s.w_ps) == (15, 2e-6, 5.63e-5, 3e-17, 1.5e-16)
+    s = load_settings('lfc', 20)
+    assert (s.n_p, s.w_p, s.w_ps) == (6, 0.0, 1.5e-17)
+    assert load_settings('lfc', 10).n_p == 10 and load_settings('hfc', 10).n_p == 10
+    with pytest.raises(ConfigError, match='no entry for a 20 ms hold'):
+        load_settings('hfc', 20)
+    with pytest.raises(ConfigError, match='unknown key'):
+        load_settings('hfc', 5, overrides={'gain': 1.0})
+    bad = tmp_path / 'dvmpc.yaml'
+    from pneumatic_servo.resources import config_path
+    bad.write_text(config_path('dvmpc').read_text().replace(
+        'd: {value: 1.0e-3', 'd: {value: -1.0'))
+    with pytest.raises(ConfigError, match='common.d = -1.0'):
+        load_settings('hfc', 5, path=str(bad))
+    assert math.isfinite(load_settings('hfc', 5, overrides={'d': 2e-3}).d)
