@@ -82,6 +82,7 @@ MESSAGES = itf.MessageSet(
     KeyValue=_T['diagnostic_msgs/msg/KeyValue'],
     Clock=_T['rosgraph_msgs/msg/Clock'],
     float_array=lambda values: np.asarray(values, dtype=np.float64),
+    byte=int,
 )
 
 #: Zero durations mean 'default' (infinite) to rmw, as a Humble recording stores them.

@@ -145,6 +145,8 @@ class MessageSet:
     KeyValue: Callable[..., Any]
     Clock: Callable[..., Any]
     float_array: Callable[[Sequence[float]], Any]
+    #: A `byte` field's value (DiagnosticStatus.level): rclpy wants bytes, rosbags an int.
+    byte: Callable[[int], Any]
 
 
 def _header(m: MessageSet, t: float) -> Any:
@@ -248,7 +250,7 @@ def encode_metrics(m: MessageSet, t: float, values: Mapping[str, float | None],
                    *, level_ok: bool = True, message: str = '') -> Any:
     """Build a `metrics` DiagnosticArray; None (N/A) values are written as 'nan'."""
     status = m.DiagnosticStatus(
-        level=b'\x00' if level_ok else b'\x01', name=f'{PREFIX}/metrics', message=message,
+        level=m.byte(0 if level_ok else 1), name=f'{PREFIX}/metrics', message=message,
         hardware_id='',
         values=[m.KeyValue(key=k, value='nan' if v is None else repr(float(v)))
                 for k, v in values.items()])
@@ -264,7 +266,7 @@ def encode_diagnostics(m: MessageSet, t: float, statuses: Sequence[Mapping[str, 
     'values': [(key, value as str), ...]}, as `hardware.loop.hardware_status_to_fields` returns.
     """
     return m.DiagnosticArray(header=_header(m, t), status=[
-        m.DiagnosticStatus(level=bytes([int(s['level'])]), name=s['name'], message=s['message'],
+        m.DiagnosticStatus(level=m.byte(int(s['level'])), name=s['name'], message=s['message'],
                            hardware_id=s['hardware_id'],
                            values=[m.KeyValue(key=k, value=v) for k, v in s['values']])
         for s in statuses])

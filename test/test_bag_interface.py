@@ -58,9 +58,10 @@ def test_sample_fields_carry_only_their_own_quantity():
 
 
 def _run(n=20):
-    return Run(samples=[Sample(itf.canonical_time(k * 1e-3), 0.2 + k * 1e-5, 2e5, 3e5, 6e5) for k in range(n)],
+    times = [itf.canonical_time(k * 1e-3) for k in range(n)]
+    return Run(samples=[Sample(t, 0.2 + k * 1e-5, 2e5, 3e5, 6e5) for k, t in enumerate(times)],
                commands=[(k % 2 == 0, False, False, k % 3 == 0) for k in range(n)],
-               references=[Reference(itf.canonical_time(k * 1e-3), 0.4) for k in range(n)], controller='smc3',
+               references=[Reference(t, 0.4) for t in times], controller='smc3',
                internals=[{'s': float(k), 'mode': 1.0} for k in range(n)])
 
 
@@ -106,3 +107,13 @@ def test_corrupt_and_missing_bags_are_named(tmp_path):
     (tmp_path / 'junk' / 'metadata.yaml').write_text('not: [a bag')
     with pytest.raises(BagError, match='junk'):
         read_run(tmp_path / 'junk')
+
+
+def test_metrics_report_serialises_with_na_as_nan():
+    msg = itf.encode_metrics(MESSAGES, 2.0, {'rmse_m': 0.0125, 'ts_s': None}, level_ok=False)
+    back = TYPESTORE.deserialize_cdr(TYPESTORE.serialize_cdr(msg, itf.DIAGNOSTIC_ARRAY),
+                                     itf.DIAGNOSTIC_ARRAY)
+    (status,) = back.status
+    assert status.level == 1
+    assert [(kv.key, float(kv.value)) for kv in status.values][0] == ('rmse_m', 0.0125)
+    assert status.values[1].value == 'nan'
