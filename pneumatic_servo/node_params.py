@@ -36,7 +36,7 @@ import yaml
 from pneumatic_servo.control.registry import available_controllers, make_controller
 from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.hardware.config import SAFE_STATES
-from pneumatic_servo.model.params import CylinderParams, load_cylinder, load_yaml
+from pneumatic_servo.model.params import load_cylinder, load_yaml
 from pneumatic_servo.resources import config_path
 from pneumatic_servo.runner import CYLINDERS, ESTIMATORS, RunConfig
 from pneumatic_servo.trajectories import make_trajectory, TRAJECTORIES, Trajectory
@@ -259,42 +259,64 @@ def _gain_file(name: str) -> Path:
     return config_path('dvmpc' if name == 'dvmpc' else 'controllers')
 
 
-def _gain_defaults(name: str, cylinder: CylinderParams, hold_ms: int) -> dict[str, float]:
-    """The gains a controller takes from its config file, as the registry's builders do."""
+def _smc_gains(name: str) -> dict[str, tuple[float, str]]:
+    """SMC gains from controllers.yaml: name -> (value, unit), as the registry builds them."""
     from pneumatic_servo.control import smc
-    if name in smc.SMC_NAMES:
-        return smc.load_gains(name)
-    raise ParamError(f'controller {name!r} exposes no gain table to the nodes')
-
-
-def _gain_units(name: str) -> dict[str, str]:
     doc = load_yaml(_gain_file(name))
-    units = {}
-    for section in (name, 'estimator'):
-        for gain, leaf in (doc.get(section) or {}).items():
-            if isinstance(leaf, dict) and 'unit' in leaf:
-                units.setdefault(gain, str(leaf['unit']))
-    return units
+    values = smc.load_gains(name)
+    units = {g: str(doc['estimator' if g == 'cutoff' else name][g]['unit']) for g in values}
+    return {g: (v, units[g]) for g, v in values.items()}
+
+
+def _dvmpc_gains(cylinder: str, hold_ms: int) -> dict[str, tuple[Any, str]]:
+    """DVMPC settings for (cylinder, hold) from dvmpc.yaml: name -> (value, unit).
+
+    If dvmpc.yaml publishes no table for this hold, the smallest published hold's table gives
+    the displayed defaults (DVMPC itself refuses that hold when selected).
+    """
+    from pneumatic_servo.control import dvmpc
+    doc = load_yaml(_gain_file('dvmpc'))
+    holds = sorted(doc['weights'][cylinder], key=int)
+    key = str(max(int(hold_ms), 1))
+    if key not in holds:
+        key = holds[0]
+    settings = dvmpc.load_settings(cylinder, int(key))
+    table = {**doc['common'], **doc['weights'][cylinder][key]}
+    out = {}
+    for name in dvmpc.DvmpcSettings.__slots__:
+        value = getattr(settings, name)
+        if value is None or isinstance(value, tuple):   # 'blocks': not a scalar parameter
+            continue
+        leaf = table.get(name)
+        unit = str(leaf['unit']) if isinstance(leaf, dict) else ''
+        out[name] = (value, unit)
+    return out
 
 
 def gain_specs(cylinder: str = DEFAULTS.cylinder,
                hold_ms: int = DEFAULTS.zoh_ms) -> list[ParamSpec]:
-    """A `<controller>.<gain>` double parameter for every gain of every available controller.
+    """A `<controller>.<gain>` parameter for every gain of every available controller.
 
-    Defaults come from the gain files (as the runner builds controllers); ranges are checked
-    by the controllers' own loaders when a change is proposed.
+    Defaults come from the gain files, as the runner builds controllers (DVMPC: the published
+    table of this cylinder and hold). Ranges are checked by the controllers' own loaders
+    when a change is proposed. A gain left at its default follows the gain file.
     """
-    cyl = load_cylinder(cylinder)
     specs = []
     for name in available_controllers():
-        units = _gain_units(name)
-        for gain, value in _gain_defaults(name, cyl, hold_ms).items():
-            unit = units.get(gain, '')
-            specs.append(ParamSpec(f'{name}.{gain}', float(value),
-                                   f'{name.upper()} gain {gain}',
-                                   unit=unit if unit != '1' else '',
-                                   range_note=f'the range {_gain_file(name).name} allows '
-                                              "(checked by the controller's loader)"))
+        gains = _dvmpc_gains(cylinder, hold_ms) if name == 'dvmpc' else _smc_gains(name)
+        for gain, (value, unit) in gains.items():
+            choices = ()
+            if name == 'dvmpc' and gain == 'solver':
+                from pneumatic_servo.control.dvmpc import SOLVERS
+                choices = SOLVERS
+            elif isinstance(value, float) or (isinstance(value, int)
+                                              and not isinstance(value, bool)):
+                value = value if isinstance(value, int) else float(value)
+            specs.append(ParamSpec(
+                f'{name}.{gain}', value, f'{name.upper()} gain {gain}',
+                unit=unit if unit != '1' else '', choices=choices,
+                range_note=f'the range {_gain_file(name).name} allows (checked by the '
+                           "controller's loader)"))
     return specs
 
 
@@ -309,11 +331,17 @@ class ControllerConfig:
     estimator: str
     warmup_ms: int
     safe_state: str
-    gains: dict[str, dict[str, float]] = field(default_factory=dict)
+    gains: dict[str, dict[str, Any]] = field(default_factory=dict)
+    explicit: frozenset[str] = frozenset()
 
-    def overrides(self) -> dict[str, float]:
-        """The gains of the selected controller, as `make_controller` overrides."""
-        return dict(self.gains.get(self.controller, {}))
+    def overrides(self) -> dict[str, Any]:
+        """The selected controller's gains that differ from the gain file, as overrides.
+
+        A gain left at its default follows the gain file, so that DVMPC takes the published
+        weights of the current zoh_ms (its table depends on the hold) unless one is set.
+        """
+        return {g: v for g, v in self.gains.get(self.controller, {}).items()
+                if f'{self.controller}.{g}' in self.explicit}
 
 
 def controller_specs(cylinder: str = DEFAULTS.cylinder,
@@ -340,22 +368,41 @@ def controller_specs(cylinder: str = DEFAULTS.cylinder,
     ] + gain_specs(cylinder, zoh_ms)
 
 
-def build_controller_config(values: Mapping[str, Any]) -> ControllerConfig:
-    """Validate the controller node's values as a whole (every controller's gains included)."""
-    gains: dict[str, dict[str, float]] = {}
+def controller_builder(specs: Sequence[ParamSpec]) -> Callable[[Mapping[str, Any]],
+                                                                ControllerConfig]:
+    """The `ParamSet` builder of the controller node, against the declared gain defaults."""
+    defaults = {s.name: s.default for s in specs if '.' in s.name}
+    return lambda values: build_controller_config(values, defaults)
+
+
+def build_controller_config(values: Mapping[str, Any],
+                            defaults: Mapping[str, Any]) -> ControllerConfig:
+    """Validate the controller node's values as a whole.
+
+    `defaults` are the declared gain defaults (fixed at start); gains that differ from them
+    are the explicit overrides. The selected
+    controller is built with them (the exact check); the other sliding-mode controllers'
+    gains are checked by their loader; DVMPC's, whose table depends on the hold, are checked
+    when it is selected.
+    """
+    gains: dict[str, dict[str, Any]] = {}
     for key, value in values.items():
         if '.' in key:
             name, gain = key.split('.', 1)
-            gains.setdefault(name, {})[gain] = float(value)
+            gains.setdefault(name, {})[gain] = value
+    explicit = frozenset(k for k in values if '.' in k and values[k] != defaults.get(k))
     config = ControllerConfig(
         cylinder=values['cylinder'], controller=values['controller'],
         zoh_ms=int(values['zoh_ms']), model_mass=float(values['model_mass_kg']),
         estimator=values['estimator'], warmup_ms=int(values['warmup_ms']),
-        safe_state=values['safe_state'], gains=gains)
-    cylinder = load_cylinder(config.cylinder)
-    for name, overrides in gains.items():
-        make_controller(name, cylinder, hold_ms=config.zoh_ms, model_mass=config.model_mass,
-                        estimator=config.estimator, overrides=overrides)
+        safe_state=values['safe_state'], gains=gains, explicit=explicit)
+    make_controller(config.controller, load_cylinder(config.cylinder), hold_ms=config.zoh_ms,
+                    model_mass=config.model_mass, estimator=config.estimator,
+                    overrides=config.overrides())
+    from pneumatic_servo.control import smc
+    for name in gains:
+        if name != config.controller and name in smc.SMC_NAMES:
+            smc.load_gains(name, overrides=replace(config, controller=name).overrides())
     return config
 
 
@@ -492,6 +539,41 @@ def build_metrics_config(values: Mapping[str, Any]) -> MetricsConfig:
 
 
 # --------------------------------------------------------------------------------------------
+# daq node
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class DaqConfig:
+    """Which rig the DAQ node drives and how often it reports."""
+
+    rig: str
+    backend: str
+    status_period_ms: int
+
+
+def daq_specs() -> list[ParamSpec]:
+    """Parameters of the `daq` node (the rig; its safe state is the rig config's)."""
+    from pneumatic_servo.hardware.config import BACKENDS
+    return [
+        ParamSpec('rig', 'rig_sim',
+                  'Rig config: config/<name>.yaml (rig_ni_pcie6365, rig_sim) or a path; it holds '
+                  'the channels, scales, safety thresholds and the safe state', read_only=True),
+        ParamSpec('backend', '', "Hardware backend; '' = the rig config's", read_only=True,
+                  choices=('',) + tuple(BACKENDS)),
+        ParamSpec('status_period_ms', 1000, 'Period of the DAQ status on /diagnostics',
+                  unit='ms', low=10, high=60_000),
+    ]
+
+
+def build_daq_config(values: Mapping[str, Any]) -> DaqConfig:
+    """Validate the daq node's values; the rig config is loaded (and checked) here."""
+    from pneumatic_servo.hardware.config import load_rig
+    load_rig(values['rig'])
+    return DaqConfig(rig=values['rig'], backend=values['backend'],
+                     status_period_ms=int(values['status_period_ms']))
+
+
+# --------------------------------------------------------------------------------------------
 # params files (ROS 2 format) and the run they describe
 # --------------------------------------------------------------------------------------------
 
@@ -554,6 +636,14 @@ SIM_NODES: dict[str, Callable[[], list[ParamSpec]]] = {
     'controller': controller_specs,
     'metrics': metrics_specs,
 }
+#: The node names of the rig's graph (the daq node instead of the plant).
+RIG_NODES: dict[str, Callable[[], list[ParamSpec]]] = {
+    'daq': daq_specs,
+    'trajectory': trajectory_specs,
+    'controller': controller_specs,
+    'metrics': metrics_specs,
+}
+ALL_NODES = {**SIM_NODES, **RIG_NODES}
 
 
 def check_params_file(path: str | Path, nodes: Iterable[str] = SIM_NODES) -> dict[str, dict]:
@@ -565,7 +655,7 @@ def check_params_file(path: str | Path, nodes: Iterable[str] = SIM_NODES) -> dic
     """
     result = {}
     for node in nodes:
-        specs = {s.name: s for s in SIM_NODES[node]()}
+        specs = {s.name: s for s in ALL_NODES[node]()}
         values = {}
         for wildcard, flat in _entries(path, node):
             for name, value in flat.items():

@@ -17,8 +17,10 @@
 The reference is not played on a clock of its own: each sample (stamp t_k) is answered with
 the reference at t_k - t_start, so the graph needs no synchronised clocks and lockstep runs
 are reproducible. The values are those of `Trajectory.sample_arrays(dt)` indexed by the sample
-number since the start, exactly what the headless runner feeds its controller; after the end
-the last position is held at rest (v = a = 0), so a rig keeps its piston under control.
+number since the start, exactly what the headless runner feeds its controller. The state is
+`ended` from the last sample of the run on (the lockstep plant stops there, as the runner
+does); samples after it get the last position at rest (v = a = 0), so a rig keeps its piston
+under control.
 
 The node also announces its state (waiting, running, ended) with the steps of the trajectory
 on /diagnostics, so that the metrics node scores the steps that were really played, including
@@ -71,7 +73,7 @@ class Status:
 def encode_status(m: itf.MessageSet, t: float, status: Status) -> Any:
     """A DiagnosticArray with the trajectory status (level OK; message = state)."""
     st = m.DiagnosticStatus(
-        level=b'\x00', name=STATUS_NAME, message=status.state.value, hardware_id='',
+        level=m.byte(0), name=STATUS_NAME, message=status.state.value, hardware_id='',
         values=[m.KeyValue(key=k, value=v) for k, v in status.values().items()])
     sec, nanosec = itf.stamp_parts(t)
     return m.DiagnosticArray(header=m.Header(stamp=m.Time(sec=sec, nanosec=nanosec),
@@ -142,10 +144,10 @@ class TrajectoryPlayer:
         k = (stamp_ns - self.start_ns + self.dt_ns // 2) // self.dt_ns
         if k < 0:
             return None, changed
-        if self.state is State.RUNNING and k >= self.n_samples:
-            self.state = State.ENDED
-            changed = True
-        if self.state is State.ENDED:
+        if self.state is State.ENDED or k >= self.n_samples:
             return Reference(t, self._final.y), changed
+        if k == self.n_samples - 1:
+            self.state = State.ENDED   # the last sample of the run is being answered
+            changed = True
         _, y, v, a = self._arrays
         return Reference(t, float(y[k]), float(v[k]), float(a[k])), changed

@@ -43,8 +43,9 @@ MS = 1_000_000  # ns
 # parameters
 # ------------------------------------------------------------------------------------------
 
-def controller_params():
-    return npar.ParamSet(npar.controller_specs(), npar.build_controller_config)
+def controller_params(values=None):
+    specs = npar.controller_specs()
+    return npar.ParamSet(specs, npar.controller_builder(specs), values)
 
 
 def test_spec_rejections_name_parameter_value_and_range():
@@ -96,6 +97,19 @@ def test_beta_and_eps_changed_together_are_checked_together():
     assert params.propose({'smc7.eps': 0.003, 'smc7.beta': 0.004}).ok
 
 
+def test_dvmpc_follows_the_published_table_of_the_new_hold_unless_a_weight_is_set():
+    from pneumatic_servo.control.dvmpc import load_settings
+    params = controller_params()
+    assert params.values['dvmpc.w_du'] == load_settings('hfc', 1).w_du   # zoh 0: the 1 ms entry
+    cfg = params.commit(params.propose({'controller': 'dvmpc', 'zoh_ms': 10}))
+    assert cfg.overrides() == {}    # so make_controller takes the 10 ms table
+    assert not params.propose({'zoh_ms': 3}).ok    # no published table for a 3 ms hold
+    cfg = params.commit(params.propose({'dvmpc.w_v': 1e-7}))
+    assert cfg.overrides() == {'w_v': 1e-7}
+    p = params.propose({'dvmpc.solver': 'simplex'})
+    assert not p.ok and 'dvmpc.solver' in p.reason
+
+
 def test_read_only_parameters_refuse_at_runtime_but_not_at_start():
     params = controller_params()
     p = params.propose({'cylinder': 'lfc'})
@@ -142,21 +156,20 @@ def test_sim_params_file_loads_into_the_cli_defaults():
     assert run == _config(args, 'smc3') == RunConfig()
     # every node accepts its section at start
     for node, specs in npar.SIM_NODES.items():
-        assert npar.ParamSet(specs(), _BUILDERS[node], values[node]).config is not None
+        builder = _BUILDERS[node] or npar.controller_builder(specs())
+        assert npar.ParamSet(specs(), builder, values[node]).config is not None
 
 
 _BUILDERS = {'plant': npar.build_plant_config, 'trajectory': npar.build_trajectory_config,
-             'controller': npar.build_controller_config,
-             'metrics': npar.build_metrics_config}
+             'controller': None, 'metrics': npar.build_metrics_config}
 
 
 def test_a_gain_in_a_params_file_reaches_the_controller(tmp_path):
     f = tmp_path / 'p.yaml'
     f.write_text('controller:\n  ros__parameters: {controller: smc7, smc7: {beta: 0.003}}\n')
     values = npar.check_params_file(f, ['controller'])
-    cfg = npar.ParamSet(npar.controller_specs(), npar.build_controller_config,
-                        values['controller']).config
-    assert cfg.overrides()['beta'] == 0.003
+    cfg = controller_params(values['controller']).config
+    assert cfg.overrides() == {'beta': 0.003}
     # the others stay at the gain file's values, as the runner's controllers have them
     for spec in npar.gain_specs():
         name, gain = spec.name.split('.')
@@ -365,12 +378,13 @@ def test_player_plays_the_runners_arrays_then_holds_at_rest():
     refs = []
     for k in range(len(t)):
         ref, changed = player.answer(start + k * MS, 0.007 + k * 1e-3)
-        assert changed == (k == 0)
+        assert changed == (k in (0, len(t) - 1))
+        assert player.state is (State.RUNNING if k < len(t) - 1 else State.ENDED)
         refs.append(ref)
     assert [r.y for r in refs] == list(y) and [r.v for r in refs] == list(v)
-    assert player.state is State.RUNNING
+    assert [r.a for r in refs] == list(a)
     ref, changed = player.answer(start + len(t) * MS, 99.0)
-    assert changed and player.state is State.ENDED
+    assert not changed and player.state is State.ENDED
     assert (ref.t, ref.y, ref.v, ref.a) == (99.0, y[-1], 0.0, 0.0)
 
 
@@ -441,3 +455,14 @@ def test_graph_protocol_equals_the_headless_runner(controller):
     assert samples == want
     assert cmds == run.commands
     assert [(r.y, r.v, r.a) for r in refs] == [(r.y, r.v, r.a) for r in run.references]
+
+
+def test_rig_params_file_loads_for_every_rig_node():
+    values = npar.check_params_file(npar.config_path('rig_params'), npar.RIG_NODES)
+    builders = {'daq': npar.build_daq_config, 'trajectory': npar.build_trajectory_config,
+                'metrics': npar.build_metrics_config}
+    for node, specs in npar.RIG_NODES.items():
+        builder = builders.get(node) or npar.controller_builder(specs())
+        assert npar.ParamSet(specs(), builder, values[node]).config is not None
+    from pneumatic_servo.hardware.config import load_rig
+    assert values['controller']['cylinder'] == load_rig(values['daq']['rig']).cylinder.name
