@@ -1,0 +1,62 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""`ros2 launch sim.launch.py` with `ros2 bag record`: its bag equals the runner's run."""
+
+from dataclasses import replace
+import os
+import shutil
+import subprocess
+
+import pytest
+
+pytest.importorskip('rclpy')
+
+from pneumatic_servo.bag import read_run  # noqa: E402
+from pneumatic_servo.runner import RunConfig, simulate  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+
+def _installed() -> bool:
+    if shutil.which('ros2') is None:
+        return False
+    done = subprocess.run(['ros2', 'pkg', 'prefix', 'pneumatic_servo'], capture_output=True,
+                          text=True, timeout=60)
+    return done.returncode == 0
+
+
+@pytest.mark.skipif(not _installed(), reason='needs ros2 and an installed pneumatic_servo')
+def test_launched_graph_records_the_runners_run(tmp_path):
+    bag = tmp_path / 'graph'
+    cmd = ['ros2', 'launch', 'pneumatic_servo', 'sim.launch.py', 'controller:=smci7',
+           'zoh_ms:=10', 'seed:=1', f'bag:={bag}', 'end_with_trajectory:=true']
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=900,
+                          env={**os.environ, 'PYTHONUNBUFFERED': '1'})
+    log = done.stdout + done.stderr
+    assert done.returncode == 0, log[-4000:]
+    assert 'run complete: 4000 samples, 0 missed command(s)' in log, log[-4000:]
+    got = read_run(bag)
+    want = simulate(replace(RunConfig(), controller='smci7', zoh_ms=10, seed=1)).run
+    assert len(got.samples) == 4000
+    assert got.samples == read_run_of(want, tmp_path).samples
+    assert got.commands == want.commands
+    assert [(r.y, r.v, r.a) for r in got.references] == \
+        [(r.y, r.v, r.a) for r in want.references]
+
+
+def read_run_of(run, tmp_path):
+    """The runner's run through a bag of its own (stamps on the same ns grid)."""
+    from pneumatic_servo.bag import write_run
+    return read_run(write_run(tmp_path / 'runner', run))
