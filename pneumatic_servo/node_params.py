@@ -74,9 +74,13 @@ class ParamSpec:
     def range_text(self) -> str:
         """The allowed values as text, e.g. '[0, 1000] ms' or 'one of smc3, smc7'."""
         if self.choices:
-            return 'one of ' + ', '.join(self.choices)
+            return 'one of ' + ', '.join(c or "''" for c in self.choices)
         if self.range_note:
             return self.range_note
+        if self.kind is bool:
+            return 'true or false'
+        if self.kind is str:
+            return 'a string'
         unit = f' {self.unit}' if self.unit else ''
         low = '-inf' if self.low is None else f'{self.low:g}'
         high = 'inf' if self.high is None else f'{self.high:g}'
@@ -360,7 +364,7 @@ def controller_specs(cylinder: str = DEFAULTS.cylinder,
                   low=1e-3, high=100.0),
         ParamSpec('estimator', DEFAULTS.estimator,
                   "Velocity/acceleration estimator: filtered encoder, or ideal (the plant's "
-                  'truth topic, simulation diagnosis only)', choices=ESTIMATORS),
+                  'truth topic, simulation diagnosis only)', read_only=True, choices=ESTIMATORS),
         ParamSpec('warmup_ms', 100,
                   'History a newly selected controller observes before it takes over (its '
                   'estimator settles; see switching.py)', unit='ms', low=0, high=10_000),

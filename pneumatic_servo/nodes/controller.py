@@ -79,9 +79,6 @@ class ControllerNode(SafeNode):
         return int(round(config.warmup_ms * 1e-3 / self.cylinder.dt))
 
     def _on_accept(self, config: ControllerConfig) -> None:
-        if config.estimator != self.core.config.estimator:
-            raise ValueError('estimator is fixed for the life of the node (the truth topic is '
-                             'subscribed at start); restart the node to change it')
         self.core.request(config)
 
     # -- subscriptions ----------------------------------------------------------------------
