@@ -258,17 +258,21 @@ class BeamSolver:
     holding each kept node's last mode. The ranking score of a child is its partial cost plus
     the next step's position term, which its own state already fixes (Verlet), so with one
     internal step per period the score is a lower bound of every completion's cost.
+    per_first_mode > 0 also keeps, at every level, the best that many children of each
+    first-step mode (diversity for the decision applied now; off by default: on the benchmark
+    it roughly doubles the time for a mixed gain).
     """
 
     name = 'beam'
 
     def __init__(self, width: int = 64, node_budget: int = 100_000,
-                 time_budget: float = math.inf):
+                 time_budget: float = math.inf, per_first_mode: int = 0):
         if width < 1 or node_budget < 1 or not time_budget > 0.0:
             raise ValueError('width and node_budget must be >= 1 and time_budget > 0')
         self.width = int(width)
         self.node_budget = int(node_budget)
         self.time_budget = float(time_budget)
+        self.per_first_mode = int(per_first_mode)
         self._kernels: dict[tuple[NominalModel, float], ChildKernel] = {}
 
     def _kernel(self, p: Problem) -> ChildKernel:
@@ -328,6 +332,7 @@ class BeamSolver:
         ca = np.array([p.ca], dtype=np.intp)
         cb = np.array([p.cb], dtype=np.intp)
         mode = np.array([p.prev_mode - 1], dtype=np.intp)
+        root = mode
         cost = np.zeros(1)
         warm = None if p.warm is None else [m - 1 for m in p.warm]
         warm_pos = 0 if warm is not None else -1
@@ -375,19 +380,21 @@ class BeamSolver:
                 y_next = flat[0] + h * flat[1] + hh * flat[2]
                 score = c + p.itae_w[i1] * np.abs(y_next - p.yd[i1])
                 sel = np.argpartition(score, width - 1)[:width]
+                if self.per_first_mode and k:
+                    sel = self._diverse(sel, score, root.take(np.arange(len(c)) // N_MODES))
                 if warm_pos >= 0:
                     wc = warm_pos * N_MODES + warm[k]
                     hit = np.flatnonzero(sel == wc)
                     if hit.size:
                         warm_pos = int(hit[0])
                     else:
-                        worst = int(np.argmax(score.take(sel)))
-                        sel[worst] = wc
-                        warm_pos = worst
+                        sel = np.append(sel, wc)
+                        warm_pos = len(sel) - 1
             else:
                 sel = np.arange(len(c))
                 if warm_pos >= 0:
                     warm_pos = warm_pos * N_MODES + warm[k]
+            root = sel % N_MODES if k == 0 else root.take(sel // N_MODES)
             st = flat.take(sel, axis=1)
             cost = c.take(sel)
             ca, cb = ca8.ravel().take(sel), cb8.ravel().take(sel)
@@ -395,6 +402,18 @@ class BeamSolver:
             mode = sel % N_MODES
             chosen.append(mode)
         raise AssertionError('unreachable: the last level returns')
+
+    def _diverse(self, sel: np.ndarray, score: np.ndarray, bucket: np.ndarray) -> np.ndarray:
+        """Add the best `per_first_mode` children of every first-step mode to the selection.
+
+        The first mode is the decision applied now; keeping each one alive until its
+        consequences show later in the horizon protects it from myopic early pruning.
+        """
+        order = np.argsort(score, kind='stable')
+        grouped = order[np.argsort(bucket.take(order), kind='stable')]
+        counts = np.bincount(bucket, minlength=N_MODES)
+        rank = np.arange(len(grouped)) - np.repeat(np.cumsum(counts) - counts, counts)
+        return np.union1d(sel, grouped[rank < self.per_first_mode])
 
     @staticmethod
     def _solution(p: Problem, parents, chosen, idx: int, last_mode: int, cost, ok: bool,

@@ -1,0 +1,158 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""DVMPC solver benchmark: every solver on the same states from closed-loop runs.
+
+States come from closed-loop multistep runs of DVMPC (default solver) on the simulated plant:
+HFC hold 5 ms N_p 15, LFC hold 5 ms N_p 20, HFC hold 1 ms (N_p 15 in 7 blocks), and HFC hold
+5 ms with N_p cut to 5 so that exhaustive enumeration is feasible. On each state it runs the
+default beam search, the beam with 4 kept children per first mode, a wide beam (width 1024,
+the best-known reference where exhaustive is out of reach), exhaustive where 8^B <= 8^6, and NOMAD if PyNomadBBO is installed, and prints per
+solver: mean / p99 / max solve time, the cost relative to the best found, the share of states
+where the default is at or below NOMAD, and the default's speed-up over NOMAD in this run.
+Comparison order: a sequence satisfying (4.4.7) beats one that does not; among satisfying
+ones the lower J wins, among the others the lower V_N (the solvers' own fallback rule).
+
+Usage: python benchmarks/dvmpc.py [--states 60] [--nomad-evals 200] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import time
+
+import numpy as np
+
+from pneumatic_servo.control.dvmpc_solvers import (
+    BeamSolver,
+    ExhaustiveSolver,
+    NomadSolver,
+    Problem,
+    Solution,
+)
+from pneumatic_servo.runner import build, RunConfig
+from pneumatic_servo.signals import Reference
+
+CASES = (
+    ('HFC hold 5 ms N_p 15', RunConfig(cylinder='hfc', controller='dvmpc', zoh_ms=5)),
+    ('LFC hold 5 ms N_p 20', RunConfig(cylinder='lfc', controller='dvmpc', zoh_ms=5)),
+    ('HFC hold 1 ms N_p 15 (7 blocks)', RunConfig(cylinder='hfc', controller='dvmpc',
+                                                   zoh_ms=1)),
+    ('HFC hold 5 ms N_p 5', RunConfig(cylinder='hfc', controller='dvmpc', zoh_ms=5,
+                                      gains={'n_p': 5})),
+)
+
+
+class _Recorder:
+    """Wraps a solver and keeps every problem it was given."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.name = inner.name
+        self.problems: list[Problem] = []
+
+    def solve(self, problem: Problem) -> Solution:
+        self.problems.append(problem)
+        return self.inner.solve(problem)
+
+
+def collect(config: RunConfig, n_states: int, seed: int) -> list[Problem]:
+    """Run the closed loop and return n_states problems spread evenly over the run."""
+    cylinder, plant, trajectory, controller = build(config)
+    inner = controller.inner
+    inner.solver = _Recorder(inner.solver)
+    _, y_ref, v_ref, a_ref = trajectory.sample_arrays(cylinder.dt)
+    sample = plant.reset(trajectory.initial_position)
+    controller.reset()
+    for y_k, v_k, a_k in zip(y_ref.tolist(), v_ref.tolist(), a_ref.tolist(), strict=True):
+        sample = plant.step(controller.step(sample, Reference(sample.t, y_k, v_k, a_k)))
+    problems = inner.solver.problems
+    rng = np.random.default_rng(seed)
+    pick = np.sort(rng.choice(len(problems), size=min(n_states, len(problems)), replace=False))
+    return [problems[i] for i in pick]
+
+
+def _key(s: Solution) -> tuple[int, float]:
+    return (0, s.cost) if s.constraint_ok else (1, s.v_end)
+
+
+def _better_or_equal(a: Solution, b: Solution) -> bool:
+    ka, kb = _key(a), _key(b)
+    return ka[0] < kb[0] or (ka[0] == kb[0] and ka[1] <= kb[1] * (1 + 1e-9))
+
+
+def run_case(label: str, problems: list[Problem], solvers: dict) -> None:
+    """Solve every problem with every solver; print the table of the module docstring."""
+    times = {n: [] for n in solvers}
+    sols = {n: [] for n in solvers}
+    for p in problems:
+        for name, solver in solvers.items():
+            if name == 'exhaustive' and 8 ** len(p.blocks) > 8 ** 6:
+                continue
+            t0 = time.perf_counter()
+            sols[name].append(solver.solve(p))
+            times[name].append(time.perf_counter() - t0)
+    names = [n for n in solvers if sols[n]]
+    best = []
+    for i in range(len(problems)):
+        cands = [sols[n][i] for n in names]
+        best.append(min(cands, key=_key))
+    print(f'\n{label}: {len(problems)} states')
+    print(f'  {"solver":12s} {"mean ms":>8s} {"p99 ms":>8s} {"max ms":>8s} {"ok (4.4.7)":>10s} '
+          f'{"=best":>6s} {"gap mean":>9s} {"gap max":>9s}')
+    for n in names:
+        t = np.array(times[n]) * 1e3
+        ok = np.mean([s.constraint_ok for s in sols[n]])
+        same, gaps = 0, []
+        for s, b in zip(sols[n], best, strict=True):
+            if _key(s)[0] == _key(b)[0]:
+                gaps.append(_key(s)[1] / _key(b)[1] - 1.0 if _key(b)[1] > 0 else 0.0)
+                same += gaps[-1] <= 1e-9
+            else:
+                gaps.append(np.inf)
+        g = np.array(gaps)
+        print(f'  {n:12s} {t.mean():8.3f} {np.percentile(t, 99):8.3f} {t.max():8.3f} '
+              f'{ok:10.2%} {same / len(g):6.1%} {np.mean(g[np.isfinite(g)]):9.2e} '
+              f'{g.max():9.2e}')
+    if 'nomad' in names:
+        at_or_below = np.mean([_better_or_equal(a, b)
+                               for a, b in zip(sols['beam'], sols['nomad'], strict=True)])
+        speed = np.mean(times['nomad']) / np.mean(times['beam'])
+        print(f'  default (beam) at or below NOMAD in {at_or_below:.1%} of states; '
+              f'speed-up over NOMAD {speed:.1f}x (mean time ratio, this run)')
+    if 'exhaustive' in names:
+        within = np.mean([_key(a)[0] == _key(b)[0] and _key(a)[1] <= _key(b)[1] * 1.01
+                          for a, b in zip(sols['beam'], sols['exhaustive'], strict=True)])
+        print(f'  default (beam) within 1 % of exhaustive in {within:.1%} of states')
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--states', type=int, default=60)
+    parser.add_argument('--nomad-evals', type=int, default=200)
+    parser.add_argument('--seed', type=int, default=0)
+    args = parser.parse_args()
+    for label, config in CASES:
+        problems = collect(config, args.states, args.seed)
+        solvers = {'beam': BeamSolver(), 'beam-div4': BeamSolver(per_first_mode=4),
+                   'beam-1024': BeamSolver(width=1024),
+                   'exhaustive': ExhaustiveSolver()}
+        if importlib.util.find_spec('PyNomad') is not None:
+            solvers['nomad'] = NomadSolver(args.nomad_evals, args.seed)
+        run_case(label, problems, solvers)
+
+
+if __name__ == '__main__':
+    main()
