@@ -19,8 +19,9 @@ HFC hold 5 ms N_p 15, LFC hold 5 ms N_p 20, HFC hold 1 ms (N_p 15 in 7 blocks), 
 5 ms with N_p cut to 5 so that exhaustive enumeration is feasible. On each state it runs the
 default beam search, the beam with 4 kept children per first mode, a wide beam (width 1024,
 the best-known reference where exhaustive is out of reach), exhaustive where 8^B <= 8^6, and
-NOMAD if PyNomadBBO is installed, and prints per solver: mean / p99 / max solve time, the cost relative to the best found, the share of states
-where the default is at or below NOMAD, and the default's speed-up over NOMAD in this run.
+NOMAD if PyNomadBBO is installed, and prints per solver: mean / p99 / max solve time, the cost
+relative to the best found, the share of states where the default is at or below NOMAD, and
+the default's speed-up over NOMAD in this run.
 Comparison order: a sequence satisfying (4.4.7) beats one that does not; among satisfying
 ones the lower J wins, among the others the lower V_N (the solvers' own fallback rule).
 
