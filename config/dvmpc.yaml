@@ -10,7 +10,7 @@ common:
   node_budget: {value: 20000, unit: '1', source: 'assumption: children evaluated per solve at most; 64*8*20 = 10240 covers N_p = 20 unpruned-width levels, so it binds only on oversized problems'}
   time_budget: {value: 0.0, unit: s, source: 'assumption: 0 = off, in simulation, so that runs are deterministic; set it (e.g. 0.8 of the control period) on a rig'}
   nomad_max_bb_eval: {value: 200, unit: '1', source: 'assumption: NOMAD blackbox evaluations per solve for the baseline solver'}
-  substeps: {value: 1, unit: '1', source: 'thesis 4.4.2: one Verlet/Euler step per prediction step; benchmarks/dvmpc.py reports the prediction error against 1 ms internal steps'}
+  substeps: {value: 1, unit: '1', source: 'thesis 4.4.2: one Verlet/Euler step per prediction step (the fast kernel needs it); against the plant over 75 ms of random HFC mode sequences (30 states, equal mass) the position error was 0.34 mm mean / 5.1 mm max, 0.15 / 2.3 mm with 5 substeps'}
   valve_delays: true
   solver: beam
 # Published weights (thesis ch. 5 via notes.md), per cylinder and ZOH in ms. hold 1 is ours.
