@@ -173,7 +173,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     print(format_table([(r.config.controller, r.metrics) for r in results]))
     for line in skipped:
         print(line)
-    rtf = ', '.join(f'{r.config.controller} {r.trajectory.duration / r.wall_time:.0f}x'
+    rtf = ', '.join(f'{r.config.controller} {r.trajectory.duration / r.wall_time:.3g}x'
                     for r in results)
     print(f'real-time factor: {rtf}')
     print(f'bags and figures: {out}/ (compare.png, <controller>.png, <controller>/ bags)')
