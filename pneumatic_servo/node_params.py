@@ -372,8 +372,10 @@ def controller_specs(cylinder: str = DEFAULTS.cylinder,
     ] + gain_specs(cylinder, zoh_ms)
 
 
-def controller_builder(specs: Sequence[ParamSpec]) -> Callable[[Mapping[str, Any]],
-                                                                ControllerConfig]:
+Builder = Callable[[Mapping[str, Any]], ControllerConfig]
+
+
+def controller_builder(specs: Sequence[ParamSpec]) -> Builder:
     """The `ParamSet` builder of the controller node, against the declared gain defaults."""
     defaults = {s.name: s.default for s in specs if '.' in s.name}
     return lambda values: build_controller_config(values, defaults)
@@ -705,4 +707,3 @@ def run_config_from_params(node_values: Mapping[str, Mapping[str, Any]]) -> RunC
     run = replace(DEFAULTS, **changes)
     run.validate()
     return run
-
