@@ -23,6 +23,7 @@ the step is over; logs the thesis table when the trajectory has ended. The numbe
 
 from __future__ import annotations
 
+from collections import deque
 from typing import Any
 
 from pneumatic_servo import interface as itf
@@ -33,6 +34,9 @@ from pneumatic_servo.node_params import build_metrics_config, metrics_specs, Met
 from pneumatic_servo.nodes.messages import MESSAGES, QOS_DATA, QOS_LATCHED, stamp_ns
 from pneumatic_servo.nodes.runtime import parameter_set, run, SafeNode
 from pneumatic_servo.trajectory_player import decode_status, State, Status
+
+#: Paired samples kept while no trajectory start is known (they may precede its status).
+EARLY = 1000
 
 
 class MetricsNode(SafeNode):
@@ -50,6 +54,7 @@ class MetricsNode(SafeNode):
         self._last_ns = 0
         self._dt_ns = 0
         self._finished = False
+        self._early: deque[tuple[int, tuple]] = deque(maxlen=EARLY)
         m = MESSAGES
         self.pub = self.create_publisher(m.DiagnosticArray, itf.TOPIC_METRICS, QOS_LATCHED)
         self.create_subscription(m.DynamicJointState, itf.TOPIC_SAMPLE, self._on_sample,
@@ -70,19 +75,25 @@ class MetricsNode(SafeNode):
         status = decode_status(msg)
         if status is None or status.state is State.WAITING:
             return
-        if self.status is None or status.start_ns != self.status.start_ns:
-            self._begin(status)
+        new = self.status is None or status.start_ns != self.status.start_ns
         self.status = status
+        if new:
+            self._begin(status)
 
     def _begin(self, status: Status) -> None:
         if self.tracker is not None and not self._finished and self.tracker.n >= 2:
             self._finish('restarted')
         self.tracker = MetricsTracker(status.steps, settle_band=self.cfg.settle_band)
-        self.matcher.clear()
         self._end_ns = status.start_ns + itf.to_nanoseconds(status.duration)
         self._finished = False
+        self._last_ns = self._dt_ns = 0
         self.get_logger().info(f'{status.trajectory} started at t = {status.start_ns * 1e-9:.3f}'
                                f' s: {len(status.steps)} step(s) over {status.duration:g} s')
+        # the first samples may have been paired before the status arrived (another topic)
+        early = [e for e in self._early if e[0] >= status.start_ns]
+        self._early.clear()
+        for ns, parts in early:
+            self._add(ns, parts)
 
     # -- the signals -------------------------------------------------------------------------
     def _on_sample(self, msg) -> None:
@@ -96,10 +107,16 @@ class MetricsNode(SafeNode):
         self._put('command', stamp_ns(msg), u)
 
     def _put(self, stream: str, ns: int, value) -> None:
-        if self.tracker is None or self._finished or ns < self.status.start_ns:
-            return
         parts = self.matcher.put(stream, ns, value)
         if parts is None:
+            return
+        if self.tracker is None or ns < self.status.start_ns:
+            self._early.append((ns, parts))
+            return
+        self._add(ns, parts)
+
+    def _add(self, ns: int, parts: tuple) -> None:
+        if self._finished:
             return
         sample, ref, u = parts
         if self._last_ns:
