@@ -25,6 +25,7 @@ its controller.
 """
 
 from pathlib import Path
+import tempfile
 
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction, Shutdown
@@ -45,6 +46,20 @@ ARGS = (
                               '(their logic uses sample stamps only; off saves CPU)'),
     ('params_file', '', 'ROS 2 params file; empty = config/sim_params.yaml of this package'),
 )
+
+
+def _override_file(node: str, values: dict) -> str:
+    """Write the launch arguments as a params file entry naming the node; return its path.
+
+    rcl applies a node's own entries after the wildcard ones, so a dict given to launch_ros
+    (written as `/**`) would lose against the params file's `node:` entry; a later entry with
+    the node's name wins.
+    """
+    import yaml
+    fd, path = tempfile.mkstemp(prefix=f'pneumatic_servo_{node}_', suffix='.yaml')
+    with open(fd, 'w') as f:
+        yaml.safe_dump({f'/{node}': {'ros__parameters': values}}, f)
+    return path
 
 
 def _bool(text: str) -> bool:
@@ -76,8 +91,8 @@ def _graph(context):
     def node(executable, overrides, use_sim_time):
         return Node(package='pneumatic_servo', executable=executable, name=executable,
                     output='screen', emulate_tty=True,
-                    parameters=[params_file, {**common, **overrides,
-                                              'use_sim_time': use_sim_time}],
+                    parameters=[params_file, _override_file(executable, {
+                        **common, **overrides, 'use_sim_time': use_sim_time})],
                     on_exit=Shutdown(reason=f'{executable} exited'))
 
     actions = [

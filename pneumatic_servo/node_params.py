@@ -626,12 +626,17 @@ def _entries(path: str | Path, node: str) -> list[tuple[bool, dict[str, Any]]]:
 def read_params_file(path: str | Path, node: str) -> dict[str, Any]:
     """Return the parameters a ROS 2 params file gives node `node` (dotted names).
 
-    Entries apply in file order, later ones overriding earlier ones, as rcl does; `/**` and
-    `/*` match every node. Raises ParamError naming the file for a malformed document.
+    As rcl resolves overrides: the wildcard entries (`/**`, `/*`) first, then the entries
+    naming the node, each group in file order (later overrides earlier); so a node's own entry
+    wins over a wildcard wherever it stands. Raises ParamError naming the file for a malformed
+    document.
     """
     out: dict[str, Any] = {}
-    for _, flat in _entries(path, node):
-        out.update(flat)
+    entries = _entries(path, node)
+    for wildcard in (True, False):
+        for is_wildcard, flat in entries:
+            if is_wildcard == wildcard:
+                out.update(flat)
     return out
 
 
@@ -663,7 +668,9 @@ def check_params_file(path: str | Path, nodes: Iterable[str] = SIM_NODES) -> dic
     for node in nodes:
         specs = {s.name: s for s in ALL_NODES[node]()}
         values = {}
-        for wildcard, flat in _entries(path, node):
+        entries = _entries(path, node)
+        ordered = [e for e in entries if e[0]] + [e for e in entries if not e[0]]
+        for wildcard, flat in ordered:
             for name, value in flat.items():
                 if name == 'use_sim_time' or (wildcard and name not in specs):
                     continue

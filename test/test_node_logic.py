@@ -185,7 +185,15 @@ def test_params_file_precedence_and_errors(tmp_path):
     assert npar.read_params_file(f, 'controller') == {'cylinder': 'lfc', 'zoh_ms': 10,
                                                       'smc3.omega': 30.0}
     assert npar.read_params_file(f, 'plant') == {'cylinder': 'lfc', 'zoh_ms': 5, 'mass_kg': 3.24}
+    # a node's own entry wins over a wildcard even when the wildcard comes later (as rcl does:
+    # checked with ros2 run on Jazzy), so launch overrides must name the node too
+    f.write_text('plant:\n  ros__parameters: {seed: 1}\n'
+                 '/**:\n  ros__parameters: {seed: 2, sensors: false}\n'
+                 '/plant:\n  ros__parameters: {seed: 3}\n')
+    assert npar.read_params_file(f, 'plant') == {'seed': 3, 'sensors': False}
     # zoh_ms in the wildcard entry is the controller's: the plant ignores it, as ROS does
+    f.write_text('/**:\n  ros__parameters: {cylinder: lfc, zoh_ms: 5}\n'
+                 '/ns/plant:\n  ros__parameters: {mass_kg: 3.24}\n')
     assert npar.check_params_file(f, ['plant'])['plant'] == {'cylinder': 'lfc', 'mass_kg': 3.24}
     f.write_text('plant:\n  ros__parameters: {mass: 3.24}\n')
     with pytest.raises(npar.ParamError, match="node plant has no parameter 'mass'"):

@@ -17,6 +17,7 @@
 from dataclasses import replace
 import os
 import shutil
+import signal
 import subprocess
 
 import pytest
@@ -42,10 +43,16 @@ def test_launched_graph_records_the_runners_run(tmp_path):
     bag = tmp_path / 'graph'
     cmd = ['ros2', 'launch', 'pneumatic_servo', 'sim.launch.py', 'controller:=smci7',
            'zoh_ms:=10', 'seed:=1', f'bag:={bag}', 'end_with_trajectory:=true']
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=900,
-                          env={**os.environ, 'PYTHONUNBUFFERED': '1'})
-    log = done.stdout + done.stderr
-    assert done.returncode == 0, log[-4000:]
+    # a session of its own, so that a timeout can stop the nodes too, not only ros2 launch
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env={**os.environ, 'PYTHONUNBUFFERED': '1'}, start_new_session=True)
+    try:
+        log, _ = proc.communicate(timeout=600)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGINT)
+        log, _ = proc.communicate(timeout=30)
+        pytest.fail('the launch did not end with the trajectory:\n' + log[-4000:])
+    assert proc.returncode == 0, log[-4000:]
     assert 'run complete: 4000 samples, 0 missed command(s)' in log, log[-4000:]
     got = read_run(bag)
     want = simulate(replace(RunConfig(), controller='smci7', zoh_ms=10, seed=1)).run
