@@ -22,13 +22,14 @@ integrates [t_k, t_k + dt] with that command and publishes sample k+1.
 - Lockstep: the plant advances as soon as the command for t_k arrives, or when the bounded
   wait (a steady-clock deadline) expires; then the command counts as missed and the last one
   applied is held. Time is the plant's: /clock follows the samples, never the wall.
-- Real time: the plant advances on a 1 kHz wall-clock timer; whatever arrived for t_k by the
-  tick is used, otherwise it is a miss and the last command is held.
+- Real time: the plant advances on a 1 kHz wall-clock timer; at each tick the newest command
+  received since the last tick is applied (it may answer an earlier sample: `LatestCommand`),
+  otherwise it is a miss and the last command is held.
 
-`CommandGate` is the plant's side, `StampMatcher` the subscriber's side (the controller pairs
-a sample with the reference, and the truth if it needs it, of the same stamp), `StartGate`
-holds the first sample back until the graph is connected, so that no subscriber loses the
-beginning of a run.
+`CommandGate` (lockstep) and `LatestCommand` (real time) are the plant's side; `StampMatcher`
+is the subscriber's side (the controller pairs a sample with the reference, and the truth if it
+needs it, of the same stamp); `StartGate` holds the first sample back until the graph is
+connected, so that no subscriber loses the beginning of a run.
 """
 
 from __future__ import annotations
@@ -157,6 +158,92 @@ class CommandGate:
         """Hold `command` from now on (the safe state at shutdown), whatever arrives later."""
         self.held = tuple(bool(x) for x in command)  # type: ignore[assignment]
         self._answer = None
+
+
+class LatestCommand:
+    """Real time: at each tick the newest command received since the last tick is applied.
+
+    A command answers some sample k; in real time it may come after later samples were
+    published (two DDS hops and two Python callbacks rarely fit in one 1 ms period), and it is
+    still the controller's latest decision, so it is applied at the next tick: what a rig's
+    output stage does. A tick with nothing new is a miss and holds the last command. Commands
+    older than the one last applied are stale. Same calls as `CommandGate`, so that
+    `PlantLoop` drives either; `expect` notes the newest sample published.
+    """
+
+    def __init__(self, initial: ValveCommand = ALL_CLOSED):
+        self.held: ValveCommand = tuple(initial)  # type: ignore[assignment]
+        self.timeout = math.inf
+        self.received = 0
+        self.missed = 0
+        self.consecutive_missed = 0
+        self.stale = 0
+        self.unexpected = 0
+        self.superseded = 0
+        self.max_lag = 0          # samples between the sample answered and the one just taken
+        self._published: int | None = None
+        self._applied = -1
+        self._pending: tuple[int, ValveCommand] | None = None
+        self._k_published: dict[int, int] = {}
+        self._k = -1
+
+    @property
+    def waiting(self) -> bool:
+        """True once a sample has been published (a tick can release it)."""
+        return self._published is not None
+
+    @property
+    def ready(self) -> bool:
+        """True if a new command is waiting for the next tick."""
+        return self._pending is not None
+
+    def expect(self, stamp_ns: int, now: float, timeout: float | None = None) -> None:
+        """Note that the sample stamped stamp_ns has been published."""
+        self._published = int(stamp_ns)
+        self._k += 1
+        self._k_published[self._published] = self._k
+        while len(self._k_published) > 10_000:
+            del self._k_published[next(iter(self._k_published))]
+
+    def offer(self, stamp_ns: int, command: Sequence[bool]) -> Offer:
+        """Keep the newest command; an older one than applied or pending is stale."""
+        if self._published is None or stamp_ns > self._published:
+            self.unexpected += 1
+            return Offer.UNEXPECTED
+        newest = self._pending[0] if self._pending is not None else self._applied
+        if stamp_ns <= newest:
+            self.stale += 1
+            return Offer.STALE
+        if self._pending is not None:
+            self.superseded += 1
+        self._pending = (int(stamp_ns), tuple(bool(x) for x in command))  # type: ignore
+        return Offer.ACCEPTED
+
+    def expired(self, now: float) -> bool:
+        """Never: in real time the tick, not a deadline, ends each period."""
+        return False
+
+    def release(self) -> Release:
+        """The tick: apply the newest command if one came, else hold (a miss)."""
+        stamp = self._published if self._published is not None else -1
+        if self._pending is None:
+            self.missed += 1
+            self.consecutive_missed += 1
+            return Release(stamp, self.held, True)
+        answered, self.held = self._pending
+        self._pending = None
+        self._applied = answered
+        self.received += 1
+        self.consecutive_missed = 0
+        lag = self._k - self._k_published.get(answered, self._k)
+        self.max_lag = max(self.max_lag, lag)
+        return Release(answered, self.held, False)
+
+    def force(self, command: Sequence[bool]) -> None:
+        """Hold `command` from now on (the safe state at shutdown), whatever arrives later."""
+        self.held = tuple(bool(x) for x in command)  # type: ignore[assignment]
+        self._pending = None
+        self._applied = self._published if self._published is not None else self._applied
 
 
 class StartGate:

@@ -474,3 +474,28 @@ def test_rig_params_file_loads_for_every_rig_node():
         assert npar.ParamSet(specs(), builder, values[node]).config is not None
     from pneumatic_servo.hardware.config import load_rig
     assert values['controller']['cylinder'] == load_rig(values['daq']['rig']).cylinder.name
+
+
+def test_real_time_gate_applies_the_newest_command_at_the_tick():
+    from pneumatic_servo.lockstep import LatestCommand
+    gate = LatestCommand()
+    assert gate.offer(0, (1, 0, 0, 0)) is Offer.UNEXPECTED      # nothing published yet
+    gate.expect(0, now=0.0)
+    gate.expect(MS, now=0.001)
+    assert gate.offer(0, (1, 0, 0, 0)) is Offer.ACCEPTED        # answers an earlier sample
+    assert gate.offer(MS, (0, 1, 0, 0)) is Offer.ACCEPTED       # newer: replaces it
+    assert gate.offer(0, (1, 1, 1, 1)) is Offer.STALE
+    r = gate.release()
+    assert (r.stamp_ns, r.command, r.missed) == (MS, (False, True, False, False), False)
+    assert gate.superseded == 1 and gate.max_lag == 0
+    gate.expect(2 * MS, now=0.002)
+    gate.expect(3 * MS, now=0.003)
+    r = gate.release()                                          # nothing new: a miss, held
+    assert r.missed and r.command == (False, True, False, False)
+    assert gate.offer(MS, (1, 0, 0, 1)) is Offer.STALE          # already applied
+    gate.offer(2 * MS, (0, 0, 1, 0))
+    r = gate.release()
+    assert not r.missed and gate.max_lag == 1                   # answered sample 2 at sample 3
+    assert (gate.received, gate.missed, gate.stale) == (2, 1, 2)
+    gate.force((False, True, False, True))
+    assert gate.release().command == (False, True, False, True)

@@ -23,8 +23,9 @@ same `Plant.step`, so a lockstep graph reproduces a runner's run sample for samp
   as soon as the command stamped t_k arrives, or after `command_timeout_ms` (steady clock)
   with the last command held, counted and logged as missed. Ends after the trajectory's
   samples (the runner's length) and keeps the valves in the safe state.
-- real time: a 1 kHz steady-clock timer; each tick integrates with what arrived for the last
-  sample (else the held command, a miss) and publishes the next one. Runs until stopped.
+- real time: a 1 kHz steady-clock timer; each tick integrates with the newest command received
+  since the last tick (it may answer an earlier sample), else the held one (a miss), and
+  publishes the next sample. Warns when the timer cannot keep the rate. Runs until stopped.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from rclpy.clock import Clock, ClockType
 
 from pneumatic_servo import interface as itf
 from pneumatic_servo.hardware.config import SAFE_STATES
-from pneumatic_servo.lockstep import CommandGate, Offer, PlantLoop, StartGate
+from pneumatic_servo.lockstep import CommandGate, LatestCommand, Offer, PlantLoop, StartGate
 from pneumatic_servo.node_params import build_plant_config, plant_specs, PlantConfig
 from pneumatic_servo.nodes.messages import MESSAGES, QOS_CLOCK, QOS_DATA, stamp_ns
 from pneumatic_servo.nodes.runtime import parameter_set, run, SafeNode
@@ -46,6 +47,8 @@ from pneumatic_servo.runner import build
 WATCHDOG_PERIOD = 0.005
 #: At most one missed-command warning per this many seconds (the count is always kept).
 WARN_EVERY = 1.0
+#: Real time: the achieved tick rate is checked over windows of this many seconds.
+RATE_WINDOW = 5.0
 
 
 class PlantNode(SafeNode):
@@ -59,7 +62,8 @@ class PlantNode(SafeNode):
         cylinder, plant, trajectory, _ = build(cfg.run)
         self.dt = cylinder.dt
         n = len(trajectory.sample_arrays(cylinder.dt)[0]) if cfg.lockstep else 0
-        gate = CommandGate(timeout=cfg.command_timeout_ms * 1e-3)
+        gate = (CommandGate(timeout=cfg.command_timeout_ms * 1e-3) if cfg.lockstep
+                else LatestCommand())
         self.loop = PlantLoop(plant, trajectory.initial_position, gate, n_samples=n)
         self.start_gate = StartGate(cfg.expected_subscribers, cfg.start_delay_ms * 1e-3)
         m = MESSAGES
@@ -72,6 +76,7 @@ class PlantNode(SafeNode):
         period = WATCHDOG_PERIOD if cfg.lockstep else self.dt
         self.timer = self.create_timer(period, self._on_timer, clock=steady)
         self._last_warn = -float('inf')
+        self._rate_since: tuple[float, int] | None = None
         self._finished_logged = False
         mode = (f'lockstep, {n} samples, command timeout {cfg.command_timeout_ms} ms'
                 if cfg.lockstep else f'real time at {1.0 / self.dt:g} Hz')
@@ -98,7 +103,7 @@ class PlantNode(SafeNode):
     def _advance(self, now: float) -> None:
         timeout = None if self.cfg.lockstep else self.dt
         release, sample = self.loop.advance(now, timeout)
-        if release.missed:
+        if release.missed and self.cfg.lockstep:
             self._warn_missed(release.stamp_ns)
         if sample is not None:
             self._publish(sample)
@@ -143,8 +148,28 @@ class PlantNode(SafeNode):
             return
         if self.loop.finished:
             return
-        if not self.cfg.lockstep or self.loop.gate.expired(now):
+        if not self.cfg.lockstep:
             self._advance(now)
+            self._check_rate(now)
+        elif self.loop.gate.expired(now):
+            self._advance(now)
+
+    def _check_rate(self, now: float) -> None:
+        """Real time: warn when the timer falls behind the wall clock (rclpy overhead)."""
+        if self._rate_since is None:
+            self._rate_since = (now, self.loop.k)
+            return
+        t0, k0 = self._rate_since
+        if now - t0 >= RATE_WINDOW:
+            rate = (self.loop.k - k0) / (now - t0)
+            self._rate_since = (now, self.loop.k)
+            if rate < 0.95 / self.dt:
+                g = self.loop.gate
+                self.get_logger().warning(
+                    f'real time not kept: {rate:.0f} Hz of {1.0 / self.dt:g} Hz over the last '
+                    f'{now - t0:.1f} s (simulated time runs slower than the wall); '
+                    f'{g.received} commands applied, {g.missed} ticks without a new one, '
+                    f'command lag up to {g.max_lag} samples')
 
     def make_safe(self, why: str) -> None:
         """Hold the configured safe state from now on (the simulated valves close or vent)."""

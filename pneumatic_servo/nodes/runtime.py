@@ -166,4 +166,8 @@ def run(factory: Callable[[], SafeNode], args: Sequence[str] | None = None) -> i
             finally:
                 node.destroy_node()
         rclpy.try_shutdown()
+        # the work is done: a second Ctrl-C (a terminal signals the launch and every node)
+        # must not kill the interpreter while it exits, after Python restored SIG_DFL
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
     return code
