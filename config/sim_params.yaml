@@ -17,7 +17,7 @@ plant:
     sensors: true               # encoder quantisation, pressure noise and 95 Hz filter
     lockstep: true              # the plant owns /clock and waits for each command
     command_timeout_ms: 1000    # lockstep: then the command is missed and the last one held
-    expected_subscribers: 3     # trajectory, controller, metrics (+1 when recording a bag)
+    expected_subscribers: 3     # trajectory, controller, metrics (+1 with a bag): wait for them
     start_delay_ms: 500         # settling time once the graph is connected
 
 trajectory:

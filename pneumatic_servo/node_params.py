@@ -448,8 +448,8 @@ def plant_specs() -> list[ParamSpec]:
                   'Lockstep: longest wait for the command answering a sample, then it counts as '
                   'missed and the last command is held', unit='ms', low=1, high=60_000),
         ParamSpec('expected_subscribers', 1,
-                  'Lockstep: subscribers of the sample topic to wait for before the first '
-                  'sample', read_only=True, low=0, high=100),
+                  'Subscribers of the sample topic (and a command publisher) to wait for '
+                  'before the first sample', read_only=True, low=0, high=100),
         ParamSpec('start_delay_ms', 500,
                   'Settling time after the graph is connected before the first sample',
                   unit='ms', read_only=True, low=0, high=60_000),

@@ -18,11 +18,13 @@ Publishes `sample`, `truth` and `/clock` (plant time), subscribes to `valve_comm
 and its initial position are built by the headless runner's own `build()`, and stepped by the
 same `Plant.step`, so a lockstep graph reproduces a runner's run sample for sample.
 
-- lockstep (default): waits until the graph is connected (`expected_subscribers` on `sample`,
-  a `valve_command` publisher, then `start_delay_ms`), then publishes sample k and integrates
-  as soon as the command stamped t_k arrives, or after `command_timeout_ms` (steady clock)
-  with the last command held, counted and logged as missed. Ends after the trajectory's
-  samples (the runner's length) and keeps the valves in the safe state.
+Both modes wait until the graph is connected (`expected_subscribers` on `sample`, a
+`valve_command` publisher, then `start_delay_ms`) before the first sample.
+
+- lockstep (default): publishes sample k and integrates as soon as the command stamped t_k
+  arrives, or after `command_timeout_ms` (steady clock) with the last command held, counted
+  and logged as missed. Ends after the trajectory's samples (the runner's length) and keeps
+  the valves in the safe state.
 - real time: a 1 kHz steady-clock timer; each tick integrates with the newest command received
   since the last tick (it may answer an earlier sample), else the held one (a miss), and
   publishes the next sample. Warns when the timer cannot keep the rate. Runs until stopped.
@@ -140,7 +142,7 @@ class PlantNode(SafeNode):
         if self.loop.k < 0:
             n_sub = self.count_subscribers(itf.TOPIC_SAMPLE)
             n_pub = self.count_publishers(itf.TOPIC_VALVE_COMMAND)
-            if self.start_gate.update(n_sub, n_pub, now) or not self.cfg.lockstep:
+            if self.start_gate.update(n_sub, n_pub, now):
                 self.get_logger().info(f'starting: {n_sub} sample subscriber(s), {n_pub} '
                                        'command publisher(s)')
                 timeout = None if self.cfg.lockstep else self.dt
