@@ -38,6 +38,7 @@ setup(
         'pyyaml>=5.4',
         'rosbags>=0.11,<0.12',
         'matplotlib>=3.5',
+        'numba>=0.57',
     ],
     extras_require={
         'test': ['pytest>=7', 'hypothesis>=6', 'ruff>=0.4'],

@@ -17,11 +17,12 @@
 States come from closed-loop multistep runs of DVMPC (default solver) on the simulated plant:
 HFC hold 5 ms N_p 15, LFC hold 5 ms N_p 20, HFC hold 1 ms (N_p 15 in 7 blocks), and HFC hold
 5 ms with N_p cut to 5 so that exhaustive enumeration is feasible. On each state it runs the
-default beam search, the beam with 4 kept children per first mode, a wide beam (width 1024,
-the best-known reference where exhaustive is out of reach), exhaustive where 8^B <= 8^6, and
-NOMAD if PyNomadBBO is installed, and prints per solver: mean / p99 / max solve time, the cost
-relative to the best found, the share of states where the default is at or below NOMAD, and
-the default's speed-up over NOMAD in this run.
+default compiled search (config/dvmpc.yaml), the same with a 1024 beam and a 4x node budget
+(the best-known reference where exhaustive is out of reach), the numpy exhaustive reference
+where 8^B <= 8^6, and NOMAD if PyNomadBBO is installed, and prints per solver: mean / p99 /
+max solve time, the share of states it proved optimal, the cost relative to the best found,
+the share of states where it is at or below NOMAD, and its speed-up over NOMAD in this run
+(mean time ratio). The load average is printed with every table (timings are wall time).
 Comparison order: a sequence satisfying (4.4.7) beats one that does not; among satisfying
 ones the lower J wins, among the others the lower V_N (the solvers' own fallback rule).
 
@@ -32,15 +33,17 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import os
 import time
 
 import numpy as np
 
+from pneumatic_servo.control.dvmpc import load_settings, make_solver
 from pneumatic_servo.control.dvmpc_solvers import (
-    BeamSolver,
     ExhaustiveSolver,
     NomadSolver,
     Problem,
+    SearchSolver,
     Solution,
 )
 from pneumatic_servo.runner import build, RunConfig
@@ -94,6 +97,10 @@ def _better_or_equal(a: Solution, b: Solution) -> bool:
     return ka[0] < kb[0] or (ka[0] == kb[0] and ka[1] <= kb[1] * (1 + 1e-9))
 
 
+def _load() -> str:
+    return 'load average %.2f %.2f %.2f' % os.getloadavg()
+
+
 def run_case(label: str, problems: list[Problem], solvers: dict) -> None:
     """Solve every problem with every solver; print the table of the module docstring."""
     times = {n: [] for n in solvers}
@@ -106,16 +113,16 @@ def run_case(label: str, problems: list[Problem], solvers: dict) -> None:
             sols[name].append(solver.solve(p))
             times[name].append(time.perf_counter() - t0)
     names = [n for n in solvers if sols[n]]
-    best = []
-    for i in range(len(problems)):
-        cands = [sols[n][i] for n in names]
-        best.append(min(cands, key=_key))
-    print(f'\n{label}: {len(problems)} states')
-    print(f'  {"solver":12s} {"mean ms":>8s} {"p99 ms":>8s} {"max ms":>8s} {"ok (4.4.7)":>10s} '
-          f'{"=best":>6s} {"gap mean":>9s} {"gap max":>9s}')
+    best = [min((sols[n][i] for n in names), key=_key) for i in range(len(problems))]
+    has_nomad = 'nomad' in names
+    print(f'\n{label}: {len(problems)} states ({_load()})')
+    print(f'  {"solver":12s} {"mean ms":>8s} {"p99 ms":>8s} {"max ms":>8s} {"exact":>6s} '
+          f'{"ok 4.4.7":>8s} {"=best":>6s} {"gap mean":>9s} {"gap max":>9s} {"<=NOMAD":>8s} '
+          f'{"xNOMAD":>7s}')
     for n in names:
         t = np.array(times[n]) * 1e3
         ok = np.mean([s.constraint_ok for s in sols[n]])
+        exact = np.mean([s.exact for s in sols[n]])
         same, gaps = 0, []
         for s, b in zip(sols[n], best, strict=True):
             if _key(s)[0] == _key(b)[0]:
@@ -124,19 +131,19 @@ def run_case(label: str, problems: list[Problem], solvers: dict) -> None:
             else:
                 gaps.append(np.inf)
         g = np.array(gaps)
+        versus = speed = ''
+        if has_nomad and n != 'nomad':
+            share = np.mean([_better_or_equal(a, b)
+                             for a, b in zip(sols[n], sols['nomad'], strict=True)])
+            versus = f'{share:.1%}'
+            speed = f'{np.mean(times["nomad"]) / t.mean() * 1e-3:.1f}'
         print(f'  {n:12s} {t.mean():8.3f} {np.percentile(t, 99):8.3f} {t.max():8.3f} '
-              f'{ok:10.2%} {same / len(g):6.1%} {np.mean(g[np.isfinite(g)]):9.2e} '
-              f'{g.max():9.2e}')
-    if 'nomad' in names:
-        at_or_below = np.mean([_better_or_equal(a, b)
-                               for a, b in zip(sols['beam'], sols['nomad'], strict=True)])
-        speed = np.mean(times['nomad']) / np.mean(times['beam'])
-        print(f'  default (beam) at or below NOMAD in {at_or_below:.1%} of states; '
-              f'speed-up over NOMAD {speed:.1f}x (mean time ratio, this run)')
+              f'{exact:6.1%} {ok:8.1%} {same / len(g):6.1%} {np.mean(g[np.isfinite(g)]):9.2e} '
+              f'{g.max():9.2e} {versus:>8s} {speed:>7s}')
     if 'exhaustive' in names:
         within = np.mean([_key(a)[0] == _key(b)[0] and _key(a)[1] <= _key(b)[1] * 1.01
-                          for a, b in zip(sols['beam'], sols['exhaustive'], strict=True)])
-        print(f'  default (beam) within 1 % of exhaustive in {within:.1%} of states')
+                          for a, b in zip(sols['search'], sols['exhaustive'], strict=True)])
+        print(f'  default (search) within 1 % of exhaustive in {within:.1%} of states')
 
 
 def main() -> None:
@@ -147,8 +154,11 @@ def main() -> None:
     args = parser.parse_args()
     for label, config in CASES:
         problems = collect(config, args.states, args.seed)
-        solvers = {'beam': BeamSolver(), 'beam-div4': BeamSolver(per_first_mode=4),
-                   'beam-1024': BeamSolver(width=1024),
+        settings = load_settings(config.cylinder, config.zoh_ms, overrides=config.gains)
+        default = make_solver(settings)
+        solvers = {'search': default,
+                   'search-1024': SearchSolver(1024, 4 * settings.node_budget,
+                                               per_first_mode=settings.per_first_mode),
                    'exhaustive': ExhaustiveSolver()}
         if importlib.util.find_spec('PyNomad') is not None:
             solvers['nomad'] = NomadSolver(args.nomad_evals, args.seed)

@@ -6,13 +6,15 @@ common:
   v_threshold: {value: 2.5e-7, unit: m^2, source: 'assumption (gap in notes.md): (0.5 mm)^2, the SMC3/SMC7 deadband eps = 0.5 mm; inside it (4.4.7) only asks V to stay small, so the piston may rest within 0.5 mm without being forced to move'}
   pressure_switch: {value: 2.0e-3, unit: m, source: 'notes.md: w_ps replaces w_p when |e| < 2 mm; |e| is the measured error of the current sample (one weight per solve, like the thesis cost)'}
   velocity_window: {value: 0.005, unit: s, source: 'assumption: thesis 4.4.2 step 3 backward difference (y_k - y_{k-n})/(n*Ts) over 5 samples: the 0.01 mm encoder gives 2 mm/s steps (10 mm/s over 1 sample) for 2.5 ms lag, less than the 5 ms of the SMC low-pass'}
-  beam_width: {value: 64, unit: '1', source: 'assumption: nodes kept per level of the default solver; within 1 % of exhaustive on the benchmark states (benchmarks/dvmpc.py)'}
-  node_budget: {value: 20000, unit: '1', source: 'assumption: children evaluated per solve at most; 64*8*20 = 10240 covers N_p = 20 unpruned-width levels, so it binds only on oversized problems'}
+  beam_width: {value: 256, unit: '1', source: 'assumption: beam nodes kept per level of the default (compiled) search; 4x the numpy beam''s 64 at a quarter of its time (benchmarks/dvmpc.py); with per_first_mode and local_search it reaches the NOMAD and exhaustive targets there'}
+  per_first_mode: {value: 4, unit: '1', source: 'assumption: beam children kept besides per first-step mode (the decision applied now), so that a first move whose payoff shows late in the horizon is not pruned early'}
+  node_budget: {value: 60000, unit: '1', source: 'assumption: block children evaluated per solve at most; the beam needs (256 + 33)*8 per level, 35k at N_p 15, the rest goes to the local search and the branch and bound; bounds the worst case below 1 ms at N_p 15 on the benchmark machine'}
   time_budget: {value: 0.0, unit: s, source: 'assumption: 0 = off, in simulation, so that runs are deterministic; set it (e.g. 0.8 of the control period) on a rig'}
   nomad_max_bb_eval: {value: 200, unit: '1', source: 'assumption: NOMAD blackbox evaluations per solve for the baseline solver'}
-  substeps: {value: 1, unit: '1', source: 'thesis 4.4.2: one Verlet/Euler step per prediction step (the fast kernel needs it); against the plant over 75 ms of random HFC mode sequences (30 states, equal mass) the position error was 0.34 mm mean / 5.1 mm max, 0.15 / 2.3 mm with 5 substeps'}
+  substeps: {value: 1, unit: '1', source: 'thesis 4.4.2: one Verlet/Euler step per prediction step (the search''s next-step bound needs it); against the plant over 75 ms of random HFC mode sequences (30 states, equal mass) the position error was 0.34 mm mean / 5.1 mm max, 0.15 / 2.3 mm with 5 substeps'}
   valve_delays: true
-  solver: beam
+  local_search: true
+  solver: search
 # Published weights (thesis ch. 5 via notes.md), per cylinder and ZOH in ms. hold 1 is ours.
 weights:
   hfc:

@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""DVMPC: cost by hand, solvers against brute force, constraint, budget, config, NOMAD."""
+"""DVMPC: cost by hand, compiled kernel vs numpy, solvers vs brute force, budget, config."""
 
 import importlib.util
 import itertools
@@ -23,14 +23,15 @@ import pytest
 
 from pneumatic_servo.control.dvmpc import load_settings
 from pneumatic_servo.control.dvmpc_solvers import (
-    BeamSolver,
     evaluate,
     ExhaustiveSolver,
     NomadSolver,
     Problem,
+    SearchSolver,
 )
 from pneumatic_servo.control.prediction import (
-    ChildKernel,
+    advance,
+    children_step,
     initial_accel,
     integrate,
     NominalModel,
@@ -47,8 +48,9 @@ MODEL = NominalModel.from_cylinder(HFC, 2.14)
 H = 0.005
 
 
-def _problem(rng, n, delays=False, blocks=None, warm=None, w=(2e-6, 5.63e-5, 3e-17)):
-    tables = ValveTables(MODEL, 5, 1, delays)
+def _problem(rng, n, delays=False, blocks=None, warm=None, w=(2e-6, 5.63e-5, 3e-17),
+             substeps=1):
+    tables = ValveTables(MODEL, 5, substeps, delays)
     y = rng.uniform(0.15, 0.5)
     v = rng.uniform(-0.3, 0.3) if rng.random() < 0.6 else 0.0
     pa, pb = rng.uniform(1.2e5, 5.5e5, size=2)
@@ -97,31 +99,55 @@ def test_cost_by_hand_two_steps():
     assert v_end[0] == pytest.approx((yr - y) ** 2 + 1e-3 * vd ** 2, rel=1e-12)
 
 
-def test_child_kernel_matches_integrate():
+def test_compiled_kernel_matches_integrate():
+    """The compiled advance and children_step against the numpy integrate, both delay modes."""
     rng = np.random.default_rng(3)
-    n = 40
+    n = 60
     y = rng.uniform(0.05, 0.6, n)
     v = rng.uniform(-0.5, 0.5, n) * (rng.random(n) < 0.6)
     pa, pb = rng.uniform(1.05e5, 5.95e5, (2, n))
     a = np.array([initial_accel(MODEL, *s) for s in zip(v, pa, pb, strict=True)])
+    par = MODEL.kernel_params()
+    out = np.empty((8, 5))
+    moved = 0
     for delays in (False, True):
         t = ValveTables(MODEL, 5, 1, delays)
+        _, flow, opt = t.kernel_tables()
         ca = rng.integers(0, len(t.states_a), n)
         cb = rng.integers(0, len(t.states_b), n)
-        fw = vw = None
-        if delays:
-            fw = np.array((t.fill_opt[0][ca, :, 0], t.fill_opt[1][cb, :, 0]))
-            vw = np.array((t.vent_opt[0][ca, :, 0], t.vent_opt[1][cb, :, 0]))
-        ch, _ = ChildKernel(MODEL, H).children(np.array((y, v, a, pa, pb)), fw, vw)
         modes = np.arange(8)[None, :]
         col = (slice(None), None)
         ref = integrate(MODEL, H, y[col], v[col], a[col], pa[col], pb[col],
                         t.fill_wa[ca[:, None], modes, 0], t.vent_wa[ca[:, None], modes, 0],
                         t.fill_wb[cb[:, None], modes, 0], t.vent_wb[cb[:, None], modes, 0])
-        for got, want in zip(ch, ref, strict=True):
-            np.testing.assert_allclose(got, np.broadcast_to(want, got.shape), rtol=1e-12,
-                                       atol=1e-9)
+        want = np.stack([np.broadcast_to(x, (n, 8)) for x in ref], axis=-1)
+        for i in range(n):
+            children_step(par, H, y[i], v[i], a[i], pa[i], pb[i], flow, ca[i], cb[i], 0, opt,
+                          out)
+            np.testing.assert_allclose(out, want[i], rtol=1e-9, atol=1e-9)
+            for m in range(8):
+                one = advance(par, H, y[i], v[i], a[i], pa[i], pb[i], t.fill_wa[ca[i], m, 0],
+                              t.vent_wa[ca[i], m, 0], t.fill_wb[cb[i], m, 0],
+                              t.vent_wb[cb[i], m, 0])
+                np.testing.assert_allclose(one, want[i, m], rtol=1e-9, atol=1e-9)
+            moved += np.count_nonzero(want[i, :, 1])
+    assert moved > 100                                  # moving and stuck nodes both covered
     assert list(OPT_A) == [0, 1, 2, 0, 0, 1, 2, 2] and list(OPT_B) == [0, 0, 0, 2, 1, 2, 1, 2]
+
+
+@pytest.mark.parametrize('delays', [False, True])
+@pytest.mark.parametrize('substeps', [1, 5])
+def test_compiled_sequence_cost_matches_numpy(delays, substeps):
+    """The default solver's cost of its plan equals the numpy evaluation of that plan."""
+    rng = np.random.default_rng(20 + substeps + delays)
+    for _ in range(6):
+        warm = tuple(int(m) for m in rng.integers(1, 9, size=10))
+        p = _problem(rng, 10, delays=delays, warm=warm, substeps=substeps)
+        for solver in (SearchSolver(width=16, node_budget=3000), SearchSolver(node_budget=1)):
+            sol = solver.solve(p)
+            cost, v_end, *_ = evaluate(p, np.array([sol.sequence]))
+            assert sol.cost == pytest.approx(cost[0], rel=1e-9)
+            assert sol.v_end == pytest.approx(v_end[0], rel=1e-9, abs=1e-15)
 
 
 def test_valve_tables_follow_the_plant_valve_model():
@@ -152,39 +178,58 @@ def test_exhaustive_equals_brute_force(n):
         assert (sol.cost if ok else sol.v_end) == pytest.approx(want, rel=1e-12)
 
 
-def test_beam_is_exact_when_wide_enough_and_close_otherwise():
-    rng = np.random.default_rng(5)
+@pytest.mark.parametrize('blocks', [None, (1, 2, 2)])
+def test_default_solver_equals_exhaustive_on_small_instances(blocks):
+    """Default settings: proven optimal and equal to exhaustive.
+
+    Without blocking 8^4 leaves exceed the beam width, so the proof is the branch and bound's.
+    """
+    rng = np.random.default_rng(5 if blocks is None else 7)
+    ex, default = ExhaustiveSolver(), SearchSolver()
+    for k in range(30):
+        p = _problem(rng, 5, delays=bool(k % 2), blocks=blocks)
+        ref = ex.solve(p)
+        sol = default.solve(p)
+        assert sol.exact and not sol.budget_hit
+        assert sol.constraint_ok == ref.constraint_ok
+        if ref.constraint_ok:
+            assert sol.cost == pytest.approx(ref.cost, rel=1e-9)
+        else:
+            assert sol.v_end == pytest.approx(ref.v_end, rel=1e-6)
+        again, *_ = evaluate(p, np.array([sol.sequence]))
+        assert again[0] == pytest.approx(sol.cost, rel=1e-9)
+
+
+def test_narrow_beam_is_flagged_inexact_and_never_better_than_optimal():
+    rng = np.random.default_rng(15)
     ex = ExhaustiveSolver()
-    gaps = []
-    for k in range(24):
+    for k in range(12):
         p = _problem(rng, 4, delays=bool(k % 2))
         ref = ex.solve(p)
-        wide = BeamSolver(width=8 ** 3).solve(p)
-        assert wide.exact and wide.constraint_ok == ref.constraint_ok
-        assert wide.cost == pytest.approx(ref.cost, rel=1e-12)
-        assert wide.sequence == ref.sequence
-        again, *_ = evaluate(p, np.array([wide.sequence]))
-        assert again[0] == pytest.approx(wide.cost, rel=1e-12)
-        narrow = BeamSolver(width=64).solve(p)
-        assert not narrow.exact
-        if ref.constraint_ok and narrow.constraint_ok:
-            gaps.append(narrow.cost / ref.cost - 1.0)
-    gaps = np.array(gaps)
-    assert len(gaps) >= 12
-    assert gaps.min() >= -1e-12                        # never better than the optimum
-    assert np.mean(gaps <= 0.01) >= 0.9                # documented: within 1 % nearly always
+        sol = SearchSolver(width=4, node_budget=200).solve(p)   # no room for the proof
+        assert not sol.exact
+        if ref.constraint_ok and sol.constraint_ok:
+            assert sol.cost >= ref.cost * (1 - 1e-12)
 
 
-def test_beam_never_worse_than_its_warm_start():
+def test_search_never_worse_than_its_warm_start():
     rng = np.random.default_rng(8)
     for _ in range(10):
         warm = tuple(int(m) for m in rng.integers(1, 9, size=15))
         p = _problem(rng, 15, warm=warm)
-        sol = BeamSolver(width=8).solve(p)
+        sol = SearchSolver(width=8, node_budget=5000).solve(p)
         cost, v_end, *_ = evaluate(p, np.array([warm]))
         warm_ok = v_end[0] < p.v0 or v_end[0] < p.v_threshold
         if warm_ok:
             assert sol.constraint_ok and sol.cost <= cost[0] * (1 + 1e-12)
+
+
+def test_search_is_deterministic():
+    rng = np.random.default_rng(12)
+    p = _problem(rng, 15, delays=True, warm=(3,) * 15)
+    a = SearchSolver().solve(p)
+    b = SearchSolver().solve(p)
+    assert a == b
 
 
 def test_constraint_holds_when_it_can():
@@ -193,7 +238,7 @@ def test_constraint_holds_when_it_can():
     for _ in range(20):
         p = _problem(rng, 3)
         sol = ExhaustiveSolver().solve(p)
-        beam = BeamSolver(width=64).solve(p)
+        beam = SearchSolver(width=8).solve(p)
         for s in (sol, beam):
             cost, v_end, *_ = evaluate(p, np.array([s.sequence]))
             assert v_end[0] == pytest.approx(s.v_end, rel=1e-12)
@@ -212,16 +257,18 @@ def test_node_budget_returns_a_valid_flagged_plan():
     rng = np.random.default_rng(4)
     p = _problem(rng, 15)
     for budget in (1, 8, 100):
-        sol = BeamSolver(width=64, node_budget=budget).solve(p)
+        sol = SearchSolver(width=64, node_budget=budget).solve(p)
         assert sol.budget_hit and not sol.exact
         assert len(sol.sequence) == 15 and all(1 <= m <= 8 for m in sol.sequence)
         assert sol.nodes <= budget + 15 * max(1, budget)
         cost, *_ = evaluate(p, np.array([sol.sequence]))
-        assert cost[0] == pytest.approx(sol.cost, rel=1e-12)
-    tiny = BeamSolver(node_budget=1).solve(p)
+        assert cost[0] == pytest.approx(sol.cost, rel=1e-9)
+    tiny = SearchSolver(node_budget=1).solve(p)
     assert set(tiny.sequence) == {p.prev_mode}        # nothing expanded: hold the applied mode
-    timed = BeamSolver(width=64, time_budget=1e-9).solve(p)
+    timed = SearchSolver(width=64, time_budget=1e-9).solve(p)
     assert timed.budget_hit and len(timed.sequence) == 15
+    full = SearchSolver(width=64, node_budget=20_000).solve(p)
+    assert not full.budget_hit and full.nodes <= 20_000
 
 
 def test_move_blocking_holds_the_mode_over_each_block():
@@ -229,11 +276,11 @@ def test_move_blocking_holds_the_mode_over_each_block():
     blocks = (1, 2, 3)
     p = _problem(rng, 6, blocks=blocks)
     sol = ExhaustiveSolver().solve(p)
-    beam = BeamSolver(width=8 ** 2).solve(p)
-    for s in (sol, beam):
+    search = SearchSolver(width=8).solve(p)
+    for s in (sol, search):
         seq = s.sequence
         assert seq[1] == seq[2] and seq[3] == seq[4] == seq[5]
-    assert beam.cost == pytest.approx(sol.cost, rel=1e-12)
+    assert search.exact and search.cost == pytest.approx(sol.cost, rel=1e-9)
 
 
 @pytest.mark.skipif(importlib.util.find_spec('PyNomad') is None, reason='PyNomadBBO missing')

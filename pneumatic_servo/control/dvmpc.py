@@ -39,11 +39,12 @@ from typing import Any, Mapping
 
 from pneumatic_servo.control.base import Controller
 from pneumatic_servo.control.dvmpc_solvers import (
-    BeamSolver,
     ExhaustiveSolver,
     NomadSolver,
     Problem,
+    SearchSolver,
     Solver,
+    warm_up,
 )
 from pneumatic_servo.control.modes import DVMPC_ALLOWED, mode_of
 from pneumatic_servo.control.prediction import NominalModel, ValveTables
@@ -60,14 +61,15 @@ from pneumatic_servo.model.params import (
 from pneumatic_servo.resources import config_path
 from pneumatic_servo.signals import Reference, Sample, ValveCommand
 
-SOLVERS = ('beam', 'exhaustive', 'nomad')
+SOLVERS = ('search', 'exhaustive', 'nomad')
 _COMMON_NUM = {
     'd': ('s^2', 0.0, 10.0), 'v_threshold': ('m^2', 0.0, 1.0),
     'pressure_switch': ('m', 0.0, 1.0), 'velocity_window': ('s', 0.0, 1.0),
     'time_budget': ('s', 0.0, 10.0),
 }
-_COMMON_INT = {'beam_width': (1, 1 << 20), 'node_budget': (1, 1 << 30),
-               'nomad_max_bb_eval': (1, 1 << 20), 'substeps': (1, 100)}
+_COMMON_INT = {'beam_width': (1, 1 << 16), 'per_first_mode': (0, 64),
+               'node_budget': (1, 1 << 30), 'nomad_max_bb_eval': (1, 1 << 20),
+               'substeps': (1, 100)}
 _WEIGHTS = {'w_v': 's^3/m', 'w_du': 's m', 'w_p': 's^5 m^3 kg^-2', 'w_ps': 's^5 m^3 kg^-2'}
 
 
@@ -86,11 +88,13 @@ class DvmpcSettings:
     pressure_switch: float
     velocity_window: float
     beam_width: int
+    per_first_mode: int
     node_budget: int
     time_budget: float      # s, 0 = no time budget
     nomad_max_bb_eval: int
     substeps: int
     valve_delays: bool
+    local_search: bool
     solver: str
 
 
@@ -104,7 +108,7 @@ def load_settings(cylinder: str, hold_ms: int, path: str | None = None,
     doc = load_yaml(file)
     check_keys(doc, '', ('common', 'weights'), file)
     check_keys(doc, 'common', tuple(_COMMON_NUM) + tuple(_COMMON_INT) +
-               ('valve_delays', 'solver'), file)
+               ('valve_delays', 'local_search', 'solver'), file)
     values: dict[str, Any] = {}
     for key, (unit, low, high) in _COMMON_NUM.items():
         values[key] = read_quantity(doc, f'common.{key}', unit, low, high, file,
@@ -112,6 +116,7 @@ def load_settings(cylinder: str, hold_ms: int, path: str | None = None,
     for key, (low, high) in _COMMON_INT.items():
         values[key] = read_int(doc, f'common.{key}', low, high, file)
     values['valve_delays'] = read_bool(doc, 'common.valve_delays', file)
+    values['local_search'] = read_bool(doc, 'common.local_search', file)
     values['solver'] = read_choice(doc, 'common.solver', SOLVERS, file)
     table = check_keys(doc, 'weights', ('hfc', 'lfc'), file)
     if cylinder not in table:
@@ -169,9 +174,10 @@ def _override(s: DvmpcSettings, overrides: Mapping[str, Any]) -> DvmpcSettings:
 
 def make_solver(settings: DvmpcSettings, seed: int = 0) -> Solver:
     """Build the solver named in `settings`."""
-    if settings.solver == 'beam':
-        return BeamSolver(settings.beam_width, settings.node_budget,
-                          settings.time_budget or math.inf)
+    if settings.solver == 'search':
+        return SearchSolver(settings.beam_width, settings.node_budget,
+                            settings.time_budget or math.inf, settings.per_first_mode,
+                            settings.local_search)
     if settings.solver == 'exhaustive':
         return ExhaustiveSolver()
     return NomadSolver(settings.nomad_max_bb_eval, seed)
@@ -184,7 +190,7 @@ class Dvmpc(Controller):
                  'nodes', 'exact', 'budget_hit')
 
     __slots__ = ('cylinder', 'settings', 'model', 'tables', 'solver', 'hold_steps', 'h',
-                 '_window', '_ys', '_valves', '_inc', '_cmd', '_plan', '_last')
+                 'warm_up_time', '_window', '_ys', '_valves', '_inc', '_cmd', '_plan', '_last')
 
     def __init__(self, cylinder: CylinderParams, settings: DvmpcSettings, *,
                  model_mass: float = 2.14, hold_steps: int = 1, solver: Solver | None = None):
@@ -197,6 +203,9 @@ class Dvmpc(Controller):
         self.tables = ValveTables(self.model, self.hold_steps, settings.substeps,
                                   settings.valve_delays)
         self.solver = solver if solver is not None else make_solver(settings)
+        #: seconds spent compiling (or loading from numba's cache) the search at construction
+        self.warm_up_time = warm_up(self.model, self.tables, self.h) \
+            if isinstance(self.solver, SearchSolver) else 0.0
         self._window = max(1, round(settings.velocity_window / cylinder.dt))
         va, vb = cylinder.valves.a, cylinder.valves.b
         dt = cylinder.dt

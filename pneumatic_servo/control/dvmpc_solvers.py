@@ -30,12 +30,13 @@ lengths, one mode per block.
 
 Solvers:
 - `ExhaustiveSolver`: all 8^B block sequences as one numpy batch (the reference, B <= ~6).
-- `BeamSolver` (default): a vectorised tree search; each level expands every kept node into its
-  8 children at once, keeps the `width` best by partial cost plus the next step's exact
-  position term (admissible), and always keeps the warm start (the previous plan shifted by
-  one), so the answer is never worse than the warm start. Exact (`exact=True`) when no level
-  had to prune. Its worst case is bounded by a node budget and a time budget; past either, the
-  remaining levels hold each node's last mode (`budget_hit=True`).
+- `SearchSolver` (default): compiled (numba, `dvmpc_search`) beam search with per-first-mode
+  diversity and the warm start (the previous plan shifted by one) always kept, then a local
+  search and a depth-first branch and bound whose lower bound is the partial cost plus the
+  next step's exact position term. Exact (`exact=True`) only when proven: no beam level
+  pruned, or the branch and bound completed. Its worst case is bounded by a node budget and an
+  optional time budget; past either, the remaining beam levels hold each node's last mode
+  (`budget_hit=True`).
 - `NomadSolver`: NOMAD's mesh adaptive direct search (PyNomadBBO, optional), set up as the
   thesis did: one integer variable in [1, 8] per decision, (4.4.7) as a progressive-barrier
   constraint.
@@ -47,23 +48,19 @@ from dataclasses import dataclass
 import math
 import time
 from typing import Protocol, Sequence
+import weakref
 
 import numpy as np
 
+from pneumatic_servo.control.dvmpc_search import search, TIE_TOLERANCE
 from pneumatic_servo.control.prediction import (
-    ChildKernel,
     initial_accel,
     integrate,
     N_MODES,
     NominalModel,
-    OPT_A,
-    OPT_B,
     SWITCHES,
     ValveTables,
 )
-
-#: Relative tolerance within which two V_N count as equal when no candidate satisfies (4.4.7).
-TIE_TOLERANCE = 1e-6
 
 #: |e| below which w_ps replaces w_p (4.4.1, notes.md) [m].
 PRESSURE_WEIGHT_SWITCH = 2e-3
@@ -246,196 +243,77 @@ class ExhaustiveSolver:
                         float(v_end[best]))
 
 
-_ALL = np.arange(N_MODES, dtype=np.intp)[None, :]
+class SearchSolver:
+    """The default solver: compiled beam search, local search and branch and bound.
 
-
-class BeamSolver:
-    """Vectorised tree search with a kept warm start and node/time budgets (the default).
-
-    width: nodes kept per level (the search is exact while 8^(level) <= width); node_budget:
-    children evaluated at most per solve (plus one per kept node and remaining level when it
-    runs out); time_budget [s]: wall time after which the remaining levels are completed by
-    holding each kept node's last mode. The ranking score of a child is its partial cost plus
-    the next step's position term, which its own state already fixes (Verlet), so with one
-    internal step per period the score is a lower bound of every completion's cost.
-    per_first_mode > 0 also keeps, at every level, the best that many children of each
-    first-step mode (diversity for the decision applied now; off by default: on the benchmark
-    it roughly doubles the time for a mixed gain).
+    See `dvmpc_search` for the algorithm. width: beam nodes kept per level (exact while no
+    level prunes); per_first_mode: children of every first-step mode kept besides; polish:
+    run the local search; node_budget: block children evaluated at most per solve (past it
+    the beam completes by holding each node's last mode, `budget_hit=True`; the later phases
+    get what is left); time_budget [s]: wall time after which the same happens (inf = none,
+    deterministic). `exact=True` only when proven: no level pruned, or the branch and bound
+    completed. The answer is never worse than the warm start (the previous plan shifted),
+    which the beam always keeps, unless the budget stops the beam first.
     """
 
-    name = 'beam'
+    name = 'search'
 
-    def __init__(self, width: int = 64, node_budget: int = 100_000,
-                 time_budget: float = math.inf, per_first_mode: int = 0):
-        if width < 1 or node_budget < 1 or not time_budget > 0.0:
-            raise ValueError('width and node_budget must be >= 1 and time_budget > 0')
+    def __init__(self, width: int = 256, node_budget: int = 100_000,
+                 time_budget: float = math.inf, per_first_mode: int = 4, polish: bool = True):
+        if width < 1 or node_budget < 1 or per_first_mode < 0 or not time_budget > 0.0:
+            raise ValueError('width, node_budget must be >= 1, per_first_mode >= 0 and '
+                             'time_budget > 0')
         self.width = int(width)
         self.node_budget = int(node_budget)
         self.time_budget = float(time_budget)
         self.per_first_mode = int(per_first_mode)
-        self._kernels: dict[tuple[NominalModel, float], ChildKernel] = {}
+        self.polish = bool(polish)
+        self._arrays: dict[tuple[NominalModel, int], tuple] = {}
 
-    def _kernel(self, p: Problem) -> ChildKernel:
-        key = (p.model, p.h)
-        kern = self._kernels.get(key)
-        if kern is None:
-            kern = self._kernels[key] = ChildKernel(p.model, p.h)
-        return kern
-
-    def _expand(self, p: Problem, kern: ChildKernel, st: np.ndarray, ca, cb, i0: int,
-                length: int):
-        """Children (5, n, 8) of nodes `st` over one block, their stage cost and pair states."""
-        t = p.tables
-        if t.substeps == 1:
-            fw = vw = None
-            if t.delays:
-                fw = np.array((t.fill_opt[0][ca, :, 0], t.fill_opt[1][cb, :, 0]))
-                vw = np.array((t.vent_opt[0][ca, :, 0], t.vent_opt[1][cb, :, 0]))
-            ch, p3 = kern.children(st, fw, vw)
-            y1 = ch[0, :, 0]
-            stage = (p.itae_w[i0] * np.abs(y1 - p.yd[i0]))[:, None] + \
-                p.w_v * np.square(ch[1] - p.vd[i0])
-            if p.w_p:
-                pc = np.square(p3 - p.p_des)
-                stage = stage + p.w_p * (pc[0].take(OPT_A, axis=1) + pc[1].take(OPT_B, axis=1))
-            if t.delays:
-                ca, cb = t.trans_a[ca], t.trans_b[cb]
-            else:
-                ca = cb = np.zeros_like(ch[0], dtype=np.intp)
-            if length == 1:
-                return ch, stage, ca, cb
-            rest = (ch[0], ch[1], ch[2], ch[3], ch[4], ca, cb)
-            new, more = _step_block(p, rest, _ALL, i0 + 1, length - 1)
-        else:
-            col = (slice(None), None)
-            rest = (st[0][col], st[1][col], st[2][col], st[3][col], st[4][col], ca[col],
-                    cb[col])
-            new, stage = _step_block(p, rest, _ALL, i0, length)
-            more = 0.0
-        shape = (len(st[0]), N_MODES)
-        ch = np.array([np.broadcast_to(x, shape) for x in new[:5]])
-        return ch, stage + more, np.broadcast_to(new[5], shape), np.broadcast_to(new[6], shape)
-
-    def _hold(self, p: Problem, st: np.ndarray, ca, cb, mode, i0: int, length: int):
-        """Each node continues its last mode over one block: (5, n) states, cost, pair states."""
-        state = (st[0], st[1], st[2], st[3], st[4], ca, cb)
-        new, stage = _step_block(p, state, mode, i0, length)
-        n = len(st[0])
-        out = np.array([np.broadcast_to(x, (n,)) for x in new[:5]])
-        return out, stage, np.broadcast_to(new[5], (n,)), np.broadcast_to(new[6], (n,))
+    def _model_arrays(self, p: Problem) -> tuple:
+        """Kernel parameters and valve tables of the problem's model (cached per model)."""
+        key = (p.model, id(p.tables))
+        hit = self._arrays.get(key)
+        if hit is None or hit[0]() is not p.tables:
+            hit = self._arrays[key] = (weakref.ref(p.tables), p.model.kernel_params(),
+                                       p.tables.kernel_tables())
+        return hit[1], hit[2]
 
     def solve(self, p: Problem) -> Solution:
-        """Search the tree level by level; see the class and module docstrings."""
-        t0 = time.perf_counter()
-        kern = self._kernel(p)
-        st = np.array([[p.y], [p.v], [p.a], [p.pa], [p.pb]])
-        ca = np.array([p.ca], dtype=np.intp)
-        cb = np.array([p.cb], dtype=np.intp)
-        mode = np.array([p.prev_mode - 1], dtype=np.intp)
-        root = mode
-        cost = np.zeros(1)
-        warm = None if p.warm is None else [m - 1 for m in p.warm]
-        warm_pos = 0 if warm is not None else -1
-        parents: list[np.ndarray] = []
-        chosen: list[np.ndarray] = []
-        nodes, pruned, budget_hit = 0, False, False
-        starts, blocks = p.block_starts(), p.blocks
-        last = len(blocks) - 1
-        h, hh, width = p.h, 0.5 * p.h * p.h, self.width
-        sw = p.w_du * SWITCHES
-        for k in range(len(blocks)):
-            n = len(cost)
-            if budget_hit or nodes + n * N_MODES > self.node_budget or \
-                    time.perf_counter() - t0 > self.time_budget:
-                if not budget_hit and k:
-                    keep = max(1, min(n, self.node_budget - nodes))
-                    order = np.argsort(cost)[:keep]
-                    st, ca, cb = st[:, order], ca[order], cb[order]
-                    mode, cost = mode[order], cost[order]
-                    parents[-1], chosen[-1] = parents[-1][order], chosen[-1][order]
-                budget_hit = True
-                warm_pos = -1
-                st, stage, ca, cb = self._hold(p, st, ca, cb, mode, starts[k], blocks[k])
-                nodes += len(cost)
-                cost = cost + stage
-                parents.append(np.arange(len(cost)))
-                chosen.append(mode)
-                if k == last:
-                    best, ok = _choose(p, cost, _v_end(p, st[0], st[1]), st[3], st[4])
-                    return self._solution(p, parents, chosen, best, best, cost[best], ok,
-                                          nodes, False, st[0][best], st[1][best], True)
-                continue
-            ch, stage, ca8, cb8 = self._expand(p, kern, st, ca, cb, starts[k], blocks[k])
-            nodes += n * N_MODES
-            c = (cost[:, None] + sw.take(mode, axis=0) + stage).ravel()
-            flat = ch.reshape(5, -1)
-            if k == last:
-                best, ok = _choose(p, c, _v_end(p, flat[0], flat[1]), flat[3], flat[4])
-                return self._solution(p, parents, chosen, best // N_MODES, best % N_MODES,
-                                      c[best], ok, nodes, not pruned, flat[0, best],
-                                      flat[1, best], False)
-            if len(c) > width:
-                pruned = True
-                i1 = starts[k + 1]
-                y_next = flat[0] + h * flat[1] + hh * flat[2]
-                score = c + p.itae_w[i1] * np.abs(y_next - p.yd[i1])
-                sel = np.argpartition(score, width - 1)[:width]
-                if self.per_first_mode and k:
-                    sel = self._diverse(sel, score, root.take(np.arange(len(c)) // N_MODES))
-                if warm_pos >= 0:
-                    wc = warm_pos * N_MODES + warm[k]
-                    hit = np.flatnonzero(sel == wc)
-                    if hit.size:
-                        warm_pos = int(hit[0])
-                    else:
-                        sel = np.append(sel, wc)
-                        warm_pos = len(sel) - 1
-            else:
-                sel = np.arange(len(c))
-                if warm_pos >= 0:
-                    warm_pos = warm_pos * N_MODES + warm[k]
-            root = sel % N_MODES if k == 0 else root.take(sel // N_MODES)
-            st = flat.take(sel, axis=1)
-            cost = c.take(sel)
-            ca, cb = ca8.ravel().take(sel), cb8.ravel().take(sel)
-            parents.append(sel // N_MODES)
-            mode = sel % N_MODES
-            chosen.append(mode)
-        raise AssertionError('unreachable: the last level returns')
-
-    def _diverse(self, sel: np.ndarray, score: np.ndarray, bucket: np.ndarray) -> np.ndarray:
-        """Add the best `per_first_mode` children of every first-step mode to the selection.
-
-        The first mode is the decision applied now; keeping each one alive until its
-        consequences show later in the horizon protects it from myopic early pruning.
-        """
-        order = np.argsort(score, kind='stable')
-        grouped = order[np.argsort(bucket.take(order), kind='stable')]
-        counts = np.bincount(bucket, minlength=N_MODES)
-        rank = np.arange(len(grouped)) - np.repeat(np.cumsum(counts) - counts, counts)
-        return np.union1d(sel, grouped[rank < self.per_first_mode])
-
-    @staticmethod
-    def _solution(p: Problem, parents, chosen, idx: int, last_mode: int, cost, ok: bool,
-                  nodes: int, exact: bool, y_end, v_end_v, budget_hit: bool) -> Solution:
-        """Backtrack the plan of the chosen leaf (parent index idx, last mode) into a Solution.
-
-        With a hold-completed last level, idx is the leaf's own index and last_mode is unused.
-        """
+        """Run the compiled search on `p`; see the class docstring."""
+        deadline = time.perf_counter() + self.time_budget if self.time_budget < math.inf \
+            else math.inf
+        par, (trans, flow, opt) = self._model_arrays(p)
         nb = len(p.blocks)
-        seq = [0] * nb
-        lvl = nb - 1
-        if budget_hit:
-            seq[lvl] = int(chosen[lvl][idx])
-            idx = int(parents[lvl][idx])
-        else:
-            seq[lvl] = int(last_mode)
-        for lvl in range(nb - 2, -1, -1):
-            seq[lvl] = int(chosen[lvl][idx])
-            idx = int(parents[lvl][idx])
-        v_end = float(np.square(p.yd[-1] - y_end) + p.d * np.square(p.vd[-1] - v_end_v))
-        return Solution(p.expand_blocks([m + 1 for m in seq]), float(cost), ok, nodes, exact,
-                        v_end, budget_hit)
+        seq = np.empty(nb, dtype=np.int64)
+        warm = np.full(nb, -1, dtype=np.int64) if p.warm is None else \
+            np.array(p.warm, dtype=np.int64) - 1
+        blocks = np.array(p.blocks, dtype=np.int64)
+        starts = np.array(p.block_starts(), dtype=np.int64)
+        root = np.array((p.y, p.v, p.a, p.pa, p.pb))
+        sign = float(np.sign(p.yd[-1] - p.y))
+        nodes, ok, cost, v_end, exact, hit = search(
+            par, p.h / p.tables.substeps, p.tables.substeps, trans, flow, opt,
+            np.array((p.yd, p.vd, p.itae_w)),
+            (p.w_v, p.w_p, p.p_des), p.w_du * SWITCHES, root, p.ca, p.cb, p.prev_mode - 1,
+            blocks, starts, p.v0, p.v_threshold, p.d, sign, self.width, self.per_first_mode,
+            self.node_budget, self.polish, warm, deadline, seq)
+        return Solution(p.expand_blocks((seq + 1).tolist()), float(cost), bool(ok), int(nodes),
+                        bool(exact), float(v_end), bool(hit))
+
+
+def warm_up(model: NominalModel, tables: ValveTables, h: float) -> float:
+    """Compile (or load from numba's cache) the search for this model; return the seconds.
+
+    Solves one small problem so that the first control step does not pay the compilation.
+    """
+    t0 = time.perf_counter()
+    y = 0.5 * (model.y_min + model.y_max)
+    p = Problem(model, tables, h, y=y, v=0.0, pa=model.p0, pb=model.p0, yd=[y + 0.01] * 3,
+                vd=[0.0] * 3, y_ref=y + 0.01, v_ref=0.0, w_v=1e-6, w_du=1e-5, w_p=0.0, d=1e-3,
+                v_threshold=1e-7, blocks=(1, 2), warm=(1, 1))
+    SearchSolver(width=2, time_budget=10.0).solve(p)
+    return time.perf_counter() - t0
 
 
 class NomadSolver:

@@ -32,6 +32,13 @@ Valve delay states (3.6.7) are optional (`ValveTables(delays=True)`): each chamb
 state is a node index into a small table of reachable (fill, vent) switching states, and the
 flow of a valve in each internal step is weighted by the share of its 1 ms samples at state 1.
 Without delays (the thesis's prediction) a commanded valve flows for the whole period.
+
+Two implementations of the same equations: `integrate`, vectorised numpy (the exhaustive
+reference and NOMAD's evaluations), and the scalar compiled kernel (`advance`,
+`children_step`, numba) of the default solver; a test holds them equal. The kernel splits one
+step into what depends on the parent only (position, the friction's Stribeck term, the flow
+rates) and what depends on the mode (pressures per chamber option, then the mechanics), so
+that `children_step` computes a node's 8 children with one exp and two square roots.
 """
 
 from __future__ import annotations
@@ -39,6 +46,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 
+import numba
 import numpy as np
 
 from pneumatic_servo.control.modes import DVMPC_ALLOWED
@@ -58,6 +66,12 @@ def _chamber_option(fill: bool, vent: bool) -> int:
 OPT_A = np.array([_chamber_option(c[0], c[1]) for c in DVMPC_ALLOWED], dtype=np.intp)
 OPT_B = np.array([_chamber_option(c[2], c[3]) for c in DVMPC_ALLOWED], dtype=np.intp)
 N_MODES = len(DVMPC_ALLOWED)
+
+#: Layout of `NominalModel.kernel_params()`: geometry, gas, 1/mass, valve pairs A and B
+#: (c_fill, c_choked_fill, zeta_choked; c_dis), then the 12 friction coefficients in the order
+#: of `NominalModel.friction`.
+(K_AA, K_AB, K_LEN, K_YMIN, K_YMAX, K_P0, K_PS, K_KRT, K_KAP, K_INV_M, K_FILL_A, K_FILL_B,
+ K_CD_A, K_CD_B, K_FRIC, K_SIZE) = (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 13, 16, 17, 18, 30)
 
 #: SWITCHES[i, j]: valves that change from mode i+1 to mode j+1, the sum of (4.4.2).
 SWITCHES = np.array([[sum(a != b for a, b in zip(ci, cj, strict=True)) for cj in DVMPC_ALLOWED]
@@ -104,6 +118,18 @@ class NominalModel:
                       f.beta_n, f.cv_p, f.cv_n, f.vs_p, f.vs_n),
             sample_dt=cyl.dt, tau_a=(va.tau_open, va.tau_close), tau_b=(vb.tau_open, vb.tau_close))
 
+    def kernel_params(self) -> np.ndarray:
+        """The float64 vector of the compiled kernel (layout: the `K_*` indices)."""
+        out = np.empty(K_SIZE)
+        out[K_AA], out[K_AB], out[K_LEN] = self.area_a, self.area_b, self.length
+        out[K_YMIN], out[K_YMAX], out[K_P0], out[K_PS] = self.y_min, self.y_max, self.p0, self.ps
+        out[K_KRT], out[K_KAP], out[K_INV_M] = self.krt, self.kappa, 1.0 / self.mass
+        out[K_FILL_A:K_FILL_A + 3] = self.fill_a
+        out[K_FILL_B:K_FILL_B + 3] = self.fill_b
+        out[K_CD_A], out[K_CD_B] = self.c_dis_a, self.c_dis_b
+        out[K_FRIC:K_FRIC + 12] = self.friction
+        return out
+
 
 class ValveTables:
     """Per chamber: reachable valve-pair switching states, transitions and flow weights.
@@ -117,7 +143,7 @@ class ValveTables:
 
     __slots__ = ('delays', 'hold_samples', 'substeps', 'states_a', 'states_b', 'trans_a',
                  'trans_b', 'fill_wa', 'vent_wa', 'fill_wb', 'vent_wb', 'trans_opt',
-                 'fill_opt', 'vent_opt')
+                 'fill_opt', 'vent_opt', '__weakref__')
 
     def __init__(self, model: NominalModel, hold_samples: int, substeps: int, delays: bool):
         if hold_samples < 1 or substeps < 1 or hold_samples % substeps:
@@ -177,6 +203,23 @@ class ValveTables:
             rows_v.append(row_v)
             i += 1
         return states, np.array(rows_t, dtype=np.intp), np.array(rows_f), np.array(rows_v)
+
+    def kernel_tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The tables as the compiled kernel reads them: (trans, flow, opt).
+
+        trans[s, c, o]: pair state after a period of option o (chamber s: 0 = A, 1 = B);
+        flow[s, 0 | 1, c, o, j]: fill | vent weight in internal step j; opt[s, m]: option of
+        mode m+1. The shorter chamber's state axis is padded (never reached).
+        """
+        n = max(len(self.states_a), len(self.states_b))
+        trans = np.zeros((2, n, 3), dtype=np.int64)
+        flow = np.zeros((2, 2, n, 3, self.substeps))
+        for s in (0, 1):
+            k = len(self.trans_opt[s])
+            trans[s, :k] = self.trans_opt[s]
+            flow[s, 0, :k] = self.fill_opt[s]
+            flow[s, 1, :k] = self.vent_opt[s]
+        return trans, flow, np.array((OPT_A, OPT_B), dtype=np.int64)
 
     def state_index(self, side: str, fill_state: float, vent_state: float) -> int:
         """Return the table index of a chamber's (fill, vent) valve switching states."""
@@ -261,95 +304,129 @@ def integrate(model: NominalModel, dt: float, y, v, a, pa, pb, fwa, vwa, fwb, vw
     return y_new, v_new, a_new, pa_new, pb_new
 
 
-class ChildKernel:
-    """One prediction step of every node into its 8 children, for one internal step per period.
 
-    The same physics as `integrate` (a test holds them equal), arranged for few numpy calls:
-    positions and friction coefficients depend only on the parent (Verlet), the pressures of
-    each chamber only on its own valve pair (3 options each), so both are computed per parent
-    or per option and only the mechanics runs on the (nodes, 8) children.
+
+# --- the compiled scalar kernel (numba): the same equations as `integrate` -------------------
+
+_JIT = {'cache': True, 'error_model': 'numpy'}
+
+
+@numba.njit(inline='always', **_JIT)
+def k_fill_rate(p: float, ps: float, c_fill: float, c_choked: float, zeta: float) -> float:
+    """Filling mass flow (3.6.8) [kg/s] of one chamber at pressure p (see `fill_rate`)."""
+    if p < zeta * ps:
+        return c_choked * ps
+    return c_fill * math.sqrt(max(ps - p, 0.0))
+
+
+@numba.njit(inline='always', **_JIT)
+def k_chamber(p: float, inv_vol: float, v_in: float, fill: float, dis: float, fw: float,
+              vw: float, dt: float, gain: float, kappa: float, ps: float) -> float:
+    """One Euler step of (4.2.3)/(4.2.4): `inv_vol` = area/V [1/m], `v_in` = dV/dt / area.
+
+    gain = K R T / area; fill/dis the fill and vent flow rates, fw/vw their weights; a filling
+    chamber is capped at max(p, Ps).
     """
+    p_new = p + dt * (gain * (fw * fill - vw * dis) - kappa * v_in * p) * inv_vol
+    if fw > 0.0:
+        p_new = min(p_new, max(p, ps))
+    return p_new
 
-    __slots__ = ('model', 'h', 'hh', 'h2', 'length', 'zps', 'fch', 'cf', 'ps', 'cd', 'p0',
-                 'gain', 'hk', 'fric', 'sgn', 'fs_pos', 'fs_neg', 'fp0', 'inv_m')
 
-    def __init__(self, model: NominalModel, h: float):
-        self.model, self.h = model, float(h)
-        self.hh, self.h2 = 0.5 * h * h, 0.5 * h
-        m = model
-        self.length = m.length
-        col = np.array
-        self.zps = col([[m.fill_a[2] * m.ps], [m.fill_b[2] * m.ps]])
-        self.fch = col([[m.fill_a[1] * m.ps], [m.fill_b[1] * m.ps]])
-        self.cf = col([[m.fill_a[0]], [m.fill_b[0]]])
-        self.cd = col([[m.c_dis_a], [m.c_dis_b]])
-        self.ps, self.p0 = m.ps, m.p0
-        self.gain = col([[h * m.krt / m.area_a], [h * m.krt / m.area_b]])
-        self.hk = col([[h * m.kappa], [-h * m.kappa]])
-        fs0p, fs0n, alp, aln, fc0p, fc0n, bp, bn, cvp, cvn, vsp, vsn = m.friction
-        # rows: direction negative (0), positive (1); columns fc0, fs0 - fc0, cv, beta,
-        # alpha - beta, 1/vs^2 (signed forms of erratum 1)
-        self.fric = col([[-fc0n, -fs0n + fc0n, cvn, bn, aln - bn, 1.0 / vsn ** 2],
-                         [fc0p, fs0p - fc0p, cvp, bp, alp - bp, 1.0 / vsp ** 2]])
-        self.sgn = col([-1.0, 1.0])
-        self.fs_pos = (fs0p, alp)
-        self.fs_neg = (-fs0n, aln)
-        self.fp0 = m.p0 * (m.area_a - m.area_b)
-        self.inv_m = 1.0 / m.mass
+@numba.njit(inline='always', **_JIT)
+def k_position(par: np.ndarray, dt: float, y: float, v: float, a: float):
+    """Verlet position (clipped), and the parent terms of the mechanics of one step.
 
-    def children(self, state: np.ndarray, fw=None, vw=None):
-        """Return the children (5, nodes, 8) of nodes `state` (5, nodes: y, v, a, pa, pb).
+    Returns (y', direction, v_pred, stribeck) with direction = v, or a at rest, v_pred = v+a*dt
+    and stribeck = exp(-(v_pred/v_s)^2) of the side v_pred is on.
+    """
+    y_new = min(max(y + v * dt + (0.5 * dt * dt) * a, par[K_YMIN]), par[K_YMAX])
+    direction = v if v != 0.0 else a
+    vp = v + a * dt
+    vs = par[K_FRIC + 10] if vp > 0.0 else par[K_FRIC + 11]
+    return y_new, direction, vp, math.exp(-(vp / vs) * (vp / vs))
 
-        Also returns the chamber pressures per option, (2, nodes, 3). fw/vw: (2, nodes, 3)
-        flow weights of chambers A and B per option (None = no delays: 0 or 1).
-        """
-        m = self.model
-        y, v, a = state[0], state[1], state[2]
-        p = state[3:5]
-        vol = np.array((y, self.length - y))
-        fill = np.where(p < self.zps, self.fch, self.cf * np.sqrt(np.maximum(self.ps - p, 0.0)))
-        g = self.gain / vol
-        base = p - (self.hk * v) * p / vol
-        out = np.empty((2, len(y), 3))
-        if fw is None:
-            out[..., 0] = base
-            out[..., 1] = np.minimum(base + g * fill, np.maximum(p, self.ps))
-            out[..., 2] = base - g * (self.cd * (p - self.p0))
+
+@numba.njit(inline='always', **_JIT)
+def k_static(par: np.ndarray, fp: float, dp: float) -> float:
+    """Acceleration from rest: 0 inside the static friction band, else breakaway (see above)."""
+    f_pos = max(par[K_FRIC] + par[K_FRIC + 2] * dp, 0.0)
+    f_neg = min(-par[K_FRIC + 1] + par[K_FRIC + 3] * dp, 0.0)
+    return (fp - min(max(fp, f_neg), f_pos)) * par[K_INV_M]
+
+
+@numba.njit(inline='always', **_JIT)
+def k_mechanics(par: np.ndarray, dt: float, v: float, a: float, direction: float, vp: float,
+                stribeck: float, pa: float, pb: float):
+    """Velocity and acceleration at the new pressures (Newton, friction, stick-slip)."""
+    fp = pa * par[K_AA] - pb * par[K_AB] - par[K_P0] * (par[K_AA] - par[K_AB])
+    dp = pa - pb
+    if vp * direction > 0.0:
+        f = K_FRIC
+        if vp > 0.0:
+            fs, fc = par[f] + par[f + 2] * dp, par[f + 4] + par[f + 6] * dp
+            ff = max(fc + (fs - fc) * stribeck + par[f + 8] * vp, 0.0)
         else:
-            df, dv = g * fill, g * (self.cd * (p - self.p0))
-            out[...] = base[..., None] + df[..., None] * fw - dv[..., None] * vw
-            cap = np.where(fw > 0.0, np.maximum(p, self.ps)[..., None], np.inf)
-            np.minimum(out, cap, out=out)
-        ch = np.empty((5, len(y), N_MODES))
-        pa8 = out[0].take(OPT_A, axis=1)
-        pb8 = out[1].take(OPT_B, axis=1)
-        ch[3] = pa8
-        ch[4] = pb8
-        h = self.h
-        ch[0] = np.minimum(np.maximum(y + h * v + self.hh * a, m.y_min), m.y_max)[:, None]
-        vp = v + h * a
-        direction = np.where(v != 0.0, v, a)
-        pos = (vp > 0.0).view(np.int8)
-        fr = self.fric.take(pos, axis=0)
-        e = np.exp(-(vp * vp) * fr[:, 5])
-        c0 = fr[:, 0] + fr[:, 1] * e + fr[:, 2] * vp
-        c1 = fr[:, 3] + fr[:, 4] * e
-        dp8 = pa8 - pb8
-        sg = self.sgn.take(pos)[:, None]
-        ff8 = sg * np.maximum(sg * (c0[:, None] + c1[:, None] * dp8), 0.0)
-        fp8 = m.area_a * pa8 - m.area_b * pb8 - self.fp0
-        a8 = (fp8 - ff8) * self.inv_m
-        v8 = (v + self.h2 * a)[:, None] + self.h2 * a8
-        moving = vp * direction > 0.0
-        if np.count_nonzero(moving) < len(moving):
-            v8 *= moving[:, None]
-        stuck = v8 * direction[:, None] <= 0.0
-        if np.count_nonzero(stuck):
-            f_pos = np.maximum(self.fs_pos[0] + self.fs_pos[1] * dp8, 0.0)
-            f_neg = np.minimum(self.fs_neg[0] + self.fs_neg[1] * dp8, 0.0)
-            a_st = (fp8 - np.minimum(np.maximum(fp8, f_neg), f_pos)) * self.inv_m
-            a8 = np.where(stuck, a_st, a8)
-            v8[stuck] = 0.0
-        ch[1] = v8
-        ch[2] = a8
-        return ch, out
+            fs, fc = -par[f + 1] + par[f + 3] * dp, -par[f + 5] + par[f + 7] * dp
+            ff = min(fc + (fs - fc) * stribeck + par[f + 9] * vp, 0.0)
+        a_kin = (fp - ff) * par[K_INV_M]
+        v_new = v + (0.5 * dt) * (a + a_kin)
+        if v_new * direction > 0.0:
+            return v_new, a_kin
+    return 0.0, k_static(par, fp, dp)
+
+
+@numba.njit(inline='always', **_JIT)
+def advance(par: np.ndarray, dt: float, y: float, v: float, a: float, pa: float, pb: float,
+            fwa: float, vwa: float, fwb: float, vwb: float):
+    """One internal step dt of one node: (y, v, a, pa, pb), as `integrate`."""
+    ps, p0, fa, fb = par[K_PS], par[K_P0], K_FILL_A, K_FILL_B
+    pa_new = k_chamber(pa, 1.0 / y, v, k_fill_rate(pa, ps, par[fa], par[fa + 1], par[fa + 2]),
+                       par[K_CD_A] * (pa - p0), fwa, vwa, dt, par[K_KRT] / par[K_AA],
+                       par[K_KAP], ps)
+    pb_new = k_chamber(pb, 1.0 / (par[K_LEN] - y), -v, k_fill_rate(pb, ps, par[fb], par[fb + 1],
+                                                            par[fb + 2]),
+                       par[K_CD_B] * (pb - p0), fwb, vwb, dt, par[K_KRT] / par[K_AB],
+                       par[K_KAP], ps)
+    y_new, direction, vp, stribeck = k_position(par, dt, y, v, a)
+    v_new, a_new = k_mechanics(par, dt, v, a, direction, vp, stribeck, pa_new, pb_new)
+    return y_new, v_new, a_new, pa_new, pb_new
+
+
+@numba.njit(inline='always', **_JIT)
+def _pick(o: int, x0: float, x1: float, x2: float) -> float:
+    return x0 if o == 0 else x1 if o == 1 else x2
+
+
+@numba.njit(inline='always', **_JIT)
+def children_step(par: np.ndarray, dt: float, y: float, v: float, a: float, pa: float,
+                  pb: float, flow: np.ndarray, ca: int, cb: int, j: int, opt: np.ndarray,
+                  out: np.ndarray):
+    """One internal step j of a node in each of the 8 modes into out[m] = (y, v, a, pa, pb).
+
+    flow, opt: `ValveTables.kernel_tables()`; ca, cb: the node's pair states.
+    """
+    ps, p0, krt, kap, fa, fb = par[K_PS], par[K_P0], par[K_KRT], par[K_KAP], K_FILL_A, K_FILL_B
+    fill = k_fill_rate(pa, ps, par[fa], par[fa + 1], par[fa + 2])
+    dis = par[K_CD_A] * (pa - p0)
+    g, inv = krt / par[K_AA], 1.0 / y
+    pa0 = k_chamber(pa, inv, v, fill, dis, flow[0, 0, ca, 0, j], flow[0, 1, ca, 0, j], dt, g,
+                    kap, ps)
+    pa1 = k_chamber(pa, inv, v, fill, dis, flow[0, 0, ca, 1, j], flow[0, 1, ca, 1, j], dt, g,
+                    kap, ps)
+    pa2 = k_chamber(pa, inv, v, fill, dis, flow[0, 0, ca, 2, j], flow[0, 1, ca, 2, j], dt, g,
+                    kap, ps)
+    fill = k_fill_rate(pb, ps, par[fb], par[fb + 1], par[fb + 2])
+    dis = par[K_CD_B] * (pb - p0)
+    g, inv = krt / par[K_AB], 1.0 / (par[K_LEN] - y)
+    pb0 = k_chamber(pb, inv, -v, fill, dis, flow[1, 0, cb, 0, j], flow[1, 1, cb, 0, j], dt, g,
+                    kap, ps)
+    pb1 = k_chamber(pb, inv, -v, fill, dis, flow[1, 0, cb, 1, j], flow[1, 1, cb, 1, j], dt, g,
+                    kap, ps)
+    pb2 = k_chamber(pb, inv, -v, fill, dis, flow[1, 0, cb, 2, j], flow[1, 1, cb, 2, j], dt, g,
+                    kap, ps)
+    y_new, direction, vp, stribeck = k_position(par, dt, y, v, a)
+    for m in range(N_MODES):
+        pa_m, pb_m = _pick(opt[0, m], pa0, pa1, pa2), _pick(opt[1, m], pb0, pb1, pb2)
+        v_m, a_m = k_mechanics(par, dt, v, a, direction, vp, stribeck, pa_m, pb_m)
+        out[m, 0], out[m, 1], out[m, 2], out[m, 3], out[m, 4] = y_new, v_m, a_m, pa_m, pb_m
