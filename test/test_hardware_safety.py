@@ -347,7 +347,7 @@ def test_encode_diagnostics_builds_one_status_per_report() -> None:
 
     m = MessageSet(Time=cls, Header=cls, DynamicJointState=cls, InterfaceValue=cls,
                    DiagnosticArray=cls, DiagnosticStatus=cls, KeyValue=cls, Clock=cls,
-                   float_array=list)
+                   float_array=list, byte=lambda value: bytes([value]))
     rig = Rig()
     _warm(rig)
     rig.backend.inject_volts('chamber_a', 0.0)
