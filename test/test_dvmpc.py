@@ -123,7 +123,7 @@ def test_compiled_kernel_matches_integrate():
         want = np.stack([np.broadcast_to(x, (n, 8)) for x in ref], axis=-1)
         for i in range(n):
             children_step(par, H, y[i], v[i], a[i], pa[i], pb[i], flow, ca[i], cb[i], 0, opt,
-                          out)
+                          out, 0)
             np.testing.assert_allclose(out, want[i], rtol=1e-9, atol=1e-9)
             for m in range(8):
                 one = advance(par, H, y[i], v[i], a[i], pa[i], pb[i], t.fill_wa[ca[i], m, 0],

@@ -28,7 +28,8 @@ One call of `search` solves one problem in three phases that share one node budg
 
 Nodes are block children evaluated (a local-search move counts the blocks it re-evaluates). When
 the budget (or the deadline) stops the beam, the remaining levels hold each kept node's last
-mode (`budget_hit`); phases 2 and 3 run only on what is left of the budget.
+mode (`budget_hit`); phases 2 and 3 run only on what is left of the budget, phase 3 on at most
+`proof_budget` nodes.
 
 Arrays: `par` the kernel parameters, (trans, flow, opt) the valve tables
 (`ValveTables.kernel_tables`), `ref` rows (yd, vd, ITAE weight) per step, `w` = (w_v, w_p,
@@ -75,13 +76,13 @@ def _stage(wt, yd, vd, w_v, w_p, p_des, y, v, pa, pb) -> float:
 
 
 @numba.njit(inline='always', **_JIT)
-def _block(par, dt, ns, trans, flow, opt, ref, w, s, ca, cb, m, i0, length):
-    """Advance state s = (y, v, a, pa, pb) over prediction steps i0.. in mode m, in place.
+def _block(par, dt, ns, trans, flow, opt, ref, w, s, si, ca, cb, m, i0, length):
+    """Advance state s[si] = (y, v, a, pa, pb) over prediction steps i0.. in mode m, in place.
 
     Returns the new chamber pair states and the stage cost of those steps.
     """
     w_v, w_p, p_des = w
-    y, v, a, pa, pb = s[0], s[1], s[2], s[3], s[4]
+    y, v, a, pa, pb = s[si, 0], s[si, 1], s[si, 2], s[si, 3], s[si, 4]
     oam, obm = opt[0, m], opt[1, m]
     stage = 0.0
     for i in range(i0, i0 + length):
@@ -91,32 +92,36 @@ def _block(par, dt, ns, trans, flow, opt, ref, w, s, ca, cb, m, i0, length):
                                       flow[1, 1, cb, obm, j])
         ca, cb = trans[0, ca, oam], trans[1, cb, obm]
         stage += _stage(ref[2, i], ref[0, i], ref[1, i], w_v, w_p, p_des, y, v, pa, pb)
-    s[0], s[1], s[2], s[3], s[4] = y, v, a, pa, pb
+    s[si, 0], s[si, 1], s[si, 2], s[si, 3], s[si, 4] = y, v, a, pa, pb
     return ca, cb, stage
 
 
 @numba.njit(inline='always', **_JIT)
-def _expand(par, dt, ns, trans, flow, opt, ref, w, s, ca, cb, i0, length, out, outc, stage):
-    """The 8 children of the node (s, ca, cb) over one block: states, pair states, stage cost."""
+def _expand(par, dt, ns, trans, flow, opt, ref, w, s, si, ca, cb, i0, length, out, outc, ob,
+            stage):
+    """The 8 children of node s[si] over one block into rows ob.. of out / outc, stage cost."""
     w_v, w_p, p_des = w
     if ns == 1:
-        children_step(par, dt, s[0], s[1], s[2], s[3], s[4], flow, ca, cb, 0, opt, out)
+        children_step(par, dt, s[si, 0], s[si, 1], s[si, 2], s[si, 3], s[si, 4], flow, ca, cb, 0,
+                      opt, out, ob)
         for m in range(N_MODES):
+            r = ob + m
             c_a, c_b = trans[0, ca, opt[0, m]], trans[1, cb, opt[1, m]]
-            stage[m] = _stage(ref[2, i0], ref[0, i0], ref[1, i0], w_v, w_p, p_des, out[m, 0],
-                              out[m, 1], out[m, 3], out[m, 4])
+            stage[m] = _stage(ref[2, i0], ref[0, i0], ref[1, i0], w_v, w_p, p_des, out[r, 0],
+                              out[r, 1], out[r, 3], out[r, 4])
             if length > 1:
-                c_a, c_b, more = _block(par, dt, ns, trans, flow, opt, ref, w, out[m], c_a, c_b,
-                                        m, i0 + 1,
-                                        length - 1)
+                c_a, c_b, more = _block(par, dt, ns, trans, flow, opt, ref, w, out, r, c_a, c_b,
+                                        m, i0 + 1, length - 1)
                 stage[m] += more
-            outc[m, 0], outc[m, 1] = c_a, c_b
+            outc[r, 0], outc[r, 1] = c_a, c_b
     else:
         for m in range(N_MODES):
-            out[m, :] = s[:5]
-            c_a, c_b, stage[m] = _block(par, dt, ns, trans, flow, opt, ref, w, out[m], ca, cb, m,
+            r = ob + m
+            for q in range(5):
+                out[r, q] = s[si, q]
+            c_a, c_b, stage[m] = _block(par, dt, ns, trans, flow, opt, ref, w, out, r, ca, cb, m,
                                         i0, length)
-            outc[m, 0], outc[m, 1] = c_a, c_b
+            outc[r, 0], outc[r, 1] = c_a, c_b
 
 
 @numba.njit(inline='always', **_JIT)
@@ -199,9 +204,8 @@ def _beam(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, bloc
                     n = n_keep
             for kk in range(k, nb):
                 for i in range(n):
-                    c_a, c_b, more = _block(par, dt, ns, trans, flow, opt, ref, w, st[i], cc[i,
-                                            0], cc[i, 1],
-                                            mode[i], starts[kk], blocks[kk])
+                    c_a, c_b, more = _block(par, dt, ns, trans, flow, opt, ref, w, st, i,
+                                            cc[i, 0], cc[i, 1], mode[i], starts[kk], blocks[kk])
                     cc[i, 0], cc[i, 1] = c_a, c_b
                     cost[i] += more
                     parent[kk, i], chosen[kk, i] = i, mode[i]
@@ -218,8 +222,8 @@ def _beam(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, bloc
         i_next = starts[k + 1] if k + 1 < nb else -1
         for i in range(n):
             base = i * N_MODES
-            _expand(par, dt, ns, trans, flow, opt, ref, w, st[i], cc[i, 0], cc[i, 1], i0, length,
-                    ch[base:base + N_MODES], chc[base:base + N_MODES], stage)
+            _expand(par, dt, ns, trans, flow, opt, ref, w, st, i, cc[i, 0], cc[i, 1], i0, length,
+                    ch, chc, base, stage)
             for m in range(N_MODES):
                 c = cost[i] + sw[mode[i], m] + stage[m]
                 chcost[base + m] = c
@@ -317,8 +321,9 @@ def _rollout(par, dt, ns, trans, flow, opt, ref, w, sw, seq, k0, pre_s, pre_c, p
     out_j[k0] = pre_j[k0]
     for k in range(k0, nb):
         prev = seq[k - 1] if k > 0 else prev0
-        out_s[k + 1] = out_s[k]
-        c_a, c_b, stage = _block(par, dt, ns, trans, flow, opt, ref, w, out_s[k + 1], out_c[k, 0],
+        for q in range(5):
+            out_s[k + 1, q] = out_s[k, q]
+        c_a, c_b, stage = _block(par, dt, ns, trans, flow, opt, ref, w, out_s, k + 1, out_c[k, 0],
                                  out_c[k, 1], seq[k], starts[k], blocks[k])
         out_c[k + 1, 0], out_c[k + 1, 1] = c_a, c_b
         out_j[k + 1] = out_j[k] + sw[prev, seq[k]] + stage
@@ -374,8 +379,7 @@ def _local(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blo
 
 @numba.njit(**_JIT)
 def _branch_and_bound(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks,
-                      starts, v0,
-                      vth, d, sign, seq, inc, budget, deadline):
+                      starts, v0, vth, d, sign, seq, inc, budget, deadline):
     """Phase 3: depth-first branch and bound; improves seq/inc = (ok, J, V_N, towards).
 
     Returns (nodes, completed, ok, cost, V_N, towards).
@@ -386,8 +390,8 @@ def _branch_and_bound(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0,
     c = np.empty((nb + 1, 2), dtype=np.int64)
     j = np.empty(nb + 1)
     pm = np.empty(nb + 1, dtype=np.int64)
-    ch = np.empty((nb, N_MODES, 5))
-    chc = np.empty((nb, N_MODES, 2), dtype=np.int64)
+    ch = np.empty((nb * N_MODES, 5))                           # children of depth k: rows 8k..
+    chc = np.empty((nb * N_MODES, 2), dtype=np.int64)
     chj = np.empty((nb, N_MODES))
     sc = np.empty((nb, N_MODES))
     order = np.empty((nb, N_MODES), dtype=np.int64)
@@ -403,14 +407,15 @@ def _branch_and_bound(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0,
             if nodes + N_MODES > budget or (timed and (nodes & 1023) == 0 and
                                             _now() > deadline):
                 return nodes, False, b_ok, b_cost, b_vn, b_tw
-            _expand(par, dt, ns, trans, flow, opt, ref, w, s[depth], c[depth, 0], c[depth, 1],
-                    starts[depth], blocks[depth], ch[depth], chc[depth], stage)
+            base = depth * N_MODES
+            _expand(par, dt, ns, trans, flow, opt, ref, w, s, depth, c[depth, 0], c[depth, 1],
+                    starts[depth], blocks[depth], ch, chc, base, stage)
             nodes += N_MODES
             i_next = starts[depth + 1] if depth + 1 < nb else -1
             for m in range(N_MODES):
                 chj[depth, m] = j[depth] + sw[pm[depth], m] + stage[m]
-                sc[depth, m] = _score(par, dt, ns, ref, chj[depth, m], ch[depth, m, 0],
-                                      ch[depth, m, 1], ch[depth, m, 2], i_next)
+                sc[depth, m] = _score(par, dt, ns, ref, chj[depth, m], ch[base + m, 0],
+                                      ch[base + m, 1], ch[base + m, 2], i_next)
                 r = m                                           # insertion sort by score
                 while r > 0 and sc[depth, order[depth, r - 1]] > sc[depth, m]:
                     order[depth, r] = order[depth, r - 1]
@@ -427,13 +432,15 @@ def _branch_and_bound(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0,
             continue
         path[depth] = m
         if depth == nb - 1:
-            ok, vn, tw = _leaf(par, ref, ch[depth], m, v0, vth, d, sign)
+            ok, vn, tw = _leaf(par, ref, ch, depth * N_MODES + m, v0, vth, d, sign)
             if _better(ok, chj[depth, m], vn, tw, b_ok, b_cost, b_vn, b_tw, vth):
                 b_ok, b_cost, b_vn, b_tw = ok, chj[depth, m], vn, tw
                 seq[:] = path
             continue
-        s[depth + 1] = ch[depth, m]
-        c[depth + 1] = chc[depth, m]
+        r = depth * N_MODES + m
+        for q in range(5):
+            s[depth + 1, q] = ch[r, q]
+        c[depth + 1, 0], c[depth + 1, 1] = chc[r, 0], chc[r, 1]
         j[depth + 1], pm[depth + 1] = chj[depth, m], m
         depth += 1
         expand = True
@@ -443,7 +450,7 @@ def _branch_and_bound(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0,
 @numba.njit(**_JIT)
 def search(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts, v0,
            vth, d,
-           sign, width, per_first, node_budget, polish, warm, deadline, seq):
+           sign, width, per_first, node_budget, proof_budget, polish, warm, deadline, seq):
     """Solve one problem (module docstring); writes the block modes into seq.
 
     Returns (nodes, feasible, cost, V_N, exact, budget_hit).
@@ -463,5 +470,5 @@ def search(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blo
     more, done, ok, cost, vn, tw = _branch_and_bound(
         par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts, v0,
             vth, d, sign,
-        seq, (ok, cost, vn, tw), node_budget - nodes, deadline)
+        seq, (ok, cost, vn, tw), min(proof_budget, node_budget - nodes), deadline)
     return nodes + more, ok, cost, vn, done, False

@@ -401,8 +401,8 @@ def _pick(o: int, x0: float, x1: float, x2: float) -> float:
 @numba.njit(inline='always', **_JIT)
 def children_step(par: np.ndarray, dt: float, y: float, v: float, a: float, pa: float,
                   pb: float, flow: np.ndarray, ca: int, cb: int, j: int, opt: np.ndarray,
-                  out: np.ndarray):
-    """One internal step j of a node in each of the 8 modes into out[m] = (y, v, a, pa, pb).
+                  out: np.ndarray, ob: int):
+    """One internal step j of a node in each of the 8 modes into out[ob + m] = (y, v, a, pa, pb).
 
     flow, opt: `ValveTables.kernel_tables()`; ca, cb: the node's pair states.
     """
@@ -429,4 +429,5 @@ def children_step(par: np.ndarray, dt: float, y: float, v: float, a: float, pa: 
     for m in range(N_MODES):
         pa_m, pb_m = _pick(opt[0, m], pa0, pa1, pa2), _pick(opt[1, m], pb0, pb1, pb2)
         v_m, a_m = k_mechanics(par, dt, v, a, direction, vp, stribeck, pa_m, pb_m)
-        out[m, 0], out[m, 1], out[m, 2], out[m, 3], out[m, 4] = y_new, v_m, a_m, pa_m, pb_m
+        r = ob + m
+        out[r, 0], out[r, 1], out[r, 2], out[r, 3], out[r, 4] = y_new, v_m, a_m, pa_m, pb_m
