@@ -15,14 +15,14 @@
 """DVMPC solver benchmark: every solver on the same states from closed-loop runs.
 
 States come from closed-loop multistep runs of DVMPC (default solver) on the simulated plant:
-HFC hold 5 ms N_p 15, LFC hold 5 ms N_p 20, HFC hold 1 ms (N_p 15 in 7 blocks), and HFC hold
-5 ms with N_p cut to 5 so that exhaustive enumeration is feasible. On each state it runs the
-default compiled search (config/dvmpc.yaml), the same with a 1024 beam and a 4x node budget
-(the best-known reference where exhaustive is out of reach), the numpy exhaustive reference
-where 8^B <= 8^6, and NOMAD if PyNomadBBO is installed, and prints per solver: mean / p99 /
-max solve time, the share of states it proved optimal, the cost relative to the best found,
-the share of states where it is at or below NOMAD, and its speed-up over NOMAD in this run
-(mean time ratio). The load average is printed with every table (timings are wall time).
+HFC hold 5 ms N_p 15, LFC hold 5 ms N_p 20, HFC hold 1 ms (N_p 15 in 7 blocks), and HFC hold 5
+ms with N_p cut to 5 so that exhaustive enumeration is feasible. On each state it runs the
+default compiled search (config/dvmpc.yaml), the same with a 1024 beam and 4x node and proof
+budgets (the best-known reference where exhaustive is out of reach), the numpy exhaustive
+reference where 8^B <= 8^6, and NOMAD if PyNomadBBO is installed, and prints per solver: mean /
+p99 / max solve time, the share of states it proved optimal, the cost relative to the best
+found, the share of states where it is at or below NOMAD, and its speed-up over NOMAD in this
+run (mean time ratio). The load average is printed with every table (timings are wall time).
 Comparison order: a sequence satisfying (4.4.7) beats one that does not; among satisfying
 ones the lower J wins, among the others the lower V_N (the solvers' own fallback rule).
 
@@ -45,7 +45,10 @@ from pneumatic_servo.control.dvmpc_solvers import (
     Problem,
     SearchSolver,
     Solution,
+    warm_up,
 )
+from pneumatic_servo.control.prediction import NominalModel, ValveTables
+from pneumatic_servo.model.params import load_cylinder
 from pneumatic_servo.runner import build, RunConfig
 from pneumatic_servo.signals import Reference
 
@@ -152,13 +155,18 @@ def main() -> None:
     parser.add_argument('--nomad-evals', type=int, default=200)
     parser.add_argument('--seed', type=int, default=0)
     args = parser.parse_args()
+    cylinder = load_cylinder('hfc')
+    model = NominalModel.from_cylinder(cylinder, 2.14)
+    seconds = warm_up(model, ValveTables(model, 5, 1, True), 0.005)
+    print(f'warm-up (numba compile or cache load) {seconds:.2f} s ({_load()})')
     for label, config in CASES:
         problems = collect(config, args.states, args.seed)
         settings = load_settings(config.cylinder, config.zoh_ms, overrides=config.gains)
         default = make_solver(settings)
         solvers = {'search': default,
                    'search-1024': SearchSolver(1024, 4 * settings.node_budget,
-                                               per_first_mode=settings.per_first_mode),
+                                               per_first_mode=settings.per_first_mode,
+                                               proof_budget=4 * settings.proof_budget),
                    'exhaustive': ExhaustiveSolver()}
         if importlib.util.find_spec('PyNomad') is not None:
             solvers['nomad'] = NomadSolver(args.nomad_evals, args.seed)
