@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The `controller` node: answers each sample with a valve command.
+"""
+The `controller` node: answers each sample with a valve command.
 
 Subscribes to `sample` and `reference` (and `truth` with the ideal estimator), pairs them by
 stamp, and publishes `valve_command` stamped with the sample it answers, plus
@@ -23,6 +24,7 @@ bumplessly (see `pneumatic_servo.switching`).
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 from pneumatic_servo import interface as itf
@@ -49,6 +51,7 @@ class ControllerNode(SafeNode):
         self.params = parameter_set(self, specs, controller_builder(specs), self._on_accept)
         config: ControllerConfig = self.params.config
         self.core = ControllerCore(config, self._build, self._warmup)
+        self._prepare_others(config)
         streams = ('sample', 'reference') + (('truth',) if config.estimator == 'ideal' else ())
         self.matcher = StampMatcher(streams)
         self._last_sample: tuple[int, float] | None = None
@@ -69,6 +72,22 @@ class ControllerNode(SafeNode):
         self.get_logger().info(
             f'{config.controller} on {cylinder}, zoh {config.zoh_ms} ms, model mass '
             f'{config.model_mass:g} kg, estimator {config.estimator}; waiting for samples')
+
+    def _prepare_others(self, config: ControllerConfig) -> None:
+        """
+        Build each other controller once now, so that a switch at runtime does not stall.
+
+        DVMPC compiles (or loads from numba's cache) its search on its first build, about a
+        second: inside a parameter callback that would hold up the samples. A controller that
+        cannot be built with the current settings (no DVMPC table for this hold) is skipped;
+        selecting it later is refused with the reason.
+        """
+        for name in self.params.specs['controller'].choices:
+            if name != config.controller:
+                try:
+                    self._build(replace(config, controller=name))
+                except ValueError as exc:
+                    self.get_logger().info(f'{name} not buildable now: {exc}')
 
     def _build(self, config: ControllerConfig):
         return make_controller(config.controller, self.cylinder, hold_ms=config.zoh_ms,
@@ -114,7 +133,8 @@ class ControllerNode(SafeNode):
                 f't = {sw.t:.3f} s; it observed {sw.warmup_samples} samples before taking over')
 
     def make_safe(self, why: str) -> None:
-        """Answer the newest unanswered sample with the safe state, so the plant can apply it.
+        """
+        Answer the newest unanswered sample with the safe state, so the plant can apply it.
 
         The valves themselves belong to the plant/DAQ node, which applies its own safe state
         when it stops or when commands stop coming.

@@ -12,13 +12,16 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The `trajectory` node: answers each sample with the reference at its time.
+"""
+The `trajectory` node: answers each sample with the reference at its time.
 
 Subscribes to `sample`, publishes `reference` stamped like the sample, and its state (waiting,
 running, ended, with the steps) on /diagnostics for the metrics node. Parameters `trajectory`
 and `trajectory_params` can be changed at runtime; the change is validated at once and played
 from the next (re)start: the service `~/restart` (std_srvs/Trigger) starts it at the next
-sample. With `exit_on_end` the node exits once the trajectory has ended, which ends a launch.
+sample. A start waits for a controller (a `valve_command` publisher): a rig samples from the
+moment it is up. With `exit_on_end` the node exits once the trajectory has ended, which ends a
+launch.
 """
 
 from __future__ import annotations
@@ -94,6 +97,9 @@ class TrajectoryNode(SafeNode):
         self.pub_status.publish(encode_status(MESSAGES, t, self.player.status()))
 
     def _on_sample(self, msg) -> None:
+        if self.player.state is State.WAITING and \
+                self.count_publishers(itf.TOPIC_VALVE_COMMAND) == 0:
+            return   # no controller yet (a rig samples from the start): do not start without it
         ns = stamp_ns(msg)
         t = itf.stamp_seconds(msg.header.stamp)
         ref, changed = self.player.answer(ns, t)
