@@ -166,7 +166,7 @@ def main() -> None:
         solvers = {'search': default,
                    'search-1024': SearchSolver(1024, 4 * settings.node_budget,
                                                per_first_mode=settings.per_first_mode,
-                                               proof_budget=4 * settings.proof_budget),
+                                               refine_budget=4 * settings.refine_budget),
                    'exhaustive': ExhaustiveSolver()}
         if importlib.util.find_spec('PyNomad') is not None:
             solvers['nomad'] = NomadSolver(args.nomad_evals, args.seed)

@@ -68,7 +68,7 @@ _COMMON_NUM = {
     'time_budget': ('s', 0.0, 10.0),
 }
 _COMMON_INT = {'beam_width': (1, 1 << 16), 'per_first_mode': (0, 64),
-               'node_budget': (1, 1 << 30), 'proof_budget': (0, 1 << 30),
+               'node_budget': (1, 1 << 30), 'refine_budget': (0, 1 << 30),
                'nomad_max_bb_eval': (1, 1 << 20), 'substeps': (1, 100)}
 _WEIGHTS = {'w_v': 's^3/m', 'w_du': 's m', 'w_p': 's^5 m^3 kg^-2', 'w_ps': 's^5 m^3 kg^-2'}
 
@@ -90,7 +90,7 @@ class DvmpcSettings:
     beam_width: int
     per_first_mode: int
     node_budget: int
-    proof_budget: int
+    refine_budget: int
     time_budget: float      # s, 0 = no time budget
     nomad_max_bb_eval: int
     substeps: int
@@ -161,7 +161,7 @@ def _override(s: DvmpcSettings, overrides: Mapping[str, Any]) -> DvmpcSettings:
                 v is None or sum(v) == fields['n_p'])) or (isinstance(old, bool) and
                                                          isinstance(v, bool))
         elif isinstance(old, int):
-            low = 0 if k in ('n_p', 'proof_budget', 'per_first_mode') else 1
+            low = 0 if k in ('n_p', 'refine_budget', 'per_first_mode') else 1
             ok = isinstance(v, int) and not isinstance(v, bool) and v >= low
         else:
             ok = isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 0.0 and \
@@ -179,7 +179,7 @@ def make_solver(settings: DvmpcSettings, seed: int = 0) -> Solver:
     if settings.solver == 'search':
         return SearchSolver(settings.beam_width, settings.node_budget,
                             settings.time_budget or math.inf, settings.per_first_mode,
-                            settings.local_search, settings.proof_budget)
+                            settings.local_search, settings.refine_budget)
     if settings.solver == 'exhaustive':
         return ExhaustiveSolver()
     return NomadSolver(settings.nomad_max_bb_eval, seed)

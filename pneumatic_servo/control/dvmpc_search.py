@@ -28,8 +28,8 @@ One call of `search` solves one problem in three phases that share one node budg
 
 Nodes are block children evaluated (a local-search move counts the blocks it re-evaluates). When
 the budget (or the deadline) stops the beam, the remaining levels hold each kept node's last
-mode (`budget_hit`); phases 2 and 3 run only on what is left of the budget, phase 3 on at most
-`proof_budget` nodes.
+mode (`budget_hit`); phases 2 and 3 run only on what is left of the budget, each on at most
+`refine_budget` nodes.
 
 Arrays: `par` the kernel parameters, (trans, flow, opt) the valve tables
 (`ValveTables.kernel_tables`), `ref` rows (yd, vd, ITAE weight) per step, `w` = (w_v, w_p,
@@ -450,7 +450,7 @@ def _branch_and_bound(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0,
 @numba.njit(**_JIT)
 def search(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts, v0,
            vth, d,
-           sign, width, per_first, node_budget, proof_budget, polish, warm, deadline, seq):
+           sign, width, per_first, node_budget, refine_budget, polish, warm, deadline, seq):
     """Solve one problem (module docstring); writes the block modes into seq.
 
     Returns (nodes, feasible, cost, V_N, exact, budget_hit).
@@ -465,10 +465,10 @@ def search(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blo
         more, ok, cost, vn, tw = _local(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0,
                                         cb0, prev0,
                                         blocks, starts, v0, vth, d, sign, seq,
-                                        node_budget - nodes, deadline)
+                                        min(refine_budget, node_budget - nodes), deadline)
         nodes += more
     more, done, ok, cost, vn, tw = _branch_and_bound(
         par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts, v0,
             vth, d, sign,
-        seq, (ok, cost, vn, tw), min(proof_budget, node_budget - nodes), deadline)
+        seq, (ok, cost, vn, tw), min(refine_budget, node_budget - nodes), deadline)
     return nodes + more, ok, cost, vn, done, False

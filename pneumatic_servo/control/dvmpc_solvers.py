@@ -32,11 +32,11 @@ Solvers:
 - `ExhaustiveSolver`: all 8^B block sequences as one numpy batch (the reference, B <= ~6).
 - `SearchSolver` (default): compiled (numba, `dvmpc_search`) beam search with per-first-mode
   diversity and the warm start (the previous plan shifted by one) always kept, then a local
-  search and a depth-first branch and bound (`proof_budget` nodes) whose lower bound is the
-  partial cost plus the next step's exact position term. Exact (`exact=True`) only when
-  proven: no beam level pruned, or the branch and bound completed. Its worst case is bounded
-  by a node budget and an optional time budget; past either, the remaining beam levels hold
-  each node's last mode (`budget_hit=True`).
+  search and a depth-first branch and bound (each `refine_budget` nodes at most) whose lower
+  bound is the partial cost plus the next step's exact position term. Exact (`exact=True`) only
+  when proven: no beam level pruned, or the branch and bound completed. Its worst case is
+  bounded by a node budget and an optional time budget; past either, the remaining beam levels
+  hold each node's last mode (`budget_hit=True`).
 - `NomadSolver`: NOMAD's mesh adaptive direct search (PyNomadBBO, optional), set up as the
   thesis did: one integer variable in [1, 8] per decision, (4.4.7) as a progressive-barrier
   constraint.
@@ -248,7 +248,8 @@ class SearchSolver:
 
     See `dvmpc_search` for the algorithm. width: beam nodes kept per level (exact while no
     level prunes); per_first_mode: children of every first-step mode kept besides; polish:
-    run the local search; proof_budget: nodes of the branch and bound at most; node_budget:
+    run the local search; refine_budget: nodes of the local search and of the branch and
+    bound, each, at most; node_budget:
     block children evaluated at most per solve, all phases together (past it
     the beam completes by holding each node's last mode, `budget_hit=True`; the later phases
     get what is left); time_budget [s]: wall time after which the same happens (inf = none,
@@ -261,17 +262,17 @@ class SearchSolver:
 
     def __init__(self, width: int = 64, node_budget: int = 100_000,
                  time_budget: float = math.inf, per_first_mode: int = 4, polish: bool = True,
-                 proof_budget: int = 100_000):
-        if width < 1 or node_budget < 1 or per_first_mode < 0 or proof_budget < 0 or \
+                 refine_budget: int = 4000):
+        if width < 1 or node_budget < 1 or per_first_mode < 0 or refine_budget < 0 or \
                 not time_budget > 0.0:
-            raise ValueError('width, node_budget must be >= 1, per_first_mode, proof_budget '
+            raise ValueError('width, node_budget must be >= 1, per_first_mode, refine_budget '
                              '>= 0 and time_budget > 0')
         self.width = int(width)
         self.node_budget = int(node_budget)
         self.time_budget = float(time_budget)
         self.per_first_mode = int(per_first_mode)
         self.polish = bool(polish)
-        self.proof_budget = int(proof_budget)
+        self.refine_budget = int(refine_budget)
         self._arrays: dict[tuple[NominalModel, int], tuple] = {}
 
     def _model_arrays(self, p: Problem) -> tuple:
@@ -301,7 +302,7 @@ class SearchSolver:
             np.array((p.yd, p.vd, p.itae_w)),
             (p.w_v, p.w_p, p.p_des), p.w_du * SWITCHES, root, p.ca, p.cb, p.prev_mode - 1,
             blocks, starts, p.v0, p.v_threshold, p.d, sign, self.width, self.per_first_mode,
-            self.node_budget, self.proof_budget, self.polish, warm, deadline, seq)
+            self.node_budget, self.refine_budget, self.polish, warm, deadline, seq)
         return Solution(p.expand_blocks((seq + 1).tolist()), float(cost), bool(ok), int(nodes),
                         bool(exact), float(v_end), bool(hit))
 
@@ -353,7 +354,8 @@ class NomadSolver:
 
         x0 = [float(m) for m in (p.warm if p.warm is not None else (1,) * nb)]
         params = ['BB_OUTPUT_TYPE OBJ PB', 'BB_INPUT_TYPE * I', f'MAX_BB_EVAL {self.max_bb_eval}',
-                  f'MAX_EVAL {4 * self.max_bb_eval}', 'DISPLAY_DEGREE 0', f'SEED {self.seed}']
+                  f'MAX_EVAL {4 * self.max_bb_eval}', 'DISPLAY_DEGREE 0', f'SEED {self.seed}',
+                  'INITIAL_FRAME_SIZE * 2']   # NOMAD 4.6 aborts on some x0 with its default
         PyNomad.optimize(blackbox, x0, [1.0] * nb, [float(N_MODES)] * nb, params)
         keys = list(seen)
         cost, v_end, pa, pb = np.array([seen[s] for s in keys]).T
