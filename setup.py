@@ -41,7 +41,10 @@ setup(
         'numba>=0.57',
     ],
     extras_require={
-        'test': ['pytest>=7', 'hypothesis>=6', 'ruff>=0.4'],
+        # the linters mirror ament_flake8 (with its plugins) and ament_pep257, for CI without ROS
+        'test': ['pytest>=7', 'hypothesis>=6', 'catkin_pkg>=0.5', 'flake8>=5',
+                 'flake8-builtins', 'flake8-comprehensions', 'flake8-docstrings',
+                 'flake8-import-order', 'flake8-quotes', 'pydocstyle>=6'],
         'nomad': ['PyNomadBBO>=4.4'],
         'nidaqmx': ['nidaqmx>=0.9'],
     },

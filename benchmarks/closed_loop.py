@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Real-time factor of each controller in closed loop on the 4 s multistep (issue 3's benchmark).
+"""
+Real-time factor of each controller in closed loop on the 4 s multistep (issue 3's benchmark).
 
 Run: `python benchmarks/closed_loop.py [--repeat N] [--cylinder hfc|lfc]`. Prints, per
 controller and hold, the best wall time of N runs of the headless runner's loop (bags are not

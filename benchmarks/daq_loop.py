@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Sim-backend DAQ loop at 1 kHz: period jitter and the watchdog's detection-to-safe latency.
+"""
+Sim-backend DAQ loop at 1 kHz: period jitter and the watchdog's detection-to-safe latency.
 
 Run: `python benchmarks/daq_loop.py [--seconds S] [--trials N] [--rig rig_sim]`. Prints the
 loop period p50/p99/max and the |period - 1 ms| jitter of (a) a bare `time.sleep` deadline loop
@@ -62,7 +63,7 @@ def bare_sleep(n: int, dt: float) -> list[float]:
 
 
 def spin_timer(n: int, dt: float) -> list[float]:
-    """The loop's timer (sleep to SPIN_S before the deadline, then spin) with no work."""
+    """Return the loop's timer (sleep to SPIN_S before the deadline, then spin) with no work."""
     stamps = []
     deadline = time.monotonic()
     for _ in range(n):
@@ -77,7 +78,7 @@ def spin_timer(n: int, dt: float) -> list[float]:
 
 
 def daq_loop(rig: str, n: int) -> list[float]:
-    """The full DaqLoop on the sim backend, a command every period."""
+    """Return the full DaqLoop on the sim backend, a command every period."""
     cfg = load_rig(rig)
     loop = DaqLoop(cfg, SimBackend(cfg))
     loop.start()

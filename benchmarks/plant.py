@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Real-time factor of the plant: 4 s open-loop runs with random valve modes, per cylinder.
+"""
+Real-time factor of the plant: 4 s open-loop runs with random valve modes, per cylinder.
 
 Excitation as in the friction experiments of thesis 3.5: modes 1-3 (all closed, V1+V4, V2+V3)
 drawn uniformly, each held 20 ms, seeded. Each figure is the best of several repeats of

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Why the sliding-mode controllers hunt at steady state on the HFC: one assumption at a time.
+"""
+Why the sliding-mode controllers hunt at steady state on the HFC: one assumption at a time.
 
 Run: `python benchmarks/steady_state_study.py [--cylinder hfc] [--zoh-ms 0]`. Each row changes
 one thing against the published model with our choices for its gaps (the first row), and prints

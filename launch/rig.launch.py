@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The rig's graph: daq, trajectory, controller, metrics (and optionally a bag), in real time.
+"""
+The rig's graph: daq, trajectory, controller, metrics (and optionally a bag), in real time.
 
     ros2 launch pneumatic_servo rig.launch.py rig:=rig_ni_pcie6365 controller:=smci3
 
@@ -40,7 +41,8 @@ ARGS = (
 
 
 def _override_file(node: str, values: dict) -> str:
-    """Write the launch arguments as a params file entry naming the node; return its path.
+    """
+    Write the launch arguments as a params file entry naming the node; return its path.
 
     rcl applies a node's own entries after the wildcard ones, so a dict given to launch_ros
     (written as `/**`) would lose against the params file's `node:` entry; a later entry with

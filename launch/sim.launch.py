@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The simulated graph: plant, trajectory, controller, metrics (and optionally a bag).
+"""
+The simulated graph: plant, trajectory, controller, metrics (and optionally a bag).
 
     ros2 launch pneumatic_servo sim.launch.py controller:=smc7 zoh_ms:=5 bag:=/tmp/run1 \
         end_with_trajectory:=true
@@ -49,7 +50,8 @@ ARGS = (
 
 
 def _override_file(node: str, values: dict) -> str:
-    """Write the launch arguments as a params file entry naming the node; return its path.
+    """
+    Write the launch arguments as a params file entry naming the node; return its path.
 
     rcl applies a node's own entries after the wildcard ones, so a dict given to launch_ros
     (written as `/**`) would lose against the params file's `node:` entry; a later entry with

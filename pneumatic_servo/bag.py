@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Reading and writing runs as ROS 2 bags with rosbags, in the topics of `interface`.
+"""
+Reading and writing runs as ROS 2 bags with rosbags, in the topics of `interface`.
 
 Format: rosbag2 metadata version 8 with the sqlite3 storage. rosbags 0.11 writes versions 8 and
 9 only; version 8 is the oldest, and Humble's metadata reader (which has no upper version check
@@ -118,7 +119,8 @@ class Run:
 
 
 def write_run(path: Path | str, run: Run) -> Path:
-    """Write a run as a bag at `path` (a new directory); refuses an existing path.
+    """
+    Write a run as a bag at `path` (a new directory); refuses an existing path.
 
     The sample k, its reference, the controller's state and the command answering it are all
     stamped and logged at the sample time t_k.
@@ -165,7 +167,8 @@ def _find(connections: Sequence, suffix: str):
 
 
 def read_run(path: Path | str) -> Run:
-    """Read a bag of the interface (written by the runner or by `ros2 bag record`).
+    """
+    Read a bag of the interface (written by the runner or by `ros2 bag record`).
 
     Raises BagError naming the bag and what is wrong: missing, unreadable, or without the
     sample, reference or valve_command topics.
@@ -232,7 +235,8 @@ def _read_open(path: Path, reader: AnyReader) -> Run:
 
 def _align(path: Path, samples: list[Sample], refs: dict, cmds: dict, states: dict,
            truths: dict, controller: str) -> Run:
-    """Pair every sample with the reference and command stamped at its time.
+    """
+    Pair every sample with the reference and command stamped at its time.
 
     A sample without a command (the last one of a recorded run, or a dropped message) takes
     the previous command, as the plant holds it; a sample without a reference is dropped.
@@ -269,4 +273,3 @@ def run_arrays(run: Run) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray
     if not (np.all(np.isfinite(y)) and np.all(np.isfinite(yr))):
         raise BagError('run holds non-finite positions')
     return t, y, yr, u
-

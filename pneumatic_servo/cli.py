@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The `pneumatic-servo` command: simulate, evaluate and compare controllers without ROS.
+"""
+The `pneumatic-servo` command: simulate, evaluate and compare controllers without ROS.
 
 Units at this edge are the thesis's: flags in mm, ms and kg, tables in mm and s. Every error on
 bad input is one line on stderr naming what is wrong, exit code 2, and nothing is written.
@@ -57,7 +58,11 @@ def _cells(m: RunMetrics, n_steps: int, field: str, scale: float) -> str:
 
 
 def format_table(rows: Sequence[tuple[str, RunMetrics]]) -> str:
-    """A table like the thesis's: RMSE, SPS, SSE, ts, OS (averages), then the per-step values."""
+    """
+    Return a table like the thesis's.
+
+    RMSE, SPS, SSE, ts, OS (averages), then the per-step values.
+    """
     n = max((len(m.steps) for _, m in rows), default=0)
     width = max([len('run')] + [len(label) for label, _ in rows])
     group = 5 * n - 1
@@ -222,7 +227,7 @@ def _add_setting(p: argparse.ArgumentParser) -> None:
 
 
 def parser() -> argparse.ArgumentParser:
-    """The argument parser of `pneumatic-servo`."""
+    """Return the argument parser of `pneumatic-servo`."""
     p = _Parser(prog=PROG, description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest='command', required=True, parser_class=_Parser)
     s = sub.add_parser('simulate', help='run one controller, write a bag, print its metrics')

@@ -16,7 +16,8 @@
 
 
 class ConfigError(ValueError):
-    """A configuration file is missing, malformed, or holds an invalid or inconsistent value.
+    """
+    A configuration file is missing, malformed, or holds an invalid or inconsistent value.
 
     The message always names the file, the field path (e.g. `valves.a.c_fill`), the offending
     value and the allowed range or choices, so that the user can fix the file without the code.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Scoring a recorded run: the thesis metrics from the signals alone, bag or memory alike.
+"""
+Scoring a recorded run: the thesis metrics from the signals alone, bag or memory alike.
 
 The steps are found in the recorded reference, not taken from a trajectory object, so that a
 bag recorded from the node graph is scored exactly like the runner's own run.
@@ -32,7 +33,8 @@ MIN_STEP = 1e-3
 
 def steps_from_reference(t: np.ndarray, y: np.ndarray, y_ref: np.ndarray,
                          min_step: float = MIN_STEP) -> tuple[tuple[float, float], ...]:
-    """Return the (t_step, target) of every setpoint step in a recorded run.
+    """
+    Return the (t_step, target) of every setpoint step in a recorded run.
 
     A step is a jump of the reference by >= `min_step` between consecutive samples; the start of
     the run is a step too when the piston starts >= `min_step` away from the first reference
@@ -46,6 +48,6 @@ def steps_from_reference(t: np.ndarray, y: np.ndarray, y_ref: np.ndarray,
 
 
 def score_run(run: Run) -> RunMetrics:
-    """The thesis metrics (5.2.3) of a run, steps found in its reference."""
+    """Return the thesis metrics (5.2.3) of a run, steps found in its reference."""
     t, y, y_ref, u = run_arrays(run)
     return compute_metrics(t, y, y_ref, u, steps_from_reference(t, y, y_ref))

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The one contract between the core, the bags and the ROS 2 node graph.
+"""
+The one contract between the core, the bags and the ROS 2 node graph.
 
 Topic names, message types, QoS and the mapping of `pneumatic_servo.signals` to standard
 messages live here and nowhere else. Message classes are passed in (`MessageSet`) so that the
@@ -114,7 +115,8 @@ def stamp_parts(t: float) -> tuple[int, int]:
 
 
 def stamp_seconds(stamp: Any) -> float:
-    """Return a builtin_interfaces/Time (any implementation) as seconds.
+    """
+    Return a builtin_interfaces/Time (any implementation) as seconds.
 
     The division of the integer nanoseconds is correctly rounded, so a time that `canonical_time`
     produced comes back bit for bit.
@@ -260,7 +262,8 @@ def encode_metrics(m: MessageSet, t: float, values: Mapping[str, float | None],
 # -- hardware diagnostics (DAQ helper; a separate block on purpose) ----------------------------
 
 def encode_diagnostics(m: MessageSet, t: float, statuses: Sequence[Mapping[str, Any]]) -> Any:
-    """Build a /diagnostics DiagnosticArray from plain status fields.
+    """
+    Build a /diagnostics DiagnosticArray from plain status fields.
 
     Each status is {'level': 0 OK | 1 WARN | 2 ERROR, 'name', 'message', 'hardware_id',
     'values': [(key, value as str), ...]}, as `hardware.loop.hardware_status_to_fields` returns.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The sample/command handshake of the node graph, without ROS.
+"""
+The sample/command handshake of the node graph, without ROS.
 
 Protocol (one period k, sample time t_k, stamps compared as integer nanoseconds):
 the plant (or DAQ) publishes sample k stamped t_k and starts waiting; the trajectory answers
@@ -62,7 +63,8 @@ class Release:
 
 
 class CommandGate:
-    """Matches commands to the sample they answer; counts misses and holds the last command.
+    """
+    Matches commands to the sample they answer; counts misses and holds the last command.
 
     Times passed in (`now`) are steady-clock seconds; the gate never reads a clock itself.
     """
@@ -85,12 +87,12 @@ class CommandGate:
 
     @property
     def waiting(self) -> bool:
-        """True between `expect` and `release`."""
+        """Return True between `expect` and `release`."""
         return self._awaited is not None
 
     @property
     def ready(self) -> bool:
-        """True once the command for the awaited sample has arrived."""
+        """Return True once the command for the awaited sample has arrived."""
         return self._answer is not None
 
     @property
@@ -99,7 +101,8 @@ class CommandGate:
         return self._deadline
 
     def expect(self, stamp_ns: int, now: float, timeout: float | None = None) -> None:
-        """Start waiting for the command answering the sample stamped `stamp_ns`, sent at now.
+        """
+        Start waiting for the command answering the sample stamped `stamp_ns`, sent at now.
 
         `timeout` overrides the gate's own for this sample (the real-time mode passes the time
         left to the next tick).
@@ -131,7 +134,7 @@ class CommandGate:
         return Offer.UNEXPECTED
 
     def expired(self, now: float) -> bool:
-        """True if waiting, the command has not arrived and the deadline has passed."""
+        """Return True if waiting, the command has not arrived and the deadline has passed."""
         return self._awaited is not None and self._answer is None and now >= self._deadline
 
     def release(self) -> Release:
@@ -161,7 +164,8 @@ class CommandGate:
 
 
 class LatestCommand:
-    """Real time: at each tick the newest command received since the last tick is applied.
+    """
+    Real time: at each tick the newest command received since the last tick is applied.
 
     A command answers some sample k; in real time it may come after later samples were
     published (two DDS hops and two Python callbacks rarely fit in one 1 ms period), and it is
@@ -189,12 +193,12 @@ class LatestCommand:
 
     @property
     def waiting(self) -> bool:
-        """True once a sample has been published (a tick can release it)."""
+        """Return True once a sample has been published (a tick can release it)."""
         return self._published is not None
 
     @property
     def ready(self) -> bool:
-        """True if a new command is waiting for the next tick."""
+        """Return True if a new command is waiting for the next tick."""
         return self._pending is not None
 
     def expect(self, stamp_ns: int, now: float, timeout: float | None = None) -> None:
@@ -224,7 +228,7 @@ class LatestCommand:
         return False
 
     def release(self) -> Release:
-        """The tick: apply the newest command if one came, else hold (a miss)."""
+        """Return the tick: apply the newest command if one came, else hold (a miss)."""
         stamp = self._published if self._published is not None else -1
         if self._pending is None:
             self.missed += 1
@@ -247,7 +251,8 @@ class LatestCommand:
 
 
 class StartGate:
-    """Holds the first sample until the graph is connected and has had `delay` s to settle.
+    """
+    Holds the first sample until the graph is connected and has had `delay` s to settle.
 
     Connected means at least `subscribers` subscriptions on the sample topic and at least one
     publisher on the command topic; `delay` covers the other links (trajectory -> controller)
@@ -278,7 +283,8 @@ class StartGate:
 
 
 class StampMatcher:
-    """Pairs values of several streams that carry the same stamp (integer ns).
+    """
+    Pairs values of several streams that carry the same stamp (integer ns).
 
     `put` returns the complete tuple (in `streams` order) the moment the last part of a stamp
     arrives. Incomplete stamps older than a completed one can no longer be used (the controller
@@ -331,7 +337,8 @@ _MISSING = object()
 
 
 class PlantLoop:
-    """The plant's side of a run: sample k out, the command for it in, one period integrated.
+    """
+    The plant's side of a run: sample k out, the command for it in, one period integrated.
 
     `plant` is the core simulator (`model.plant.Plant`: reset(y) -> Sample, step(u) -> Sample,
     truth), built exactly as the headless runner builds it; so is `y0`. `n_samples` > 0 ends
@@ -350,7 +357,7 @@ class PlantLoop:
 
     @property
     def finished(self) -> bool:
-        """True once the last sample of a finite run has been answered and integrated."""
+        """Return True once the last sample of a finite run has been answered and integrated."""
         return self.n_samples > 0 and self.k >= self.n_samples
 
     def start(self, now: float, timeout: float | None = None) -> Any:
@@ -361,7 +368,8 @@ class PlantLoop:
         return self.sample
 
     def advance(self, now: float, timeout: float | None = None) -> tuple[Release, Any]:
-        """Integrate the awaited period with its command (or the held one).
+        """
+        Integrate the awaited period with its command (or the held one).
 
         Returns the release and the next sample, or None as the sample once the run has ended.
         """

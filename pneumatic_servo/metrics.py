@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The performance metrics of thesis 5.2.3: RMSE, SPS and per-step SSE, settling time, overshoot.
+"""
+The performance metrics of thesis 5.2.3: RMSE, SPS and per-step SSE, settling time, overshoot.
 
 All values are SI (m, s, switches/s); `to_mm_dict()` gives the edge form (mm) for tables and JSON.
 Readings of 5.2.3 where the text leaves a choice:
@@ -80,7 +81,8 @@ class StepMetrics:
 
 @dataclass(frozen=True)
 class RunMetrics:
-    """A run's metrics: RMSE [m], SPS [1/s per valve], the steps, and their averages (SI).
+    """
+    A run's metrics: RMSE [m], SPS [1/s per valve], the steps, and their averages (SI).
 
     sse [m], ts [s] and os [m] are the step averages, None (N/A) if any step's value is N/A or
     the run has no steps.
@@ -194,7 +196,8 @@ def _as_commands(values: Any, n: int) -> np.ndarray:
 def compute_metrics(t: Any, y: Any, y_ref: Any, valve_cmds: Any,
                     steps: Iterable[Sequence[float]], *,
                     settle_band: float = SETTLE_BAND) -> RunMetrics:
-    """Compute the 5.2.3 metrics of a run (see the module docstring for the exact readings).
+    """
+    Compute the 5.2.3 metrics of a run (see the module docstring for the exact readings).
 
     t [s] strictly increasing, y and y_ref [m]: n samples each; valve_cmds: n x 4 (bool or 0/1,
     V1..V4); steps: (t_step [s], y_target [m]) pairs, e.g. `Trajectory.steps`, each step's
@@ -233,7 +236,8 @@ def compute_metrics(t: Any, y: Any, y_ref: Any, valve_cmds: Any,
 
 
 class MetricsTracker:
-    """Streaming form of `compute_metrics`, for a node that sees one sample at a time.
+    """
+    Streaming form of `compute_metrics`, for a node that sees one sample at a time.
 
     Feed samples with `add`; `rmse` and `sps` are the running values; `add` returns the
     StepMetrics of the steps whose segment the sample closed (a step is known once the next
@@ -278,7 +282,7 @@ class MetricsTracker:
 
     @property
     def completed_steps(self) -> tuple[StepMetrics, ...]:
-        """The StepMetrics emitted so far."""
+        """Return the StepMetrics emitted so far."""
         return tuple(self._done)
 
     def add(self, t: float, y: float, y_ref: float,

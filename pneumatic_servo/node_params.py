@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The nodes' ROS parameters as plain data, their validation, and the params-file format.
+"""
+The nodes' ROS parameters as plain data, their validation, and the params-file format.
 
 One source: the defaults are those of the headless runner's `RunConfig` (which the CLI uses
 too) and of the gain files `config/controllers.yaml` / `config/dvmpc.yaml`; the validators are
@@ -50,7 +51,8 @@ class ParamError(ValueError):
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One ROS parameter: name, default (its type fixes the ROS type), unit, range, meaning.
+    """
+    One ROS parameter: name, default (its type fixes the ROS type), unit, range, meaning.
 
     `low`/`high` are inclusive bounds (numbers), `choices` the allowed strings; `read_only`
     parameters are set at start (launch, params file) and refused at runtime.
@@ -68,11 +70,11 @@ class ParamSpec:
 
     @property
     def kind(self) -> type:
-        """The Python type of the value: bool, int, float or str."""
+        """Return the Python type of the value: bool, int, float or str."""
         return type(self.default)
 
     def range_text(self) -> str:
-        """The allowed values as text, e.g. '[0, 1000] ms' or 'one of smc3, smc7'."""
+        """Return the allowed values as text, e.g. '[0, 1000] ms' or 'one of smc3, smc7'."""
         if self.choices:
             return 'one of ' + ', '.join(c or "''" for c in self.choices)
         if self.range_note:
@@ -116,7 +118,7 @@ class ParamSpec:
         return value
 
     def descriptor_text(self) -> str:
-        """The description shown by `ros2 param describe`: meaning, unit and range."""
+        """Return the description shown by `ros2 param describe`: meaning, unit and range."""
         unit = f' [{self.unit}]' if self.unit else ''
         ro = ' Read-only: set at start.' if self.read_only else ''
         return f'{self.description}{unit}. Allowed: {self.range_text()}.{ro}'
@@ -133,7 +135,8 @@ class Proposal(Generic[T]):
 
 
 class ParamSet(Generic[T]):
-    """The accepted values of a node's parameters and the rule that turns them into a config.
+    """
+    The accepted values of a node's parameters and the rule that turns them into a config.
 
     `propose(changes)` checks every changed value against its spec, then builds the whole
     candidate configuration with `build(values)`, which raises ValueError/ConfigError for
@@ -273,7 +276,8 @@ def _smc_gains(name: str) -> dict[str, tuple[float, str]]:
 
 
 def _dvmpc_gains(cylinder: str, hold_ms: int) -> dict[str, tuple[Any, str]]:
-    """DVMPC settings for (cylinder, hold) from dvmpc.yaml: name -> (value, unit).
+    """
+    DVMPC settings for (cylinder, hold) from dvmpc.yaml: name -> (value, unit).
 
     If dvmpc.yaml publishes no table for this hold, the smallest published hold's table gives
     the displayed defaults (DVMPC itself refuses that hold when selected).
@@ -299,7 +303,8 @@ def _dvmpc_gains(cylinder: str, hold_ms: int) -> dict[str, tuple[Any, str]]:
 
 def gain_specs(cylinder: str = DEFAULTS.cylinder,
                hold_ms: int = DEFAULTS.zoh_ms) -> list[ParamSpec]:
-    """A `<controller>.<gain>` parameter for every gain of every available controller.
+    """
+    Return a `<controller>.<gain>` parameter for every gain of every available controller.
 
     Defaults come from the gain files, as the runner builds controllers (DVMPC: the published
     table of this cylinder and hold). Ranges are checked by the controllers' own loaders
@@ -339,7 +344,8 @@ class ControllerConfig:
     explicit: frozenset[str] = frozenset()
 
     def overrides(self) -> dict[str, Any]:
-        """The selected controller's gains that differ from the gain file, as overrides.
+        """
+        Return the selected controller's gains that differ from the gain file, as overrides.
 
         A gain left at its default follows the gain file, so that DVMPC takes the published
         weights of the current zoh_ms (its table depends on the hold) unless one is set.
@@ -376,14 +382,15 @@ Builder = Callable[[Mapping[str, Any]], ControllerConfig]
 
 
 def controller_builder(specs: Sequence[ParamSpec]) -> Builder:
-    """The `ParamSet` builder of the controller node, against the declared gain defaults."""
+    """Return the `ParamSet` builder of the controller node, against the declared gain defaults."""
     defaults = {s.name: s.default for s in specs if '.' in s.name}
     return lambda values: build_controller_config(values, defaults)
 
 
 def build_controller_config(values: Mapping[str, Any],
                             defaults: Mapping[str, Any]) -> ControllerConfig:
-    """Validate the controller node's values as a whole.
+    """
+    Validate the controller node's values as a whole.
 
     `defaults` are the declared gain defaults (fixed at start); gains that differ from them
     are the explicit overrides. The selected
@@ -473,7 +480,7 @@ def build_plant_config(values: Mapping[str, Any]) -> PlantConfig:
 
 
 def build_trajectory(run: RunConfig) -> Trajectory:
-    """The run's trajectory, built as the runner builds it (stroke limits of the cylinder)."""
+    """Return the run's trajectory, built as the runner builds it (the cylinder's stroke)."""
     return make_trajectory(run.trajectory, load_cylinder(run.cylinder), **run.trajectory_params)
 
 
@@ -539,7 +546,7 @@ def metrics_specs() -> list[ParamSpec]:
 
 
 def build_metrics_config(values: Mapping[str, Any]) -> MetricsConfig:
-    """The metrics node's values as a config."""
+    """Return the metrics node's values as a config."""
     return MetricsConfig(settle_band=float(values['settle_band_m']),
                          report_every=int(values['report_every']))
 
@@ -597,12 +604,12 @@ def _is_wildcard(pattern: str) -> bool:
 
 
 def _node_matches(pattern: str, node: str) -> bool:
-    """True if a params-file key (/**, /*, /node, node, /ns/node) names node `node`."""
+    """Return True if a params-file key (/**, /*, /node, node, /ns/node) names node `node`."""
     return _is_wildcard(pattern) or pattern.strip().lstrip('/').split('/')[-1] == node
 
 
 def _entries(path: str | Path, node: str) -> list[tuple[bool, dict[str, Any]]]:
-    """The (is_wildcard, flattened parameters) entries of a params file that match `node`."""
+    """Return the (is_wildcard, flattened parameters) entries of a params file for `node`."""
     path = Path(path)
     try:
         doc = yaml.safe_load(path.read_text())
@@ -624,7 +631,8 @@ def _entries(path: str | Path, node: str) -> list[tuple[bool, dict[str, Any]]]:
 
 
 def read_params_file(path: str | Path, node: str) -> dict[str, Any]:
-    """Return the parameters a ROS 2 params file gives node `node` (dotted names).
+    """
+    Return the parameters a ROS 2 params file gives node `node` (dotted names).
 
     As rcl resolves overrides: the wildcard entries (`/**`, `/*`) first, then the entries
     naming the node, each group in file order (later overrides earlier); so a node's own entry
@@ -658,7 +666,8 @@ ALL_NODES = {**SIM_NODES, **RIG_NODES}
 
 
 def check_params_file(path: str | Path, nodes: Iterable[str] = SIM_NODES) -> dict[str, dict]:
-    """Read a params file for each node and check every value against the node's specs.
+    """
+    Read a params file for each node and check every value against the node's specs.
 
     Returns node -> {name: value}. A name in a node's own entry that the node does not declare
     is an error (a typo would otherwise be ignored by ROS); a wildcard entry (/**) may hold
@@ -686,7 +695,8 @@ def check_params_file(path: str | Path, nodes: Iterable[str] = SIM_NODES) -> dic
 
 
 def run_config_from_params(node_values: Mapping[str, Mapping[str, Any]]) -> RunConfig:
-    """The RunConfig a graph with these node parameters simulates (defaults where unset).
+    """
+    Return the RunConfig a graph with these node parameters simulates (defaults where unset).
 
     Each run field is owned by one node: the plant's mass, seed, sensors; the controller's
     controller, zoh_ms, model mass, estimator; the trajectory node's trajectory; all agree on

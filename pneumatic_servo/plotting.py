@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Figures in the style of the thesis: position and reference, valve commands, pressures.
+"""
+Figures in the style of the thesis: position and reference, valve commands, pressures.
 
 Matplotlib's object API, so no GUI backend is needed. This is an edge of the package, so
 the units are the thesis's: mm, kPa absolute, s.

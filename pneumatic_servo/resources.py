@@ -24,7 +24,8 @@ PACKAGE = 'pneumatic_servo'
 
 
 def share_dir() -> Path:
-    """Return the directory holding `config/` and `launch/`.
+    """
+    Return the directory holding `config/` and `launch/`.
 
     Tries, in order: the source tree beside this module (a checkout or editable install), the
     ament index (a colcon install), then `<prefix>/share/pneumatic_servo` (a pip install).

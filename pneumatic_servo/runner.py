@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The headless runner: plant, trajectory and controller in lockstep at the sample rate.
+"""
+The headless runner: plant, trajectory and controller in lockstep at the sample rate.
 
 No ROS: the same core objects the nodes wrap, stepped in one loop, deterministic for a seed.
 At each sample k: the plant's sample k and the reference at t_k go to the controller, whose
@@ -83,7 +84,7 @@ class RunConfig:
                              f'{", ".join(ESTIMATORS)}')
 
     def describe(self) -> dict[str, str]:
-        """The configuration as strings, stored in the bag's metadata."""
+        """Return the configuration as strings, stored in the bag's metadata."""
         return {k: str(v) for k, v in asdict(self).items()}
 
 
@@ -100,7 +101,8 @@ class RunResult:
 
 def build(config: RunConfig, cylinder: CylinderParams | None = None,
           ) -> tuple[CylinderParams, Plant, Trajectory, Any]:
-    """Construct the plant, trajectory and controller of a validated configuration.
+    """
+    Construct the plant, trajectory and controller of a validated configuration.
 
     `cylinder` replaces the preset's parameters (a study of an unpublished value, say); the
     plant and a model-based controller's nominal model then both use it.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The in-memory signals every core component exchanges, in SI units (REP 103).
+"""
+The in-memory signals every core component exchanges, in SI units (REP 103).
 
 One sample per control period flows plant/DAQ -> controller -> plant/DAQ -> metrics.
 These classes carry no ROS types; `pneumatic_servo.interface` maps them to messages.
@@ -32,7 +33,8 @@ ALL_CLOSED: ValveCommand = (False, False, False, False)
 
 @dataclass(frozen=True, slots=True)
 class Sample:
-    """What a real rig measures at one sampling instant: all a controller may see.
+    """
+    What a real rig measures at one sampling instant: all a controller may see.
 
     Times in s, position in m (encoder frame of the cylinder config), pressures in Pa absolute.
     """
@@ -46,7 +48,8 @@ class Sample:
 
 @dataclass(frozen=True, slots=True)
 class Truth:
-    """The simulated plant's true state at the same instant, for logging and diagnosis only.
+    """
+    The simulated plant's true state at the same instant, for logging and diagnosis only.
 
     Controllers must never read it, except the `ideal` estimator that exists for diagnosis.
     """

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The controller node's core: run one controller, swap it for another at a sample boundary.
+"""
+The controller node's core: run one controller, swap it for another at a sample boundary.
 
 A change of configuration (another controller, other gains, another hold, estimator or model
 mass) is requested at any time, from the parameter callback; it takes effect at the start of the
@@ -60,7 +61,8 @@ class Switch(Generic[C]):
 
 
 class ControllerCore(Generic[C]):
-    """One active controller, a pending configuration, and the history for warm-up.
+    """
+    One active controller, a pending configuration, and the history for warm-up.
 
     `build(config)` makes a fresh controller (e.g. `make_controller(...)` wrapped in its hold)
     and `warmup(config)` says how many past samples it observes before taking over.
@@ -79,7 +81,7 @@ class ControllerCore(Generic[C]):
 
     @property
     def pending(self) -> C | None:
-        """The configuration waiting for the next sample boundary, if any."""
+        """Return the configuration waiting for the next sample boundary, if any."""
         return None if self._pending is None else self._pending[0]
 
     def request(self, config: C) -> None:
@@ -98,7 +100,7 @@ class ControllerCore(Generic[C]):
         return u
 
     def internals(self) -> dict[str, float]:
-        """The active controller's internals of its last step."""
+        """Return the active controller's internals of its last step."""
         return self.controller.internals()
 
     def reset(self) -> None:

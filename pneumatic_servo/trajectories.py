@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Desired trajectories (position, velocity, acceleration) and the open-loop random-mode input.
+"""
+Desired trajectories (position, velocity, acceleration) and the open-loop random-mode input.
 
 Everything is SI: positions in m (thesis frame, Va = Aa*y), times in s, frequencies in Hz.
 A trajectory is a frozen value object: `reference(t)` for one instant, `sample_arrays(dt)` for a
@@ -105,7 +106,8 @@ _AMPLITUDE: Bounds = (0.0, MAX_AMPLITUDE, False, True)
 
 
 class Trajectory(abc.ABC):
-    """A desired motion y(t), v(t) = dy/dt, a(t) = dv/dt over [0, duration] (SI units).
+    """
+    A desired motion y(t), v(t) = dy/dt, a(t) = dv/dt over [0, duration] (SI units).
 
     Subclasses are frozen dataclasses providing `duration` [s], `evaluate` and `position_bounds`.
     For t > duration the reference keeps its law (periodic kinds continue, step and s-curve
@@ -121,7 +123,8 @@ class Trajectory(abc.ABC):
 
     @abc.abstractmethod
     def position_bounds(self) -> tuple[float, float]:
-        """Return (y_low, y_high) [m] that enclose every position, including the initial one.
+        """
+        Return (y_low, y_high) [m] that enclose every position, including the initial one.
 
         Exact for step and s-curve kinds; for sines it is center -/+ the summed amplitudes,
         which can only overstate the reach.
@@ -129,12 +132,12 @@ class Trajectory(abc.ABC):
 
     @property
     def initial_position(self) -> float:
-        """Where the piston rests at t = 0 before the reference starts (m)."""
+        """Return where the piston rests at t = 0 before the reference starts (m)."""
         return float(self.evaluate(np.zeros(1))[0][0])
 
     @property
     def steps(self) -> tuple[tuple[float, float], ...]:
-        """The (t_step [s], y_target [m]) of a step-type trajectory; empty otherwise."""
+        """Return the (t_step [s], y_target [m]) of a step-type trajectory; empty otherwise."""
         return ()
 
     def reference(self, t: float) -> Reference:
@@ -180,7 +183,8 @@ class _StepTrajectory(Trajectory):
 
 @dataclass(frozen=True)
 class MultiStep(_StepTrajectory):
-    """Setpoint steps: at rest at `initial` (m), then `targets[i]` (m) from t = sum(hold[:i]).
+    """
+    Setpoint steps: at rest at `initial` (m), then `targets[i]` (m) from t = sum(hold[:i]).
 
     `hold` (s) is one period for all steps or one per step. The thesis trajectory (5.2.2) is
     MultiStep(0.222, (0.422, 0.222, 0.322, 0.332), 1.0): steps at t = 0, 1, 2, 3 s, 4 s in all.
@@ -206,7 +210,7 @@ class MultiStep(_StepTrajectory):
 
     @property
     def holds(self) -> tuple[float, ...]:
-        """The hold period of each step (s)."""
+        """Return the hold period of each step (s)."""
         if isinstance(self.hold, tuple):
             return self.hold
         return (self.hold,) * len(self.targets)
@@ -246,7 +250,8 @@ def multistep_for(cylinder_name: str) -> MultiStep:
 
 @dataclass(frozen=True)
 class Square(_StepTrajectory):
-    """Square wave realised as steps, so that the step metrics apply to it.
+    """
+    Square wave realised as steps, so that the step metrics apply to it.
 
     At rest at `center` (m), then center + amplitude from t = 0, center - amplitude from
     period/2 (s), and so on; the last half period may be cut by `duration` (s).
@@ -311,7 +316,8 @@ class Sine(Trajectory):
 
 @dataclass(frozen=True)
 class MultiSine(Trajectory):
-    """y = center + sum_i amplitudes[i]*sin(2*pi*frequencies_hz[i]*t + phases[i]) (m).
+    """
+    y = center + sum_i amplitudes[i]*sin(2*pi*frequencies_hz[i]*t + phases[i]) (m).
 
     Without `phases` (rad) they are drawn uniformly in [0, 2*pi) from numpy's default_rng(seed),
     so the same seed gives the same trajectory.
@@ -380,7 +386,8 @@ def _quintic(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class SCurve(Trajectory):
-    """Smooth point-to-point moves through `waypoints` (m), starting at rest at waypoints[0].
+    """
+    Smooth point-to-point moves through `waypoints` (m), starting at rest at waypoints[0].
 
     Each move is a quintic of `move_time` (s), followed by a `dwell` (s) at rest. Position,
     velocity and acceleration are continuous (v = a = 0 at each waypoint); a move of D metres
@@ -431,7 +438,7 @@ _KINDS: Mapping[str, type[Trajectory]] = {
 
 
 def _defaults(name: str, cylinder: str) -> dict[str, Any]:
-    """Default parameters of a kind for a cylinder, spanning its multistep's range."""
+    """Return the default parameters of a kind for a cylinder, spanning its multistep's range."""
     preset = multistep_for(cylinder)
     low, high = preset.position_bounds()
     center, half = (low + high) / 2.0, (high - low) / 2.0
@@ -468,7 +475,8 @@ def _stroke_limits(cylinder: Any, y_min: float | None,
 
 def make_trajectory(name: str, cylinder: Any = 'hfc', *, y_min: float | None = None,
                     y_max: float | None = None, **params: Any) -> Trajectory:
-    """Build a trajectory by kind name with cylinder-specific defaults, validated.
+    """
+    Build a trajectory by kind name with cylinder-specific defaults, validated.
 
     `cylinder` is 'hfc', 'lfc' or an object with such a `name` (e.g. CylinderParams). `params`
     override the defaults (SI: m, s, Hz); see the classes for their meaning. Stroke limits
@@ -503,7 +511,8 @@ def make_trajectory(name: str, cylinder: Any = 'hfc', *, y_min: float | None = N
 
 def random_modes(duration: float, hold: float, seed: int, modes: Sequence[int] = (1, 2, 3), *,
                  dt: float = 1e-3) -> np.ndarray:
-    """Return the mode number of each sample of a random-mode open-loop run (thesis 3.5).
+    """
+    Return the mode number of each sample of a random-mode open-loop run (thesis 3.5).
 
     Every `hold` seconds (the ZOH period, a multiple of `dt`) a mode is drawn uniformly from
     `modes` with numpy's default_rng(seed); it is held until the next draw (a draw may repeat the

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The trajectory node's core: answer each sample with the reference at its time.
+"""
+The trajectory node's core: answer each sample with the reference at its time.
 
 The reference is not played on a clock of its own: each sample (stamp t_k) is answered with
 the reference at t_k - t_start, so the graph needs no synchronised clocks and lockstep runs
@@ -60,7 +61,7 @@ class Status:
     steps: tuple[tuple[float, float], ...]
 
     def values(self) -> dict[str, str]:
-        """The status as DiagnosticStatus key/values (SI)."""
+        """Return the status as DiagnosticStatus key-value pairs, SI units."""
         out = {'trajectory': self.trajectory, 'start_s': repr(self.start_ns * 1e-9),
                'start_ns': str(self.start_ns), 'duration_s': repr(self.duration),
                'n_steps': str(len(self.steps))}
@@ -71,7 +72,7 @@ class Status:
 
 
 def encode_status(m: itf.MessageSet, t: float, status: Status) -> Any:
-    """A DiagnosticArray with the trajectory status (level OK; message = state)."""
+    """Return a DiagnosticArray with the trajectory status (level OK; message = state)."""
     st = m.DiagnosticStatus(
         level=m.byte(0), name=STATUS_NAME, message=status.state.value, hardware_id='',
         values=[m.KeyValue(key=k, value=v) for k, v in status.values().items()])
@@ -81,7 +82,7 @@ def encode_status(m: itf.MessageSet, t: float, status: Status) -> Any:
 
 
 def decode_status(msg: Any) -> Status | None:
-    """The trajectory status in a DiagnosticArray, or None if it holds none."""
+    """Return the trajectory status in a DiagnosticArray, or None if it holds none."""
     for st in msg.status:
         if st.name != STATUS_NAME:
             continue
@@ -121,14 +122,15 @@ class TrajectoryPlayer:
         self._start_next = True
 
     def status(self) -> Status:
-        """The current status, steps in absolute sample time."""
+        """Return the current status, steps in absolute sample time."""
         t0 = self.start_ns * 1e-9
         return Status(self.state, self.trajectory.name, self.start_ns,
                       float(self.trajectory.duration),
                       tuple((t0 + ts, y) for ts, y in self.trajectory.steps))
 
     def answer(self, stamp_ns: int, t: float) -> tuple[Reference | None, bool]:
-        """Return the reference for the sample stamped stamp_ns (t in s) and a state change flag.
+        """
+        Return the reference for the sample stamped stamp_ns (t in s) and a state change flag.
 
         The reference is None while waiting for a start; the flag is True when the state changed
         (the caller then announces the new status).

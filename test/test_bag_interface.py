@@ -51,8 +51,8 @@ def test_messages_round_trip_through_cdr():
 
 def test_sample_fields_carry_only_their_own_quantity():
     msg = itf.encode_sample(MESSAGES, Sample(0.0, 0.2, 1e5, 2e5, 6e5))
-    layout = {j: list(iv.interface_names) for j, iv in zip(msg.joint_names,
-                                                            msg.interface_values, strict=True)}
+    pairs = zip(msg.joint_names, msg.interface_values, strict=True)
+    layout = {j: list(iv.interface_names) for j, iv in pairs}
     assert layout == {'piston': ['position'], 'chamber_a': ['pressure'],
                       'chamber_b': ['pressure'], 'supply': ['pressure']}
 

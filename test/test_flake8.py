@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""ament_flake8 with ament's defaults (99 columns, google import order); skipped without ament."""
+"""ament_flake8 with ament's settings, from setup.cfg (99 columns); skipped without ament."""
 
 import pytest
 
@@ -22,5 +22,5 @@ main_with_errors = pytest.importorskip('ament_flake8.main').main_with_errors
 @pytest.mark.flake8
 @pytest.mark.linter
 def test_flake8():
-    rc, errors = main_with_errors(argv=[])
+    rc, errors = main_with_errors(argv=['--config', 'setup.cfg'])
     assert rc == 0, 'Found %d code style errors / warnings:\n' % len(errors) + '\n'.join(errors)

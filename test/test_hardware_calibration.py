@@ -68,20 +68,18 @@ def test_encoder_rounds_to_the_nearest_count() -> None:
     assert math.isnan(cal.to_position(math.nan))
 
 
-@pytest.mark.parametrize('kwargs', [dict(resolution=0.0, offset=0.0, direction=1),
-                                    dict(resolution=1e-5, offset=0.0, direction=0),
-                                    dict(resolution=1e-5, offset=math.nan, direction=1)])
+@pytest.mark.parametrize('kwargs', [{'resolution': 0.0, 'offset': 0.0, 'direction': 1},
+                                    {'resolution': 1e-5, 'offset': 0.0, 'direction': 0},
+                                    {'resolution': 1e-5, 'offset': math.nan, 'direction': 1}])
 def test_encoder_calibration_refuses_nonsense(kwargs: dict) -> None:
     with pytest.raises(ValueError):
         EncoderCalibration(**kwargs)
 
 
-@pytest.mark.parametrize('kwargs', [dict(v_low=4.5, v_high=0.5, p_low=0.0, p_high=1e5,
-                                         tolerance=0.1),
-                                    dict(v_low=0.5, v_high=4.5, p_low=1e5, p_high=1e5,
-                                         tolerance=0.1),
-                                    dict(v_low=0.5, v_high=4.5, p_low=0.0, p_high=1e5,
-                                         tolerance=-0.1)])
+@pytest.mark.parametrize('kwargs', [
+    {'v_low': 4.5, 'v_high': 0.5, 'p_low': 0.0, 'p_high': 1e5, 'tolerance': 0.1},
+    {'v_low': 0.5, 'v_high': 4.5, 'p_low': 1e5, 'p_high': 1e5, 'tolerance': 0.1},
+    {'v_low': 0.5, 'v_high': 4.5, 'p_low': 0.0, 'p_high': 1e5, 'tolerance': -0.1}])
 def test_pressure_calibration_refuses_nonsense(kwargs: dict) -> None:
     with pytest.raises(ValueError):
         PressureCalibration(**kwargs)

@@ -250,13 +250,13 @@ class _FakeNi:
 def test_missing_driver_is_named() -> None:
     backend = NidaqmxBackend(load_rig('rig_ni_pcie6365'), module=_FakeNi(driver=False))
     with pytest.raises(HardwareUnavailable, match='NI-DAQmx driver is not installed'):
-        backend.open()
+        backend.connect()
 
 
 def test_missing_device_is_named() -> None:
     backend = NidaqmxBackend(load_rig('rig_ni_pcie6365'), module=_FakeNi(devices=('Dev3',)))
     with pytest.raises(HardwareUnavailable, match=r"'Dev1' not found; devices present: Dev3"):
-        backend.open()
+        backend.connect()
 
 
 def test_hardware_timed_setup_and_scaled_reads() -> None:
@@ -289,7 +289,7 @@ def test_hardware_timed_setup_and_scaled_reads() -> None:
 def test_auto_timing_falls_back_to_software() -> None:
     ni = _FakeNi(refuse_hw=True)
     backend = NidaqmxBackend(load_rig('rig_ni_pcie6365'), module=ni)
-    backend.open()
+    backend.connect()
     assert not backend.hardware_timed and 'refused' in backend.timing_note
 
 
@@ -297,7 +297,7 @@ def test_hardware_timing_refused_is_an_error(tmp_path: Path) -> None:
     cfg = load_rig(_write(tmp_path, _set('daq.timing', 'hardware')))
     backend = NidaqmxBackend(cfg, module=_FakeNi(refuse_hw=True))
     with pytest.raises(HardwareUnavailable, match='hardware-timed'):
-        backend.open()
+        backend.connect()
 
 
 def test_make_backend_imports_nothing_for_sim() -> None:

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Fault injection through the sim backend: every fault reaches the safe state in time.
+"""
+Fault injection through the sim backend: every fault reaches the safe state in time.
 
 For each fault: the outputs are safe by the end of the call that detected it (within one
 sample), the status names the cause, no exception escapes, the trip latches after the cause is
@@ -165,7 +166,7 @@ def test_watchdog_holds_the_last_command_until_the_period_expires() -> None:
 
 
 def test_watchdog_runs_from_read_alone() -> None:
-    """A node that calls apply() only when commands arrive is still watched by read()."""
+    """Check that a node calling apply() only when commands arrive is still watched."""
     rig = Rig()
     _warm(rig)
     for _ in range(21):
@@ -222,7 +223,7 @@ def test_command_direction_matches_the_modes() -> None:
 
 
 def _near_b_end(gap: float) -> RigConfig:
-    """The sim rig with the piston starting `gap` below the chamber-B end."""
+    """Return the sim rig with the piston starting `gap` below the chamber-B end."""
     cfg = load_rig('rig_sim')
     start = cfg.safety.y_max - gap
     return dataclasses.replace(cfg, sim=SimConfig(initial_position=start, seed=0))

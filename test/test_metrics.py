@@ -29,7 +29,8 @@ def _closed(n):
 
 
 def _overshoot_error(t, e0, peak, tau):
-    """Return a step's error: a line from e0 to `peak` over 0.1 s, then peak*exp(-(t-0.1)/tau).
+    """
+    Return a step's error: a line from e0 to `peak` over 0.1 s, then peak*exp(-(t-0.1)/tau).
 
     |e| beyond the target peaks at |peak| at t = 0.1 s; the error enters the 1 mm band for good
     at t = 0.1 + tau*ln(|peak|/1 mm).
@@ -39,7 +40,7 @@ def _overshoot_error(t, e0, peak, tau):
 
 
 def _single_step(e, target=0.3):
-    """A one-step run of 1 s at 1 kHz with the step at t = 0 and the error profile e(t)."""
+    """Return a one-step run of 1 s at 1 kHz with the step at t = 0 and the error profile e(t)."""
     t = np.arange(1000) * DT
     y = target + e(t)
     return compute_metrics(t, y, np.full_like(t, target), _closed(t.size), [(0.0, target)])
@@ -149,7 +150,7 @@ def test_downward_step_approached_from_above_has_no_overshoot():
 
 
 def _multistep_run():
-    """The thesis multistep with a hand-designed response per step (see the expected values)."""
+    """Return the thesis multistep with a hand-designed response per step (see expected)."""
     t = np.arange(4000) * DT
     levels = [0.222, 0.422, 0.222, 0.322, 0.332]  # rest position, then the four targets
     errors = [

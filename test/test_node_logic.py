@@ -222,7 +222,7 @@ def _make(cfg):
 
 
 def _moving_samples(n):
-    """An open-loop record: the piston moves at 0.1 m/s (so estimates are non-zero)."""
+    """Return an open-loop record: the piston moves at 0.1 m/s (so estimates are non-zero)."""
     return [Sample(k * 1e-3, 0.3 + 0.1 * k * 1e-3, 4e5, 3e5, 6e5) for k in range(n)]
 
 

@@ -194,7 +194,7 @@ def test_end_stop_is_inelastic_and_holds(cyl):
 
 
 def test_substeps_converge():
-    """The default 1 ms step agrees with a 16x finer integration on a 0.3 s mode-2/3 move."""
+    """Check the 1 ms step against a 16x finer integration on a 0.3 s mode-2/3 move."""
     runs = []
     for substeps in (1, 16):
         plant = Plant(LFC, sensors=False, substeps=substeps)
@@ -266,9 +266,9 @@ def test_reset_validates_and_leaves_state_untouched():
         plant.step(MODE2)
     before, sample = plant.truth, plant.sample
     g = HFC.geometry
-    bad = [dict(y=g.y_a0 - 1e-4), dict(y=g.y_b0 + 1e-4), dict(y=float('nan')),
-           dict(y=0.3, pa=600.0), dict(y=0.3, pb=1e6), dict(y=0.3, pa=float('inf')),
-           dict(y=0.3, v=50.0)]
+    bad = [{'y': g.y_a0 - 1e-4}, {'y': g.y_b0 + 1e-4}, {'y': float('nan')},
+           {'y': 0.3, 'pa': 600.0}, {'y': 0.3, 'pb': 1e6}, {'y': 0.3, 'pa': float('inf')},
+           {'y': 0.3, 'v': 50.0}]
     for kwargs in bad:
         name = [k for k in kwargs if k != 'y'] or ['y']
         with pytest.raises(ValueError, match=rf'reset: {name[-1]} = .* is out of range \['):

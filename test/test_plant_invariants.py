@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Physical invariants of the plant under random valve sequences (property-based, hypothesis).
+"""
+Physical invariants of the plant under random valve sequences (property-based, hypothesis).
 
 Pressure bounds. A valve flow alone can never push a chamber above max(P, Ps) or below
 min(P, P0); only the piston compressing or expanding a chamber can (an air cushion at an end

@@ -29,15 +29,15 @@ DT = 1e-3
 P0 = 101325.0
 PS = 6e5
 # Published gains (notes.md), typed here by hand; SMCI's eps/beta in m s.
-SMC = dict(omega=40.0, zeta=0.6, eps=0.5e-3)
+SMC = {'omega': 40.0, 'zeta': 0.6, 'eps': 0.5e-3}
 SMC7 = dict(SMC, beta=2e-3, tau=0.010)
-SMCI = dict(omega=5.0, zeta=5.0, eps=5e-3, e_limit=10e-3)
+SMCI = {'omega': 5.0, 'zeta': 5.0, 'eps': 5e-3, 'e_limit': 10e-3}
 SMCI7 = dict(SMCI, beta=20e-3, tau=0.010)
 GAINS = {'smc3': SMC, 'smc7': SMC7, 'smci3': SMCI, 'smci7': SMCI7}
 
 
 def _ideal(name, **extra):
-    """A controller whose e' and e'' are set by hand through the ideal estimator."""
+    """Return a controller whose e' and e'' are set by hand through the ideal estimator."""
     return SlidingModeController(name, p0=P0, dt=DT, estimator='ideal', **{**GAINS[name], **extra})
 
 
@@ -120,7 +120,7 @@ def test_smc7_e1_rule(e, pa, pb, ps, mode):
 def test_smc7_dwell_refuses_a_candidate_change_inside_tau(name):
     c = _ideal(name)
     e = -1e-3   # s = -1 mm (SMC7) or -15 mm s (SMCI7): inside -beta <= s < -eps for both
-    low, high = dict(pa=2e5, pb=2e5), dict(pa=4e5, pb=4e5)   # E1 > 0, E1 < 0
+    low, high = {'pa': 2e5, 'pb': 2e5}, {'pa': 4e5, 'pb': 4e5}   # E1 > 0, E1 < 0
     assert _mode(SMC7_MODES, _step(c, 0.0, e, **low)) == 2
     for k in range(1, 10):       # E1 now asks for mode 4, but mode 2 began only k ms ago
         assert _mode(SMC7_MODES, _step(c, k * DT, e, **high)) == 2

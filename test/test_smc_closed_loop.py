@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Closed loop: each SMC on the multistep of both cylinders, with payload mismatch and a ZOH.
+"""
+Closed loop: each SMC on the multistep of both cylinders, with payload mismatch and a ZOH.
 
 Bounds from physics, not from the code's output:
 

@@ -115,7 +115,8 @@ def test_sine_velocity_and_acceleration_are_the_derivatives():
 
 
 def test_multisine_derivatives_and_seeded_phases():
-    kwargs = dict(center=0.3, amplitudes=(0.05, 0.02), frequencies_hz=(0.5, 3.0), duration=2.0)
+    kwargs = {'center': 0.3, 'amplitudes': (0.05, 0.02), 'frequencies_hz': (0.5, 3.0),
+              'duration': 2.0}
     traj = MultiSine(**kwargs, seed=7)
     assert traj == MultiSine(**kwargs, seed=7)
     assert traj.phases != MultiSine(**kwargs, seed=8).phases

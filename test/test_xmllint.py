@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""ament_xmllint: package.xml validates against the format-3 schema; skipped without ament."""
+"""ament_xmllint: package.xml is well-formed XML (format 3 is checked in test_package_xml)."""
 
 import pytest
 

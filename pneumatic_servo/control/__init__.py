@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Feedback controllers for the four-valve cylinder: SMC3/SMC7/SMCI3/SMCI7 (and DVMPC).
+"""
+Feedback controllers for the four-valve cylinder: SMC3/SMC7/SMCI3/SMCI7 (and DVMPC).
 
 Build them with `pneumatic_servo.control.registry.make_controller`; all share the
 `pneumatic_servo.control.base.Controller` interface.

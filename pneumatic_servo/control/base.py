@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The interface every controller implements, so the runner, nodes and bags treat them alike.
+"""
+The interface every controller implements, so the runner, nodes and bags treat them alike.
 
 One call of `step` answers one measured sample with one valve command. A controller that is
 not asked for a command at some sample (a zero-order hold in between its recomputations) is
@@ -28,15 +29,14 @@ from pneumatic_servo.signals import Reference, Sample, Truth, ValveCommand
 
 
 class Controller(abc.ABC):
-    """A discrete-time position controller: measured sample + reference -> valve command.
+    """
+    A discrete-time position controller: measured sample + reference -> valve command.
 
-    Attributes:
-        name: registry name, e.g. 'smc7'; also the joint name of the `controller_state` topic.
-        internal_names: the keys of `internals()`, in their fixed order, known before the first
-            step so that a bag or topic schema can be made from them.
-        needs_truth: True if the controller needs the simulated plant's `Truth` through
-            `observe_truth` before every `step`/`observe` (only the 'ideal' estimator).
-
+    `name` is the registry name, e.g. 'smc7', and the joint name of the `controller_state`
+    topic. `internal_names` are the keys of `internals()` in their fixed order, known before the
+    first step so that a bag or topic schema can be made from them. `needs_truth` is True if the
+    controller needs the simulated plant's `Truth` through `observe_truth` before every
+    `step`/`observe` (only the 'ideal' estimator).
     """
 
     __slots__ = ('name', 'internal_names', 'needs_truth')
@@ -59,13 +59,15 @@ class Controller(abc.ABC):
         """Return the signals of the last step as floats, keyed by `internal_names` in order."""
 
     def observe(self, sample: Sample, ref: Reference) -> None:
-        """Track a sample that will not be answered (it falls inside a zero-order hold).
+        """
+        Track a sample that will not be answered (it falls inside a zero-order hold).
 
         The default does nothing; controllers with estimators or integrators update them here.
         """
 
     def observe_truth(self, truth: Truth) -> None:
-        """Receive the simulated plant's true state for the coming sample (simulation only).
+        """
+        Receive the simulated plant's true state for the coming sample (simulation only).
 
         Only controllers with `needs_truth` use it; the default ignores it.
         """

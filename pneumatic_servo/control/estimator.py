@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Velocity and acceleration estimates for the sliding surfaces.
+"""
+Velocity and acceleration estimates for the sliding surfaces.
 
 The thesis names a 50 Hz low-pass but not its design (notes.md lists it as a gap). Two
 estimators are offered:
@@ -45,7 +46,8 @@ ESTIMATORS = ('filtered', 'ideal')
 
 
 class LowPass2:
-    """Second-order Butterworth low-pass (direct form I), discretised by pre-warped bilinear map.
+    """
+    Second-order Butterworth low-pass (direct form I), discretised by pre-warped bilinear map.
 
     H(z) = b0 (1 + 2 z^-1 + z^-2) / (1 + a1 z^-1 + a2 z^-2), unity gain at DC, |H| = 1/sqrt(2)
     at the cut-off, zero at Nyquist.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Zero-order hold of a controller's valve command (thesis 5.2.4).
+"""
+Zero-order hold of a controller's valve command (thesis 5.2.4).
 
 The valves take about 4 ms to open and 2 ms to close; holding each command for N samples keeps
 the switching rate (and the valves' wear) down. The wrapped controller computes a command at
@@ -27,7 +28,8 @@ from pneumatic_servo.signals import ALL_CLOSED, Reference, Sample, Truth, ValveC
 
 
 class ZeroOrderHold(Controller):
-    """Recompute `inner` every `hold_steps` samples and hold its command in between.
+    """
+    Recompute `inner` every `hold_steps` samples and hold its command in between.
 
     hold_steps 0 or 1 means no hold. The name is the inner controller's; the internals are the
     inner's plus 'held' (1.0 on a held sample, 0.0 on a computed one): on a held sample the

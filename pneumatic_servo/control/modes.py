@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The valve mode tables of all controllers, in one place.
+"""
+The valve mode tables of all controllers, in one place.
 
 A mode is a `ValveCommand` (u1, u2, u3, u4): V1 fills chamber A from the supply, V2 vents A,
 V3 fills B, V4 vents B. Modes are numbered from 1 as in the thesis; a table is a tuple whose

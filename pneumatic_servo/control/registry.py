@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Build any controller by name: `make_controller('smc7', cylinder, hold_ms=5)`.
+"""
+Build any controller by name: `make_controller('smc7', cylinder, hold_ms=5)`.
 
 Adding a controller is one entry in `_BUILDERS`: name -> 'module:function'. The function is
 imported when first used and is called as
@@ -76,12 +77,13 @@ def hold_steps(hold_ms: Any, dt: float) -> int:
 def make_controller(name: str, cylinder: Any, *, hold_ms: int = 0, model_mass: float = 2.14,
                     estimator: str = 'filtered',
                     overrides: Mapping[str, float] | None = None) -> Controller:
-    """Build controller `name` for `cylinder` (a CylinderParams), wrapped in a ZeroOrderHold.
+    """
+    Build controller `name` for `cylinder` (a CylinderParams), wrapped in a ZeroOrderHold.
 
     The wrapper is there even without a hold (hold_ms = 0: it computes every sample), so that
     the internals always end with 'held' and a run's schema does not depend on hold_ms.
 
-    Args:
+    Its arguments:
         name: one of `available_controllers()`.
         cylinder: the cylinder's parameters (the controller uses its dt, P0 and, if
             model-based, its geometry and valves).
@@ -91,10 +93,8 @@ def make_controller(name: str, cylinder: Any, *, hold_ms: int = 0, model_mass: f
         estimator: 'filtered' (encoder only) or 'ideal' (plant truth, simulation diagnosis).
         overrides: gain name -> SI value, validated against the config's ranges.
 
-    Raises:
-        ValueError: unknown name or estimator, bad hold_ms or model_mass.
-        ConfigError: a gain in the config file or in overrides is invalid.
-
+    Raises ValueError for an unknown name or estimator or a bad hold_ms or model_mass, and
+    ConfigError for an invalid gain in the config file or in overrides.
     """
     builder = _builder(name) if name in _BUILDERS else None
     if builder is None:

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Sliding-mode controllers SMC3, SMC7 (thesis 4.2) and SMCI3, SMCI7 (thesis 4.3).
+"""
+Sliding-mode controllers SMC3, SMC7 (thesis 4.2) and SMCI3, SMCI7 (thesis 4.3).
 
 Error e = y - y_d (notes.md erratum 10); its derivatives come from the estimator
 (`pneumatic_servo.control.estimator`) minus the reference's v and a.
@@ -85,7 +86,8 @@ def _spec(name: str, gain: str) -> tuple[str, float, float, bool, bool]:
 
 def load_gains(name: str, path: str | Path | None = None,
                overrides: Mapping[str, float] | None = None) -> dict[str, float]:
-    """Read and validate the gains of SMC `name` from controllers.yaml, then apply overrides.
+    """
+    Read and validate the gains of SMC `name` from controllers.yaml, then apply overrides.
 
     Returns SI values keyed by `gain_names(name)` ('cutoff' is the estimator's low-pass
     cut-off). Every value, from the file or an override, is checked against the same range;
@@ -247,7 +249,8 @@ class SlidingModeController(Controller):
 
 def _build(name: str, cylinder: Any, *, model_mass: float, estimator: str,
            overrides: Mapping[str, float] | None) -> SlidingModeController:
-    """Build SMC `name` for `cylinder` (uses its dt and P0) with the config's gains.
+    """
+    Build SMC `name` for `cylinder` (uses its dt and P0) with the config's gains.
 
     The sliding-mode laws need no plant model, so `model_mass` is accepted and unused.
     """

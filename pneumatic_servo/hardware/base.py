@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The hardware-level backend interface: encoder counts and sensor volts in, four lines out.
+"""
+The hardware-level backend interface: encoder counts and sensor volts in, four lines out.
 
 A backend knows nothing of metres, pascals or safety: it moves raw values between the DAQ (or
 the simulated plant) and `pneumatic_servo.hardware.loop.DaqLoop`, which calibrates them and runs
@@ -33,7 +34,8 @@ SENSORS: Tuple[str, str, str] = ('chamber_a', 'chamber_b', 'supply')
 
 
 class HardwareUnavailable(RuntimeError):
-    """The backend cannot start: a Python package, driver or device is missing or refused.
+    """
+    The backend cannot start: a Python package, driver or device is missing or refused.
 
     The message names what is missing and how to get it, so that a node can fail at start with
     it as its only output.
@@ -42,9 +44,10 @@ class HardwareUnavailable(RuntimeError):
 
 @dataclass(frozen=True, slots=True)
 class RawSample:
-    """One raw reading of the rig.
+    """
+    One raw reading of the rig.
 
-    `t` [s] is the backend's time of the sample since `open()` (sample-clock time on a
+    `t` [s] is the backend's time of the sample since `connect()` (sample-clock time on a
     hardware-timed DAQ, plant time in the simulation, the steady clock otherwise); `counts` is the
     encoder count (integer-valued; a float so that a broken read can be NaN); `volts` [V] are the
     pressure sensor outputs in the order of `SENSORS`.
@@ -66,15 +69,15 @@ class HardwareBackend(abc.ABC):
     @property
     @abc.abstractmethod
     def hardware_timed(self) -> bool:
-        """True if `read()` blocks until the next hardware sample clock tick (no sleep needed)."""
+        """Return True if `read()` blocks until the next sample clock tick (no sleep needed)."""
 
     @property
     def hardware_id(self) -> str:
-        """What the status reports as the hardware: device and product where known."""
+        """Return what the status reports as the hardware: device and product where known."""
         return self.name
 
     @abc.abstractmethod
-    def open(self) -> None:
+    def connect(self) -> None:
         """Acquire the hardware and write all lines low; raises HardwareUnavailable."""
 
     @abc.abstractmethod

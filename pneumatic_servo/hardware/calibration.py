@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Raw DAQ values to SI and back: encoder counts to metres, sensor volts to pascals.
+"""
+Raw DAQ values to SI and back: encoder counts to metres, sensor volts to pascals.
 
 Both maps are affine and exactly invertible (up to the count quantisation), so the sim backend
 produces counts and volts with the inverse of the very calibration the loop applies.
@@ -26,7 +27,8 @@ import math
 
 @dataclass(frozen=True, slots=True)
 class EncoderCalibration:
-    """Linear encoder: y = offset + direction * resolution * counts.
+    """
+    Linear encoder: y = offset + direction * resolution * counts.
 
     `resolution` [m] per count after quadrature decoding, `offset` [m] the position at count 0
     (where the piston is when the counter task starts), `direction` +1 or -1 (-1 when the
@@ -57,7 +59,8 @@ class EncoderCalibration:
 
 @dataclass(frozen=True, slots=True)
 class PressureCalibration:
-    """Linear voltage-output pressure sensor with a plausibility band.
+    """
+    Linear voltage-output pressure sensor with a plausibility band.
 
     The sensor outputs `v_low` [V] at `p_low` [Pa abs] and `v_high` at `p_high`; a reading outside
     [v_low - tolerance, v_high + tolerance] cannot come from a working sensor (a broken wire
@@ -88,7 +91,7 @@ class PressureCalibration:
 
     @property
     def valid_volts(self) -> tuple[float, float]:
-        """The band [V] a working sensor's output stays in."""
+        """Return the band [V] a working sensor's output stays in."""
         return self.v_low - self.tolerance, self.v_high + self.tolerance
 
     def to_pascal(self, volts: float) -> float:
@@ -100,6 +103,6 @@ class PressureCalibration:
         return self.v_low + (pressure - self.p_low) / self.gain
 
     def in_range(self, volts: float) -> bool:
-        """True if the reading is finite and inside `valid_volts`."""
+        """Return True if the reading is finite and inside `valid_volts`."""
         low, high = self.valid_volts
         return low <= volts <= high

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The rig config (config/rig_*.yaml): DAQ channels, scales and safety thresholds, validated.
+"""
+The rig config (config/rig_*.yaml): DAQ channels, scales and safety thresholds, validated.
 
 Numbers are `{value, unit, source}` leaves read with the cylinder loader's validated readers;
 channel, terminal and line names are checked against NI-DAQmx physical-channel patterns and

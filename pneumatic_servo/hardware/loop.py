@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The ROS-free 1 kHz DAQ loop: backend + calibration + safety, behind five calls.
+"""
+The ROS-free 1 kHz DAQ loop: backend + calibration + safety, behind five calls.
 
 A DAQ node is a thin shell around `DaqLoop`: `start()` once (it raises `HardwareUnavailable`
 with what is missing), then per period `read()` -> publish the Sample, `apply(command or None,
@@ -80,7 +81,8 @@ def _fmt(value: Any) -> str:
 
 
 def hardware_status_to_fields(status: HardwareStatus) -> dict[str, Any]:
-    """Map a status to the fields of one diagnostic_msgs/DiagnosticStatus, as plain data.
+    """
+    Map a status to the fields of one diagnostic_msgs/DiagnosticStatus, as plain data.
 
     Returns {'level': int (0 OK, 1 WARN, 2 ERROR), 'name', 'message', 'hardware_id': str,
     'values': [(key, value as str), ...]}; a node builds DiagnosticStatus(level=bytes([level]),
@@ -122,7 +124,8 @@ class DaqLoop:
                  clock: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] = time.sleep,
                  pace: Optional[bool] = None) -> None:
-        """Wrap `backend` (default: the config's); `clock` is the steady clock [s].
+        """
+        Wrap `backend` (default: the config's); `clock` is the steady clock [s].
 
         `pace=None` paces with the software timer unless the backend is hardware-timed;
         `pace=False` runs as fast as read() is called (tests with a fake clock, lockstep).
@@ -158,27 +161,27 @@ class DaqLoop:
 
     @property
     def config(self) -> RigConfig:
-        """The rig config."""
+        """Return the rig config."""
         return self._cfg
 
     @property
     def backend(self) -> HardwareBackend:
-        """The hardware backend."""
+        """Return the hardware backend."""
         return self._backend
 
     @property
     def outputs(self) -> ValveCommand:
-        """The valve lines as last written."""
+        """Return the valve lines as last written."""
         return self._outputs
 
     @property
     def trip(self) -> Optional[Trip]:
-        """The latched trip, or None."""
+        """Return the latched trip, or None."""
         return self._safety.tripped
 
     @property
     def hardware_timed(self) -> bool:
-        """True if the sample instants come from the DAQ's sample clock."""
+        """Return True if the sample instants come from the DAQ's sample clock."""
         return self._backend.hardware_timed
 
     # -- lifecycle ---------------------------------------------------------------------------
@@ -188,8 +191,8 @@ class DaqLoop:
         with self._lock:
             if self._state != 'stopped':
                 raise RuntimeError(f'DaqLoop.start() called twice (state {self._state})')
-            self._backend.open()
-            # after open(): an 'auto' backend knows only now whether it got a hardware clock
+            self._backend.connect()
+            # after connect(): an 'auto' backend knows only now whether it got a hardware clock
             self._pace = (not self._backend.hardware_timed if self._pace_option is None
                           else self._pace_option)
             self._state = 'running'
@@ -214,7 +217,8 @@ class DaqLoop:
     # -- the cycle ---------------------------------------------------------------------------
 
     def read(self) -> Sample:
-        """Wait for and return the next calibrated Sample; checks it and trips on a fault.
+        """
+        Wait for and return the next calibrated Sample; checks it and trips on a fault.
 
         On a failed read the Sample holds NaN (the safe state is already written).
         """
@@ -254,7 +258,8 @@ class DaqLoop:
 
     def apply(self, command: Optional[ValveCommand], now: Optional[float] = None
               ) -> ValveCommand:
-        """Apply a fresh command (or None: none arrived) at steady-clock time `now`.
+        """
+        Apply a fresh command (or None: none arrived) at steady-clock time `now`.
 
         Writes the command if the supervisor allows it, else the safe state; with None the
         previous command is held until the watchdog expires. Returns the lines now written.
@@ -402,7 +407,7 @@ class DaqLoop:
         self._next = deadline + self._dt if late < self._dt else self._clock() + self._dt
 
     def _nan_sample(self) -> Sample:
-        """A Sample for a period whose reading failed: NaN values, time one period on."""
+        """Return a Sample for a period whose reading failed: NaN values, time one period on."""
         self._nan_t = (self._sample.t if self._sample is not None else 0.0) \
             if math.isnan(self._nan_t) else self._nan_t
         self._nan_t += self._dt

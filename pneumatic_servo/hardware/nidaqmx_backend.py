@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""NI-DAQmx backend (NI's official `nidaqmx` package, the optional extra `[nidaqmx]`).
+"""
+NI-DAQmx backend (NI's official `nidaqmx` package, the optional extra `[nidaqmx]`).
 
 Three tasks on the configured device: an AI task with the three pressure sensors (voltage,
 RSE/NRSE/DIFF per config), a CI task with the quadrature encoder as a linear-encoder channel
@@ -26,8 +27,8 @@ both readings of a sample are taken on the same hardware edge and `read()` block
 If the device refuses that (`auto` only), both tasks are read on demand and the loop paces
 itself on the steady clock; its measured period statistics are in the loop's status.
 
-`nidaqmx` is imported in `open()` only; without it, without the NI-DAQmx driver, or without
-the device, `open()` raises HardwareUnavailable naming what is missing.
+`nidaqmx` is imported in `connect()` only; without it, without the NI-DAQmx driver, or without
+the device, `connect()` raises HardwareUnavailable naming what is missing.
 """
 
 from __future__ import annotations
@@ -71,7 +72,7 @@ class NidaqmxBackend(HardwareBackend):
 
     @property
     def hardware_timed(self) -> bool:
-        """True once open() got the hardware-timed single-point configuration."""
+        """Return True once connect() got the hardware-timed single-point configuration."""
         return self._hw
 
     @property
@@ -92,9 +93,9 @@ class NidaqmxBackend(HardwareBackend):
         except ImportError as exc:
             raise HardwareUnavailable(
                 f"{self._cfg.file}: backend 'nidaqmx' needs NI's Python package 'nidaqmx', "
-                f"which is not installed ({exc}); install it with "
-                f"pip install 'nidaqmx>=0.9' (the [nidaqmx] extra of this package), or run "
-                f"with backend: sim") from exc
+                f'which is not installed ({exc}); install it with '
+                f'pip install "nidaqmx>=0.9" (the [nidaqmx] extra of this package), or run '
+                f'with backend: sim') from exc
         return nidaqmx
 
     def _check_device(self, ni: Any) -> None:
@@ -151,7 +152,7 @@ class NidaqmxBackend(HardwareBackend):
         self._do_writer = ni.stream_writers.DigitalMultiChannelWriter(do.out_stream)
         self._hw = hardware
 
-    def open(self) -> None:
+    def connect(self) -> None:
         """Check package, driver and device, then start the tasks with all lines low."""
         ni = self._import()
         self._check_device(ni)

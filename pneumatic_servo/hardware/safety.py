@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The safety supervisor: decides when the rig must go to its safe state, and latches it.
+"""
+The safety supervisor: decides when the rig must go to its safe state, and latches it.
 
 Pure logic, no I/O: `DaqLoop` feeds it every raw sample and every command and writes the safe
 state to the outputs in the same call in which a check fails, i.e. within one sample of the
@@ -88,7 +89,7 @@ class SafetySupervisor:
 
     @property
     def config(self) -> SafetyConfig:
-        """The safety settings."""
+        """Return the safety settings."""
         return self._cfg
 
     def output(self, command: ValveCommand) -> ValveCommand:
@@ -188,7 +189,8 @@ class SafetySupervisor:
     # -- reset ------------------------------------------------------------------------------
 
     def reset(self, raw: Optional[RawSample], sample: Optional[Sample]) -> tuple[bool, str]:
-        """Clear the latched trip unless its cause persists; returns (success, message).
+        """
+        Clear the latched trip unless its cause persists; returns (success, message).
 
         After a reset the outputs stay safe until the next fresh command (`armed` is False).
         """

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The plant model behind the hardware-level interface: counts and volts out, lines in.
+"""
+The plant model behind the hardware-level interface: counts and volts out, lines in.
 
 The measured sample of `pneumatic_servo.model.plant.Plant` is turned into encoder counts and
 sensor volts with the inverse of the rig config's calibration, so the loop's scaling and safety
@@ -53,27 +54,27 @@ class SimBackend(HardwareBackend):
 
     @property
     def hardware_timed(self) -> bool:
-        """The simulation is paced by the loop's software timer."""
+        """Return the simulation is paced by the loop's software timer."""
         return False
 
     @property
     def hardware_id(self) -> str:
-        """The simulated cylinder's name."""
+        """Return the simulated cylinder's name."""
         return f'sim:{self._cfg.cylinder.name}'
 
     @property
     def plant(self) -> Plant:
-        """The simulated cylinder (for tests and diagnosis)."""
+        """Return the simulated cylinder (for tests and diagnosis)."""
         return self._plant
 
     @property
     def truth(self) -> Truth:
-        """The plant's true state at the current sample."""
+        """Return the plant's true state at the current sample."""
         return self._plant.truth
 
     @property
     def lines(self) -> ValveCommand:
-        """The valve lines as last written."""
+        """Return the valve lines as last written."""
         return self._lines
 
     @property
@@ -118,7 +119,7 @@ class SimBackend(HardwareBackend):
 
     # -- HardwareBackend --------------------------------------------------------------------
 
-    def open(self) -> None:
+    def connect(self) -> None:
         """Put the piston at the configured start position at rest, chambers at P0."""
         self._plant.reset(self._cfg.sim.initial_position)
         self._k = -1
@@ -128,7 +129,7 @@ class SimBackend(HardwareBackend):
     def read(self) -> RawSample:
         """Return the next sample: the first is the reset state, then one plant step each."""
         if not self._open:
-            raise RuntimeError('sim backend read before open()')
+            raise RuntimeError('sim backend read before connect()')
         if self._read_error is not None:
             raise self._read_error
         sample = self._plant.sample if self._k < 0 else self._plant.step(self._lines)
@@ -138,8 +139,8 @@ class SimBackend(HardwareBackend):
                                                         + self._count_offset)
         pressures = [sample.pa, sample.pb,
                      sample.ps if self._supply_pa is None else self._supply_pa]
-        volts = [c.to_volts(p) for c, p in zip(self._cfg.pressure.calibrations, pressures,
-                                                   strict=True)]
+        calibrations = self._cfg.pressure.calibrations
+        volts = [c.to_volts(p) for c, p in zip(calibrations, pressures, strict=True)]
         for i, v in self._volts_override.items():
             volts[i] = v
         return RawSample(t=sample.t, counts=counts, volts=tuple(volts))  # type: ignore[arg-type]

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Friction laws as plain functions of (model, v, dP), shared by the plant and model-based control.
+"""
+Friction laws as plain functions of (model, v, dP), shared by the plant and model-based control.
 
 Both laws are evaluated in the general HFC form (3.5.3)-(3.5.7) with the erratum-1 signs; the
 classical law (3.5.2) is the special case `ClassicalFriction.as_hfc()` (symmetric, no dP terms).
@@ -30,7 +31,8 @@ if TYPE_CHECKING:
 
 
 def static_limits(model: HfcFriction, dp: float) -> tuple[float, float]:
-    """Return (f_neg, f_pos) [N]: at rest the piston sticks while f_neg <= F_p <= f_pos.
+    """
+    Return (f_neg, f_pos) [N]: at rest the piston sticks while f_neg <= F_p <= f_pos.
 
     f_pos = F_s,p(dP) = fs0_p + alpha_p*dP (3.5.4), f_neg = F_s,n(dP) = -fs0_n + alpha_n*dP
     (3.5.5). Each is bounded to its own sign (f_neg <= 0 <= f_pos) so that a large opposing dP
@@ -42,7 +44,8 @@ def static_limits(model: HfcFriction, dp: float) -> tuple[float, float]:
 
 
 def kinetic(model: HfcFriction, v: float, dp: float) -> float:
-    """Return the sliding friction F_f [N] at velocity v [m/s] != 0 and dP [Pa] (3.5.3).
+    """
+    Return the sliding friction F_f [N] at velocity v [m/s] != 0 and dP [Pa] (3.5.3).
 
     v > 0: F_c,p + (F_s,p - F_c,p)*exp(-(v/v_s,p)^2) + C_v,p*v, bounded below by 0;
     v < 0: F_c,n + (F_s,n - F_c,n)*exp(-(v/v_s,n)^2) + C_v,n*v, bounded above by 0;

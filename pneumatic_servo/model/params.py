@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Cylinder parameters: frozen SI dataclasses, the YAML loader and reusable validated readers.
+"""
+Cylinder parameters: frozen SI dataclasses, the YAML loader and reusable validated readers.
 
 Every numeric leaf of a config file is a mapping `{value: <number>, unit: '<unit>', source:
 '<thesis table/equation or "assumption: why">'}`. The readers here check the unit string,
@@ -73,7 +74,11 @@ class Geometry:
 
     @property
     def length(self) -> float:
-        """The length L [m] of (3.4.8), Vb = Ab*(L - y); Vb(y_b0) is the dead volume of B."""
+        """
+        Return the length L [m] of (3.4.8), Vb = Ab*(L - y).
+
+        Vb(y_b0) is the dead volume of B.
+        """
         return self.y_b0 + self.dead_volume_b / self.area_b
 
     def volume_a(self, y: float) -> float:
@@ -107,7 +112,8 @@ class ValvePair:
 
 @dataclass(frozen=True, slots=True)
 class HfcFriction:
-    """Pressure-dependent, direction-dependent friction (3.5.3)-(3.5.7), erratum-1 signs.
+    """
+    Pressure-dependent, direction-dependent friction (3.5.3)-(3.5.7), erratum-1 signs.
 
     F_s,p = fs0_p + alpha_p*dP, F_s,n = -fs0_n + alpha_n*dP, F_c,p = fc0_p + beta_p*dP,
     F_c,n = -fc0_n + beta_n*dP [N], dP = Pa - Pb [Pa]; cv [N s/m], vs [m/s].
@@ -270,7 +276,8 @@ def _read_leaf(mapping: Mapping[str, Any], field_path: str, unit: str,
 def read_quantity(mapping: Mapping[str, Any], field_path: str, unit: str, low: float,
                   high: float, file: str | Path, *, low_open: bool = False,
                   high_open: bool = False) -> float:
-    """Return the finite number at `field_path` in unit `unit`, inside [low, high].
+    """
+    Return the finite number at `field_path` in unit `unit`, inside [low, high].
 
     `low_open` / `high_open` exclude the bound. The leaf must be `{value, unit, source}`.
     """

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The simulated rig: two chambers, four on/off valves, friction, end stops and sensors.
+"""
+The simulated rig: two chambers, four on/off valves, friction, end stops and sensors.
 
 Physics (thesis ch. 3 with the notes.md errata), SI units, positions in the thesis frame:
 - chambers (3.4.12)-(3.4.13): Va = Aa*y, Vb = Ab*(L - y) including the dead volumes;
@@ -53,7 +54,8 @@ RESET_V_MAX = 10.0
 
 
 class Plant:
-    """Simulated cylinder; `step(u)` integrates one sampling period and returns the next Sample.
+    """
+    Simulated cylinder; `step(u)` integrates one sampling period and returns the next Sample.
 
     `mass`, `sensors` (True/False) and `substeps` override the CylinderParams values; `seed`
     seeds the sensor noise. The plant starts at rest mid-stroke with both chambers at P0.
@@ -103,18 +105,19 @@ class Plant:
 
     @property
     def sample(self) -> Sample:
-        """The current measured sample."""
+        """Return the current measured sample."""
         return self._sample
 
     @property
     def truth(self) -> Truth:
-        """The true state at the current sample (for logging/diagnosis, never for control)."""
+        """Return the true state at the current sample (logging, diagnosis; never control)."""
         return Truth(self._k * self.dt, self._y, self._v, self._a, self._pa, self._pb,
                      tuple(self._s))
 
     def reset(self, y: float, pa: float | None = None, pb: float | None = None,
               v: float = 0.0) -> Sample:
-        """Put the plant at t = 0 in the given state, valves closed; return the first sample.
+        """
+        Put the plant at t = 0 in the given state, valves closed; return the first sample.
 
         pa, pb default to P0. Out-of-range values raise ValueError and leave the state as it was.
         """

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Sensor chain of the rig: quantised encoder, noisy pressure transducers behind 95 Hz RC filters.
+"""
+Sensor chain of the rig: quantised encoder, noisy pressure transducers behind 95 Hz RC filters.
 
 Pressure readings (Pa, Pb and Ps) are `filtered += alpha*(true + noise - filtered)`, the exact
 zero-order-hold discretisation of a first-order RC low-pass at the sampling period, with
@@ -65,9 +66,10 @@ class Sensors:
         self._noise = (self._rng.standard_normal(3 * NOISE_BLOCK) * self._std).tolist()
         self._i = 0
 
-    def reset(self, y: float, pa: float, pb: float, ps: float) -> tuple[float, float, float,
-                                                                       float]:
-        """Restart the noise stream from the seed, settle the filters on the true pressures.
+    def reset(self, y: float, pa: float, pb: float,
+              ps: float) -> tuple[float, float, float, float]:
+        """
+        Restart the noise stream from the seed, settle the filters on the true pressures.
 
         Restarting makes a run a pure function of (params, seed, reset state, commands).
         """
@@ -78,8 +80,8 @@ class Sensors:
             return y, pa, pb, ps
         return quantize(y, self._res), pa, pb, ps
 
-    def measure(self, y: float, pa: float, pb: float, ps: float) -> tuple[float, float, float,
-                                                                         float]:
+    def measure(self, y: float, pa: float, pb: float,
+                ps: float) -> tuple[float, float, float, float]:
         """Return the readings (y, pa, pb, ps) of one sample of the true values."""
         if not self.enabled:
             return y, pa, pb, ps

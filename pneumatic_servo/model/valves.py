@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Valve model (3.6.3)-(3.6.9) as plain functions: switching state, mass flows, pressure update.
+"""
+Valve model (3.6.3)-(3.6.9) as plain functions: switching state, mass flows, pressure update.
 
 Valve A is V1 (fill) + V2 (vent) on chamber A with Table 3.6.1 row A; valve B is V3 + V4 on
 chamber B with row B. Flows are in kg/s, positive into the chamber. Published choices kept:
@@ -36,7 +37,8 @@ OPEN_TOLERANCE = 1e-9
 
 
 def valve_state_step(state: float, command: bool, inc_open: float, inc_close: float) -> float:
-    """Return the next switching state in [0, 1] (3.6.7 with erratum 5).
+    """
+    Return the next switching state in [0, 1] (3.6.7 with erratum 5).
 
     inc_open = Ts/tau_open, inc_close = Ts/tau_close; the state snaps to exactly 1 when within
     OPEN_TOLERANCE so that `state == 1.0` is the test for "flowing".
@@ -50,7 +52,8 @@ def valve_state_step(state: float, command: bool, inc_open: float, inc_close: fl
 
 def fill_flow(p: float, ps: float, c_fill: float, c_choked_fill: float,
               zeta_choked: float) -> float:
-    """Return the mass flow [kg/s] into a chamber at pressure p through an open fill valve (3.6.8).
+    """
+    Return the mass flow [kg/s] into a chamber at pressure p through an open fill valve (3.6.8).
 
     Choked `c_choked_fill*ps` for p < zeta*ps, unchoked `c_fill*sqrt(ps - p)` for
     zeta*ps <= p <= ps, backflow `-c_fill*sqrt(p - ps)` for p > ps.
@@ -63,7 +66,8 @@ def fill_flow(p: float, ps: float, c_fill: float, c_choked_fill: float,
 
 
 def discharge_flow(p: float, p0: float, c_dis: float) -> float:
-    """Return the mass outflow [kg/s] of a chamber at p through an open vent valve: c_dis*(p - p0).
+    """
+    Return the mass outflow [kg/s] of a chamber at p through an open vent valve: c_dis*(p - p0).
 
     Erratum 3: positive out of the chamber; negative (an inflow) when p < p0.
     """
@@ -73,7 +77,8 @@ def discharge_flow(p: float, p0: float, c_dis: float) -> float:
 def advance_pressure(p: float, h: float, gain: float, fill: bool, vent: bool, ps: float,
                      p0: float, c_fill: float, c_choked_fill: float, zeta_choked: float,
                      c_dis: float) -> float:
-    """Return the chamber pressure after h seconds of flow at fixed volume.
+    """
+    Return the chamber pressure after h seconds of flow at fixed volume.
 
     Solves V*dP/dt = K*R*T*m_dot, i.e. dP/dt = gain*m_dot with gain = K*R*T/V [Pa/kg], for the
     open valves `fill`/`vent` of one chamber. Single-valve cases are solved exactly, so filling

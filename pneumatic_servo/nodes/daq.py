@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The `daq` node: the rig's hardware interface, with the same topics as the `plant` node.
+"""
+The `daq` node: the rig's hardware interface, with the same topics as the `plant` node.
 
 A thin shell over `pneumatic_servo.hardware.loop.DaqLoop` (backend, calibration and safety
 supervisor). A dedicated thread runs the 1 kHz loop: `read()` blocks until the next sample is

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The interface's `MessageSet` of rclpy message classes, and its QoS as rclpy profiles.
+"""
+The interface's `MessageSet` of rclpy message classes, and its QoS as rclpy profiles.
 
 The only place the nodes touch message classes directly: everything else goes through the
 encode/decode functions of `pneumatic_servo.interface`, the same ones the headless runner uses

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The `metrics` node: the thesis metrics (5.2.3) of the run, while it runs.
+"""
+The `metrics` node: the thesis metrics (5.2.3) of the run, while it runs.
 
 Follows `sample`, `reference` and `valve_command` (paired by stamp) and the trajectory node's
 status on /diagnostics (start, steps, end). Publishes on `metrics` (latched DiagnosticArray)

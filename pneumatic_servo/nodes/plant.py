@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The `plant` node: the simulated rig, in lockstep with the graph or in real time.
+"""
+The `plant` node: the simulated rig, in lockstep with the graph or in real time.
 
 Publishes `sample`, `truth` and `/clock` (plant time), subscribes to `valve_command`. The plant
 and its initial position are built by the headless runner's own `build()`, and stepped by the

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""What every node shell shares: parameter declaration from specs, and a safe main loop.
+"""
+What every node shell shares: parameter declaration from specs, and a safe main loop.
 
 Parameters: each `ParamSpec` becomes a declared parameter whose descriptor carries the
 description, unit, range and read-only flag; then the values (defaults, overridden by a params
@@ -54,7 +55,7 @@ SPIN_SLICE = 0.1
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    """The rclpy descriptor of a spec: description with unit and range, read-only, range."""
+    """Return the rclpy descriptor of a spec: description with unit and range, read-only, range."""
     d = ParameterDescriptor(description=spec.descriptor_text(), read_only=spec.read_only)
     if spec.choices:
         d.additional_constraints = 'one of: ' + ', '.join(spec.choices)
@@ -83,7 +84,8 @@ def declare(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
 
 def parameter_set(node: Node, specs: Sequence[ParamSpec], build: Callable[[dict], Any],
                   on_accept: Callable[[Any], None]) -> ParamSet:
-    """Declare, validate the start values as a whole, and route runtime changes.
+    """
+    Declare, validate the start values as a whole, and route runtime changes.
 
     `on_accept(config)` runs inside the parameter callback once a change is accepted (and may
     itself refuse by raising ValueError); a refusal returns the reason to the caller and

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Helpers of the rclpy tests: the real nodes in one process, and a recorder of the topics.
+"""
+Helpers of the rclpy tests: the real nodes in one process, and a recorder of the topics.
 
 Imported only by test modules that have already skipped themselves without rclpy.
 """

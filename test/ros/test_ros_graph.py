@@ -21,11 +21,11 @@ import pytest
 rclpy = pytest.importorskip('rclpy')
 
 from rclpy.parameter import Parameter  # noqa: E402
-import ros_harness  # noqa: E402
 
 from pneumatic_servo import interface as itf  # noqa: E402
 from pneumatic_servo.bag import MESSAGES, read_run, write_run  # noqa: E402
 from pneumatic_servo.runner import RunConfig, simulate  # noqa: E402
+import ros_harness  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -38,7 +38,7 @@ def context():
 
 
 def _as_bag(tmp_path, name, run):
-    """A run through a bag and back, as `evaluate` sees it."""
+    """Return a run through a bag and back, as `evaluate` sees it."""
     return read_run(write_run(tmp_path / name, run))
 
 

@@ -64,6 +64,6 @@ def test_launched_graph_records_the_runners_run(tmp_path):
 
 
 def read_run_of(run, tmp_path):
-    """The runner's run through a bag of its own (stamps on the same ns grid)."""
+    """Return the runner's run through a bag of its own (stamps on the same ns grid)."""
     from pneumatic_servo.bag import write_run
     return read_run(write_run(tmp_path / 'runner', run))

@@ -22,6 +22,7 @@ from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.exceptions import InvalidParameterValueException  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
+
 import ros_harness  # noqa: E402
 
 pytestmark = pytest.mark.ros
