@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""DVMPC solver benchmark: every solver on the same states from closed-loop runs.
+"""
+DVMPC solver benchmark: every solver on the same states from closed-loop runs.
 
 States come from closed-loop multistep runs of DVMPC (default solver) on the simulated plant:
 HFC hold 5 ms N_p 15, LFC hold 5 ms N_p 20, HFC hold 1 ms (N_p 15 in 7 blocks), and HFC hold 5
@@ -55,8 +56,7 @@ from pneumatic_servo.signals import Reference
 CASES = (
     ('HFC hold 5 ms N_p 15', RunConfig(cylinder='hfc', controller='dvmpc', zoh_ms=5)),
     ('LFC hold 5 ms N_p 20', RunConfig(cylinder='lfc', controller='dvmpc', zoh_ms=5)),
-    ('HFC hold 1 ms N_p 15 (7 blocks)', RunConfig(cylinder='hfc', controller='dvmpc',
-                                                   zoh_ms=1)),
+    ('HFC hold 1 ms N_p 15 (7 blocks)', RunConfig(cylinder='hfc', controller='dvmpc', zoh_ms=1)),
     ('HFC hold 5 ms N_p 5', RunConfig(cylinder='hfc', controller='dvmpc', zoh_ms=5,
                                       gains={'n_p': 5})),
 )
@@ -101,7 +101,7 @@ def _better_or_equal(a: Solution, b: Solution) -> bool:
 
 
 def _load() -> str:
-    return 'load average %.2f %.2f %.2f' % os.getloadavg()
+    return 'load average {:.2f} {:.2f} {:.2f}'.format(*os.getloadavg())
 
 
 def run_case(label: str, problems: list[Problem], solvers: dict) -> None:
@@ -139,7 +139,7 @@ def run_case(label: str, problems: list[Problem], solvers: dict) -> None:
             share = np.mean([_better_or_equal(a, b)
                              for a, b in zip(sols[n], sols['nomad'], strict=True)])
             versus = f'{share:.1%}'
-            speed = f'{np.mean(times["nomad"]) / t.mean() * 1e-3:.1f}'
+            speed = f'{np.mean(times["nomad"]) * 1e3 / t.mean():.0f}'
         print(f'  {n:12s} {t.mean():8.3f} {np.percentile(t, 99):8.3f} {t.max():8.3f} '
               f'{exact:6.1%} {ok:8.1%} {same / len(g):6.1%} {np.mean(g[np.isfinite(g)]):9.2e} '
               f'{g.max():9.2e} {versus:>8s} {speed:>7s}')

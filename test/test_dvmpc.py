@@ -180,7 +180,8 @@ def test_exhaustive_equals_brute_force(n):
 
 @pytest.mark.parametrize('blocks', [None, (1, 2, 2)])
 def test_default_solver_equals_exhaustive_on_small_instances(blocks):
-    """Default settings: mostly proven optimal, else within 1 % of exhaustive (documented).
+    """
+    Default settings: mostly proven optimal, else within 1 % of exhaustive (documented).
 
     Without blocking 8^4 leaves exceed the beam width, so the proof is the branch and bound's.
     """

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Discrete-valued model predictive control, DVMPC (thesis 4.4), as a `Controller`.
+"""
+Discrete-valued model predictive control, DVMPC (thesis 4.4), as a `Controller`.
 
 At every control instant (the first sample of each hold period) it builds the problem of
 `dvmpc_solvers` from the measured sample and solves it: modes M1-M8, cost (4.4.1)-(4.4.2),
@@ -101,7 +102,8 @@ class DvmpcSettings:
 
 def load_settings(cylinder: str, hold_ms: int, path: str | None = None,
                   overrides: Mapping[str, Any] | None = None) -> DvmpcSettings:
-    """Read config/dvmpc.yaml (or `path`) for `cylinder` at ZOH `hold_ms`; ConfigError if bad.
+    """
+    Read config/dvmpc.yaml (or `path`) for `cylinder` at ZOH `hold_ms`; ConfigError if bad.
 
     `overrides` maps any DvmpcSettings field to a replacement value (checked the same way).
     """
@@ -158,8 +160,8 @@ def _override(s: DvmpcSettings, overrides: Mapping[str, Any]) -> DvmpcSettings:
         old = fields[k]
         if isinstance(old, bool) or k in ('solver', 'blocks'):
             ok = (k == 'solver' and v in SOLVERS) or (k == 'blocks' and (
-                v is None or sum(v) == fields['n_p'])) or (isinstance(old, bool) and
-                                                         isinstance(v, bool))
+                v is None or sum(v) == fields['n_p'])) or (isinstance(old, bool)
+                                                           and isinstance(v, bool))
         elif isinstance(old, int):
             low = 0 if k in ('n_p', 'refine_budget', 'per_first_mode') else 1
             ok = isinstance(v, int) and not isinstance(v, bool) and v >= low
@@ -235,7 +237,7 @@ class Dvmpc(Controller):
             self._valves[i] = 1.0 if s >= 1.0 - 1e-9 else max(0.0, s)
 
     def observe(self, sample: Sample, ref: Reference) -> None:
-        """A held sample: track the position and the valves under the held command."""
+        """Track a held sample: the position, and the valves under the held command."""
         self._track(sample)
         self._apply(self._cmd)
 
@@ -246,7 +248,7 @@ class Dvmpc(Controller):
         return 0.0 if n < 1 else (ys[-1] - ys[0]) / (n * self.cylinder.dt)
 
     def problem(self, sample: Sample, ref: Reference) -> Problem:
-        """The optimisation problem of this control instant (the sample must be tracked)."""
+        """Build the optimisation problem of this control instant (the sample is tracked)."""
         s = self.settings
         v = self.velocity()
         h, n = self.h, s.n_p
@@ -296,7 +298,8 @@ class Dvmpc(Controller):
 
 def build(cylinder: CylinderParams, *, model_mass: float = 2.14, estimator: str = 'filtered',
           overrides: Mapping[str, Any] | None = None, hold_steps: int = 1) -> Dvmpc:
-    """Registry builder: DVMPC for `cylinder` with its published weights at this hold.
+    """
+    Registry builder: DVMPC for `cylinder` with its published weights at this hold.
 
     `estimator` is accepted for the common builder signature; DVMPC uses the encoder's
     backward difference (thesis step 3) whatever it is. The prediction step is the hold.

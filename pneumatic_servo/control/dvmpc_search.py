@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The default DVMPC solver's compiled search (numba): beam, local search, branch and bound.
+"""
+The default DVMPC solver's compiled search (numba): beam, local search, branch and bound.
 
 One call of `search` solves one problem in three phases that share one node budget:
 
@@ -77,7 +78,8 @@ def _stage(wt, yd, vd, w_v, w_p, p_des, y, v, pa, pb) -> float:
 
 @numba.njit(inline='always', **_JIT)
 def _block(par, dt, ns, trans, flow, opt, ref, w, s, si, ca, cb, m, i0, length):
-    """Advance state s[si] = (y, v, a, pa, pb) over prediction steps i0.. in mode m, in place.
+    """
+    Advance state s[si] = (y, v, a, pa, pb) over prediction steps i0.. in mode m, in place.
 
     Returns the new chamber pair states and the stage cost of those steps.
     """
@@ -99,7 +101,7 @@ def _block(par, dt, ns, trans, flow, opt, ref, w, s, si, ca, cb, m, i0, length):
 @numba.njit(inline='always', **_JIT)
 def _expand(par, dt, ns, trans, flow, opt, ref, w, s, si, ca, cb, i0, length, out, outc, ob,
             stage):
-    """The 8 children of node s[si] over one block into rows ob.. of out / outc, stage cost."""
+    """Expand node s[si] over one block: children into rows ob.. of out / outc, stage cost."""
     w_v, w_p, p_des = w
     if ns == 1:
         children_step(par, dt, s[si, 0], s[si, 1], s[si, 2], s[si, 3], s[si, 4], flow, ca, cb, 0,
@@ -135,7 +137,7 @@ def _score(par, dt, ns, ref, cost, y, v, a, i_next) -> float:
 
 @numba.njit(inline='always', **_JIT)
 def _better(ok, cost, vn, tw, b_ok, b_cost, b_vn, b_tw, vth) -> bool:
-    """The solvers' rule, pairwise: feasible first, then J; else V_N, ties to the force."""
+    """Apply the solvers' rule, pairwise: feasible first, then J; else V_N, ties to the force."""
     if ok != b_ok:
         return ok
     if ok:
@@ -158,7 +160,8 @@ def _leaf(par, ref, s, i, v0, vth, d, sign):
 def _beam(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts, v0,
           vth, d,
           sign, width, per_first, node_budget, warm, deadline, seq):
-    """Phase 1; writes the chosen block modes into seq.
+    """
+    Phase 1; writes the chosen block modes into seq.
 
     Returns (nodes, feasible, cost, V_N, towards, pruned, budget_hit).
     """
@@ -333,7 +336,8 @@ def _rollout(par, dt, ns, trans, flow, opt, ref, w, sw, seq, k0, pre_s, pre_c, p
 def _local(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts, v0,
            vth, d,
            sign, seq, budget, deadline):
-    """Phase 2: single-block changes while they improve seq (in place).
+    """
+    Phase 2: single-block changes while they improve seq (in place).
 
     Returns (nodes, feasible, cost, V_N, towards) of the final seq.
     """
@@ -380,7 +384,8 @@ def _local(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blo
 @numba.njit(**_JIT)
 def _branch_and_bound(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks,
                       starts, v0, vth, d, sign, seq, inc, budget, deadline):
-    """Phase 3: depth-first branch and bound; improves seq/inc = (ok, J, V_N, towards).
+    """
+    Phase 3: depth-first branch and bound; improves seq/inc = (ok, J, V_N, towards).
 
     Returns (nodes, completed, ok, cost, V_N, towards).
     """
@@ -451,24 +456,22 @@ def _branch_and_bound(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0,
 def search(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts, v0,
            vth, d,
            sign, width, per_first, node_budget, refine_budget, polish, warm, deadline, seq):
-    """Solve one problem (module docstring); writes the block modes into seq.
+    """
+    Solve one problem (module docstring); writes the block modes into seq.
 
     Returns (nodes, feasible, cost, V_N, exact, budget_hit).
     """
     nodes, ok, cost, vn, tw, pruned, hit = _beam(
         par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts, v0,
-            vth, d, sign,
-        width, per_first, node_budget, warm, deadline, seq)
+        vth, d, sign, width, per_first, node_budget, warm, deadline, seq)
     if not pruned or hit:
         return nodes, ok, cost, vn, not pruned, hit
     if polish:
         more, ok, cost, vn, tw = _local(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0,
-                                        cb0, prev0,
-                                        blocks, starts, v0, vth, d, sign, seq,
+                                        cb0, prev0, blocks, starts, v0, vth, d, sign, seq,
                                         min(refine_budget, node_budget - nodes), deadline)
         nodes += more
     more, done, ok, cost, vn, tw = _branch_and_bound(
         par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts, v0,
-            vth, d, sign,
-        seq, (ok, cost, vn, tw), min(refine_budget, node_budget - nodes), deadline)
+        vth, d, sign, seq, (ok, cost, vn, tw), min(refine_budget, node_budget - nodes), deadline)
     return nodes + more, ok, cost, vn, done, False

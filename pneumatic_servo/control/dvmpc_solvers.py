@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The DVMPC optimisation problem (4.4.1)-(4.4.7) and its solvers, behind one interface.
+"""
+The DVMPC optimisation problem (4.4.1)-(4.4.7) and its solvers, behind one interface.
 
 `solve(problem) -> Solution(sequence, cost, constraint_ok, nodes, exact, ...)`. The cost of a
 mode sequence over the horizon of N prediction steps of length h is
@@ -155,7 +156,8 @@ class Solver(Protocol):
 
 
 def _step_block(p: Problem, state, modes, i0: int, length: int):
-    """Advance nodes `state` through prediction steps i0..i0+length-1 in mode index `modes`.
+    """
+    Advance nodes `state` through prediction steps i0..i0+length-1 in mode index `modes`.
 
     `state` = (y, v, a, pa, pb, ca, cb) broadcastable against `modes`; returns the new state
     and the stage cost of those steps (without switching).
@@ -187,7 +189,8 @@ def _v_end(p: Problem, y, v):
 
 def _choose(p: Problem, cost: np.ndarray, v_end: np.ndarray, pa: np.ndarray,
             pb: np.ndarray) -> tuple[int, bool]:
-    """Index of the best feasible candidate, else of the least V_N; and whether feasible.
+    """
+    Index of the best feasible candidate, else of the least V_N; and whether feasible.
 
     Ties of the least V_N (typically: no candidate breaks the piston loose within the
     horizon, so all end where they are) go to the largest pneumatic force towards the final
@@ -244,7 +247,8 @@ class ExhaustiveSolver:
 
 
 class SearchSolver:
-    """The default solver: compiled beam search, local search and branch and bound.
+    """
+    The default solver: compiled beam search, local search and branch and bound.
 
     See `dvmpc_search` for the algorithm. width: beam nodes kept per level (exact while no
     level prunes); per_first_mode: children of every first-step mode kept besides; polish:
@@ -308,7 +312,8 @@ class SearchSolver:
 
 
 def warm_up(model: NominalModel, tables: ValveTables, h: float) -> float:
-    """Compile (or load from numba's cache) the search for this model; return the seconds.
+    """
+    Compile (or load from numba's cache) the search for this model; return the seconds.
 
     Solves one small problem so that the first control step does not pay the compilation.
     """
@@ -322,7 +327,8 @@ def warm_up(model: NominalModel, tables: ValveTables, h: float) -> float:
 
 
 class NomadSolver:
-    """NOMAD (PyNomadBBO) as in the thesis: one integer in [1, 8] per decision.
+    """
+    NOMAD (PyNomadBBO) as in the thesis: one integer in [1, 8] per decision.
 
     The objective is J, (4.4.7) is a progressive-barrier constraint
     g = min(V_N - V_0, V_N - V_threshold) < 0; x0 is the warm start (else all M1). Among all

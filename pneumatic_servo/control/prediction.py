@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""DVMPC's nominal-model predictor (thesis 4.4.2 steps 1-12), vectorised over many nodes.
+"""
+DVMPC's nominal-model predictor (thesis 4.4.2 steps 1-12), vectorised over many nodes.
 
 The controller's model has its own parameters (`NominalModel`, its mass above all), separate
 from the simulated plant's. One prediction step is one control period `h` (the hold period);
@@ -119,7 +120,7 @@ class NominalModel:
             sample_dt=cyl.dt, tau_a=(va.tau_open, va.tau_close), tau_b=(vb.tau_open, vb.tau_close))
 
     def kernel_params(self) -> np.ndarray:
-        """The float64 vector of the compiled kernel (layout: the `K_*` indices)."""
+        """Return the float64 vector of the compiled kernel (layout: the `K_*` indices)."""
         out = np.empty(K_SIZE)
         out[K_AA], out[K_AB], out[K_LEN] = self.area_a, self.area_b, self.length
         out[K_YMIN], out[K_YMAX], out[K_P0], out[K_PS] = self.y_min, self.y_max, self.p0, self.ps
@@ -132,7 +133,8 @@ class NominalModel:
 
 
 class ValveTables:
-    """Per chamber: reachable valve-pair switching states, transitions and flow weights.
+    """
+    Per chamber: reachable valve-pair switching states, transitions and flow weights.
 
     `trans_a[c, m]` is chamber A's pair state after one prediction period in mode m+1 from
     pair state c; `fill_wa[c, m, j]` / `vent_wa[c, m, j]` weight its fill / vent flow in
@@ -205,7 +207,8 @@ class ValveTables:
         return states, np.array(rows_t, dtype=np.intp), np.array(rows_f), np.array(rows_v)
 
     def kernel_tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The tables as the compiled kernel reads them: (trans, flow, opt).
+        """
+        Return the tables as the compiled kernel reads them: (trans, flow, opt).
 
         trans[s, c, o]: pair state after a period of option o (chamber s: 0 = A, 1 = B);
         flow[s, 0 | 1, c, o, j]: fill | vent weight in internal step j; opt[s, m]: option of
@@ -233,7 +236,7 @@ class ValveTables:
 
 
 def fill_rate(p, ps: float, coeffs: tuple[float, float, float]):
-    """Filling mass flow (3.6.8) [kg/s]: choked c*Ps while P < zeta*Ps, else c_fill*sqrt(Ps-P)."""
+    """Return the filling mass flow (3.6.8) [kg/s]: c*Ps below zeta*Ps, else c_fill*sqrt(Ps-P)."""
     c_fill, c_choked, zeta = coeffs
     return np.where(p < zeta * ps, c_choked * ps,
                     c_fill * np.sqrt(np.maximum(ps - p, 0.0)))
@@ -275,7 +278,8 @@ def initial_accel(model: NominalModel, v: float, pa: float, pb: float) -> float:
 
 
 def integrate(model: NominalModel, dt: float, y, v, a, pa, pb, fwa, vwa, fwb, vwb):
-    """Advance the nodes by one internal step dt; return (y, v, a, pa, pb) (broadcasting).
+    """
+    Advance the nodes by one internal step dt; return (y, v, a, pa, pb) (broadcasting).
 
     fwa/vwa/fwb/vwb weight the fill and vent flows of chambers A and B in this step.
     """
@@ -304,8 +308,6 @@ def integrate(model: NominalModel, dt: float, y, v, a, pa, pb, fwa, vwa, fwb, vw
     return y_new, v_new, a_new, pa_new, pb_new
 
 
-
-
 # --- the compiled scalar kernel (numba): the same equations as `integrate` -------------------
 
 _JIT = {'cache': True, 'error_model': 'numpy'}
@@ -313,7 +315,7 @@ _JIT = {'cache': True, 'error_model': 'numpy'}
 
 @numba.njit(inline='always', **_JIT)
 def k_fill_rate(p: float, ps: float, c_fill: float, c_choked: float, zeta: float) -> float:
-    """Filling mass flow (3.6.8) [kg/s] of one chamber at pressure p (see `fill_rate`)."""
+    """Return the filling mass flow (3.6.8) [kg/s] of one chamber at pressure p (`fill_rate`)."""
     if p < zeta * ps:
         return c_choked * ps
     return c_fill * math.sqrt(max(ps - p, 0.0))
@@ -322,7 +324,8 @@ def k_fill_rate(p: float, ps: float, c_fill: float, c_choked: float, zeta: float
 @numba.njit(inline='always', **_JIT)
 def k_chamber(p: float, inv_vol: float, v_in: float, fill: float, dis: float, fw: float,
               vw: float, dt: float, gain: float, kappa: float, ps: float) -> float:
-    """One Euler step of (4.2.3)/(4.2.4): `inv_vol` = area/V [1/m], `v_in` = dV/dt / area.
+    """
+    One Euler step of (4.2.3)/(4.2.4): `inv_vol` = area/V [1/m], `v_in` = dV/dt / area.
 
     gain = K R T / area; fill/dis the fill and vent flow rates, fw/vw their weights; a filling
     chamber is capped at max(p, Ps).
@@ -335,7 +338,8 @@ def k_chamber(p: float, inv_vol: float, v_in: float, fill: float, dis: float, fw
 
 @numba.njit(inline='always', **_JIT)
 def k_position(par: np.ndarray, dt: float, y: float, v: float, a: float):
-    """Verlet position (clipped), and the parent terms of the mechanics of one step.
+    """
+    Verlet position (clipped), and the parent terms of the mechanics of one step.
 
     Returns (y', direction, v_pred, stribeck) with direction = v, or a at rest, v_pred = v+a*dt
     and stribeck = exp(-(v_pred/v_s)^2) of the side v_pred is on.
@@ -384,8 +388,8 @@ def advance(par: np.ndarray, dt: float, y: float, v: float, a: float, pa: float,
     pa_new = k_chamber(pa, 1.0 / y, v, k_fill_rate(pa, ps, par[fa], par[fa + 1], par[fa + 2]),
                        par[K_CD_A] * (pa - p0), fwa, vwa, dt, par[K_KRT] / par[K_AA],
                        par[K_KAP], ps)
-    pb_new = k_chamber(pb, 1.0 / (par[K_LEN] - y), -v, k_fill_rate(pb, ps, par[fb], par[fb + 1],
-                                                            par[fb + 2]),
+    fill_b = k_fill_rate(pb, ps, par[fb], par[fb + 1], par[fb + 2])
+    pb_new = k_chamber(pb, 1.0 / (par[K_LEN] - y), -v, fill_b,
                        par[K_CD_B] * (pb - p0), fwb, vwb, dt, par[K_KRT] / par[K_AB],
                        par[K_KAP], ps)
     y_new, direction, vp, stribeck = k_position(par, dt, y, v, a)
@@ -402,7 +406,8 @@ def _pick(o: int, x0: float, x1: float, x2: float) -> float:
 def children_step(par: np.ndarray, dt: float, y: float, v: float, a: float, pa: float,
                   pb: float, flow: np.ndarray, ca: int, cb: int, j: int, opt: np.ndarray,
                   out: np.ndarray, ob: int):
-    """One internal step j of a node in each of the 8 modes into out[ob + m] = (y, v, a, pa, pb).
+    """
+    One internal step j of a node in each of the 8 modes into out[ob + m] = (y, v, a, pa, pb).
 
     flow, opt: `ValveTables.kernel_tables()`; ca, cb: the node's pair states.
     """
