@@ -53,8 +53,7 @@ def _fmt(value: float | None, scale: float = 1.0, digits: int = 2) -> str:
 
 def _cells(m: RunMetrics, n_steps: int, field: str, scale: float) -> str:
     vals = [getattr(s, field) for s in m.steps] + [None] * (n_steps - len(m.steps))
-    return ' '.join(f'{_fmt(v, scale):>4}' if v is None else f'{v * scale:4.2f}'
-                    for v in vals)
+    return ' '.join(f'{_fmt(v, scale):>5}' for v in vals)
 
 
 def format_table(rows: Sequence[tuple[str, RunMetrics]]) -> str:
@@ -65,7 +64,7 @@ def format_table(rows: Sequence[tuple[str, RunMetrics]]) -> str:
     """
     n = max((len(m.steps) for _, m in rows), default=0)
     width = max([len('run')] + [len(label) for label, _ in rows])
-    group = 5 * n - 1
+    group = 6 * n - 1
     head = f'{"run":<{width}}  {"RMSE":>6} {"SPS":>5} {"SSE":>5} {"ts":>5} {"OS":>5}'
     unit = f'{"":<{width}}  {"[mm]":>6} {"[1/s]":>5} {"[mm]":>5} {"[s]":>5} {"[mm]":>5}'
     if n:
