@@ -26,11 +26,12 @@ its controller.
 """
 
 from pathlib import Path
-import tempfile
 
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction, Shutdown
 from launch_ros.actions import Node
+
+from pneumatic_servo.launch_support import bag_topics, override_file, parse_bool
 
 ARGS = (
     ('cylinder', 'hfc', 'cylinder preset: hfc or lfc'),
@@ -49,41 +50,13 @@ ARGS = (
 )
 
 
-def _override_file(node: str, values: dict) -> str:
-    """
-    Write the launch arguments as a params file entry naming the node; return its path.
-
-    rcl applies a node's own entries after the wildcard ones, so a dict given to launch_ros
-    (written as `/**`) would lose against the params file's `node:` entry; a later entry with
-    the node's name wins.
-    """
-    import yaml
-    fd, path = tempfile.mkstemp(prefix=f'pneumatic_servo_{node}_', suffix='.yaml')
-    with open(fd, 'w') as f:
-        yaml.safe_dump({f'/{node}': {'ros__parameters': values}}, f)
-    return path
-
-
-def _bool(text: str) -> bool:
-    value = text.strip().lower()
-    if value not in ('true', 'false'):
-        raise ValueError(f'expected true or false, got {text!r}')
-    return value == 'true'
-
-
-def _bag_topics() -> list[str]:
-    from pneumatic_servo import interface as itf
-    from pneumatic_servo.bag import bag_topic
-    return [bag_topic(t.name) for t in itf.TOPICS] + [itf.TOPIC_DIAGNOSTICS]
-
-
 def _graph(context):
     from pneumatic_servo.resources import config_path
     c = context.launch_configurations
     params_file = c['params_file'] or str(config_path('sim_params'))
-    lockstep = _bool(c['lockstep'])
-    sim_time = _bool(c['use_sim_time'])
-    end = _bool(c['end_with_trajectory'])
+    lockstep = parse_bool(c['lockstep'])
+    sim_time = parse_bool(c['use_sim_time'])
+    end = parse_bool(c['end_with_trajectory'])
     bag = c['bag'].strip()
     if bag and Path(bag).exists():
         raise RuntimeError(f'bag {bag} exists; choose a new path (nothing was started)')
@@ -93,7 +66,7 @@ def _graph(context):
     def node(executable, overrides, use_sim_time):
         return Node(package='pneumatic_servo', executable=executable, name=executable,
                     output='screen', emulate_tty=True,
-                    parameters=[params_file, _override_file(executable, {
+                    parameters=[params_file, override_file(executable, {
                         **common, **overrides, 'use_sim_time': use_sim_time})],
                     on_exit=Shutdown(reason=f'{executable} exited'))
 
@@ -107,7 +80,7 @@ def _graph(context):
     ]
     if bag:
         actions.append(ExecuteProcess(
-            cmd=['ros2', 'bag', 'record', '-o', bag, '-s', 'sqlite3', *_bag_topics()],
+            cmd=['ros2', 'bag', 'record', '-o', bag, '-s', 'sqlite3', *bag_topics(simulated=True)],
             output='screen', name='bag_record'))
     return actions
 

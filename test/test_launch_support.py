@@ -1,0 +1,39 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The launch files' ROS-free helpers: argument parsing, override files, recorded topics."""
+
+import pytest
+import yaml
+
+from pneumatic_servo.launch_support import bag_topics, override_file, parse_bool
+
+
+def test_parse_bool_takes_only_true_or_false():
+    assert parse_bool(' True ') is True and parse_bool('false') is False
+    with pytest.raises(ValueError, match="got 'yes'"):
+        parse_bool('yes')
+
+
+def test_override_file_names_the_node_so_it_beats_the_wildcard_entry(tmp_path):
+    path = override_file('controller', {'controller': 'smc7', 'zoh_ms': 5})
+    with open(path) as f:
+        assert yaml.safe_load(f) == {
+            '/controller': {'ros__parameters': {'controller': 'smc7', 'zoh_ms': 5}}}
+
+
+def test_a_rig_bag_records_no_simulation_only_topic():
+    sim, rig = bag_topics(simulated=True), bag_topics(simulated=False)
+    assert set(sim) - set(rig) == {'/pneumatic_servo/truth', '/clock'}
+    assert '/diagnostics' in rig and '/pneumatic_servo/sample' in rig
