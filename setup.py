@@ -44,7 +44,9 @@ setup(
         # the linters mirror ament_flake8 (with its plugins) and ament_pep257, for CI without ROS
         'test': ['pytest>=7', 'hypothesis>=6', 'catkin_pkg>=0.5', 'flake8>=5',
                  'flake8-builtins', 'flake8-comprehensions', 'flake8-docstrings',
-                 'flake8-import-order', 'flake8-quotes', 'pydocstyle>=6'],
+                 'flake8-import-order', 'flake8-quotes',
+                 # as ament_pep257 on Jazzy (6.2.3); 6.3 exempts properties from D401
+                 'pydocstyle>=6.1,<6.3'],
         'nomad': ['PyNomadBBO>=4.4'],
         'nidaqmx': ['nidaqmx>=0.9'],
     },

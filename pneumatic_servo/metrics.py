@@ -263,7 +263,7 @@ class MetricsTracker:
 
     @property
     def n(self) -> int:
-        """Number of samples fed so far."""
+        """Return the number of samples fed so far."""
         return self._n
 
     @property

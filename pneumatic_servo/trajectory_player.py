@@ -112,7 +112,7 @@ class TrajectoryPlayer:
 
     @property
     def n_samples(self) -> int:
-        """Samples of one play of the trajectory (as the headless runner runs)."""
+        """Return the samples of one play of the trajectory (as the headless runner runs)."""
         return len(self._arrays[0])
 
     def restart(self, trajectory: Trajectory | None = None, dt: float | None = None) -> None:

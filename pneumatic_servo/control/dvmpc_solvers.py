@@ -107,7 +107,7 @@ class Problem:
 
     @property
     def n_steps(self) -> int:
-        """The prediction horizon N_p [steps]."""
+        """Return the prediction horizon N_p [steps]."""
         return len(self.yd)
 
     def block_starts(self) -> list[int]:
@@ -142,7 +142,7 @@ class Solution:
 
     @property
     def first(self) -> int:
-        """The mode to apply now."""
+        """Return the mode to apply now."""
         return self.sequence[0]
 
 

@@ -130,7 +130,7 @@ class RigConfig:
 
     @property
     def dt(self) -> float:
-        """Sampling period [s]."""
+        """Return the sampling period [s]."""
         return 1.0 / self.rate
 
 
