@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 from rosbags.highlevel import AnyReader
@@ -116,6 +116,8 @@ class Run:
     controller: str = ''
     internals: list[dict[str, float]] = field(default_factory=list)
     metadata: dict[str, str] = field(default_factory=dict)
+    #: The run's metrics (a RunMetrics), written as the `metrics` topic's final report.
+    metrics: Any = None
 
 
 def write_run(path: Path | str, run: Run) -> Path:
@@ -142,9 +144,11 @@ def write_run(path: Path | str, run: Run) -> Path:
         c_state = conn(itf.TOPIC_CONTROLLER_STATE, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA)
         c_truth = (conn(itf.TOPIC_TRUTH, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA)
                    if run.truths else None)
+        c_clock = conn(itf.TOPIC_CLOCK, itf.CLOCK, itf.QOS_CLOCK)
         djs = itf.DYNAMIC_JOINT_STATE
         for k, s in enumerate(run.samples):
             ns = itf.to_nanoseconds(s.t)
+            writer.write(c_clock, ns, ser(itf.encode_clock(m, s.t), itf.CLOCK))
             writer.write(c_sample, ns, ser(itf.encode_sample(m, s), djs))
             if k < len(run.references):
                 writer.write(c_ref, ns, ser(itf.encode_reference(m, run.references[k]), djs))
@@ -155,6 +159,12 @@ def write_run(path: Path | str, run: Run) -> Path:
                 writer.write(c_cmd, ns, ser(itf.encode_command(m, s.t, run.commands[k]), djs))
             if c_truth is not None and k < len(run.truths):
                 writer.write(c_truth, ns, ser(itf.encode_truth(m, run.truths[k]), djs))
+        if run.metrics is not None and run.samples:
+            c_metrics = conn(itf.TOPIC_METRICS, itf.DIAGNOSTIC_ARRAY, itf.QOS_LATCHED)
+            t_end = run.samples[-1].t
+            msg = itf.encode_metrics(m, t_end, itf.final_report(run.metrics),
+                                     message=f'final ({len(run.samples)} samples)')
+            writer.write(c_metrics, itf.to_nanoseconds(t_end), ser(msg, itf.DIAGNOSTIC_ARRAY))
         if run.metadata:
             writer.set_custom_data('pneumatic_servo', ' '.join(
                 f'{k}={v}' for k, v in sorted(run.metadata.items())))

@@ -248,6 +248,21 @@ def encode_clock(m: MessageSet, t: float) -> Any:
     return m.Clock(clock=m.Time(sec=sec, nanosec=nanosec))
 
 
+def step_report(index: int, step: Any) -> dict[str, float | None]:
+    """Return the `metrics` key/values of step `index` (a StepMetrics: SI, None = N/A)."""
+    return {f'step_{index}_sse_m': step.sse, f'step_{index}_ts_s': step.ts,
+            f'step_{index}_os_m': step.os}
+
+
+def final_report(result: Any) -> dict[str, float | None]:
+    """Return the `metrics` key/values of a finished run (a RunMetrics: SI, None = N/A)."""
+    values = {'rmse_m': result.rmse, 'sps_hz': result.sps, 'sse_m': result.sse,
+              'ts_s': result.ts, 'os_m': result.os}
+    for i, step in enumerate(result.steps):
+        values.update(step_report(i, step))
+    return values
+
+
 def encode_metrics(m: MessageSet, t: float, values: Mapping[str, float | None],
                    *, level_ok: bool = True, message: str = '') -> Any:
     """Build a `metrics` DiagnosticArray; None (N/A) values are written as 'nan'."""

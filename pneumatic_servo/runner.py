@@ -141,4 +141,5 @@ def simulate(config: RunConfig, cylinder: CylinderParams | None = None) -> RunRe
         internals.append(controller.internals())
         sample = plant.step(u)
     wall = time.perf_counter() - start
-    return RunResult(config, run, score_run(run), trajectory, wall)
+    run.metrics = score_run(run)
+    return RunResult(config, run, run.metrics, trajectory, wall)

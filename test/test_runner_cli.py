@@ -125,3 +125,26 @@ def test_a_gain_override_changes_the_controller_and_is_recorded(tmp_path):
     # A 20 mm deadband leaves the piston short of the first 200 mm step by about that much.
     assert 0.005 < abs(wide.metrics.steps[0].sse) <= 0.03
     assert wide.run.metadata['gains'] == "{'eps': 0.02}"
+
+
+def test_runner_bag_has_the_simulated_graphs_topics_and_its_final_report(tmp_path, smc3_run):
+    from rosbags.highlevel import AnyReader
+
+    from pneumatic_servo.bag import TYPESTORE
+    write_run(tmp_path / 'bag', smc3_run.run)
+    with AnyReader([tmp_path / 'bag'], default_typestore=TYPESTORE) as reader:
+        topics = {c.topic: c.msgtype for c in reader.connections}
+        (conn,) = [c for c in reader.connections if c.topic.endswith('/metrics')]
+        (_, _, raw), = list(reader.messages(connections=[conn]))
+        report = reader.deserialize(raw, conn.msgtype).status[0]
+    assert topics == {
+        '/pneumatic_servo/sample': 'control_msgs/msg/DynamicJointState',
+        '/pneumatic_servo/valve_command': 'control_msgs/msg/DynamicJointState',
+        '/pneumatic_servo/reference': 'control_msgs/msg/DynamicJointState',
+        '/pneumatic_servo/controller_state': 'control_msgs/msg/DynamicJointState',
+        '/pneumatic_servo/truth': 'control_msgs/msg/DynamicJointState',
+        '/pneumatic_servo/metrics': 'diagnostic_msgs/msg/DiagnosticArray',
+        '/clock': 'rosgraph_msgs/msg/Clock'}
+    values = {kv.key: kv.value for kv in report.values}
+    assert float(values['rmse_m']) == smc3_run.metrics.rmse
+    assert values['step_0_sse_m'] == repr(smc3_run.metrics.steps[0].sse)

@@ -128,8 +128,7 @@ class MetricsNode(SafeNode):
             return
         for step in self.tracker.add(sample.t, sample.y, ref.y, u):
             i = len(self.tracker.completed_steps) - 1
-            self._publish(sample.t, {f'step_{i}_sse_m': step.sse, f'step_{i}_ts_s': step.ts,
-                                     f'step_{i}_os_m': step.os})
+            self._publish(sample.t, itf.step_report(i, step))
         if self.tracker.n % self.cfg.report_every == 0:
             self._publish(sample.t, {'rmse_m': self.tracker.rmse, 'sps_hz': self.tracker.sps})
         if self._dt_ns and ns + self._dt_ns >= self._end_ns:   # the run's last sample
@@ -146,13 +145,8 @@ class MetricsNode(SafeNode):
             self.get_logger().warning(f'trajectory {why} after {self.tracker.n} samples: no '
                                       f'metrics ({exc})')
             return
-        values: dict[str, float | None] = {'rmse_m': result.rmse, 'sps_hz': result.sps,
-                                           'sse_m': result.sse, 'ts_s': result.ts,
-                                           'os_m': result.os}
-        for i, st in enumerate(result.steps):
-            values.update({f'step_{i}_sse_m': st.sse, f'step_{i}_ts_s': st.ts,
-                           f'step_{i}_os_m': st.os})
-        self._publish(self._last_ns * 1e-9, values, message=f'final ({self.tracker.n} samples)')
+        self._publish(self._last_ns * 1e-9, itf.final_report(result),
+                      message=f'final ({self.tracker.n} samples)')
         label = self.status.trajectory if self.status is not None else 'run'
         self.get_logger().info(f'trajectory {why} after {self.tracker.n} samples:\n'
                                + format_table([(label, result)]))
