@@ -27,14 +27,7 @@ from pneumatic_servo.bag import MESSAGES, read_run, write_run  # noqa: E402
 from pneumatic_servo.runner import RunConfig, simulate  # noqa: E402
 import ros_harness  # noqa: E402
 
-pytestmark = pytest.mark.ros
-
-
-@pytest.fixture(scope='module', autouse=True)
-def context():
-    ros_harness.init()
-    yield
-    rclpy.try_shutdown()
+pytestmark = [pytest.mark.ros, pytest.mark.usefixtures('ros_context')]
 
 
 def _as_bag(tmp_path, name, run):

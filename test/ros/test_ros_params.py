@@ -25,14 +25,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 
 import ros_harness  # noqa: E402
 
-pytestmark = pytest.mark.ros
-
-
-@pytest.fixture(scope='module', autouse=True)
-def context():
-    ros_harness.init()
-    yield
-    rclpy.try_shutdown()
+pytestmark = [pytest.mark.ros, pytest.mark.usefixtures('ros_context')]
 
 
 @pytest.fixture
