@@ -94,9 +94,13 @@ class RunResult:
 
     config: RunConfig
     run: Run
-    metrics: RunMetrics
     trajectory: Trajectory
     wall_time: float
+
+    @property
+    def metrics(self) -> RunMetrics:
+        """Return the thesis metrics of the run (section 5.2.3), which holds them."""
+        return self.run.metrics
 
 
 def build(config: RunConfig, cylinder: CylinderParams | None = None,
@@ -142,4 +146,4 @@ def simulate(config: RunConfig, cylinder: CylinderParams | None = None) -> RunRe
         sample = plant.step(u)
     wall = time.perf_counter() - start
     run.metrics = score_run(run)
-    return RunResult(config, run, run.metrics, trajectory, wall)
+    return RunResult(config, run, trajectory, wall)
