@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from pneumatic_servo.control.dvmpc import load_settings
+from pneumatic_servo.control.dvmpc_search import _mark_best
 from pneumatic_servo.control.dvmpc_solvers import (
     evaluate,
     ExhaustiveSolver,
@@ -206,6 +207,19 @@ def test_default_solver_equals_exhaustive_on_small_instances(blocks):
         assert again[0] == pytest.approx(sol.cost, rel=1e-9)
     print(f'proven optimal in {proven} of {feasible} feasible instances')
     assert feasible >= 10 and proven >= 0.5 * feasible
+
+
+def test_beam_selection_keeps_the_lowest_scores_ties_to_the_lower_index():
+    rng = np.random.default_rng(7)
+    for trial in range(500):
+        n = int(rng.integers(1, 800))
+        width = int(rng.integers(1, n + 1))
+        score = rng.random(n) if trial % 2 else rng.integers(0, 20, n).astype(float)  # ties
+        keep = np.zeros(n, dtype=bool)
+        _mark_best(score, n, width, np.empty(width, dtype=np.int64), keep)
+        expected = np.zeros(n, dtype=bool)
+        expected[np.lexsort((np.arange(n), score))[:width]] = True
+        assert np.array_equal(keep, expected), (n, width)
 
 
 def test_narrow_beam_is_flagged_inexact_and_never_better_than_optimal():

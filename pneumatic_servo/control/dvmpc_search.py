@@ -21,16 +21,17 @@ One call of `search` solves one problem in three phases that share one node budg
    best by score = partial cost + the next step's position term (fixed by the child's own state,
    Verlet), plus the best `per_first` children of every first-step mode (the decision applied
    now) and the warm start; the best leaf by the solvers' rule is the incumbent;
-2. local search: single-block mode changes of the incumbent, accepted while they improve it;
+2. local search: steepest descent from the incumbent over one-block and suffix mode changes;
 3. depth-first branch and bound from the root, children in increasing score, a subtree pruned
    when its score (a lower bound of every completion: all cost terms are non-negative, and with
    one internal step per period the next position term is exact) reaches the incumbent's cost.
    Completed within its budget, it proves the incumbent optimal (`exact`).
 
-Nodes are block children evaluated (a local-search move counts the blocks it re-evaluates). When
-the budget (or the deadline) stops the beam, the remaining levels hold each kept node's last
-mode (`budget_hit`); phases 2 and 3 run only on what is left of the budget, each on at most
-`refine_budget` nodes.
+Nodes are prediction steps evaluated: a block child of length L counts L, a local-search move
+the steps it re-evaluates; so the node budget bounds the work, hence the time, whatever the
+blocking. When the budget (or the deadline) stops the beam, the remaining levels hold each kept
+node's last mode (`budget_hit`); phases 2 and 3 run only on what is left of the budget, each on
+at most `refine_budget` nodes.
 
 Arrays: `par` the kernel parameters, (trans, flow, opt) the valve tables
 (`ValveTables.kernel_tables`), `ref` rows (yd, vd, ITAE weight) per step, `w` = (w_v, w_p,
@@ -156,6 +157,49 @@ def _leaf(par, ref, s, i, v0, vth, d, sign):
     return vn < v0 or vn < vth, vn, sign * (par[K_AA] * s[i, 3] - par[K_AB] * s[i, 4])
 
 
+@numba.njit(inline='always', **_JIT)
+def _worse(score, i, j) -> bool:
+    """Child i ranks after child j: a higher score, or an equal one and a later index."""
+    return score[i] > score[j] or (score[i] == score[j] and i > j)
+
+
+@numba.njit(**_JIT)
+def _mark_best(score, n, width, heap, keep):
+    """
+    Set keep[j] for the `width` lowest scores among score[:n], ties to the lower index.
+
+    A bounded max-heap of indices (worst on top) in one pass: once it is full, a child enters
+    only if it scores strictly below the worst kept one, which most children do not.
+    """
+    size = 0
+    for j in range(n):
+        if size < width:
+            pos = size
+            heap[pos] = j
+            size += 1
+            while pos > 0:
+                up = (pos - 1) >> 1
+                if not _worse(score, heap[pos], heap[up]):
+                    break
+                heap[pos], heap[up] = heap[up], heap[pos]
+                pos = up
+        elif score[j] < score[heap[0]]:
+            heap[0] = j
+            pos = 0
+            while True:
+                c = 2 * pos + 1
+                if c >= width:
+                    break
+                if c + 1 < width and _worse(score, heap[c + 1], heap[c]):
+                    c += 1
+                if not _worse(score, heap[c], heap[pos]):
+                    break
+                heap[pos], heap[c] = heap[c], heap[pos]
+                pos = c
+    for r in range(size):
+        keep[heap[r]] = True
+
+
 @numba.njit(**_JIT)
 def _beam(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts, v0,
           vth, d,
@@ -179,6 +223,7 @@ def _beam(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, bloc
     chcost = np.empty(n_ch)
     score = np.empty(n_ch)
     keep = np.zeros(n_ch, dtype=np.bool_)
+    heap = np.empty(width, dtype=np.int64)
     parent = np.zeros((nb, keep_max), dtype=np.int64)
     chosen = np.zeros((nb, keep_max), dtype=np.int64)
     stage = np.empty(N_MODES)
@@ -191,9 +236,10 @@ def _beam(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, bloc
     timed = deadline < math.inf
     for k in range(nb):
         i0, length = starts[k], blocks[k]
-        if nodes + n * N_MODES > node_budget or (timed and _now() > deadline):
+        if nodes + n * N_MODES * length > node_budget or (timed and _now() > deadline):
             if k > 0:
-                n_keep = max(1, min(n, node_budget - nodes))
+                rest = ref.shape[1] - i0                       # steps left per node
+                n_keep = max(1, min(n, (node_budget - nodes) // rest))
                 if n_keep < n:                                 # the best by partial cost
                     order = np.argsort(cost[:n], kind='mergesort')[:n_keep]
                     st[:n_keep] = st[order].copy()
@@ -212,7 +258,7 @@ def _beam(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, bloc
                     cc[i, 0], cc[i, 1] = c_a, c_b
                     cost[i] += more
                     parent[kk, i], chosen[kk, i] = i, mode[i]
-                nodes += n
+                nodes += n * blocks[kk]
             bi, b_ok, b_cost, b_vn, b_tw = 0, False, math.inf, math.inf, -math.inf
             for i in range(n):
                 ok, vn, tw = _leaf(par, ref, st, i, v0, vth, d, sign)
@@ -232,7 +278,7 @@ def _beam(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, bloc
                 chcost[base + m] = c
                 score[base + m] = _score(par, dt, ns, ref, c, ch[base + m, 0], ch[base + m, 1],
                                          ch[base + m, 2], i_next)
-        nodes += n * N_MODES
+        nodes += n * N_MODES * length
         n_all = n * N_MODES
         if k == nb - 1:
             bi, b_ok, b_cost, b_vn, b_tw = 0, False, math.inf, math.inf, -math.inf
@@ -260,17 +306,7 @@ def _beam(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, bloc
             keep[:n_all] = True
         else:
             pruned = True
-            thr = np.partition(score[:n_all], width - 1)[width - 1]
-            below = 0
-            for j in range(n_all):
-                keep[j] = score[j] < thr
-                below += keep[j]
-            for j in range(n_all):
-                if below >= width:
-                    break
-                if score[j] == thr:
-                    keep[j] = True
-                    below += 1
+            _mark_best(score, n_all, width, heap, keep)
             if per_first > 0 and k > 0:
                 n_best[:] = 0
                 for j in range(n_all):
@@ -313,7 +349,7 @@ def _beam(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, bloc
     return nodes, False, math.inf, math.inf, -math.inf, pruned, False
 
 
-@numba.njit(**_JIT)
+@numba.njit(inline='always', **_JIT)
 def _rollout(par, dt, ns, trans, flow, opt, ref, w, sw, seq, k0, pre_s, pre_c, pre_j, prev0,
              blocks, starts,
              out_s, out_c, out_j):
@@ -337,47 +373,70 @@ def _local(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blo
            vth, d,
            sign, seq, budget, deadline):
     """
-    Phase 2: single-block changes while they improve seq (in place).
+    Phase 2: steepest descent over block and suffix changes of seq (in place).
 
-    Returns (nodes, feasible, cost, V_N, towards) of the final seq.
+    A move sets block k to mode m, or every block from k on to m (a suffix: "brake from
+    here", which one-block changes reach only through worse plans). Each pass tries every
+    move, the later blocks first, and applies the best one if it improves the plan: a first
+    improving move taken early in the horizon can lead the greedy walk away from the plan a
+    late change would have found. Returns (nodes, feasible, cost, V_N, towards) of the seq.
     """
-    nb = len(blocks)
+    nb, n_steps = len(blocks), ref.shape[1]
     pre_s = np.empty((nb + 1, 5))
     pre_c = np.empty((nb + 1, 2), dtype=np.int64)
     pre_j = np.empty(nb + 1)
     tmp_s, tmp_c, tmp_j = pre_s.copy(), pre_c.copy(), pre_j.copy()
+    saved = seq.copy()
     pre_s[0], pre_c[0, 0], pre_c[0, 1], pre_j[0] = root, ca0, cb0, 0.0
     _rollout(par, dt, ns, trans, flow, opt, ref, w, sw, seq, 0, pre_s, pre_c, pre_j, prev0,
-             blocks, starts,
-             pre_s, pre_c, pre_j)
-    nodes = nb
+             blocks, starts, pre_s, pre_c, pre_j)
+    nodes = n_steps
     b_ok, b_vn, b_tw = _leaf(par, ref, pre_s, nb, v0, vth, d, sign)
     b_cost = pre_j[nb]
     timed = deadline < math.inf
     improved = True
     while improved:
         improved = False
-        for k in range(nb):
-            if nodes + nb - k > budget or (timed and _now() > deadline):
-                return nodes, b_ok, b_cost, b_vn, b_tw
-            cur = seq[k]
-            for m in range(N_MODES):
-                if m == cur or nodes + nb - k > budget:
+        mk, mm, m_last = -1, -1, -1
+        m_ok, m_cost, m_vn, m_tw = b_ok, b_cost, b_vn, b_tw
+        for k in range(nb - 1, -1, -1):
+            steps = n_steps - starts[k]
+            if nodes + steps > budget or (timed and _now() > deadline):
+                break
+            for last in (nb, k + 1):                            # the suffix, then block k
+                if last == nb and k == nb - 1:
                     continue
-                seq[k] = m
-                _rollout(par, dt, ns, trans, flow, opt, ref, w, sw, seq, k, pre_s, pre_c, pre_j,
-                         prev0,
-                         blocks, starts, tmp_s, tmp_c, tmp_j)
-                nodes += nb - k
-                ok, vn, tw = _leaf(par, ref, tmp_s, nb, v0, vth, d, sign)
-                if _better(ok, tmp_j[nb], vn, tw, b_ok, b_cost, b_vn, b_tw, vth):
-                    b_ok, b_cost, b_vn, b_tw = ok, tmp_j[nb], vn, tw
-                    pre_s[k + 1:] = tmp_s[k + 1:]
-                    pre_c[k + 1:] = tmp_c[k + 1:]
-                    pre_j[k + 1:] = tmp_j[k + 1:]
-                    cur = m
-                    improved = True
-                seq[k] = cur
+                for m in range(N_MODES):
+                    if nodes + steps > budget:
+                        break
+                    same = True
+                    for kk in range(k, last):                   # loops, not slices: views
+                        same = same and seq[kk] == m            # cost reference counting
+                        saved[kk] = seq[kk]
+                        seq[kk] = m
+                    if not same:
+                        _rollout(par, dt, ns, trans, flow, opt, ref, w, sw, seq, k, pre_s,
+                                 pre_c, pre_j, prev0, blocks, starts, tmp_s, tmp_c, tmp_j)
+                    for kk in range(k, last):
+                        seq[kk] = saved[kk]
+                    if same:
+                        continue
+                    nodes += steps
+                    ok, vn, tw = _leaf(par, ref, tmp_s, nb, v0, vth, d, sign)
+                    if _better(ok, tmp_j[nb], vn, tw, m_ok, m_cost, m_vn, m_tw, vth):
+                        m_ok, m_cost, m_vn, m_tw = ok, tmp_j[nb], vn, tw
+                        mk, mm, m_last = k, m, last
+        if mk >= 0:                                             # apply the best move
+            for kk in range(mk, m_last):
+                seq[kk] = mm
+            b_ok, b_cost, b_vn, b_tw = m_ok, m_cost, m_vn, m_tw
+            steps = n_steps - starts[mk]
+            if nodes + steps > budget:
+                break
+            _rollout(par, dt, ns, trans, flow, opt, ref, w, sw, seq, mk, pre_s, pre_c, pre_j,
+                     prev0, blocks, starts, pre_s, pre_c, pre_j)
+            nodes += steps
+            improved = True
     return nodes, b_ok, b_cost, b_vn, b_tw
 
 
@@ -404,18 +463,19 @@ def _branch_and_bound(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0,
     path = np.empty(nb, dtype=np.int64)
     stage = np.empty(N_MODES)
     s[0], c[0, 0], c[0, 1], j[0], pm[0] = root, ca0, cb0, 0.0, prev0
-    nodes, depth, timed = 0, 0, deadline < math.inf
+    nodes, depth, timed, expansions = 0, 0, deadline < math.inf, 0
     expand = True
     while depth >= 0:
         if expand:
             expand = False
-            if nodes + N_MODES > budget or (timed and (nodes & 1023) == 0 and
-                                            _now() > deadline):
+            expansions += 1
+            if nodes + N_MODES * blocks[depth] > budget or (timed and (expansions & 127) == 0
+                                                            and _now() > deadline):
                 return nodes, False, b_ok, b_cost, b_vn, b_tw
             base = depth * N_MODES
             _expand(par, dt, ns, trans, flow, opt, ref, w, s, depth, c[depth, 0], c[depth, 1],
                     starts[depth], blocks[depth], ch, chc, base, stage)
-            nodes += N_MODES
+            nodes += N_MODES * blocks[depth]
             i_next = starts[depth + 1] if depth + 1 < nb else -1
             for m in range(N_MODES):
                 chj[depth, m] = j[depth] + sw[pm[depth], m] + stage[m]

@@ -33,11 +33,12 @@ Solvers:
 - `ExhaustiveSolver`: all 8^B block sequences as one numpy batch (the reference, B <= ~6).
 - `SearchSolver` (default): compiled (numba, `dvmpc_search`) beam search with per-first-mode
   diversity and the warm start (the previous plan shifted by one) always kept, then a local
-  search and a depth-first branch and bound (each `refine_budget` nodes at most) whose lower
-  bound is the partial cost plus the next step's exact position term. Exact (`exact=True`) only
-  when proven: no beam level pruned, or the branch and bound completed. Its worst case is
-  bounded by a node budget and an optional time budget; past either, the remaining beam levels
-  hold each node's last mode (`budget_hit=True`).
+  search (block and suffix changes) and a depth-first branch and bound (each `refine_budget`
+  nodes at most) whose lower bound is the partial cost plus the next step's exact position
+  term. Exact (`exact=True`) only when proven: no beam level pruned, or the branch and bound
+  completed. Its worst case is bounded by a node budget (prediction steps) and an optional
+  time budget; past either, the remaining beam levels hold each node's last mode
+  (`budget_hit=True`).
 - `NomadSolver`: NOMAD's mesh adaptive direct search (PyNomadBBO, optional), set up as the
   thesis did: one integer variable in [1, 8] per decision, (4.4.7) as a progressive-barrier
   constraint.
@@ -253,20 +254,20 @@ class SearchSolver:
     See `dvmpc_search` for the algorithm. width: beam nodes kept per level (exact while no
     level prunes); per_first_mode: children of every first-step mode kept besides; polish:
     run the local search; refine_budget: nodes of the local search and of the branch and
-    bound, each, at most; node_budget:
-    block children evaluated at most per solve, all phases together (past it
-    the beam completes by holding each node's last mode, `budget_hit=True`; the later phases
-    get what is left); time_budget [s]: wall time after which the same happens (inf = none,
-    deterministic). `exact=True` only when proven: no level pruned, or the branch and bound
-    completed. The answer is never worse than the warm start (the previous plan shifted),
-    which the beam always keeps, unless the budget stops the beam first.
+    bound, each, at most; node_budget: prediction steps evaluated at most per solve (a block
+    child of length L counts L), all phases together (past it the beam completes by holding
+    each node's last mode, `budget_hit=True`; the later phases get what is left);
+    time_budget [s]: wall time after which the same happens (inf = none, deterministic).
+    `exact=True` only when proven: no level pruned, or the branch and bound completed. The
+    answer is never worse than the warm start (the previous plan shifted), which the beam
+    always keeps, unless the budget stops the beam first.
     """
 
     name = 'search'
 
-    def __init__(self, width: int = 64, node_budget: int = 100_000,
-                 time_budget: float = math.inf, per_first_mode: int = 4, polish: bool = True,
-                 refine_budget: int = 4000):
+    def __init__(self, width: int = 16, node_budget: int = 6000,
+                 time_budget: float = math.inf, per_first_mode: int = 2, polish: bool = True,
+                 refine_budget: int = 2000):
         if width < 1 or node_budget < 1 or per_first_mode < 0 or refine_budget < 0 or \
                 not time_budget > 0.0:
             raise ValueError('width, node_budget must be >= 1, per_first_mode, refine_budget '
