@@ -18,12 +18,14 @@ DVMPC solver benchmark: every solver on the same states from closed-loop runs.
 States come from closed-loop multistep runs of DVMPC (default solver) on the simulated plant:
 HFC hold 5 ms N_p 15, LFC hold 5 ms N_p 20, HFC hold 1 ms (N_p 15 in 7 blocks), and HFC hold 5
 ms with N_p cut to 5 so that exhaustive enumeration is feasible. On each state it runs the
-default compiled search (config/dvmpc.yaml), the same with a 1024 beam and 4x node and proof
-budgets (the best-known reference where exhaustive is out of reach), the numpy exhaustive
-reference where 8^B <= 8^6, and NOMAD if PyNomadBBO is installed, and prints per solver: mean /
-p99 / max solve time, the share of states it proved optimal, the cost relative to the best
-found, the share of states where it is at or below NOMAD, and its speed-up over NOMAD in this
-run (mean time ratio). The load average is printed with every table (timings are wall time).
+default compiled search (config/dvmpc.yaml), the same with a 1024 beam, 4 per first mode and
+budgets that never bind (the best-known reference where exhaustive is out of reach), the numpy
+exhaustive reference where 8^B <= 8^6, and NOMAD if PyNomadBBO is installed, and prints per
+solver: mean / p99 / max solve time, nodes (prediction steps; NOMAD: sequences evaluated), the
+share of states it proved optimal, the cost relative to the best found, the share of states
+where it is at or below NOMAD, and its speed-up over NOMAD in this run (mean time ratio); then
+the default solver's solve times in the closed loop itself. The load average is printed with
+every table (timings are wall time).
 Comparison order: a sequence satisfying (4.4.7) beats one that does not; among satisfying
 ones the lower J wins, among the others the lower V_N (the solvers' own fallback rule).
 
@@ -63,20 +65,29 @@ CASES = (
 
 
 class _Recorder:
-    """Wraps a solver and keeps every problem it was given."""
+    """Wraps a solver; keeps every problem it was given and the closed loop's solve times."""
 
     def __init__(self, inner):
         self.inner = inner
         self.name = inner.name
         self.problems: list[Problem] = []
+        self.times: list[float] = []
 
     def solve(self, problem: Problem) -> Solution:
         self.problems.append(problem)
-        return self.inner.solve(problem)
+        t0 = time.perf_counter()
+        sol = self.inner.solve(problem)
+        self.times.append(time.perf_counter() - t0)
+        return sol
 
 
-def collect(config: RunConfig, n_states: int, seed: int) -> list[Problem]:
-    """Run the closed loop and return n_states problems spread evenly over the run."""
+def collect(config: RunConfig, n_states: int, seed: int) -> tuple[list[Problem], np.ndarray]:
+    """
+    Run the closed loop; return n_states problems drawn from the run, and every solve time [s].
+
+    The closed loop's solve times include what back-to-back solves on stored states do not:
+    the plant simulation between solves leaves the caches cold.
+    """
     cylinder, plant, trajectory, controller = build(config)
     inner = controller.inner
     inner.solver = _Recorder(inner.solver)
@@ -88,7 +99,7 @@ def collect(config: RunConfig, n_states: int, seed: int) -> list[Problem]:
     problems = inner.solver.problems
     rng = np.random.default_rng(seed)
     pick = np.sort(rng.choice(len(problems), size=min(n_states, len(problems)), replace=False))
-    return [problems[i] for i in pick]
+    return [problems[i] for i in pick], np.array(inner.solver.times)
 
 
 def _key(s: Solution) -> tuple[int, float]:
@@ -119,9 +130,9 @@ def run_case(label: str, problems: list[Problem], solvers: dict) -> None:
     best = [min((sols[n][i] for n in names), key=_key) for i in range(len(problems))]
     has_nomad = 'nomad' in names
     print(f'\n{label}: {len(problems)} states ({_load()})')
-    print(f'  {"solver":12s} {"mean ms":>8s} {"p99 ms":>8s} {"max ms":>8s} {"exact":>6s} '
-          f'{"ok 4.4.7":>8s} {"=best":>6s} {"gap mean":>9s} {"gap max":>9s} {"<=NOMAD":>8s} '
-          f'{"xNOMAD":>7s}')
+    print(f'  {"solver":12s} {"mean ms":>8s} {"p99 ms":>8s} {"max ms":>8s} {"nodes":>7s} '
+          f'{"exact":>6s} {"ok 4.4.7":>8s} {"=best":>6s} {"gap mean":>9s} {"gap max":>9s} '
+          f'{"<=NOMAD":>8s} {"xNOMAD":>7s}')
     for n in names:
         t = np.array(times[n]) * 1e3
         ok = np.mean([s.constraint_ok for s in sols[n]])
@@ -140,7 +151,8 @@ def run_case(label: str, problems: list[Problem], solvers: dict) -> None:
                              for a, b in zip(sols[n], sols['nomad'], strict=True)])
             versus = f'{share:.1%}'
             speed = f'{np.mean(times["nomad"]) * 1e3 / t.mean():.0f}'
-        print(f'  {n:12s} {t.mean():8.3f} {np.percentile(t, 99):8.3f} {t.max():8.3f} '
+        nodes = np.mean([s.nodes for s in sols[n]])
+        print(f'  {n:12s} {t.mean():8.3f} {np.percentile(t, 99):8.3f} {t.max():8.3f} {nodes:7.0f} '
               f'{exact:6.1%} {ok:8.1%} {same / len(g):6.1%} {np.mean(g[np.isfinite(g)]):9.2e} '
               f'{g.max():9.2e} {versus:>8s} {speed:>7s}')
     if 'exhaustive' in names:
@@ -160,17 +172,19 @@ def main() -> None:
     seconds = warm_up(model, ValveTables(model, 5, 1, True), 0.005)
     print(f'warm-up (numba compile or cache load) {seconds:.2f} s ({_load()})')
     for label, config in CASES:
-        problems = collect(config, args.states, args.seed)
+        problems, loop_times = collect(config, args.states, args.seed)
         settings = load_settings(config.cylinder, config.zoh_ms, overrides=config.gains)
         default = make_solver(settings)
         solvers = {'search': default,
-                   'search-1024': SearchSolver(1024, 4 * settings.node_budget,
-                                               per_first_mode=settings.per_first_mode,
-                                               refine_budget=4 * settings.refine_budget),
+                   'search-1024': SearchSolver(1024, 1_000_000, per_first_mode=4,
+                                               refine_budget=40_000),
                    'exhaustive': ExhaustiveSolver()}
         if importlib.util.find_spec('PyNomad') is not None:
             solvers['nomad'] = NomadSolver(args.nomad_evals, args.seed)
         run_case(label, problems, solvers)
+        t = loop_times * 1e3
+        print(f'  default solver in the closed loop that gave the states ({len(t)} solves): '
+              f'mean {t.mean():.3f} ms, p99 {np.percentile(t, 99):.3f} ms, max {t.max():.3f} ms')
 
 
 if __name__ == '__main__':

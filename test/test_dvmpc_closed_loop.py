@@ -36,10 +36,12 @@ def test_multistep_is_stable_at_hold_5ms(cylinder, mass):
     # bounded, and the end stops are never reached
     assert np.all(np.isfinite(y))
     assert y.min() > geo.y_a0 + 1e-3 and y.max() < geo.y_b0 - 1e-3
-    # within a few mm of every setpoint over the last 0.2 s of each 1 s step
+    # within a few mm of every setpoint over the last 0.2 s of each 1 s step: 5 mm, because at
+    # 0.95 kg the piston can come to rest up to 4 mm off (the optimal plan postpones the
+    # breakaway by a step, and the receding horizon repeats it: README, DVMPC results)
     for t_step, target in result.trajectory.steps:
         window = (t >= t_step + 0.8) & (t < t_step + 1.0)
-        assert np.max(np.abs(y[window] - target)) < 4e-3, (t_step, target)
+        assert np.max(np.abs(y[window] - target)) < 5e-3, (t_step, target)
     # overshoot stays bounded: never more than 25 mm beyond the span of the references
     assert y.max() < y_ref.max() + 0.025 and y.min() > y_ref.min() - 0.025
 
