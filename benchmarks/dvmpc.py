@@ -29,7 +29,7 @@ every table (timings are wall time).
 Comparison order: a sequence satisfying (4.4.7) beats one that does not; among satisfying
 ones the lower J wins, among the others the lower V_N (the solvers' own fallback rule).
 
-Usage: python benchmarks/dvmpc.py [--states 60] [--nomad-evals 200] [--seed 0]
+Usage: python benchmarks/dvmpc.py [--states 60] [--nomad-evals 200] [--seed 0] [--case N ...]
 """
 
 from __future__ import annotations
@@ -166,12 +166,17 @@ def main() -> None:
     parser.add_argument('--states', type=int, default=60)
     parser.add_argument('--nomad-evals', type=int, default=200)
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--case', type=int, action='append', choices=range(1, len(CASES) + 1),
+                        help='run only case N (1-based, repeatable): ' +
+                        '; '.join(f'{i} {c[0]}' for i, c in enumerate(CASES, 1)))
     args = parser.parse_args()
     cylinder = load_cylinder('hfc')
     model = NominalModel.from_cylinder(cylinder, 2.14)
     seconds = warm_up(model, ValveTables(model, 5, 1, True), 0.005)
     print(f'warm-up (numba compile or cache load) {seconds:.2f} s ({_load()})')
-    for label, config in CASES:
+    for i, (label, config) in enumerate(CASES, 1):
+        if args.case and i not in args.case:
+            continue
         problems, loop_times = collect(config, args.states, args.seed)
         settings = load_settings(config.cylinder, config.zoh_ms, overrides=config.gains)
         default = make_solver(settings)

@@ -334,7 +334,9 @@ class NomadSolver:
     The objective is J, (4.4.7) is a progressive-barrier constraint
     g = min(V_N - V_0, V_N - V_threshold) < 0; x0 is the warm start (else all M1). Among all
     points NOMAD evaluated, the rule of the module docstring picks the answer. `max_bb_eval`
-    bounds the evaluations per solve; `seed` makes runs repeatable.
+    bounds the evaluations per solve; `seed` makes runs repeatable. NOMAD 4's Nelder-Mead
+    search is off: it segfaults on some states ("ArrayOfDouble: Array is not defined"); the
+    thesis names no NOMAD version or options.
     """
 
     name = 'nomad'
@@ -362,7 +364,8 @@ class NomadSolver:
         x0 = [float(m) for m in (p.warm if p.warm is not None else (1,) * nb)]
         params = ['BB_OUTPUT_TYPE OBJ PB', 'BB_INPUT_TYPE * I', f'MAX_BB_EVAL {self.max_bb_eval}',
                   f'MAX_EVAL {4 * self.max_bb_eval}', 'DISPLAY_DEGREE 0', f'SEED {self.seed}',
-                  'INITIAL_FRAME_SIZE * 2']   # NOMAD 4.6 aborts on some x0 with its default
+                  'INITIAL_FRAME_SIZE * 2',   # NOMAD 4.6 aborts on some x0 with its default
+                  'NM_SEARCH no']             # its Nelder-Mead search segfaults on others
         PyNomad.optimize(blackbox, x0, [1.0] * nb, [float(N_MODES)] * nb, params)
         keys = list(seen)
         cost, v_end, pa, pb = np.array([seen[s] for s in keys]).T
