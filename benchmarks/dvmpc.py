@@ -24,8 +24,10 @@ exhaustive reference where 8^B <= 8^6, and NOMAD if PyNomadBBO is installed, and
 solver: mean / p99 / max solve time, nodes (prediction steps; NOMAD: sequences evaluated), the
 share of states it proved optimal, the cost relative to the best found, the share of states
 where it is at or below NOMAD, and its speed-up over NOMAD in this run (mean time ratio); then
-the default solver's solve times in the closed loop itself. The load average is printed with
-every table (timings are wall time).
+the default solver's solve times in the closed loop itself. Each solver runs over all the
+states before the next, so its times are of back-to-back solves; the closed-loop line has the
+solves between plant steps. States on which NOMAD crashes (NomadCrashed) leave the comparison
+and are counted. The load average is printed with every table (timings are wall time).
 Comparison order: a sequence satisfying (4.4.7) beats one that does not; among satisfying
 ones the lower J wins, among the others the lower V_N (the solvers' own fallback rule).
 
@@ -44,6 +46,7 @@ import numpy as np
 from pneumatic_servo.control.dvmpc import load_settings, make_solver
 from pneumatic_servo.control.dvmpc_solvers import (
     ExhaustiveSolver,
+    NomadCrashed,
     NomadSolver,
     Problem,
     SearchSolver,
@@ -119,17 +122,28 @@ def run_case(label: str, problems: list[Problem], solvers: dict) -> None:
     """Solve every problem with every solver; print the table of the module docstring."""
     times = {n: [] for n in solvers}
     sols = {n: [] for n in solvers}
-    for p in problems:
-        for name, solver in solvers.items():
+    crashed: set[int] = set()
+    for name, solver in solvers.items():                # one solver at a time: warm caches
+        for i, p in enumerate(problems):
             if name == 'exhaustive' and 8 ** len(p.blocks) > 8 ** 6:
-                continue
+                break
             t0 = time.perf_counter()
-            sols[name].append(solver.solve(p))
+            try:
+                sols[name].append(solver.solve(p))
+            except NomadCrashed:
+                crashed.add(i)                          # the state leaves the comparison
+                sols[name].append(None)
             times[name].append(time.perf_counter() - t0)
+    for name in solvers:
+        if sols[name]:
+            sols[name] = [s for i, s in enumerate(sols[name]) if i not in crashed]
+            times[name] = [t for i, t in enumerate(times[name]) if i not in crashed]
     names = [n for n in solvers if sols[n]]
-    best = [min((sols[n][i] for n in names), key=_key) for i in range(len(problems))]
+    n_kept = len(sols['search'])
+    best = [min((sols[n][i] for n in names), key=_key) for i in range(n_kept)]
     has_nomad = 'nomad' in names
-    print(f'\n{label}: {len(problems)} states ({_load()})')
+    dropped = f'; {len(crashed)} more left out: NOMAD crashed on them' if crashed else ''
+    print(f'\n{label}: {n_kept} states{dropped} ({_load()})')
     print(f'  {"solver":12s} {"mean ms":>8s} {"p99 ms":>8s} {"max ms":>8s} {"nodes":>7s} '
           f'{"exact":>6s} {"ok 4.4.7":>8s} {"=best":>6s} {"gap mean":>9s} {"gap max":>9s} '
           f'{"<=NOMAD":>8s} {"xNOMAD":>7s}')

@@ -17,6 +17,8 @@
 import importlib.util
 import itertools
 import math
+import os
+import signal
 
 import numpy as np
 import pytest
@@ -26,6 +28,7 @@ from pneumatic_servo.control.dvmpc_search import _mark_best
 from pneumatic_servo.control.dvmpc_solvers import (
     evaluate,
     ExhaustiveSolver,
+    NomadCrashed,
     NomadSolver,
     Problem,
     SearchSolver,
@@ -315,6 +318,18 @@ def test_nomad_is_repeatable_and_not_better_than_exhaustive():
     ref = ExhaustiveSolver().solve(p)
     if a.constraint_ok:
         assert ref.constraint_ok and a.cost >= ref.cost * (1 - 1e-12)
+
+
+@pytest.mark.skipif(importlib.util.find_spec('PyNomad') is None, reason='PyNomadBBO missing')
+def test_a_nomad_crash_is_reported_and_the_caller_survives(monkeypatch):
+    solver = NomadSolver(max_bb_eval=20)
+    if solver._fork is None:
+        pytest.skip('no fork on this platform: NOMAD runs in-process')
+    monkeypatch.setattr(solver, '_solve_here', lambda p: os.kill(os.getpid(), signal.SIGKILL))
+    with pytest.raises(NomadCrashed, match='exit code -9'):
+        solver.solve(_problem(np.random.default_rng(2), 3))
+    monkeypatch.undo()
+    assert solver.solve(_problem(np.random.default_rng(2), 3)).nodes > 0   # still usable
 
 
 def test_settings_published_and_errors(tmp_path):

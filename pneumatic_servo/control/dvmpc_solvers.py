@@ -48,6 +48,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+import multiprocessing
 import time
 from typing import Protocol, Sequence
 import weakref
@@ -327,6 +328,10 @@ def warm_up(model: NominalModel, tables: ValveTables, h: float) -> float:
     return time.perf_counter() - t0
 
 
+class NomadCrashed(RuntimeError):
+    """NOMAD died (a signal or an abort inside PyNomad) while solving one problem."""
+
+
 class NomadSolver:
     """
     NOMAD (PyNomadBBO) as in the thesis: one integer in [1, 8] per decision.
@@ -334,9 +339,10 @@ class NomadSolver:
     The objective is J, (4.4.7) is a progressive-barrier constraint
     g = min(V_N - V_0, V_N - V_threshold) < 0; x0 is the warm start (else all M1). Among all
     points NOMAD evaluated, the rule of the module docstring picks the answer. `max_bb_eval`
-    bounds the evaluations per solve; `seed` makes runs repeatable. NOMAD 4's Nelder-Mead
-    search is off: it segfaults on some states ("ArrayOfDouble: Array is not defined"); the
-    thesis names no NOMAD version or options.
+    bounds the evaluations per solve; `seed` makes runs repeatable. NOMAD 4.6 segfaults on
+    some problems ("ArrayOfDouble: Array is not defined", whatever its search options); so
+    where the platform can fork, each solve runs in a forked child and a crash raises
+    `NomadCrashed` for that problem instead of killing the caller.
     """
 
     name = 'nomad'
@@ -345,9 +351,33 @@ class NomadSolver:
         import PyNomad  # noqa: F401 - optional dependency: fail here, at construction
         self.max_bb_eval = int(max_bb_eval)
         self.seed = int(seed)
+        methods = multiprocessing.get_all_start_methods()
+        self._fork = multiprocessing.get_context('fork') if 'fork' in methods else None
 
     def solve(self, p: Problem) -> Solution:
-        """Run one NOMAD optimisation of problem `p`."""
+        """Run one NOMAD optimisation of problem `p` (in a forked child where possible)."""
+        if self._fork is None:
+            return self._solve_here(p)
+        receive, send = self._fork.Pipe(duplex=False)
+        child = self._fork.Process(target=self._child, args=(p, send), daemon=True)
+        child.start()
+        send.close()
+        try:
+            sol = receive.recv()
+        except EOFError:
+            sol = None
+        finally:
+            receive.close()
+            child.join()
+        if sol is None:
+            raise NomadCrashed(f'NOMAD died on this problem (exit code {child.exitcode})')
+        return sol
+
+    def _child(self, p: Problem, send) -> None:
+        send.send(self._solve_here(p))
+        send.close()
+
+    def _solve_here(self, p: Problem) -> Solution:
         import PyNomad
         nb = len(p.blocks)
         seen: dict[tuple[int, ...], tuple[float, float, float, float]] = {}
@@ -364,8 +394,7 @@ class NomadSolver:
         x0 = [float(m) for m in (p.warm if p.warm is not None else (1,) * nb)]
         params = ['BB_OUTPUT_TYPE OBJ PB', 'BB_INPUT_TYPE * I', f'MAX_BB_EVAL {self.max_bb_eval}',
                   f'MAX_EVAL {4 * self.max_bb_eval}', 'DISPLAY_DEGREE 0', f'SEED {self.seed}',
-                  'INITIAL_FRAME_SIZE * 2',   # NOMAD 4.6 aborts on some x0 with its default
-                  'NM_SEARCH no']             # its Nelder-Mead search segfaults on others
+                  'INITIAL_FRAME_SIZE * 2']   # NOMAD 4.6 aborts on some x0 with its default
         PyNomad.optimize(blackbox, x0, [1.0] * nb, [float(N_MODES)] * nb, params)
         keys = list(seen)
         cost, v_end, pa, pb = np.array([seen[s] for s in keys]).T
