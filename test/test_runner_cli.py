@@ -96,6 +96,8 @@ def _fails(argv, capsys, *words):
     (['simulate', '--controller', 'smc3', '--gain', 'eps=-1'], ['eps', '-1', 'range']),
     (['simulate', '--controller', 'smc3', '--gain', 'beta=0.003'], ['beta', 'smc3']),
     (['simulate', '--controller', 'smc3', '--gain', 'eps'], ['--gain', 'NAME=VALUE']),
+    (['simulate', '--controller', 'dvmpc', '--zoh-ms', '5', '--gain', 'node_budget=0'],
+     ['node_budget', '0', 'integer in [1, ']),
 ])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, argv, words):
     bag = tmp_path / 'never'
@@ -125,6 +127,14 @@ def test_a_gain_override_changes_the_controller_and_is_recorded(tmp_path):
     # A 20 mm deadband leaves the piston short of the first 200 mm step by about that much.
     assert 0.005 < abs(wide.metrics.steps[0].sse) <= 0.03
     assert wide.run.metadata['gains'] == "{'eps': 0.02}"
+
+
+def test_a_cli_gain_sets_an_integer_dvmpc_setting(tmp_path):
+    assert main(['simulate', '--controller', 'dvmpc', '--zoh-ms', '10', '--gain',
+                 'node_budget=300', '--bag', str(tmp_path / 'b')]) == 0
+    run = simulate(RunConfig(controller='dvmpc', zoh_ms=10, gains={'node_budget': 300.0})).run
+    solves = [i for i in run.internals if i['nodes'] > 0]
+    assert solves and all(i['budget_hit'] == 1.0 for i in solves)   # 300 steps cannot hold it
 
 
 def test_runner_bag_has_the_simulated_graphs_topics_and_its_final_report(tmp_path, smc3_run):

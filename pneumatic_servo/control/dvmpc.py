@@ -158,18 +158,25 @@ def _override(s: DvmpcSettings, overrides: Mapping[str, Any]) -> DvmpcSettings:
     fields = {k: getattr(s, k) for k in DvmpcSettings.__slots__}
     for k, v in overrides.items():
         old = fields[k]
-        if isinstance(old, bool) or k in ('solver', 'blocks'):
-            ok = (k == 'solver' and v in SOLVERS) or (k == 'blocks' and (
-                v is None or sum(v) == fields['n_p'])) or (isinstance(old, bool)
-                                                           and isinstance(v, bool))
+        if k == 'solver':
+            ok, want = v in SOLVERS, f'one of {", ".join(SOLVERS)}'
+        elif k == 'blocks':
+            ok = v is None or sum(v) == fields['n_p']
+            want = f'block lengths summing to n_p = {fields["n_p"]}'
+        elif isinstance(old, bool):
+            ok, want = isinstance(v, bool), 'true or false'
         elif isinstance(old, int):
-            low = 0 if k in ('n_p', 'refine_budget', 'per_first_mode') else 1
-            ok = isinstance(v, int) and not isinstance(v, bool) and v >= low
+            low, high = _COMMON_INT.get(k, (1, 1 << 30))
+            if isinstance(v, float) and v.is_integer():
+                v = int(v)                                      # --gain values are floats
+            ok = isinstance(v, int) and not isinstance(v, bool) and low <= v <= high
+            want = f'an integer in [{low}, {high}]'
         else:
-            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 0.0 and \
-                not math.isnan(v)
+            unit, low, high = _COMMON_NUM.get(k, (_WEIGHTS.get(k, ''), 0.0, math.inf))
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and low <= v <= high
+            want = f'a number in [{low:g}, {high:g}] {unit}'.rstrip()
         if not ok:
-            raise ConfigError(f'dvmpc overrides: {k} = {v!r} is not allowed')
+            raise ConfigError(f'dvmpc overrides: {k} = {v!r} is not allowed: it must be {want}')
         fields[k] = tuple(v) if k == 'blocks' and v is not None else v
     if fields['blocks'] is not None and sum(fields['blocks']) != fields['n_p']:
         fields['blocks'] = None
