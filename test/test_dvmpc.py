@@ -352,14 +352,14 @@ def test_settings_published_and_errors(tmp_path):
 
 
 def test_overrides_take_cli_floats_for_integers_and_name_the_range():
-    # the CLI's --gain parses numbers as floats: a whole number sets an integer setting
+    # overrides pass the file's own checks; the CLI's --gain gives floats: a whole one sets an int
     s = load_settings('hfc', 5, overrides={'node_budget': 8000.0, 'n_p': 10.0})
     assert (s.node_budget, s.n_p) == (8000, 10) and isinstance(s.node_budget, int)
     for key, value, message in (('node_budget', 0.0, r'node_budget = 0 .* \[1, '),
                                 ('beam_width', 2.5, r'beam_width = 2.5 .* integer in \[1, '),
                                 ('n_p', 0.0, r'n_p = 0 .* \[1, '),
-                                ('d', -1.0, r'd = -1.0 .* \[0, 10\] s\^2'),
-                                ('w_v', math.nan, r'w_v = nan .* s\^3/m'),
+                                ('d', -1.0, r'common\.d = -1.0 s\^2 .* \(0, 10\]'),
+                                ('w_v', math.nan, r'w_v = nan s\^3/m .* \[0, 1\]'),
                                 ('solver', 'fast', 'one of search, exhaustive, nomad')):
         with pytest.raises(ConfigError, match=message):
             load_settings('hfc', 5, overrides={key: value})

@@ -33,6 +33,7 @@ Choices where the thesis is silent (each a parameter in config/dvmpc.yaml):
 from __future__ import annotations
 
 from collections import deque
+import copy
 from dataclasses import dataclass
 import math
 import time
@@ -105,10 +106,31 @@ def load_settings(cylinder: str, hold_ms: int, path: str | None = None,
     """
     Read config/dvmpc.yaml (or `path`) for `cylinder` at ZOH `hold_ms`; ConfigError if bad.
 
-    `overrides` maps any DvmpcSettings field to a replacement value (checked the same way).
+    `overrides` maps any DvmpcSettings field to a replacement value. They replace the values
+    in the file's tree, which is then read again by the same checks (the errors then name
+    "dvmpc overrides"); a whole float sets an integer field (the CLI's --gain gives floats),
+    and a new n_p drops the file's blocks when they no longer sum to it.
     """
     file = path or config_path('dvmpc')
     doc = load_yaml(file)
+    settings = _read_settings(doc, cylinder, hold_ms, file)
+    if overrides:
+        unknown = sorted(set(overrides) - set(DvmpcSettings.__slots__))
+        if unknown:
+            raise ConfigError(f'dvmpc overrides: unknown key(s) {", ".join(unknown)}; '
+                              f'allowed: {", ".join(DvmpcSettings.__slots__)}')
+        settings = _read_settings(_with_overrides(doc, cylinder, hold_ms, overrides),
+                                  cylinder, hold_ms, 'dvmpc overrides')
+    return settings
+
+
+def _hold_key(hold_ms: int) -> str:
+    """Return the weights table's key for a hold: no hold runs at the 1 ms sample period."""
+    return str(max(int(hold_ms), 1))
+
+
+def _read_settings(doc: Mapping[str, Any], cylinder: str, hold_ms: int,
+                   file: str) -> DvmpcSettings:
     check_keys(doc, '', ('common', 'weights'), file)
     check_keys(doc, 'common', tuple(_COMMON_NUM) + tuple(_COMMON_INT) +
                ('valve_delays', 'local_search', 'solver'), file)
@@ -126,7 +148,7 @@ def load_settings(cylinder: str, hold_ms: int, path: str | None = None,
         raise ConfigError(f'{file}: weights has no cylinder {cylinder!r}; known: '
                           f'{", ".join(table)}')
     holds = check_keys(doc, f'weights.{cylinder}', tuple(table[cylinder]), file)
-    key = str(max(int(hold_ms), 1))
+    key = _hold_key(hold_ms)
     if key not in holds:
         raise ConfigError(f'{file}: weights.{cylinder} has no entry for a {hold_ms} ms hold; '
                           f'published: {", ".join(sorted(holds, key=int))} ms')
@@ -144,43 +166,33 @@ def load_settings(cylinder: str, hold_ms: int, path: str | None = None,
                               f'summing to n_p = {values["n_p"]}')
         blocks = tuple(blocks)
     values['blocks'] = blocks
-    settings = DvmpcSettings(**values)
-    if overrides:
-        unknown = sorted(set(overrides) - set(DvmpcSettings.__slots__))
-        if unknown:
-            raise ConfigError(f'dvmpc overrides: unknown key(s) {", ".join(unknown)}; '
-                              f'allowed: {", ".join(DvmpcSettings.__slots__)}')
-        settings = _override(settings, overrides)
-    return settings
+    return DvmpcSettings(**values)
 
 
-def _override(s: DvmpcSettings, overrides: Mapping[str, Any]) -> DvmpcSettings:
-    fields = {k: getattr(s, k) for k in DvmpcSettings.__slots__}
+def _with_overrides(doc: Mapping[str, Any], cylinder: str, hold_ms: int,
+                    overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """Return a copy of the settings tree with the override values in place of the file's."""
+    doc = copy.deepcopy(dict(doc))
+    common = doc['common']
+    weights = doc['weights'][cylinder][_hold_key(hold_ms)]
     for k, v in overrides.items():
-        old = fields[k]
-        if k == 'solver':
-            ok, want = v in SOLVERS, f'one of {", ".join(SOLVERS)}'
-        elif k == 'blocks':
-            ok = v is None or sum(v) == fields['n_p']
-            want = f'block lengths summing to n_p = {fields["n_p"]}'
-        elif isinstance(old, bool):
-            ok, want = isinstance(v, bool), 'true or false'
-        elif isinstance(old, int):
-            low, high = _COMMON_INT.get(k, (1, 1 << 30))
-            if isinstance(v, float) and v.is_integer():
-                v = int(v)                                      # --gain values are floats
-            ok = isinstance(v, int) and not isinstance(v, bool) and low <= v <= high
-            want = f'an integer in [{low}, {high}]'
+        if (k in _COMMON_INT or k == 'n_p') and isinstance(v, float) and v.is_integer():
+            v = int(v)                                          # --gain values are floats
+        if k == 'blocks':
+            weights.pop('blocks', None)
+            if v is not None:
+                weights['blocks'] = list(v) if isinstance(v, (list, tuple)) else v
+        elif k in ('n_p', *_WEIGHTS):
+            weights[k] = {**weights[k], 'value': v}
+        elif k in ('valve_delays', 'local_search', 'solver'):
+            common[k] = v
         else:
-            unit, low, high = _COMMON_NUM.get(k, (_WEIGHTS.get(k, ''), 0.0, math.inf))
-            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and low <= v <= high
-            want = f'a number in [{low:g}, {high:g}] {unit}'.rstrip()
-        if not ok:
-            raise ConfigError(f'dvmpc overrides: {k} = {v!r} is not allowed: it must be {want}')
-        fields[k] = tuple(v) if k == 'blocks' and v is not None else v
-    if fields['blocks'] is not None and sum(fields['blocks']) != fields['n_p']:
-        fields['blocks'] = None
-    return DvmpcSettings(**fields)
+            common[k] = {**common[k], 'value': v}
+    blocks = weights.get('blocks')
+    if 'n_p' in overrides and 'blocks' not in overrides and isinstance(blocks, list) and \
+            sum(blocks) != weights['n_p']['value']:
+        del weights['blocks']
+    return doc
 
 
 def make_solver(settings: DvmpcSettings, seed: int = 0) -> Solver:
