@@ -57,13 +57,13 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'pneumatic-servo = pneumatic_servo.cli:main',
+            'pneumatic-servo = pneumatic_servo.experiment.cli:main',
             'controller = pneumatic_servo.nodes.controller:main',
             'plant = pneumatic_servo.nodes.plant:main',
             'trajectory = pneumatic_servo.nodes.trajectory:main',
             'metrics = pneumatic_servo.nodes.metrics:main',
             'daq = pneumatic_servo.nodes.daq:main',
-            'evaluate = pneumatic_servo.cli:evaluate_main',
+            'evaluate = pneumatic_servo.experiment.cli:evaluate_main',
         ],
     },
 )

@@ -26,9 +26,9 @@ import argparse
 import time
 
 from pneumatic_servo.control.registry import available_controllers
+from pneumatic_servo.experiment.runner import RunConfig, simulate
 from pneumatic_servo.model.params import load_cylinder
 from pneumatic_servo.model.plant import Plant
-from pneumatic_servo.runner import RunConfig, simulate
 
 
 def plant_only(cylinder: str, repeat: int) -> float:

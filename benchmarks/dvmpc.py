@@ -43,8 +43,9 @@ import time
 
 import numpy as np
 
-from pneumatic_servo.control.dvmpc import load_settings, make_solver
-from pneumatic_servo.control.dvmpc_solvers import (
+from pneumatic_servo.control.dvmpc.controller import load_settings, make_solver
+from pneumatic_servo.control.dvmpc.prediction import NominalModel, ValveTables
+from pneumatic_servo.control.dvmpc.solvers import (
     ExhaustiveSolver,
     NomadCrashed,
     NomadSolver,
@@ -53,9 +54,8 @@ from pneumatic_servo.control.dvmpc_solvers import (
     Solution,
     warm_up,
 )
-from pneumatic_servo.control.prediction import NominalModel, ValveTables
+from pneumatic_servo.experiment.runner import build, RunConfig
 from pneumatic_servo.model.params import load_cylinder
-from pneumatic_servo.runner import build, RunConfig
 from pneumatic_servo.signals import Reference
 
 CASES = (

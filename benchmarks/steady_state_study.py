@@ -28,10 +28,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from pneumatic_servo.bag import run_arrays
 from pneumatic_servo.control.registry import available_controllers
+from pneumatic_servo.experiment.runner import RunConfig, simulate
 from pneumatic_servo.model.params import CylinderParams, HfcFriction, load_cylinder
-from pneumatic_servo.runner import RunConfig, simulate
+from pneumatic_servo.record import run_arrays
 
 SMC = ('smc3', 'smc7', 'smci3', 'smci7')
 

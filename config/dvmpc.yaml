@@ -1,6 +1,6 @@
 # DVMPC (thesis 4.4): published weights per (cylinder, ZOH) and the choices the thesis left open.
 # Every number is {value, unit, source}; SI units. Loaded and validated by
-# pneumatic_servo.control.dvmpc.load_settings; a missing (cylinder, hold) pair is an error.
+# pneumatic_servo.control.dvmpc.controller.load_settings; a missing (cylinder, hold) pair is an error.
 common:
   d: {value: 1.0e-3, unit: s^2, source: 'assumption (gap in notes.md): V = e^2 + d*e_dot^2 weighs a velocity error like the position error it makes in sqrt(d) = 32 ms, about half the 75 ms HFC horizon; so the ellipse V < V_threshold is 0.5 mm by 16 mm/s'}
   v_threshold: {value: 2.5e-7, unit: m^2, source: 'assumption (gap in notes.md): (0.5 mm)^2, the SMC3/SMC7 deadband eps = 0.5 mm; inside it (4.4.7) only asks V to stay small, so the piston may rest within 0.5 mm without being forced to move'}

@@ -28,7 +28,7 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction, Shutdown
 from launch_ros.actions import Node
 
-from pneumatic_servo.launch_support import bag_topics, override_file, parse_bool
+from pneumatic_servo.graph.launch_support import bag_topics, override_file, parse_bool
 
 ARGS = (
     ('rig', 'rig_sim', 'rig config: rig_sim (simulated DAQ), rig_ni_pcie6365, or a path'),

@@ -31,7 +31,7 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction, Shutdown
 from launch_ros.actions import Node
 
-from pneumatic_servo.launch_support import bag_topics, override_file, parse_bool
+from pneumatic_servo.graph.launch_support import bag_topics, override_file, parse_bool
 
 ARGS = (
     ('cylinder', 'hfc', 'cylinder preset: hfc or lfc'),

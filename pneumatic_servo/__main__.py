@@ -16,6 +16,6 @@
 
 import sys
 
-from pneumatic_servo.cli import main
+from pneumatic_servo.experiment.cli import main
 
 sys.exit(main())

@@ -16,7 +16,7 @@
 The in-memory signals every core component exchanges, in SI units (REP 103).
 
 One sample per control period flows plant/DAQ -> controller -> plant/DAQ -> metrics.
-These classes carry no ROS types; `pneumatic_servo.interface` maps them to messages.
+These classes carry no ROS types; `pneumatic_servo.wire.interface` maps them to messages.
 """
 
 from __future__ import annotations

@@ -16,9 +16,10 @@
 
 import pytest
 
-from pneumatic_servo import interface as itf
-from pneumatic_servo.bag import BagError, MESSAGES, read_run, Run, TYPESTORE, write_run
+from pneumatic_servo.record import Run
 from pneumatic_servo.signals import Reference, Sample, Truth
+from pneumatic_servo.wire import interface as itf
+from pneumatic_servo.wire.bag import BagError, MESSAGES, read_run, TYPESTORE, write_run
 
 
 def test_stamp_split_is_exact_to_the_nanosecond():

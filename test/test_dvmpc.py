@@ -23,17 +23,8 @@ import signal
 import numpy as np
 import pytest
 
-from pneumatic_servo.control.dvmpc import load_settings
-from pneumatic_servo.control.dvmpc_search import _mark_best
-from pneumatic_servo.control.dvmpc_solvers import (
-    evaluate,
-    ExhaustiveSolver,
-    NomadCrashed,
-    NomadSolver,
-    Problem,
-    SearchSolver,
-)
-from pneumatic_servo.control.prediction import (
+from pneumatic_servo.control.dvmpc.controller import load_settings
+from pneumatic_servo.control.dvmpc.prediction import (
     advance,
     children_step,
     initial_accel,
@@ -42,6 +33,15 @@ from pneumatic_servo.control.prediction import (
     OPT_A,
     OPT_B,
     ValveTables,
+)
+from pneumatic_servo.control.dvmpc.search import _mark_best
+from pneumatic_servo.control.dvmpc.solvers import (
+    evaluate,
+    ExhaustiveSolver,
+    NomadCrashed,
+    NomadSolver,
+    Problem,
+    SearchSolver,
 )
 from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.model.params import load_cylinder

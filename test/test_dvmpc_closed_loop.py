@@ -17,8 +17,8 @@
 import numpy as np
 import pytest
 
+from pneumatic_servo.experiment.runner import RunConfig, simulate
 from pneumatic_servo.model.params import load_cylinder
-from pneumatic_servo.runner import RunConfig, simulate
 
 #: The thesis's mismatch study: plant masses with the controller's model fixed at 2.14 kg.
 MASSES = (0.95, 2.14, 3.24)

@@ -341,7 +341,7 @@ def test_status_fields_are_plain_diagnostic_data() -> None:
 def test_encode_diagnostics_builds_one_status_per_report() -> None:
     import types
 
-    from pneumatic_servo.interface import encode_diagnostics, MessageSet
+    from pneumatic_servo.wire.interface import encode_diagnostics, MessageSet
 
     def cls(**kwargs):
         return types.SimpleNamespace(**kwargs)

@@ -17,7 +17,7 @@
 import pytest
 import yaml
 
-from pneumatic_servo.launch_support import bag_topics, override_file, parse_bool
+from pneumatic_servo.graph.launch_support import bag_topics, override_file, parse_bool
 
 
 def test_parse_bool_takes_only_true_or_false():

@@ -19,7 +19,12 @@ import math
 import numpy as np
 import pytest
 
-from pneumatic_servo.metrics import compute_metrics, MetricsTracker, RunMetrics, StepMetrics
+from pneumatic_servo.experiment.metrics import (
+    compute_metrics,
+    MetricsTracker,
+    RunMetrics,
+    StepMetrics,
+)
 
 DT = 1e-3
 

@@ -19,21 +19,21 @@ import math
 
 import pytest
 
-from pneumatic_servo import interface as itf
-from pneumatic_servo import node_params as npar
-from pneumatic_servo.bag import MESSAGES
 from pneumatic_servo.control.registry import make_controller
-from pneumatic_servo.lockstep import CommandGate, Offer, PlantLoop, StampMatcher, StartGate
-from pneumatic_servo.model.params import load_cylinder
-from pneumatic_servo.runner import build, RunConfig, simulate
-from pneumatic_servo.signals import ALL_CLOSED, Reference, Sample
-from pneumatic_servo.switching import ControllerCore
-from pneumatic_servo.trajectory_player import (
+from pneumatic_servo.experiment.runner import build, RunConfig, simulate
+from pneumatic_servo.graph import params as npar
+from pneumatic_servo.graph.lockstep import CommandGate, Offer, PlantLoop, StampMatcher, StartGate
+from pneumatic_servo.loop.reference import (
     decode_status,
     encode_status,
     State,
     TrajectoryPlayer,
 )
+from pneumatic_servo.loop.switching import ControllerCore
+from pneumatic_servo.model.params import load_cylinder
+from pneumatic_servo.signals import ALL_CLOSED, Reference, Sample
+from pneumatic_servo.wire import interface as itf
+from pneumatic_servo.wire.bag import MESSAGES
 
 HFC = load_cylinder('hfc')
 MS = 1_000_000  # ns
@@ -98,7 +98,7 @@ def test_beta_and_eps_changed_together_are_checked_together():
 
 
 def test_dvmpc_follows_the_published_table_of_the_new_hold_unless_a_weight_is_set():
-    from pneumatic_servo.control.dvmpc import load_settings
+    from pneumatic_servo.control.dvmpc.controller import load_settings
     params = controller_params()
     assert params.values['dvmpc.w_du'] == load_settings('hfc', 1).w_du   # zoh 0: the 1 ms entry
     cfg = params.commit(params.propose({'controller': 'dvmpc', 'zoh_ms': 10}))
@@ -148,7 +148,7 @@ def test_trajectory_params_round_trip():
 # ------------------------------------------------------------------------------------------
 
 def test_sim_params_file_loads_into_the_cli_defaults():
-    from pneumatic_servo.cli import _config, parser
+    from pneumatic_servo.experiment.cli import _config, parser
     path = npar.config_path('sim_params')
     values = npar.check_params_file(path)
     run = npar.run_config_from_params(values)
@@ -477,7 +477,7 @@ def test_rig_params_file_loads_for_every_rig_node():
 
 
 def test_real_time_gate_applies_the_newest_command_at_the_tick():
-    from pneumatic_servo.lockstep import LatestCommand
+    from pneumatic_servo.graph.lockstep import LatestCommand
     gate = LatestCommand()
     assert gate.offer(0, (1, 0, 0, 0)) is Offer.UNEXPECTED      # nothing published yet
     gate.expect(0, now=0.0)

@@ -18,10 +18,11 @@ import json
 
 import pytest
 
-from pneumatic_servo.bag import read_run, run_arrays, write_run
-from pneumatic_servo.cli import main
-from pneumatic_servo.evaluation import score_run, steps_from_reference
-from pneumatic_servo.runner import RunConfig, simulate
+from pneumatic_servo.experiment.cli import main
+from pneumatic_servo.experiment.evaluation import score_run, steps_from_reference
+from pneumatic_servo.experiment.runner import RunConfig, simulate
+from pneumatic_servo.record import run_arrays
+from pneumatic_servo.wire.bag import read_run, write_run
 
 
 @pytest.fixture(scope='module')
@@ -140,7 +141,7 @@ def test_a_cli_gain_sets_an_integer_dvmpc_setting(tmp_path):
 def test_runner_bag_has_the_simulated_graphs_topics_and_its_final_report(tmp_path, smc3_run):
     from rosbags.highlevel import AnyReader
 
-    from pneumatic_servo.bag import TYPESTORE
+    from pneumatic_servo.wire.bag import TYPESTORE
     write_run(tmp_path / 'bag', smc3_run.run)
     with AnyReader([tmp_path / 'bag'], default_typestore=TYPESTORE) as reader:
         topics = {c.topic: c.msgtype for c in reader.connections}

@@ -33,10 +33,10 @@ Bounds from physics, not from the code's output:
 import pytest
 
 from pneumatic_servo.control.registry import make_controller
+from pneumatic_servo.experiment.trajectories import multistep_for
 from pneumatic_servo.model.params import load_cylinder
 from pneumatic_servo.model.plant import Plant
 from pneumatic_servo.signals import Reference
-from pneumatic_servo.trajectories import multistep_for
 
 SETTLE_BAND = {'hfc': 6e-3, 'lfc': 1.5e-3}   # m
 OVERSHOOT_BOUND = 25e-3                       # m

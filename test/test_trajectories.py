@@ -21,7 +21,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from pneumatic_servo.trajectories import (
+from pneumatic_servo.experiment.trajectories import (
     make_trajectory,
     modes_to_commands,
     MultiSine,

@@ -37,7 +37,7 @@ _BUILDERS: dict[str, str] = {
     'smc7': 'pneumatic_servo.control.smc:build_smc7',
     'smci3': 'pneumatic_servo.control.smc:build_smci3',
     'smci7': 'pneumatic_servo.control.smc:build_smci7',
-    'dvmpc': 'pneumatic_servo.control.dvmpc:build',
+    'dvmpc': 'pneumatic_servo.control.dvmpc.controller:build',
 }
 
 #: Every registered controller name (some may not be importable yet: see available_controllers).

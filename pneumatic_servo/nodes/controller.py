@@ -19,7 +19,7 @@ Subscribes to `sample` and `reference` (and `truth` with the ideal estimator), p
 stamp, and publishes `valve_command` stamped with the sample it answers, plus
 `controller_state`. The parameter `controller` (and every gain, `zoh_ms`, `model_mass_kg`,
 `warmup_ms`) can be changed at runtime: the change applies at the next sample, as a whole and
-bumplessly (see `pneumatic_servo.switching`).
+bumplessly (see `pneumatic_servo.loop.switching`).
 """
 
 from __future__ import annotations
@@ -27,15 +27,15 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any
 
-from pneumatic_servo import interface as itf
 from pneumatic_servo.control.registry import make_controller
+from pneumatic_servo.graph.lockstep import StampMatcher
+from pneumatic_servo.graph.params import controller_builder, controller_specs, ControllerConfig
 from pneumatic_servo.hardware.config import SAFE_STATES
-from pneumatic_servo.lockstep import StampMatcher
+from pneumatic_servo.loop.switching import ControllerCore
 from pneumatic_servo.model.params import load_cylinder
-from pneumatic_servo.node_params import controller_builder, controller_specs, ControllerConfig
 from pneumatic_servo.nodes.messages import MESSAGES, QOS_DATA, stamp_ns
 from pneumatic_servo.nodes.runtime import declare, parameter_set, run, SafeNode
-from pneumatic_servo.switching import ControllerCore
+from pneumatic_servo.wire import interface as itf
 
 
 class ControllerNode(SafeNode):

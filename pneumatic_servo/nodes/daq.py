@@ -35,12 +35,12 @@ from typing import Any
 from rclpy.clock import Clock, ClockType
 from std_srvs.srv import Trigger
 
-from pneumatic_servo import interface as itf
+from pneumatic_servo.graph.params import build_daq_config, daq_specs, DaqConfig
 from pneumatic_servo.hardware.config import load_rig
 from pneumatic_servo.hardware.loop import DaqLoop, hardware_status_to_fields, make_backend
-from pneumatic_servo.node_params import build_daq_config, daq_specs, DaqConfig
 from pneumatic_servo.nodes.messages import MESSAGES, QOS_DATA, QOS_LATCHED, stamp_ns
 from pneumatic_servo.nodes.runtime import parameter_set, run, SafeNode
+from pneumatic_servo.wire import interface as itf
 
 
 class DaqNode(SafeNode):

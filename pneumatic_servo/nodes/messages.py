@@ -16,7 +16,7 @@
 The interface's `MessageSet` of rclpy message classes, and its QoS as rclpy profiles.
 
 The only place the nodes touch message classes directly: everything else goes through the
-encode/decode functions of `pneumatic_servo.interface`, the same ones the headless runner uses
+encode/decode functions of `pneumatic_servo.wire.interface`, the same ones the headless runner uses
 with rosbags types, so a graph and a runner cannot disagree about a field.
 """
 
@@ -32,7 +32,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 
-from pneumatic_servo import interface as itf
+from pneumatic_servo.wire import interface as itf
 
 
 def _float_array(values: Sequence[float]) -> array:

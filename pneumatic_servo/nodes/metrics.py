@@ -27,14 +27,14 @@ from __future__ import annotations
 from collections import deque
 from typing import Any
 
-from pneumatic_servo import interface as itf
-from pneumatic_servo.cli import format_table
-from pneumatic_servo.lockstep import StampMatcher
-from pneumatic_servo.metrics import MetricsTracker, RunMetrics
-from pneumatic_servo.node_params import build_metrics_config, metrics_specs, MetricsConfig
+from pneumatic_servo.experiment.cli import format_table
+from pneumatic_servo.experiment.metrics import MetricsTracker, RunMetrics
+from pneumatic_servo.graph.lockstep import StampMatcher
+from pneumatic_servo.graph.params import build_metrics_config, metrics_specs, MetricsConfig
+from pneumatic_servo.loop.reference import decode_status, State, Status
 from pneumatic_servo.nodes.messages import MESSAGES, QOS_DATA, QOS_LATCHED, stamp_ns
 from pneumatic_servo.nodes.runtime import parameter_set, run, SafeNode
-from pneumatic_servo.trajectory_player import decode_status, State, Status
+from pneumatic_servo.wire import interface as itf
 
 #: Paired samples kept while no trajectory start is known (they may precede its status).
 EARLY = 1000

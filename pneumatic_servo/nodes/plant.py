@@ -38,13 +38,13 @@ from typing import Any
 
 from rclpy.clock import Clock, ClockType
 
-from pneumatic_servo import interface as itf
+from pneumatic_servo.experiment.runner import build
+from pneumatic_servo.graph.lockstep import CommandGate, LatestCommand, Offer, PlantLoop, StartGate
+from pneumatic_servo.graph.params import build_plant_config, plant_specs, PlantConfig
 from pneumatic_servo.hardware.config import SAFE_STATES
-from pneumatic_servo.lockstep import CommandGate, LatestCommand, Offer, PlantLoop, StartGate
-from pneumatic_servo.node_params import build_plant_config, plant_specs, PlantConfig
 from pneumatic_servo.nodes.messages import MESSAGES, QOS_CLOCK, QOS_DATA, stamp_ns
 from pneumatic_servo.nodes.runtime import parameter_set, run, SafeNode
-from pneumatic_servo.runner import build
+from pneumatic_servo.wire import interface as itf
 
 #: Lockstep watchdog period (s): resolution of the start gate and of the command deadline.
 WATCHDOG_PERIOD = 0.005

@@ -48,7 +48,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from pneumatic_servo.node_params import ParamSet, ParamSpec
+from pneumatic_servo.graph.params import ParamSet, ParamSpec
 
 #: Executor slice (s): the longest a stop request waits to be noticed.
 SPIN_SLICE = 0.1

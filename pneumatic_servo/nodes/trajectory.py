@@ -32,17 +32,17 @@ from typing import Any
 from rclpy.clock import Clock, ClockType
 from std_srvs.srv import Trigger
 
-from pneumatic_servo import interface as itf
-from pneumatic_servo.model.params import load_cylinder
-from pneumatic_servo.node_params import (
+from pneumatic_servo.graph.params import (
     build_trajectory,
     build_trajectory_config,
     trajectory_specs,
     TrajectoryConfig,
 )
+from pneumatic_servo.loop.reference import encode_status, State, TrajectoryPlayer
+from pneumatic_servo.model.params import load_cylinder
 from pneumatic_servo.nodes.messages import MESSAGES, QOS_DATA, QOS_LATCHED, stamp_ns
 from pneumatic_servo.nodes.runtime import parameter_set, run, SafeNode
-from pneumatic_servo.trajectory_player import encode_status, State, TrajectoryPlayer
+from pneumatic_servo.wire import interface as itf
 
 #: With exit_on_end: steady-clock seconds between the end and the exit, so that the last
 #: messages reach their subscribers before the publishers go.

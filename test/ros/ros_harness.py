@@ -28,8 +28,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from pneumatic_servo import interface as itf
 from pneumatic_servo.nodes.messages import MESSAGES, QOS_DATA, QOS_LATCHED
+from pneumatic_servo.wire import interface as itf
 
 
 def overrides(**values: Any) -> list[Parameter]:

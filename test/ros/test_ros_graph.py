@@ -22,9 +22,9 @@ rclpy = pytest.importorskip('rclpy')
 
 from rclpy.parameter import Parameter  # noqa: E402
 
-from pneumatic_servo import interface as itf  # noqa: E402
-from pneumatic_servo.bag import MESSAGES, read_run, write_run  # noqa: E402
-from pneumatic_servo.runner import RunConfig, simulate  # noqa: E402
+from pneumatic_servo.experiment.runner import RunConfig, simulate  # noqa: E402
+from pneumatic_servo.wire import interface as itf  # noqa: E402
+from pneumatic_servo.wire.bag import MESSAGES, read_run, write_run  # noqa: E402
 import ros_harness  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.usefixtures('ros_context')]
@@ -56,8 +56,8 @@ def test_lockstep_graph_equals_the_headless_runner(tmp_path):
         [(r.y, r.v, r.a) for r in want.references]
     assert [v for _, _, v in rec.states] == want.internals
     # and through bags: the graph's recording scores like the runner's bag
-    from pneumatic_servo.bag import Run
-    from pneumatic_servo.evaluation import score_run
+    from pneumatic_servo.record import Run
+    from pneumatic_servo.experiment.evaluation import score_run
     got = Run(samples=rec.samples, commands=[u for _, u in rec.commands],
               references=rec.references)
     assert score_run(_as_bag(tmp_path, 'graph', got)) == score_run(_as_bag(tmp_path, 'ref', want))

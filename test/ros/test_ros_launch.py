@@ -24,8 +24,8 @@ import pytest
 
 pytest.importorskip('rclpy')
 
-from pneumatic_servo.bag import read_run  # noqa: E402
-from pneumatic_servo.runner import RunConfig, simulate  # noqa: E402
+from pneumatic_servo.experiment.runner import RunConfig, simulate  # noqa: E402
+from pneumatic_servo.wire.bag import read_run  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -65,5 +65,5 @@ def test_launched_graph_records_the_runners_run(tmp_path):
 
 def read_run_of(run, tmp_path):
     """Return the runner's run through a bag of its own (stamps on the same ns grid)."""
-    from pneumatic_servo.bag import write_run
+    from pneumatic_servo.wire.bag import write_run
     return read_run(write_run(tmp_path / 'runner', run))

@@ -24,8 +24,8 @@ import tempfile
 
 import yaml
 
-from pneumatic_servo import interface as itf
-from pneumatic_servo.bag import bag_topic
+from pneumatic_servo.wire import interface as itf
+from pneumatic_servo.wire.bag import bag_topic
 
 
 def override_file(node: str, values: dict) -> str:

@@ -27,7 +27,7 @@ from typing import Sequence
 from matplotlib.figure import Figure
 import numpy as np
 
-from pneumatic_servo.bag import Run
+from pneumatic_servo.record import Run
 
 
 def _arrays(run: Run) -> dict[str, np.ndarray]:

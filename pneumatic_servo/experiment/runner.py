@@ -28,14 +28,14 @@ import math
 import time
 from typing import Any
 
-from pneumatic_servo.bag import Run
 from pneumatic_servo.control.registry import available_controllers, make_controller
-from pneumatic_servo.evaluation import score_run
-from pneumatic_servo.metrics import RunMetrics
+from pneumatic_servo.experiment.evaluation import score_run
+from pneumatic_servo.experiment.metrics import RunMetrics
+from pneumatic_servo.experiment.trajectories import make_trajectory, Trajectory
 from pneumatic_servo.model.params import CylinderParams, load_cylinder
 from pneumatic_servo.model.plant import Plant
+from pneumatic_servo.record import Run
 from pneumatic_servo.signals import Reference
-from pneumatic_servo.trajectories import make_trajectory, Trajectory
 
 CYLINDERS = ('hfc', 'lfc')
 #: The nominal payload of the thesis (5.2.1), the default of the controllers' model.

@@ -36,11 +36,11 @@ import yaml
 
 from pneumatic_servo.control.registry import available_controllers, make_controller
 from pneumatic_servo.errors import ConfigError
+from pneumatic_servo.experiment.runner import CYLINDERS, ESTIMATORS, RunConfig
+from pneumatic_servo.experiment.trajectories import make_trajectory, TRAJECTORIES, Trajectory
 from pneumatic_servo.hardware.config import SAFE_STATES
 from pneumatic_servo.model.params import load_cylinder, load_yaml
 from pneumatic_servo.resources import config_path
-from pneumatic_servo.runner import CYLINDERS, ESTIMATORS, RunConfig
-from pneumatic_servo.trajectories import make_trajectory, TRAJECTORIES, Trajectory
 
 T = TypeVar('T')
 
@@ -282,7 +282,7 @@ def _dvmpc_gains(cylinder: str, hold_ms: int) -> dict[str, tuple[Any, str]]:
     If dvmpc.yaml publishes no table for this hold, the smallest published hold's table gives
     the displayed defaults (DVMPC itself refuses that hold when selected).
     """
-    from pneumatic_servo.control import dvmpc
+    from pneumatic_servo.control.dvmpc import controller as dvmpc
     doc = load_yaml(_gain_file('dvmpc'))
     holds = sorted(doc['weights'][cylinder], key=int)
     key = str(max(int(hold_ms), 1))
@@ -316,7 +316,7 @@ def gain_specs(cylinder: str = DEFAULTS.cylinder,
         for gain, (value, unit) in gains.items():
             choices = ()
             if name == 'dvmpc' and gain == 'solver':
-                from pneumatic_servo.control.dvmpc import SOLVERS
+                from pneumatic_servo.control.dvmpc.controller import SOLVERS
                 choices = SOLVERS
             elif isinstance(value, float) or (isinstance(value, int)
                                               and not isinstance(value, bool)):
@@ -534,7 +534,7 @@ class MetricsConfig:
 
 def metrics_specs() -> list[ParamSpec]:
     """Parameters of the `metrics` node."""
-    from pneumatic_servo.metrics import SETTLE_BAND
+    from pneumatic_servo.experiment.metrics import SETTLE_BAND
     return [
         ParamSpec('settle_band_m', SETTLE_BAND,
                   'Settling band of the settling time ts (thesis 5.2.3: 1 mm)', unit='m',

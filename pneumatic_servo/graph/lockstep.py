@@ -40,8 +40,8 @@ import enum
 import math
 from typing import Any, Hashable, Sequence
 
-from pneumatic_servo.interface import to_nanoseconds
 from pneumatic_servo.signals import ALL_CLOSED, ValveCommand
+from pneumatic_servo.wire.interface import to_nanoseconds
 
 
 class Offer(enum.Enum):

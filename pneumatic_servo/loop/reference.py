@@ -34,9 +34,9 @@ from dataclasses import dataclass
 import enum
 from typing import Any, Mapping
 
-from pneumatic_servo import interface as itf
+from pneumatic_servo.experiment.trajectories import Trajectory
 from pneumatic_servo.signals import Reference
-from pneumatic_servo.trajectories import Trajectory
+from pneumatic_servo.wire import interface as itf
 
 #: Name of the DiagnosticStatus the trajectory node publishes on /diagnostics.
 STATUS_NAME = f'{itf.PREFIX}/trajectory'

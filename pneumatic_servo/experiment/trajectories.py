@@ -18,7 +18,7 @@ Desired trajectories (position, velocity, acceleration) and the open-loop random
 Everything is SI: positions in m (thesis frame, Va = Aa*y), times in s, frequencies in Hz.
 A trajectory is a frozen value object: `reference(t)` for one instant, `sample_arrays(dt)` for a
 whole run. Step-type trajectories (multistep, square) list their steps in `steps`, which is what
-`pneumatic_servo.metrics` needs to cut a run into step responses.
+`pneumatic_servo.experiment.metrics` needs to cut a run into step responses.
 
 Kinds (thesis 5.2.2 for the multistep, 3.5 for the random modes):
 

@@ -24,9 +24,8 @@ stored in the bag (version 8 does), so PlotJuggler and AnyReader need no install
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 from rosbags.highlevel import AnyReader
@@ -41,8 +40,9 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 
-from pneumatic_servo import interface as itf
+from pneumatic_servo.record import Run
 from pneumatic_servo.signals import Reference, Sample, Truth, ValveCommand
+from pneumatic_servo.wire import interface as itf
 
 BAG_VERSION = 8
 STORAGE = StoragePlugin.SQLITE3
@@ -103,21 +103,6 @@ def _qos(spec: itf.QosSpec) -> Qos:
 def bag_topic(name: str) -> str:
     """Return the fully qualified topic name a root-namespace graph records."""
     return name if name.startswith('/') else '/' + name
-
-
-@dataclass
-class Run:
-    """One run in memory: what the runner produced, or what a bag holds."""
-
-    samples: list[Sample] = field(default_factory=list)
-    commands: list[ValveCommand] = field(default_factory=list)
-    references: list[Reference] = field(default_factory=list)
-    truths: list[Truth] = field(default_factory=list)
-    controller: str = ''
-    internals: list[dict[str, float]] = field(default_factory=list)
-    metadata: dict[str, str] = field(default_factory=dict)
-    #: The run's metrics (a RunMetrics), written as the `metrics` topic's final report.
-    metrics: Any = None
 
 
 def write_run(path: Path | str, run: Run) -> Path:
@@ -271,15 +256,3 @@ def _align(path: Path, samples: list[Sample], refs: dict, cmds: dict, states: di
     if not run.samples:
         raise BagError(f'{path}: no sample has a matching reference and valve command')
     return run
-
-
-def run_arrays(run: Run) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Return (t, y, y_ref, valve commands n x 4) of a run, for the metrics."""
-    # On the stamps' nanosecond grid, so a run in memory and the same run read from a bag agree.
-    t = np.fromiter((itf.canonical_time(s.t) for s in run.samples), float, len(run.samples))
-    y = np.fromiter((s.y for s in run.samples), float, len(run.samples))
-    yr = np.fromiter((r.y for r in run.references), float, len(run.references))
-    u = np.array(run.commands, dtype=bool).reshape(-1, 4)
-    if not (np.all(np.isfinite(y)) and np.all(np.isfinite(yr))):
-        raise BagError('run holds non-finite positions')
-    return t, y, yr, u

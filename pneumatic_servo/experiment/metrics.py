@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from pneumatic_servo.trajectories import TIME_TOLERANCE
+from pneumatic_servo.experiment.trajectories import TIME_TOLERANCE
 
 #: Settling band (m): "within 1 mm of its steady state".
 SETTLE_BAND = 1e-3

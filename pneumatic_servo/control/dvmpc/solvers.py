@@ -55,8 +55,7 @@ import weakref
 
 import numpy as np
 
-from pneumatic_servo.control.dvmpc_search import search, TIE_TOLERANCE
-from pneumatic_servo.control.prediction import (
+from pneumatic_servo.control.dvmpc.prediction import (
     initial_accel,
     integrate,
     N_MODES,
@@ -64,6 +63,7 @@ from pneumatic_servo.control.prediction import (
     SWITCHES,
     ValveTables,
 )
+from pneumatic_servo.control.dvmpc.search import search, TIE_TOLERANCE
 
 #: |e| below which w_ps replaces w_p (4.4.1, notes.md) [m].
 PRESSURE_WEIGHT_SWITCH = 2e-3

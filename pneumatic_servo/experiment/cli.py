@@ -27,13 +27,20 @@ from pathlib import Path
 import sys
 from typing import NoReturn, Sequence
 
-from pneumatic_servo.bag import BagError, read_run, write_run
 from pneumatic_servo.control.registry import available_controllers
 from pneumatic_servo.errors import ConfigError
-from pneumatic_servo.evaluation import score_run
-from pneumatic_servo.metrics import RunMetrics
-from pneumatic_servo.runner import CYLINDERS, ESTIMATORS, NOMINAL_MASS, RunConfig, simulate
-from pneumatic_servo.trajectories import TRAJECTORIES
+from pneumatic_servo.experiment.evaluation import score_run
+from pneumatic_servo.experiment.metrics import RunMetrics
+from pneumatic_servo.experiment.runner import (
+    CYLINDERS,
+    ESTIMATORS,
+    NOMINAL_MASS,
+    RunConfig,
+    simulate,
+)
+from pneumatic_servo.experiment.trajectories import TRAJECTORIES
+from pneumatic_servo.record import RunError
+from pneumatic_servo.wire.bag import BagError, read_run, write_run
 
 PROG = 'pneumatic-servo'
 
@@ -131,8 +138,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     for name in args.bags:
         try:
             scored.append((name, score_run(read_run(name))))
-        except BagError as exc:
-            raise UsageError(str(exc)) from None
+        except (BagError, RunError) as exc:
+            raise UsageError(f'{name}: {exc}' if isinstance(exc, RunError) else str(exc)) from None
     if args.json:
         for name, m in scored:
             print(_json_line(name, m))
@@ -143,7 +150,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """Run every available controller on one setting; one table, bags and PNGs under --out."""
-    from pneumatic_servo.plotting import plot_comparison, plot_run
+    from pneumatic_servo.experiment.plotting import plot_comparison, plot_run
     label = f'{args.cylinder}_zoh{args.zoh_ms}ms_{args.mass_kg:g}kg'
     if args.out is None:
         out = Path(f'compare_{label}')

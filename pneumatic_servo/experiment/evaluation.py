@@ -23,8 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from pneumatic_servo.bag import Run, run_arrays
-from pneumatic_servo.metrics import compute_metrics, RunMetrics
+from pneumatic_servo.experiment.metrics import compute_metrics, RunMetrics
+from pneumatic_servo.record import Run, run_arrays
 
 #: A reference that moves by at least this much between two samples (1 mm in 1 ms, i.e. 1 m/s,
 #: beyond any smooth reference the rig can follow) is a setpoint step.

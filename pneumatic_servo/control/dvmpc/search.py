@@ -48,7 +48,7 @@ import time
 import numba
 import numpy as np
 
-from pneumatic_servo.control.prediction import (
+from pneumatic_servo.control.dvmpc.prediction import (
     advance,
     children_step,
     K_AA,

@@ -40,7 +40,8 @@ import time
 from typing import Any, Mapping
 
 from pneumatic_servo.control.base import Controller
-from pneumatic_servo.control.dvmpc_solvers import (
+from pneumatic_servo.control.dvmpc.prediction import NominalModel, ValveTables
+from pneumatic_servo.control.dvmpc.solvers import (
     ExhaustiveSolver,
     NomadSolver,
     Problem,
@@ -49,7 +50,6 @@ from pneumatic_servo.control.dvmpc_solvers import (
     warm_up,
 )
 from pneumatic_servo.control.modes import DVMPC_ALLOWED, mode_of
-from pneumatic_servo.control.prediction import NominalModel, ValveTables
 from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.model.params import (
     check_keys,

@@ -1,0 +1,61 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The record of one run in memory: what a loop produced, or what a bag holds.
+
+Kept apart from the bag writer so that the runner, the metrics and the plots import without
+rosbags; `pneumatic_servo.wire.bag` reads and writes it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pneumatic_servo.signals import Reference, Sample, Truth, ValveCommand
+from pneumatic_servo.wire import interface as itf
+
+
+class RunError(ValueError):
+    """A run that cannot be scored as it is (non-finite positions, say); says why."""
+
+
+@dataclass
+class Run:
+    """One run in memory: what the runner produced, or what a bag holds."""
+
+    samples: list[Sample] = field(default_factory=list)
+    commands: list[ValveCommand] = field(default_factory=list)
+    references: list[Reference] = field(default_factory=list)
+    truths: list[Truth] = field(default_factory=list)
+    controller: str = ''
+    internals: list[dict[str, float]] = field(default_factory=list)
+    metadata: dict[str, str] = field(default_factory=dict)
+    #: The run's metrics (a RunMetrics), written as the `metrics` topic's final report.
+    metrics: Any = None
+
+
+def run_arrays(run: Run) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Return (t, y, y_ref, valve commands n x 4) of a run, for the metrics."""
+    # On the stamps' nanosecond grid, so a run in memory and the same run read from a bag agree.
+    t = np.fromiter((itf.canonical_time(s.t) for s in run.samples), float, len(run.samples))
+    y = np.fromiter((s.y for s in run.samples), float, len(run.samples))
+    yr = np.fromiter((r.y for r in run.references), float, len(run.references))
+    u = np.array(run.commands, dtype=bool).reshape(-1, 4)
+    if not (np.all(np.isfinite(y)) and np.all(np.isfinite(yr))):
+        raise RunError('run holds non-finite positions')
+    return t, y, yr, u
