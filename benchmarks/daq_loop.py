@@ -18,7 +18,7 @@ Sim-backend DAQ loop at 1 kHz: period jitter and the watchdog's detection-to-saf
 Run: `python benchmarks/daq_loop.py [--seconds S] [--trials N] [--rig rig_sim]`. Prints the
 loop period p50/p99/max and the |period - 1 ms| jitter of (a) a bare `time.sleep` deadline loop
 (the baseline: what the OS timer gives alone), (b) the loop's own sleep-then-spin timer with no
-work, and (c) the full `DaqLoop` (sim backend: plant step, counts/volts, calibration, safety)
+work, and (c) the full `RigHardware` (sim backend: plant step, counts/volts, calibration, safety)
 with a command applied every period, all on the steady clock (`time.monotonic`). Then, over N
 trials, the time from the watchdog deadline (last command + watchdog period) to the safe state
 being written to the sim backend's lines, and the same in samples. No asserts: figures only.
@@ -28,9 +28,9 @@ import argparse
 import math
 import time
 
-from pneumatic_servo.hardware import loop as loop_module
+from pneumatic_servo.hardware import rig as loop_module
 from pneumatic_servo.hardware.config import load_rig
-from pneumatic_servo.hardware.loop import DaqLoop
+from pneumatic_servo.hardware.rig import RigHardware
 from pneumatic_servo.hardware.sim import SimBackend
 
 FILL_BOTH = (True, False, True, False)
@@ -78,9 +78,9 @@ def spin_timer(n: int, dt: float) -> list[float]:
 
 
 def daq_loop(rig: str, n: int) -> list[float]:
-    """Return the full DaqLoop on the sim backend, a command every period."""
+    """Return the full RigHardware on the sim backend, a command every period."""
     cfg = load_rig(rig)
-    loop = DaqLoop(cfg, SimBackend(cfg))
+    loop = RigHardware(cfg, SimBackend(cfg))
     loop.start()
     stamps = []
     for _ in range(n):
@@ -101,7 +101,7 @@ def watchdog_latency(rig: str, trials: int) -> tuple[list[float], list[int]]:
     seconds, samples = [], []
     for _ in range(trials):
         backend = SimBackend(cfg)
-        loop = DaqLoop(cfg, backend)
+        loop = RigHardware(cfg, backend)
         loop.start()
         last_command = math.nan
         last_index = -1
@@ -134,7 +134,7 @@ def main() -> None:
     print(f'{n} periods of {dt * 1e3:g} ms per run, steady clock (time.monotonic)')
     print(f'(a) bare sleep loop (baseline): {_stats(bare_sleep(n, dt), dt)}')
     print(f'(b) sleep+spin timer, no work : {_stats(spin_timer(n, dt), dt)}')
-    print(f'(c) DaqLoop, sim backend      : {_stats(daq_loop(args.rig, n), dt)}')
+    print(f'(c) RigHardware, sim backend      : {_stats(daq_loop(args.rig, n), dt)}')
     seconds, samples = watchdog_latency(args.rig, args.trials)
     seconds.sort()
     print(f'watchdog {cfg.safety.watchdog_period * 1e3:g} ms, {args.trials} trials: '

@@ -22,7 +22,7 @@ rosbags; `pneumatic_servo.wire.bag` reads and writes it.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Mapping, Optional
 
 import numpy as np
 
@@ -47,6 +47,18 @@ class Run:
     metadata: dict[str, str] = field(default_factory=dict)
     #: The run's metrics (a RunMetrics), written as the `metrics` topic's final report.
     metrics: Any = None
+
+    def record(self, sample: Sample, reference: Optional[Reference], command: ValveCommand,
+               internals: Mapping[str, float], truth: Optional[Truth]) -> None:
+        """Append one period of a control loop; periods without a reference are not part."""
+        if reference is None:
+            return
+        self.samples.append(sample)
+        self.references.append(reference)
+        self.commands.append(command)
+        self.internals.append(dict(internals))
+        if truth is not None:
+            self.truths.append(truth)
 
 
 def run_arrays(run: Run) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

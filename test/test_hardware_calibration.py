@@ -22,7 +22,7 @@ import pytest
 
 from pneumatic_servo.hardware.calibration import EncoderCalibration, PressureCalibration
 from pneumatic_servo.hardware.config import load_rig
-from pneumatic_servo.hardware.loop import DaqLoop
+from pneumatic_servo.hardware.rig import RigHardware
 from pneumatic_servo.hardware.sim import SimBackend
 
 PSI = 6894.757293168361  # Pa; 1 lbf/in^2 = 0.45359237 kg * 9.80665 m/s^2 / (0.0254 m)^2
@@ -89,7 +89,7 @@ def test_loop_sample_equals_plant_truth_through_counts_and_volts() -> None:
     """Sim counts/volts through the loop's calibration give back the plant's state."""
     cfg = load_rig('rig_sim')
     backend = SimBackend(cfg, sensors=False)
-    loop = DaqLoop(cfg, backend, clock=lambda: 0.0, pace=False)
+    loop = RigHardware(cfg, backend, clock=lambda: 0.0)
     loop.start()
     moved = 0.0
     for _ in range(60):

@@ -29,8 +29,8 @@ import yaml
 from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.hardware.base import HardwareUnavailable
 from pneumatic_servo.hardware.config import load_rig
-from pneumatic_servo.hardware.loop import DaqLoop, make_backend
 from pneumatic_servo.hardware.nidaqmx_backend import NidaqmxBackend
+from pneumatic_servo.hardware.rig import make_backend, RigHardware
 from pneumatic_servo.resources import config_path
 
 BASE = yaml.safe_load(config_path('rig_ni_pcie6365').read_text(encoding='utf-8'))
@@ -132,7 +132,7 @@ def test_missing_nidaqmx_package_is_named(monkeypatch: pytest.MonkeyPatch) -> No
         return real_import(name, *args, **kwargs)
 
     monkeypatch.setattr(builtins, '__import__', no_nidaqmx)
-    loop = DaqLoop(load_rig('rig_ni_pcie6365'))
+    loop = RigHardware(load_rig('rig_ni_pcie6365'))
     with pytest.raises(HardwareUnavailable, match=r"'nidaqmx'.*pip install"):
         loop.start()
 
@@ -262,7 +262,7 @@ def test_missing_device_is_named() -> None:
 def test_hardware_timed_setup_and_scaled_reads() -> None:
     ni = _FakeNi()
     cfg = load_rig('rig_ni_pcie6365')
-    loop = DaqLoop(cfg, NidaqmxBackend(cfg, module=ni), clock=lambda: 5.0)
+    loop = RigHardware(cfg, NidaqmxBackend(cfg, module=ni), clock=lambda: 5.0)
     loop.start()
     assert loop.hardware_timed and loop.backend.hardware_id == 'Dev1 (PCIe-6365)'
     calls = {(task, method): kwargs for task, method, _, kwargs in ni.calls}

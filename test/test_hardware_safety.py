@@ -30,7 +30,7 @@ from typing import Callable, Optional
 import pytest
 
 from pneumatic_servo.hardware.config import load_rig, RigConfig, SAFE_STATES, SimConfig
-from pneumatic_servo.hardware.loop import DaqLoop, hardware_status_to_fields, Level
+from pneumatic_servo.hardware.rig import hardware_status_to_fields, Level, RigHardware
 from pneumatic_servo.hardware.safety import command_direction
 from pneumatic_servo.hardware.sim import SimBackend
 from pneumatic_servo.signals import Sample, ValveCommand
@@ -59,7 +59,7 @@ class Rig:
         self.cfg = cfg or load_rig('rig_sim')
         self.clock = FakeClock()
         self.backend = SimBackend(self.cfg, clock=self.clock)
-        self.loop = DaqLoop(self.cfg, self.backend, clock=self.clock, pace=False)
+        self.loop = RigHardware(self.cfg, self.backend, clock=self.clock)
         self.loop.start()
         self.safe = self.cfg.safety.safe_state
 

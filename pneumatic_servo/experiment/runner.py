@@ -32,10 +32,12 @@ from pneumatic_servo.control.registry import available_controllers, make_control
 from pneumatic_servo.experiment.evaluation import score_run
 from pneumatic_servo.experiment.metrics import RunMetrics
 from pneumatic_servo.experiment.trajectories import make_trajectory, Trajectory
+from pneumatic_servo.hardware.mock import PlantHardware
+from pneumatic_servo.loop.control_loop import ArrayReference, ControlLoop
+from pneumatic_servo.loop.switching import ControllerCore
 from pneumatic_servo.model.params import CylinderParams, load_cylinder
 from pneumatic_servo.model.plant import Plant
 from pneumatic_servo.record import Run
-from pneumatic_servo.signals import Reference
 
 CYLINDERS = ('hfc', 'lfc')
 #: The nominal payload of the thesis (5.2.1), the default of the controllers' model.
@@ -124,26 +126,14 @@ def build(config: RunConfig, cylinder: CylinderParams | None = None,
 def simulate(config: RunConfig, cylinder: CylinderParams | None = None) -> RunResult:
     """Run one closed-loop simulation over the trajectory's duration (see `build`)."""
     cylinder, plant, trajectory, controller = build(config, cylinder)
-    _, y_ref, v_ref, a_ref = trajectory.sample_arrays(cylinder.dt)
+    reference = ArrayReference(trajectory.sample_arrays(cylinder.dt))
     run = Run(controller=controller.name, metadata=config.describe())
-    samples, commands, refs = run.samples, run.commands, run.references
-    truths, internals = run.truths, run.internals
-    wants_truth = controller.needs_truth
-    start = time.perf_counter()
-    sample = plant.reset(trajectory.initial_position)
     controller.reset()
-    for y_k, v_k, a_k in zip(y_ref.tolist(), v_ref.tolist(), a_ref.tolist(), strict=True):
-        ref = Reference(sample.t, y_k, v_k, a_k)
-        truth = plant.truth
-        if wants_truth:
-            controller.observe_truth(truth)
-        u = controller.step(sample, ref)
-        samples.append(sample)
-        refs.append(ref)
-        commands.append(u)
-        truths.append(truth)
-        internals.append(controller.internals())
-        sample = plant.step(u)
+    loop = ControlLoop(PlantHardware(plant, trajectory.initial_position), reference,
+                       ControllerCore(config, lambda _: controller, lambda _: 0, history=1),
+                       [run], dt=cylinder.dt, wants_truth=True)
+    start = time.perf_counter()
+    loop.run(len(reference))
     wall = time.perf_counter() - start
     run.metrics = score_run(run)
     return RunResult(config, run, trajectory, wall)

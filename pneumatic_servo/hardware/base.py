@@ -16,7 +16,7 @@
 The hardware-level backend interface: encoder counts and sensor volts in, four lines out.
 
 A backend knows nothing of metres, pascals or safety: it moves raw values between the DAQ (or
-the simulated plant) and `pneumatic_servo.hardware.loop.DaqLoop`, which calibrates them and runs
+the simulated plant) and `pneumatic_servo.hardware.rig.RigHardware`, which calibrates them and runs
 the safety supervisor. So the whole path above the backend is the same on the rig and in the
 simulation, and is tested here with the sim backend.
 """

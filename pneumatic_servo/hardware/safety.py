@@ -15,7 +15,7 @@
 """
 The safety supervisor: decides when the rig must go to its safe state, and latches it.
 
-Pure logic, no I/O: `DaqLoop` feeds it every raw sample and every command and writes the safe
+Pure logic, no I/O: `RigHardware` feeds it every raw sample and every command and writes the safe
 state to the outputs in the same call in which a check fails, i.e. within one sample of the
 detection. A trip latches until `reset()`, which refuses while the cause is still measured and
 never re-applies an old command: outputs stay safe until the next fresh command arrives.

@@ -15,13 +15,13 @@
 """
 The `daq` node: the rig's hardware interface, with the same topics as the `plant` node.
 
-A thin shell over `pneumatic_servo.hardware.loop.DaqLoop` (backend, calibration and safety
+A thin shell over `pneumatic_servo.hardware.rig.RigHardware` (backend, calibration and safety
 supervisor). A dedicated thread runs the 1 kHz loop: `read()` blocks until the next sample is
 due (hardware sample clock or steady-clock software timer), the sample is published, and the
 supervisor's watchdog is fed once per period. Commands are applied from the subscription
 callback as they arrive; one that answers an older sample than the last applied one is dropped.
 Status goes to /diagnostics; `~/reset_safety` (std_srvs/Trigger) clears a latched trip. On
-Ctrl-C, a launch shutdown or an exception, `DaqLoop.shutdown()` writes the rig config's safe
+Ctrl-C, a launch shutdown or an exception, `RigHardware.shutdown()` writes the rig config's safe
 state before the process exits.
 """
 
@@ -37,21 +37,21 @@ from std_srvs.srv import Trigger
 
 from pneumatic_servo.graph.params import build_daq_config, daq_specs, DaqConfig
 from pneumatic_servo.hardware.config import load_rig
-from pneumatic_servo.hardware.loop import DaqLoop, hardware_status_to_fields, make_backend
+from pneumatic_servo.hardware.rig import hardware_status_to_fields, make_backend, RigHardware
 from pneumatic_servo.nodes.messages import MESSAGES, QOS_DATA, QOS_LATCHED, stamp_ns
 from pneumatic_servo.nodes.runtime import parameter_set, run, SafeNode
 from pneumatic_servo.wire import interface as itf
 
 
 class DaqNode(SafeNode):
-    """Thin shell over `DaqLoop`."""
+    """Thin shell over `RigHardware`."""
 
     def __init__(self, **kwargs: Any):
         super().__init__('daq', **kwargs)
         self.params = parameter_set(self, daq_specs(), build_daq_config, self._on_accept)
         cfg: DaqConfig = self.params.config
         rig = load_rig(cfg.rig)
-        self.loop = DaqLoop(rig, make_backend(rig, cfg.backend or None))
+        self.loop = RigHardware(rig, make_backend(rig, cfg.backend or None))
         self.loop.start()   # raises HardwareUnavailable naming what is missing
         self._last_applied = -1
         self.stale = 0

@@ -13,18 +13,18 @@
 # limitations under the License.
 
 """
-The ROS-free 1 kHz DAQ loop: backend + calibration + safety, behind five calls.
+The rig as the control loop's hardware: backend + calibration + safety, behind read/write.
 
-A DAQ node is a thin shell around `DaqLoop`: `start()` once (it raises `HardwareUnavailable`
-with what is missing), then per period `read()` -> publish the Sample, `apply(command or None,
-time.monotonic())` whenever a command arrives and at least once per period, `status()` ->
-diagnostics at a low rate, `reset_safety()` from a std_srvs/Trigger service, and `shutdown()` in
-a `finally`. No call raises after `start()`: every exception trips the supervisor, the safe state
-is written and the status says why.
+`RigHardware` is what `pneumatic_servo.loop.control_loop.ControlLoop` reads samples from and
+writes commands to on a rig (the DAQ backends) and with the simulated DAQ (`hardware.sim`).
+`start()` once (it raises `HardwareUnavailable` with what is missing), then per period `read()`
+-> Sample and `write(command or None)` (None: no fresh command this period, which feeds the
+watchdog), `status()` at a low rate, `reset_safety()` from a std_srvs/Trigger service, and
+`shutdown()` in a `finally`. No call raises after `start()`: every exception trips the
+supervisor, the safe state is written and the status says why.
 
-`read()` blocks until the next sample is due: on the hardware sample clock for a hardware-timed
-backend, else on a steady-clock software timer (sleep, then a short spin) whose measured period
-statistics are reported in the status.
+`read()` blocks until the next sample only on a hardware-timed backend; otherwise the loop's
+`Pacer` starts each period. Time is the rig's own steady clock (`clock`), never a caller's.
 """
 
 from __future__ import annotations
@@ -40,16 +40,13 @@ from typing import Any, Callable, Optional
 from pneumatic_servo.hardware.base import HardwareBackend, HardwareUnavailable, RawSample, SENSORS
 from pneumatic_servo.hardware.config import RigConfig
 from pneumatic_servo.hardware.safety import Fault, SafetySupervisor, Trip
-from pneumatic_servo.signals import Sample, ValveCommand
+from pneumatic_servo.loop.control_loop import OVERRUN_FACTOR
+from pneumatic_servo.signals import Sample, Truth, ValveCommand
 
 #: Diagnostic status name of the DAQ loop.
 STATUS_NAME = 'pneumatic_servo/daq'
 #: Number of recent periods the timing statistics are computed over (1 s at 1 kHz).
 PERIOD_WINDOW = 1000
-#: The software timer sleeps until this long before the deadline, then spins on the clock.
-SPIN_S = 2e-4
-#: A period longer than this many nominal periods counts as an overrun.
-OVERRUN_FACTOR = 1.5
 
 
 class Level(enum.IntEnum):
@@ -117,25 +114,15 @@ def _percentile(sorted_values: list[float], q: float) -> float:
     return sorted_values[rank - 1]
 
 
-class DaqLoop:
-    """The rig behind read / apply / status / reset_safety / shutdown, safety in the core."""
+class RigHardware:
+    """The rig behind read / write / status / reset_safety / shutdown, safety in the core."""
 
     def __init__(self, config: RigConfig, backend: Optional[HardwareBackend] = None, *,
-                 clock: Callable[[], float] = time.monotonic,
-                 sleep: Callable[[float], None] = time.sleep,
-                 pace: Optional[bool] = None) -> None:
-        """
-        Wrap `backend` (default: the config's); `clock` is the steady clock [s].
-
-        `pace=None` paces with the software timer unless the backend is hardware-timed;
-        `pace=False` runs as fast as read() is called (tests with a fake clock, lockstep).
-        """
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        """Wrap `backend` (default: the config's); `clock` is the rig's steady clock [s]."""
         self._cfg = config
         self._backend = backend if backend is not None else make_backend(config)
         self._clock = clock
-        self._sleep = sleep
-        self._pace_option = pace
-        self._pace = False
         cal = config.encoder.calibration
         self._enc = cal
         self._cals = config.pressure.calibrations
@@ -190,14 +177,10 @@ class DaqLoop:
         """Open the backend and write the safe state; raises HardwareUnavailable if it cannot."""
         with self._lock:
             if self._state != 'stopped':
-                raise RuntimeError(f'DaqLoop.start() called twice (state {self._state})')
+                raise RuntimeError(f'RigHardware.start() called twice (state {self._state})')
             self._backend.connect()
-            # after connect(): an 'auto' backend knows only now whether it got a hardware clock
-            self._pace = (not self._backend.hardware_timed if self._pace_option is None
-                          else self._pace_option)
             self._state = 'running'
             self._write(self._cfg.safety.safe_state)
-            self._next = self._clock()
 
     def shutdown(self) -> None:
         """Write the safe state, latch SHUTDOWN and close the backend; never raises."""
@@ -225,8 +208,6 @@ class DaqLoop:
         if self._state != 'running':
             return self._nan_sample()
         try:
-            if self._pace:
-                self._wait_next()
             raw = self._backend.read()
         except Exception as exc:  # noqa: BLE001 - any backend failure must end in the safe state
             self.report_exception(exc, 'read')
@@ -288,6 +269,15 @@ class DaqLoop:
             except Exception as exc:  # noqa: BLE001 - any failure must end in the safe state
                 self.report_exception(exc, 'apply')
                 return self._outputs
+
+    def write(self, command: Optional[ValveCommand]) -> None:
+        """Apply the loop's command for this period (None: none fresh, hold until the watchdog)."""
+        self.apply(command)
+
+    @property
+    def truth(self) -> Optional[Truth]:
+        """Return None: a rig has no true state to show (the sim backend's is for tests)."""
+        return None
 
     def reset_safety(self) -> tuple[bool, str]:
         """Clear a latched trip (the std_srvs/Trigger service); returns (success, message)."""
@@ -395,17 +385,6 @@ class DaqLoop:
         except Exception:  # noqa: BLE001 - reported through outputs_confirmed = false
             self._exceptions += 1
 
-    def _wait_next(self) -> None:
-        """Sleep (then spin) on the steady clock until the next period starts."""
-        deadline = self._next
-        remaining = deadline - self._clock()
-        if remaining > SPIN_S:
-            self._sleep(remaining - SPIN_S)
-        while self._clock() < deadline:
-            pass
-        late = self._clock() - deadline
-        self._next = deadline + self._dt if late < self._dt else self._clock() + self._dt
-
     def _nan_sample(self) -> Sample:
         """Return a Sample for a period whose reading failed: NaN values, time one period on."""
         self._nan_t = (self._sample.t if self._sample is not None else 0.0) \
@@ -414,5 +393,5 @@ class DaqLoop:
         return Sample(t=self._nan_t, y=math.nan, pa=math.nan, pb=math.nan, ps=math.nan)
 
 
-__all__ = ['DaqLoop', 'HardwareStatus', 'HardwareUnavailable', 'Level',
+__all__ = ['RigHardware', 'HardwareStatus', 'HardwareUnavailable', 'Level',
            'hardware_status_to_fields', 'make_backend', 'STATUS_NAME']

@@ -1,0 +1,285 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The one control loop: read -> reference -> update -> write -> record, once per period.
+
+As ros2_control's controller manager runs read/update/write in one thread, so does this loop,
+for every way the package runs: the headless runner (the plant as mock hardware, no pacing),
+real-time simulation and the rig (paced at the sample rate, or by the DAQ's sample clock), and
+the hardware side of the distributed graph (the controller is then a stand-in that forwards
+the sample and returns the newest command received, `pneumatic_servo.loop.remote`).
+
+Per period k:
+1. `hardware.read()` returns sample k (it blocks on a hardware-timed DAQ; else the pacer
+   waited for the period to start);
+2. `reference.reference(sample)` gives the reference at the sample's time (None: nothing is
+   playing, the loop writes the idle command and does not call the controller);
+3. `controller.step(sample, ref, truth)` gives the command answering sample k;
+4. `hardware.write(command)`: before sample k + 1 is read. If the update took longer than the
+   budget (measured from the start of the period), the late command is not written: the
+   last command written is held (`hardware.write(None)`, which feeds a rig's watchdog with
+   no fresh command), and the late update is counted;
+5. each recorder gets (sample, ref, the command the hardware now holds, internals, truth), in
+   the loop's thread: a recorder that publishes must only enqueue (`loop.recording`).
+
+Times come from one injected monotonic clock; nothing here reads another.
+"""
+
+from __future__ import annotations
+
+import collections
+from dataclasses import dataclass
+import math
+import time
+from typing import Callable, Iterable, Mapping, Optional, Protocol, Sequence
+
+from pneumatic_servo.signals import Reference, Sample, Truth, ValveCommand
+
+#: A period longer than this many nominal periods counts as an overrun.
+OVERRUN_FACTOR = 1.5
+#: The pacer sleeps until this long before the deadline, then spins on the clock [s].
+SPIN_S = 2e-4
+#: Recent periods (and latencies) the statistics are computed over (1 s at 1 kHz).
+STATS_WINDOW = 1000
+
+
+class Hardware(Protocol):
+    """What the loop reads samples from and writes commands to (a rig, or the mock plant)."""
+
+    def read(self) -> Sample:
+        """Return the next sample (blocking until due on a hardware-timed DAQ)."""
+
+    def write(self, command: Optional[ValveCommand]) -> None:
+        """Write a fresh command, or None: hold the last one (no fresh command this period)."""
+
+    @property
+    def truth(self) -> Optional[Truth]:
+        """Return the simulated true state at the last sample (None on a real rig)."""
+
+
+class ReferenceSource(Protocol):
+    """Where the loop samples the reference: the trajectory being played."""
+
+    def reference(self, sample: Sample) -> Optional[Reference]:
+        """Return the reference at the sample's time, or None while nothing plays."""
+
+
+class Stepper(Protocol):
+    """The controller slot: a `ControllerCore`, a bare `Controller` adapter, or a stand-in."""
+
+    def step(self, sample: Sample, ref: Reference, truth: Optional[Truth] = None
+             ) -> ValveCommand:
+        """Return the command answering sample for reference ref."""
+
+    def internals(self) -> Mapping[str, float]:
+        """Return the internal signals of the last step."""
+
+
+class Recorder(Protocol):
+    """Receives every period's signals, in the loop's thread (so it must be quick)."""
+
+    def record(self, sample: Sample, reference: Optional[Reference], command: ValveCommand,
+               internals: Mapping[str, float], truth: Optional[Truth]) -> None:
+        """Take one period's signals."""
+
+
+class ArrayReference:
+    """
+    The reference of a finite run: sample k gets element k of the trajectory's arrays.
+
+    What the headless runner has always fed its controller: the trajectory sampled at
+    k * dt, indexed by the sample number, so no float time lookup can pick a neighbour.
+    """
+
+    def __init__(self, arrays: Sequence[Sequence[float]]):
+        _, y, v, a = arrays
+        self._y, self._v, self._a = list(y), list(v), list(a)
+        self._k = 0
+
+    def __len__(self) -> int:
+        """Return the number of samples of the run."""
+        return len(self._y)
+
+    def reference(self, sample: Sample) -> Optional[Reference]:
+        """Return element k for the k-th sample asked for; None after the last."""
+        k = self._k
+        if k >= len(self._y):
+            return None
+        self._k = k + 1
+        return Reference(sample.t, self._y[k], self._v[k], self._a[k])
+
+
+class Pacer:
+    """A steady-clock software timer: wait until the next period starts (sleep, then spin)."""
+
+    def __init__(self, dt: float, clock: Callable[[], float] = time.monotonic,
+                 sleep: Callable[[float], None] = time.sleep):
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f'period = {dt!r} s must be finite and > 0')
+        self.dt = float(dt)
+        self._clock = clock
+        self._sleep = sleep
+        self._next = math.nan
+        #: Whole periods skipped because the loop was late by more than one period.
+        self.skipped = 0
+
+    def start(self) -> None:
+        """Make the first period start now."""
+        self._next = self._clock()
+
+    def wait(self) -> float:
+        """Block until the current period starts; return its nominal start time."""
+        if math.isnan(self._next):
+            self.start()
+        deadline = self._next
+        remaining = deadline - self._clock()
+        if remaining > SPIN_S:
+            self._sleep(remaining - SPIN_S)
+        while self._clock() < deadline:
+            pass
+        late = self._clock() - deadline
+        if late < self.dt:
+            self._next = deadline + self.dt
+        else:   # late by whole periods: restart the grid now rather than burst to catch up
+            self.skipped += int(late // self.dt)
+            self._next = self._clock() + self.dt
+        return deadline
+
+
+def _percentile(sorted_values: Sequence[float], q: float) -> float:
+    """Nearest-rank percentile of an ascending sequence (q in [0, 100]); NaN if empty."""
+    if not sorted_values:
+        return math.nan
+    rank = max(1, math.ceil(q / 100.0 * len(sorted_values)))
+    return sorted_values[rank - 1]
+
+
+@dataclass(frozen=True)
+class LoopStats:
+    """Timing of the loop over its recent window (s) and counts since the start."""
+
+    periods: int
+    period_p50: float
+    period_p99: float
+    period_max: float
+    overruns: int
+    consecutive_overruns: int
+    late_updates: int
+    update_p50: float
+    update_p99: float
+    update_max: float
+    skipped_periods: int
+
+
+class ControlLoop:
+    """
+    Run read -> reference -> update -> write -> record, one period per `cycle()`.
+
+    `pacer` (None: run as fast as read() returns, as the headless runner and a hardware-timed
+    DAQ do), `budget` [s] the longest update whose command is still written (None: no limit),
+    `idle` the command written while no reference plays (the rig's safe state).
+    """
+
+    def __init__(self, hardware: Hardware, reference: ReferenceSource, controller: Stepper,
+                 recorders: Iterable[Recorder] = (), *, dt: float,
+                 pacer: Optional[Pacer] = None, budget: Optional[float] = None,
+                 idle: Optional[ValveCommand] = None,
+                 clock: Callable[[], float] = time.monotonic,
+                 wants_truth: bool = False):
+        if budget is not None and not (math.isfinite(budget) and budget > 0.0):
+            raise ValueError(f'update budget = {budget!r} s must be finite and > 0')
+        self.hardware = hardware
+        self.reference = reference
+        self.controller = controller
+        self.recorders = list(recorders)
+        self.dt = float(dt)
+        self.pacer = pacer
+        self.budget = budget
+        self.idle = idle
+        self._clock = clock
+        self._wants_truth = wants_truth
+        self.k = 0
+        self.overruns = 0
+        self.consecutive_overruns = 0
+        self.late_updates = 0
+        self._last_start = math.nan
+        self._periods: collections.deque[float] = collections.deque(maxlen=STATS_WINDOW)
+        self._updates: collections.deque[float] = collections.deque(maxlen=STATS_WINDOW)
+        self._no_internals: dict[str, float] = {}
+        #: The command the hardware holds (what a held period applies), for the recorders.
+        self.applied: Optional[ValveCommand] = idle
+
+    def cycle(self) -> ValveCommand | None:
+        """Run one period; return the command written (None: the last one was held)."""
+        if self.pacer is not None:
+            self.pacer.wait()
+        sample = self.hardware.read()
+        start = self._clock()
+        if not math.isnan(self._last_start):
+            period = start - self._last_start
+            self._periods.append(period)
+            if period > OVERRUN_FACTOR * self.dt:
+                self.overruns += 1
+                self.consecutive_overruns += 1
+            else:
+                self.consecutive_overruns = 0
+        self._last_start = start
+        truth = self.hardware.truth if self._wants_truth else None
+        ref = self.reference.reference(sample)
+        if ref is None:
+            command: ValveCommand | None = self.idle
+            internals: Mapping[str, float] = self._no_internals
+        else:
+            command = self.controller.step(sample, ref, truth)
+            internals = self.controller.internals()
+            used = self._clock() - start
+            self._updates.append(used)
+            if self.budget is not None and used > self.budget:
+                self.late_updates += 1
+                command = None
+        self.hardware.write(command)
+        if command is not None:
+            self.applied = command
+        applied = self.applied
+        if applied is not None:
+            for recorder in self.recorders:
+                recorder.record(sample, ref, applied, internals, truth)
+        self.k += 1
+        return command
+
+    def run(self, n: Optional[int] = None, should_stop: Callable[[], bool] = lambda: False
+            ) -> int:
+        """Cycle n times (None: until should_stop() is true); return the periods run."""
+        if self.pacer is not None:
+            self.pacer.start()
+        done = 0
+        while (n is None or done < n) and not should_stop():
+            self.cycle()
+            done += 1
+        return done
+
+    def stats(self) -> LoopStats:
+        """Return the timing statistics over the recent window."""
+        periods = sorted(self._periods)
+        updates = sorted(self._updates)
+        return LoopStats(
+            periods=self.k, period_p50=_percentile(periods, 50.0),
+            period_p99=_percentile(periods, 99.0),
+            period_max=periods[-1] if periods else math.nan,
+            overruns=self.overruns, consecutive_overruns=self.consecutive_overruns,
+            late_updates=self.late_updates, update_p50=_percentile(updates, 50.0),
+            update_p99=_percentile(updates, 99.0),
+            update_max=updates[-1] if updates else math.nan,
+            skipped_periods=self.pacer.skipped if self.pacer is not None else 0)
