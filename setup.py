@@ -63,6 +63,7 @@ setup(
             'trajectory = pneumatic_servo.nodes.trajectory:main',
             'metrics = pneumatic_servo.nodes.metrics:main',
             'daq = pneumatic_servo.nodes.daq:main',
+            'realtime = pneumatic_servo.nodes.realtime:main',
             'evaluate = pneumatic_servo.experiment.cli:evaluate_main',
         ],
     },

@@ -13,13 +13,18 @@
 # limitations under the License.
 
 """
-The rig's graph: daq, trajectory, controller, metrics (and optionally a bag), in real time.
+The rig's graph: daq, trajectory, controller and metrics (and optionally a bag).
 
     ros2 launch pneumatic_servo rig.launch.py rig:=rig_ni_pcie6365 controller:=smci3
 
-The cylinder is the rig config's. Arguments override `params_file` (default
-config/rig_params.yaml). If any node exits the launch shuts down; the daq node writes the rig
-config's safe state before it goes, and its watchdog does the same when commands stop.
+By default the four nodes run in one process (the `realtime` executable): the daq node's
+control loop calls the controller and samples the trajectory in its own thread, so no sample
+leaves the process. `distributed:=true` starts them as separate processes instead (the
+controller answering over DDS; the daq's watchdog stays the last line of defence).
+
+Each argument left empty keeps the params file's value (default config/rig_params.yaml); the
+cylinder is the rig config's. If any process exits the launch shuts down; the daq node writes
+the rig config's safe state before it goes, and its watchdog does the same when commands stop.
 """
 
 from pathlib import Path
@@ -28,16 +33,24 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction, Shutdown
 from launch_ros.actions import Node
 
-from pneumatic_servo.graph.launch_support import bag_topics, override_file, parse_bool
+from pneumatic_servo.graph.launch_support import (
+    bag_topics,
+    given,
+    override_file,
+    param_value,
+    parse_bool,
+)
 
 ARGS = (
-    ('rig', 'rig_sim', 'rig config: rig_sim (simulated DAQ), rig_ni_pcie6365, or a path'),
-    ('controller', 'smc3', 'smc3, smc7, smci3, smci7 or dvmpc (switchable at runtime)'),
-    ('zoh_ms', '0', 'zero-order hold of the controller in ms, 0 = none'),
-    ('trajectory', 'multistep', 'multistep, sine, square, multisine or scurve'),
-    ('bag', '', 'record the interface topics to this new bag directory; empty = no bag'),
-    ('end_with_trajectory', 'false', 'shut the launch down when the trajectory has ended'),
-    ('params_file', '', 'ROS 2 params file; empty = config/rig_params.yaml of this package'),
+    ('rig', 'rig config: rig_sim (simulated DAQ), rig_ni_pcie6365, or a path'),
+    ('controller', 'smc3, smc7, smci3, smci7 or dvmpc (switchable at runtime)'),
+    ('zoh_ms', 'zero-order hold of the controller in ms, 0 = none'),
+    ('trajectory', 'multistep, sine, square, multisine or scurve'),
+    ('trajectory_params', "the trajectory's parameters as a YAML mapping (SI units)"),
+    ('bag', 'record the interface topics to this new bag directory; empty = no bag'),
+    ('end_with_trajectory', 'true: shut the launch down when the trajectory has ended'),
+    ('distributed', 'true: one process per node; default false: one process, one loop thread'),
+    ('params_file', 'ROS 2 params file; empty = config/rig_params.yaml of this package'),
 )
 
 
@@ -46,26 +59,32 @@ def _graph(context):
     from pneumatic_servo.resources import config_path
     c = context.launch_configurations
     params_file = c['params_file'] or str(config_path('rig_params'))
-    rig = load_rig(c['rig'])
-    end = parse_bool(c['end_with_trajectory'])
+    args = given(c, {'rig': str, 'controller': str, 'zoh_ms': int, 'trajectory': str,
+                     'trajectory_params': str, 'end_with_trajectory': parse_bool,
+                     'distributed': parse_bool})
+    rig = load_rig(args.get('rig') or param_value(params_file, 'daq', 'rig', 'rig_sim'))
     bag = c['bag'].strip()
     if bag and Path(bag).exists():
         raise RuntimeError(f'bag {bag} exists; choose a new path (nothing was started)')
-    common = {'cylinder': rig.cylinder.name, 'trajectory': c['trajectory']}
-
-    def node(executable, overrides):
-        return Node(package='pneumatic_servo', executable=executable, name=executable,
-                    output='screen', emulate_tty=True,
-                    parameters=[params_file,
-                                override_file(executable, {**common, **overrides})],
-                    on_exit=Shutdown(reason=f'{executable} exited'))
-
-    actions = [
-        node('daq', {'rig': c['rig']}),
-        node('trajectory', {'exit_on_end': end}),
-        node('controller', {'controller': c['controller'], 'zoh_ms': int(c['zoh_ms'])}),
-        node('metrics', {}),
-    ]
+    common = {'cylinder': rig.cylinder.name}
+    common.update({k: args[k] for k in ('trajectory', 'trajectory_params') if k in args})
+    overrides = {
+        'daq': {'cylinder': rig.cylinder.name, **({'rig': args['rig']} if 'rig' in args else {})},
+        'trajectory': {**common, **({'exit_on_end': args['end_with_trajectory']}
+                                    if 'end_with_trajectory' in args else {})},
+        'controller': {**common, **{k: args[k] for k in ('controller', 'zoh_ms') if k in args}},
+        'metrics': {},
+    }
+    parameters = [params_file, override_file(overrides)]
+    if args.get('distributed', False):
+        actions = [Node(package='pneumatic_servo', executable=name, name=name, output='screen',
+                        emulate_tty=True, parameters=parameters,
+                        on_exit=Shutdown(reason=f'{name} exited'))
+                   for name in ('daq', 'trajectory', 'controller', 'metrics')]
+    else:
+        actions = [Node(package='pneumatic_servo', executable='realtime', arguments=['daq'],
+                        output='screen', emulate_tty=True, parameters=parameters,
+                        on_exit=Shutdown(reason='realtime exited'))]
     if bag:
         actions.append(ExecuteProcess(
             cmd=['ros2', 'bag', 'record', '-o', bag, '-s', 'sqlite3',
@@ -75,8 +94,8 @@ def _graph(context):
 
 
 def generate_launch_description():
-    """Declare the arguments; the nodes are built once they are known."""
+    """Declare the arguments (empty = the params file's value); build the graph once known."""
     return LaunchDescription(
-        [DeclareLaunchArgument(name, default_value=default, description=text)
-         for name, default, text in ARGS]
+        [DeclareLaunchArgument(name, default_value='', description=text)
+         for name, text in ARGS]
         + [OpaqueFunction(function=_graph)])

@@ -13,16 +13,22 @@
 # limitations under the License.
 
 """
-The simulated graph: plant, trajectory, controller, metrics (and optionally a bag).
+The simulated graph: plant, trajectory, controller and metrics (and optionally a bag).
 
     ros2 launch pneumatic_servo sim.launch.py controller:=smc7 zoh_ms:=5 bag:=/tmp/run1 \
         end_with_trajectory:=true
 
-Arguments override `params_file` (default config/sim_params.yaml). `bag` records every topic
-of the interface with `ros2 bag record` (sqlite3, readable by `pneumatic-servo evaluate`). With
-`end_with_trajectory:=true` the trajectory node exits after the run and the launch shuts down;
-any node that exits (an error included) shuts the launch down, so the plant never runs without
-its controller.
+Lockstep (the params file's default): one process per node, the plant owning /clock and
+waiting for each command, so the run equals the headless runner's. `lockstep:=false`: real time
+at 1 kHz with the four nodes in one process (the `realtime` executable), the plant's control
+loop calling the controller and sampling the trajectory in its own thread;
+`distributed:=true` with it starts one process per node instead.
+
+Each argument left empty keeps the params file's value (default config/sim_params.yaml). `bag`
+records every topic of the interface with `ros2 bag record` (sqlite3, readable by
+`pneumatic-servo evaluate`). With `end_with_trajectory:=true` the trajectory node exits after the
+run and the launch shuts down; any process that exits (an error included) shuts the launch
+down, so the plant never runs without its controller.
 """
 
 from pathlib import Path
@@ -31,22 +37,30 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction, Shutdown
 from launch_ros.actions import Node
 
-from pneumatic_servo.graph.launch_support import bag_topics, override_file, parse_bool
+from pneumatic_servo.graph.launch_support import (
+    bag_topics,
+    given,
+    override_file,
+    param_value,
+    parse_bool,
+)
 
 ARGS = (
-    ('cylinder', 'hfc', 'cylinder preset: hfc or lfc'),
-    ('controller', 'smc3', 'smc3, smc7, smci3, smci7 or dvmpc (switchable at runtime)'),
-    ('zoh_ms', '0', 'zero-order hold of the controller in ms, 0 = none'),
-    ('mass_kg', '2.14', 'simulated payload mass in kg'),
-    ('seed', '0', 'seed of the simulated sensor noise'),
-    ('trajectory', 'multistep', 'multistep, sine, square, multisine or scurve'),
-    ('lockstep', 'true', 'true: the plant owns /clock and waits for each command; '
-                         'false: real time at 1 kHz'),
-    ('bag', '', 'record the interface topics to this new bag directory; empty = no bag'),
-    ('end_with_trajectory', 'false', 'shut the launch down when the trajectory has ended'),
-    ('use_sim_time', 'false', 'let the trajectory, controller and metrics nodes follow /clock '
-                              '(their logic uses sample stamps only; off saves CPU)'),
-    ('params_file', '', 'ROS 2 params file; empty = config/sim_params.yaml of this package'),
+    ('cylinder', 'cylinder preset: hfc or lfc'),
+    ('controller', 'smc3, smc7, smci3, smci7 or dvmpc (switchable at runtime)'),
+    ('zoh_ms', 'zero-order hold of the controller in ms, 0 = none'),
+    ('mass_kg', 'simulated payload mass in kg'),
+    ('seed', 'seed of the simulated sensor noise'),
+    ('trajectory', 'multistep, sine, square, multisine or scurve'),
+    ('trajectory_params', "the trajectory's parameters as a YAML mapping (SI units)"),
+    ('lockstep', 'true: the plant owns /clock and waits for each command; '
+                 'false: real time at 1 kHz'),
+    ('distributed', 'real time only: true = one process per node (default false: one process)'),
+    ('bag', 'record the interface topics to this new bag directory; empty = no bag'),
+    ('end_with_trajectory', 'true: shut the launch down when the trajectory has ended'),
+    ('use_sim_time', 'true: the trajectory, controller and metrics nodes follow /clock '
+                     '(their logic uses sample stamps only; off saves CPU)'),
+    ('params_file', 'ROS 2 params file; empty = config/sim_params.yaml of this package'),
 )
 
 
@@ -54,30 +68,39 @@ def _graph(context):
     from pneumatic_servo.resources import config_path
     c = context.launch_configurations
     params_file = c['params_file'] or str(config_path('sim_params'))
-    lockstep = parse_bool(c['lockstep'])
-    sim_time = parse_bool(c['use_sim_time'])
-    end = parse_bool(c['end_with_trajectory'])
+    args = given(c, {'cylinder': str, 'controller': str, 'zoh_ms': int, 'mass_kg': float,
+                     'seed': int, 'trajectory': str, 'trajectory_params': str,
+                     'lockstep': parse_bool, 'distributed': parse_bool,
+                     'end_with_trajectory': parse_bool, 'use_sim_time': parse_bool})
+    lockstep = args.get('lockstep', param_value(params_file, 'plant', 'lockstep', True))
     bag = c['bag'].strip()
     if bag and Path(bag).exists():
         raise RuntimeError(f'bag {bag} exists; choose a new path (nothing was started)')
-    common = {'cylinder': c['cylinder'], 'trajectory': c['trajectory']}
-    consumers = 3 + (1 if bag else 0)   # trajectory, controller, metrics (+ the recorder)
-
-    def node(executable, overrides, use_sim_time):
-        return Node(package='pneumatic_servo', executable=executable, name=executable,
-                    output='screen', emulate_tty=True,
-                    parameters=[params_file, override_file(executable, {
-                        **common, **overrides, 'use_sim_time': use_sim_time})],
-                    on_exit=Shutdown(reason=f'{executable} exited'))
-
-    actions = [
-        node('plant', {'mass_kg': float(c['mass_kg']), 'seed': int(c['seed']),
-                       'lockstep': lockstep, 'expected_subscribers': consumers}, False),
-        node('trajectory', {'exit_on_end': end}, sim_time),
-        node('controller', {'controller': c['controller'], 'zoh_ms': int(c['zoh_ms'])},
-             sim_time),
-        node('metrics', {}, sim_time),
-    ]
+    common = {k: args[k] for k in ('cylinder', 'trajectory', 'trajectory_params') if k in args}
+    sim_time = {'use_sim_time': args['use_sim_time']} if 'use_sim_time' in args else {}
+    plant = {**common, 'lockstep': lockstep,
+             **{k: args[k] for k in ('mass_kg', 'seed') if k in args}}
+    if bag:   # the recorder is one more subscriber of the samples to wait for
+        plant['expected_subscribers'] = 1 + param_value(params_file, 'plant',
+                                                        'expected_subscribers', 3)
+    overrides = {
+        'plant': plant,
+        'trajectory': {**common, **sim_time, **({'exit_on_end': args['end_with_trajectory']}
+                                                if 'end_with_trajectory' in args else {})},
+        'controller': {**common, **sim_time,
+                       **{k: args[k] for k in ('controller', 'zoh_ms') if k in args}},
+        'metrics': dict(sim_time),
+    }
+    parameters = [params_file, override_file(overrides)]
+    if lockstep or args.get('distributed', False):
+        actions = [Node(package='pneumatic_servo', executable=name, name=name, output='screen',
+                        emulate_tty=True, parameters=parameters,
+                        on_exit=Shutdown(reason=f'{name} exited'))
+                   for name in ('plant', 'trajectory', 'controller', 'metrics')]
+    else:
+        actions = [Node(package='pneumatic_servo', executable='realtime', arguments=['plant'],
+                        output='screen', emulate_tty=True, parameters=parameters,
+                        on_exit=Shutdown(reason='realtime exited'))]
     if bag:
         actions.append(ExecuteProcess(
             cmd=['ros2', 'bag', 'record', '-o', bag, '-s', 'sqlite3', *bag_topics(simulated=True)],
@@ -86,8 +109,8 @@ def _graph(context):
 
 
 def generate_launch_description():
-    """Declare the arguments; the nodes are built once they are known."""
+    """Declare the arguments (empty = the params file's value); build the graph once known."""
     return LaunchDescription(
-        [DeclareLaunchArgument(name, default_value=default, description=text)
-         for name, default, text in ARGS]
+        [DeclareLaunchArgument(name, default_value='', description=text)
+         for name, text in ARGS]
         + [OpaqueFunction(function=_graph)])

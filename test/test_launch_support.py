@@ -17,7 +17,13 @@
 import pytest
 import yaml
 
-from pneumatic_servo.graph.launch_support import bag_topics, override_file, parse_bool
+from pneumatic_servo.graph.launch_support import (
+    bag_topics,
+    given,
+    override_file,
+    param_value,
+    parse_bool,
+)
 
 
 def test_parse_bool_takes_only_true_or_false():
@@ -27,13 +33,28 @@ def test_parse_bool_takes_only_true_or_false():
 
 
 def test_override_file_names_the_node_so_it_beats_the_wildcard_entry(tmp_path):
-    path = override_file('controller', {'controller': 'smc7', 'zoh_ms': 5})
+    path = override_file({'controller': {'controller': 'smc7', 'zoh_ms': 5}, 'metrics': {}})
     with open(path) as f:
         assert yaml.safe_load(f) == {
             '/controller': {'ros__parameters': {'controller': 'smc7', 'zoh_ms': 5}}}
+
+
+def test_only_the_arguments_given_override_the_params_file(tmp_path):
+    args = given({'controller': 'smc7', 'zoh_ms': '', 'lockstep': ' false '},
+                 {'controller': str, 'zoh_ms': int, 'lockstep': parse_bool, 'seed': int})
+    assert args == {'controller': 'smc7', 'lockstep': False}
+    with pytest.raises(ValueError, match="zoh_ms:='five'"):
+        given({'zoh_ms': 'five'}, {'zoh_ms': int})
+    params = tmp_path / 'p.yaml'
+    params.write_text('/**:\n  ros__parameters: {cylinder: lfc}\n'
+                      'plant:\n  ros__parameters: {lockstep: false}\n')
+    assert param_value(params, 'plant', 'lockstep', True) is False
+    assert param_value(params, 'plant', 'cylinder', 'hfc') == 'lfc'
+    assert param_value(params, 'plant', 'seed', 0) == 0
 
 
 def test_a_rig_bag_records_no_simulation_only_topic():
     sim, rig = bag_topics(simulated=True), bag_topics(simulated=False)
     assert set(sim) - set(rig) == {'/pneumatic_servo/truth', '/clock'}
     assert '/diagnostics' in rig and '/pneumatic_servo/sample' in rig
+    assert '/pneumatic_servo/trajectory' in rig

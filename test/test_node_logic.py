@@ -12,28 +12,19 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The node shells' ROS-free logic: parameters, the controller swap, lockstep bookkeeping."""
+"""The node shells' ROS-free logic: parameters, the controller swap, the start gate."""
 
-from dataclasses import replace
 import math
 
 import pytest
 
 from pneumatic_servo.control.registry import make_controller
-from pneumatic_servo.experiment.runner import build, RunConfig, simulate
+from pneumatic_servo.experiment.runner import RunConfig
 from pneumatic_servo.graph import params as npar
-from pneumatic_servo.graph.lockstep import CommandGate, Offer, PlantLoop, StampMatcher, StartGate
-from pneumatic_servo.loop.reference import (
-    decode_status,
-    encode_status,
-    State,
-    TrajectoryPlayer,
-)
+from pneumatic_servo.graph.lockstep import StampMatcher, StartGate
 from pneumatic_servo.loop.switching import ControllerCore
 from pneumatic_servo.model.params import load_cylinder
-from pneumatic_servo.signals import ALL_CLOSED, Reference, Sample
-from pneumatic_servo.wire import interface as itf
-from pneumatic_servo.wire.bag import MESSAGES
+from pneumatic_servo.signals import Reference, Sample
 
 HFC = load_cylinder('hfc')
 MS = 1_000_000  # ns
@@ -286,67 +277,8 @@ def test_a_request_that_cannot_be_built_raises_and_leaves_nothing_pending():
 
 
 # ------------------------------------------------------------------------------------------
-# lockstep bookkeeping
+# the distributed graph's helpers
 # ------------------------------------------------------------------------------------------
-
-def test_gate_accepts_the_answer_and_classifies_the_rest():
-    gate = CommandGate(timeout=0.1)
-    gate.expect(5 * MS, now=10.0)
-    assert gate.offer(4 * MS, (1, 0, 0, 0)) is Offer.STALE
-    assert gate.offer(6 * MS, (1, 0, 0, 0)) is Offer.UNEXPECTED
-    assert not gate.ready
-    assert gate.offer(5 * MS, (1, 0, 0, 1)) is Offer.ACCEPTED
-    assert gate.offer(5 * MS, (0, 1, 0, 0)) is Offer.DUPLICATE
-    r = gate.release()
-    assert (r.stamp_ns, r.command, r.missed) == (5 * MS, (True, False, False, True), False)
-    assert (gate.received, gate.stale, gate.unexpected, gate.duplicate) == (1, 1, 1, 1)
-    assert gate.offer(5 * MS, (0, 0, 0, 0)) is Offer.STALE  # after its release: too late
-
-
-def test_gate_deadline_and_missed_commands_hold_the_last_one():
-    gate = CommandGate(timeout=0.05)
-    gate.expect(0, now=1.0)
-    gate.offer(0, (0, 1, 1, 0))
-    gate.release()
-    gate.expect(MS, now=2.0)
-    assert gate.deadline == pytest.approx(2.05)
-    assert not gate.expired(2.049)
-    assert gate.expired(2.05)
-    r = gate.release()
-    assert r.missed and r.command == (False, True, True, False)
-    gate.expect(2 * MS, now=3.0, timeout=0.001)   # real time: the next tick
-    assert gate.expired(3.001)
-    gate.release()
-    assert (gate.missed, gate.consecutive_missed) == (2, 2)
-    gate.expect(3 * MS, now=4.0)
-    gate.offer(3 * MS, ALL_CLOSED)
-    assert not gate.expired(100.0)   # answered: never expires
-    gate.release()
-    assert gate.consecutive_missed == 0
-
-
-def test_gate_protocol_errors():
-    gate = CommandGate(timeout=1.0)
-    with pytest.raises(RuntimeError, match='without a sample'):
-        gate.release()
-    gate.expect(10, now=0.0)
-    with pytest.raises(RuntimeError, match='still waiting'):
-        gate.expect(11, now=0.0)
-    gate.release()
-    with pytest.raises(ValueError, match='must increase'):
-        gate.expect(10, now=0.0)
-    with pytest.raises(ValueError, match='timeout'):
-        CommandGate(timeout=0.0)
-
-
-def test_gate_force_holds_the_safe_state():
-    gate = CommandGate(timeout=1.0)
-    gate.expect(0, now=0.0)
-    gate.offer(0, (1, 0, 0, 1))
-    gate.force((False, True, False, True))
-    r = gate.release()
-    assert r.missed and r.command == (False, True, False, True)
-
 
 def test_start_gate_waits_for_the_graph_then_the_delay():
     gate = StartGate(subscribers=3, delay=0.5)
@@ -374,97 +306,6 @@ def test_stamp_matcher_pairs_by_stamp_and_drops_what_can_no_longer_pair():
     assert m.put('ref', 6, 'r6') == (6, 'r6')
 
 
-# ------------------------------------------------------------------------------------------
-# trajectory player
-# ------------------------------------------------------------------------------------------
-
-def test_player_plays_the_runners_arrays_then_holds_at_rest():
-    traj = npar.build_trajectory(replace(RunConfig(), trajectory='sine'))
-    t, y, v, a = traj.sample_arrays(HFC.dt)
-    player = TrajectoryPlayer(traj, HFC.dt)
-    start = 7 * MS
-    refs = []
-    for k in range(len(t)):
-        ref, changed = player.answer(start + k * MS, 0.007 + k * 1e-3)
-        assert changed == (k in (0, len(t) - 1))
-        assert player.state is (State.RUNNING if k < len(t) - 1 else State.ENDED)
-        refs.append(ref)
-    assert [r.y for r in refs] == list(y) and [r.v for r in refs] == list(v)
-    assert [r.a for r in refs] == list(a)
-    ref, changed = player.answer(start + len(t) * MS, 99.0)
-    assert not changed and player.state is State.ENDED
-    assert (ref.t, ref.y, ref.v, ref.a) == (99.0, y[-1], 0.0, 0.0)
-
-
-def test_player_waits_for_a_start_and_restarts_with_a_new_trajectory():
-    ms = npar.build_trajectory(RunConfig())
-    player = TrajectoryPlayer(ms, HFC.dt, auto_start=False)
-    assert player.answer(0, 0.0) == (None, False)
-    sq = npar.build_trajectory(replace(RunConfig(), trajectory='square'))
-    player.restart(sq)
-    ref, changed = player.answer(MS, 0.001)
-    assert changed and player.trajectory is sq and player.start_ns == MS
-    status = player.status()
-    assert status.steps[0][0] == pytest.approx(0.001 + sq.steps[0][0])
-    back = decode_status(encode_status(MESSAGES, 0.001, status))
-    assert back == status
-
-
-# ------------------------------------------------------------------------------------------
-# the whole protocol, through the messages, equals the headless runner
-# ------------------------------------------------------------------------------------------
-
-def _graph_protocol_run(config: RunConfig, controller_config):
-    """Plant loop, trajectory player and controller core wired by encoded messages."""
-    m = MESSAGES
-    cylinder, plant, trajectory, _ = build(config)
-    loop = PlantLoop(plant, trajectory.initial_position, CommandGate(timeout=1.0),
-                     n_samples=len(trajectory.sample_arrays(cylinder.dt)[0]))
-    player = TrajectoryPlayer(trajectory, cylinder.dt)
-    core = ControllerCore(
-        controller_config,
-        lambda c: make_controller(c.controller, cylinder, hold_ms=c.zoh_ms,
-                                  model_mass=c.model_mass, estimator=c.estimator,
-                                  overrides=c.overrides()),
-        warmup=lambda c: c.warmup_ms)
-    matcher = StampMatcher(('sample', 'reference'))
-    samples, refs, cmds = [], [], []
-    sample = loop.start(now=0.0)
-    while sample is not None:
-        s_msg = itf.encode_sample(m, sample)
-        ns = itf.to_nanoseconds(sample.t)
-        # trajectory node
-        decoded = itf.decode_sample(s_msg)
-        ref, _ = player.answer(ns, decoded.t)
-        r_msg = itf.encode_reference(m, ref)
-        # controller node (the reference may arrive before the sample)
-        assert matcher.put('reference', ns, itf.decode_reference(r_msg)) is None
-        s_in, r_in = matcher.put('sample', ns, itf.decode_sample(s_msg))
-        u = core.step(s_in, r_in)
-        stamp, u_in = itf.decode_command(itf.encode_command(m, s_in.t, u))
-        assert loop.gate.offer(itf.to_nanoseconds(stamp), u_in) is Offer.ACCEPTED
-        samples.append(decoded)
-        refs.append(itf.decode_reference(r_msg))
-        cmds.append(u_in)
-        _, sample = loop.advance(now=0.0)
-    return samples, refs, cmds
-
-
-@pytest.mark.parametrize('controller', ['smc3', 'smci7'])
-def test_graph_protocol_equals_the_headless_runner(controller):
-    config = replace(RunConfig(), controller=controller, zoh_ms=5, seed=3)
-    params = controller_params()
-    ccfg = params.commit(params.propose({'controller': controller, 'zoh_ms': 5}))
-    samples, refs, cmds = _graph_protocol_run(config, ccfg)
-    run = simulate(config).run
-    assert len(samples) == len(run.samples) == 4000
-    # the runner's samples, seen through a message (stamps on the ns grid)
-    want = [itf.decode_sample(itf.encode_sample(MESSAGES, s)) for s in run.samples]
-    assert samples == want
-    assert cmds == run.commands
-    assert [(r.y, r.v, r.a) for r in refs] == [(r.y, r.v, r.a) for r in run.references]
-
-
 def test_rig_params_file_loads_for_every_rig_node():
     values = npar.check_params_file(npar.config_path('rig_params'), npar.RIG_NODES)
     builders = {'daq': npar.build_daq_config, 'trajectory': npar.build_trajectory_config,
@@ -474,28 +315,3 @@ def test_rig_params_file_loads_for_every_rig_node():
         assert npar.ParamSet(specs(), builder, values[node]).config is not None
     from pneumatic_servo.hardware.config import load_rig
     assert values['controller']['cylinder'] == load_rig(values['daq']['rig']).cylinder.name
-
-
-def test_real_time_gate_applies_the_newest_command_at_the_tick():
-    from pneumatic_servo.graph.lockstep import LatestCommand
-    gate = LatestCommand()
-    assert gate.offer(0, (1, 0, 0, 0)) is Offer.UNEXPECTED      # nothing published yet
-    gate.expect(0, now=0.0)
-    gate.expect(MS, now=0.001)
-    assert gate.offer(0, (1, 0, 0, 0)) is Offer.ACCEPTED        # answers an earlier sample
-    assert gate.offer(MS, (0, 1, 0, 0)) is Offer.ACCEPTED       # newer: replaces it
-    assert gate.offer(0, (1, 1, 1, 1)) is Offer.STALE
-    r = gate.release()
-    assert (r.stamp_ns, r.command, r.missed) == (MS, (False, True, False, False), False)
-    assert gate.superseded == 1 and gate.max_lag == 0
-    gate.expect(2 * MS, now=0.002)
-    gate.expect(3 * MS, now=0.003)
-    r = gate.release()                                          # nothing new: a miss, held
-    assert r.missed and r.command == (False, True, False, False)
-    assert gate.offer(MS, (1, 0, 0, 1)) is Offer.STALE          # already applied
-    gate.offer(2 * MS, (0, 0, 1, 0))
-    r = gate.release()
-    assert not r.missed and gate.max_lag == 1                   # answered sample 2 at sample 3
-    assert (gate.received, gate.missed, gate.stale) == (2, 1, 2)
-    gate.force((False, True, False, True))
-    assert gate.release().command == (False, True, False, True)

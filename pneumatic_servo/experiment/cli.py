@@ -38,6 +38,7 @@ from pneumatic_servo.experiment.runner import (
     RunConfig,
     simulate,
 )
+from pneumatic_servo.experiment.table import format_table
 from pneumatic_servo.experiment.trajectories import TRAJECTORIES
 from pneumatic_servo.record import RunError
 from pneumatic_servo.wire.bag import BagError, read_run, write_run
@@ -52,40 +53,6 @@ class UsageError(Exception):
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         raise UsageError(message)
-
-
-def _fmt(value: float | None, scale: float = 1.0, digits: int = 2) -> str:
-    return 'N/A' if value is None else f'{value * scale:.{digits}f}'
-
-
-def _cells(m: RunMetrics, n_steps: int, field: str, scale: float) -> str:
-    vals = [getattr(s, field) for s in m.steps] + [None] * (n_steps - len(m.steps))
-    return ' '.join(f'{_fmt(v, scale):>5}' for v in vals)
-
-
-def format_table(rows: Sequence[tuple[str, RunMetrics]]) -> str:
-    """
-    Return a table like the thesis's.
-
-    RMSE, SPS, SSE, ts, OS (averages), then the per-step values.
-    """
-    n = max((len(m.steps) for _, m in rows), default=0)
-    width = max([len('run')] + [len(label) for label, _ in rows])
-    group = 6 * n - 1
-    head = f'{"run":<{width}}  {"RMSE":>6} {"SPS":>5} {"SSE":>5} {"ts":>5} {"OS":>5}'
-    unit = f'{"":<{width}}  {"[mm]":>6} {"[1/s]":>5} {"[mm]":>5} {"[s]":>5} {"[mm]":>5}'
-    if n:
-        head += (f' | {f"SSE_1..{n} [mm]":<{group}} | {f"ts_1..{n} [s]":<{group}}'
-                 f' | OS_1..{n} [mm]')
-    lines = [head, unit]
-    for label, m in rows:
-        line = (f'{label:<{width}}  {_fmt(m.rmse, 1e3):>6} {_fmt(m.sps, 1, 1):>5} '
-                f'{_fmt(m.sse, 1e3):>5} {_fmt(m.ts):>5} {_fmt(m.os, 1e3):>5}')
-        if n:
-            line += (f' | {_cells(m, n, "sse", 1e3)} | {_cells(m, n, "ts", 1.0)}'
-                     f' | {_cells(m, n, "os", 1e3)}')
-        lines.append(line)
-    return '\n'.join(lines)
 
 
 def _json_line(bag: str, m: RunMetrics) -> str:

@@ -105,6 +105,16 @@ class RunResult:
         return self.run.metrics
 
 
+def build_plant(config: RunConfig, cylinder: CylinderParams | None = None,
+                ) -> tuple[CylinderParams, Plant, Trajectory]:
+    """Construct the cylinder, plant and trajectory of a validated configuration."""
+    config.validate()
+    cylinder = load_cylinder(config.cylinder) if cylinder is None else cylinder
+    plant = Plant(cylinder, mass=config.mass, seed=config.seed, sensors=config.sensors)
+    trajectory = make_trajectory(config.trajectory, cylinder, **config.trajectory_params)
+    return cylinder, plant, trajectory
+
+
 def build(config: RunConfig, cylinder: CylinderParams | None = None,
           ) -> tuple[CylinderParams, Plant, Trajectory, Any]:
     """
@@ -113,10 +123,7 @@ def build(config: RunConfig, cylinder: CylinderParams | None = None,
     `cylinder` replaces the preset's parameters (a study of an unpublished value, say); the
     plant and a model-based controller's nominal model then both use it.
     """
-    config.validate()
-    cylinder = load_cylinder(config.cylinder) if cylinder is None else cylinder
-    plant = Plant(cylinder, mass=config.mass, seed=config.seed, sensors=config.sensors)
-    trajectory = make_trajectory(config.trajectory, cylinder, **config.trajectory_params)
+    cylinder, plant, trajectory = build_plant(config, cylinder)
     controller = make_controller(config.controller, cylinder, hold_ms=config.zoh_ms,
                                  model_mass=config.model_mass, estimator=config.estimator,
                                  overrides=dict(config.gains) or None)

@@ -15,31 +15,57 @@
 """
 Helpers shared by launch/sim.launch.py and launch/rig.launch.py (no ROS imports).
 
-They turn launch arguments into node parameters and the list of topics a bag records.
+They turn launch arguments into node parameters, read what the params file says where the
+launch itself needs a value (which executables to start), and list the topics a bag records.
+A launch argument left empty is not given: the params file's value applies.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
 import tempfile
+from typing import Any, Callable, Mapping
 
 import yaml
 
+from pneumatic_servo.graph.params import read_params_file
 from pneumatic_servo.wire import interface as itf
 from pneumatic_servo.wire.bag import bag_topic
 
 
-def override_file(node: str, values: dict) -> str:
+def override_file(overrides: Mapping[str, Mapping[str, Any]]) -> str:
     """
-    Write the launch arguments as a params file entry naming the node; return its path.
+    Write the given launch arguments as params file entries naming their nodes; return the path.
 
     rcl applies a node's own entries after the wildcard ones, so a dict given to launch_ros
     (written as `/**`) would lose against the params file's `node:` entry; a later entry with
-    the node's name wins.
+    the node's name wins. Nodes without overrides get no entry.
     """
-    fd, path = tempfile.mkstemp(prefix=f'pneumatic_servo_{node}_', suffix='.yaml')
+    doc = {f'/{node}': {'ros__parameters': dict(values)}
+           for node, values in overrides.items() if values}
+    fd, path = tempfile.mkstemp(prefix='pneumatic_servo_launch_', suffix='.yaml')
     with open(fd, 'w') as f:
-        yaml.safe_dump({f'/{node}': {'ros__parameters': values}}, f)
+        yaml.safe_dump(doc, f)
     return path
+
+
+def given(arguments: Mapping[str, str], names: Mapping[str, Callable[[str], Any]]
+          ) -> dict[str, Any]:
+    """Return the launch arguments of `names` that are set (non-empty), converted."""
+    out = {}
+    for name, convert in names.items():
+        text = arguments.get(name, '').strip()
+        if text:
+            try:
+                out[name] = convert(text)
+            except ValueError as exc:
+                raise ValueError(f'launch argument {name}:={text!r}: {exc}') from None
+    return out
+
+
+def param_value(params_file: str | Path, node: str, name: str, default: Any) -> Any:
+    """Return what the params file gives node `node` for `name` (default if it is silent)."""
+    return read_params_file(params_file, node).get(name, default)
 
 
 def parse_bool(text: str) -> bool:

@@ -226,6 +226,22 @@ def _safe_state_spec(default: str = 'hold') -> ParamSpec:
                      choices=SAFE_STATE_NAMES)
 
 
+def _loop_specs() -> list[ParamSpec]:
+    """Return the parameters of a hardware node's control loop (plant and daq)."""
+    return [
+        ParamSpec('max_command_age_ms', 2,
+                  'Distributed form: a command answering a sample older than this is stale '
+                  '(dropped, counted) and the last command is held', unit='ms', low=0,
+                  high=1000),
+        ParamSpec('loop_priority', 50,
+                  'SCHED_FIFO priority of the control loop thread (1-99; 50 as the '
+                  'thread_priority of ros2_control); 0 = normal scheduling. Needs root or '
+                  'CAP_SYS_NICE; if refused the loop runs at normal priority and the status '
+                  'says why',
+                  read_only=True, low=0, high=99),
+    ]
+
+
 def format_trajectory_params(params: Mapping[str, Any]) -> str:
     """Write trajectory parameters as the one-line YAML mapping the parameter holds."""
     if not params:
@@ -430,6 +446,8 @@ class PlantConfig:
     run: RunConfig
     lockstep: bool
     command_timeout_ms: int
+    max_command_age_ms: int
+    loop_priority: int
     expected_subscribers: int
     start_delay_ms: int
     safe_state: str
@@ -461,6 +479,7 @@ def plant_specs() -> list[ParamSpec]:
                   'Settling time after the graph is connected before the first sample',
                   unit='ms', read_only=True, low=0, high=60_000),
         _safe_state_spec(),
+        *_loop_specs(),
     ]
 
 
@@ -474,6 +493,8 @@ def build_plant_config(values: Mapping[str, Any]) -> PlantConfig:
     build_trajectory(run)
     return PlantConfig(run=run, lockstep=bool(values['lockstep']),
                        command_timeout_ms=int(values['command_timeout_ms']),
+                       max_command_age_ms=int(values['max_command_age_ms']),
+                       loop_priority=int(values['loop_priority']),
                        expected_subscribers=int(values['expected_subscribers']),
                        start_delay_ms=int(values['start_delay_ms']),
                        safe_state=values['safe_state'])
@@ -495,6 +516,7 @@ class TrajectoryConfig:
     run: RunConfig
     auto_start: bool
     exit_on_end: bool
+    start_lead_ms: int
 
 
 def trajectory_specs() -> list[ParamSpec]:
@@ -507,6 +529,10 @@ def trajectory_specs() -> list[ParamSpec]:
                   'the ~/restart service'),
         ParamSpec('exit_on_end', False,
                   'Exit the node when the trajectory has ended (a launch file can end with it)'),
+        ParamSpec('start_lead_ms', 100,
+                  'A (re)start at runtime plays from the newest sample seen plus this lead, so '
+                  'that every copy of the player (a distributed controller) starts at the same '
+                  'sample', unit='ms', low=1, high=10_000),
     ]
 
 
@@ -517,7 +543,8 @@ def build_trajectory_config(values: Mapping[str, Any]) -> TrajectoryConfig:
     run.validate()
     build_trajectory(run)
     return TrajectoryConfig(run=run, auto_start=bool(values['auto_start']),
-                            exit_on_end=bool(values['exit_on_end']))
+                            exit_on_end=bool(values['exit_on_end']),
+                            start_lead_ms=int(values['start_lead_ms']))
 
 
 # --------------------------------------------------------------------------------------------
@@ -562,6 +589,8 @@ class DaqConfig:
     rig: str
     backend: str
     status_period_ms: int
+    max_command_age_ms: int
+    loop_priority: int
 
 
 def daq_specs() -> list[ParamSpec]:
@@ -575,6 +604,7 @@ def daq_specs() -> list[ParamSpec]:
                   choices=('',) + tuple(BACKENDS)),
         ParamSpec('status_period_ms', 1000, 'Period of the DAQ status on /diagnostics',
                   unit='ms', low=10, high=60_000),
+        *_loop_specs(),
     ]
 
 
@@ -583,7 +613,9 @@ def build_daq_config(values: Mapping[str, Any]) -> DaqConfig:
     from pneumatic_servo.hardware.config import load_rig
     load_rig(values['rig'])
     return DaqConfig(rig=values['rig'], backend=values['backend'],
-                     status_period_ms=int(values['status_period_ms']))
+                     status_period_ms=int(values['status_period_ms']),
+                     max_command_age_ms=int(values['max_command_age_ms']),
+                     loop_priority=int(values['loop_priority']))
 
 
 # --------------------------------------------------------------------------------------------

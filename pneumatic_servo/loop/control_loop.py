@@ -39,20 +39,18 @@ Times come from one injected monotonic clock; nothing here reads another.
 
 from __future__ import annotations
 
-import collections
 from dataclasses import dataclass
 import math
 import time
 from typing import Callable, Iterable, Mapping, Optional, Protocol, Sequence
 
+from pneumatic_servo.loop.recording import Histogram
 from pneumatic_servo.signals import Reference, Sample, Truth, ValveCommand
 
 #: A period longer than this many nominal periods counts as an overrun.
 OVERRUN_FACTOR = 1.5
 #: The pacer sleeps until this long before the deadline, then spins on the clock [s].
 SPIN_S = 2e-4
-#: Recent periods (and latencies) the statistics are computed over (1 s at 1 kHz).
-STATS_WINDOW = 1000
 
 
 class Hardware(Protocol):
@@ -158,17 +156,9 @@ class Pacer:
         return deadline
 
 
-def _percentile(sorted_values: Sequence[float], q: float) -> float:
-    """Nearest-rank percentile of an ascending sequence (q in [0, 100]); NaN if empty."""
-    if not sorted_values:
-        return math.nan
-    rank = max(1, math.ceil(q / 100.0 * len(sorted_values)))
-    return sorted_values[rank - 1]
-
-
 @dataclass(frozen=True)
 class LoopStats:
-    """Timing of the loop over its recent window (s) and counts since the start."""
+    """Timing of the loop since its start (s; percentiles to 10 us) and its counts."""
 
     periods: int
     period_p50: float
@@ -215,8 +205,9 @@ class ControlLoop:
         self.consecutive_overruns = 0
         self.late_updates = 0
         self._last_start = math.nan
-        self._periods: collections.deque[float] = collections.deque(maxlen=STATS_WINDOW)
-        self._updates: collections.deque[float] = collections.deque(maxlen=STATS_WINDOW)
+        #: Whole-run histograms: the period between reads, and read-to-command time.
+        self.periods = Histogram()
+        self.updates = Histogram()
         self._no_internals: dict[str, float] = {}
         #: The command the hardware holds (what a held period applies), for the recorders.
         self.applied: Optional[ValveCommand] = idle
@@ -229,7 +220,7 @@ class ControlLoop:
         start = self._clock()
         if not math.isnan(self._last_start):
             period = start - self._last_start
-            self._periods.append(period)
+            self.periods.add(period)
             if period > OVERRUN_FACTOR * self.dt:
                 self.overruns += 1
                 self.consecutive_overruns += 1
@@ -245,7 +236,7 @@ class ControlLoop:
             command = self.controller.step(sample, ref, truth)
             internals = self.controller.internals()
             used = self._clock() - start
-            self._updates.append(used)
+            self.updates.add(used)
             if self.budget is not None and used > self.budget:
                 self.late_updates += 1
                 command = None
@@ -271,15 +262,20 @@ class ControlLoop:
         return done
 
     def stats(self) -> LoopStats:
-        """Return the timing statistics over the recent window."""
-        periods = sorted(self._periods)
-        updates = sorted(self._updates)
+        """Return the timing statistics of the run so far."""
+        p, u = self.periods, self.updates
         return LoopStats(
-            periods=self.k, period_p50=_percentile(periods, 50.0),
-            period_p99=_percentile(periods, 99.0),
-            period_max=periods[-1] if periods else math.nan,
-            overruns=self.overruns, consecutive_overruns=self.consecutive_overruns,
-            late_updates=self.late_updates, update_p50=_percentile(updates, 50.0),
-            update_p99=_percentile(updates, 99.0),
-            update_max=updates[-1] if updates else math.nan,
+            periods=self.k, period_p50=p.percentile(50.0), period_p99=p.percentile(99.0),
+            period_max=p.max, overruns=self.overruns,
+            consecutive_overruns=self.consecutive_overruns, late_updates=self.late_updates,
+            update_p50=u.percentile(50.0), update_p99=u.percentile(99.0), update_max=u.max,
             skipped_periods=self.pacer.skipped if self.pacer is not None else 0)
+
+    def report(self) -> dict[str, float | int]:
+        """Return the statistics as status values: counts, and times in ms."""
+        st = self.stats()
+        return {'loop_periods': st.periods, 'period_p50_ms': st.period_p50 * 1e3,
+                'period_p99_ms': st.period_p99 * 1e3, 'period_max_ms': st.period_max * 1e3,
+                'overruns': st.overruns, 'late_updates': st.late_updates,
+                'update_p50_ms': st.update_p50 * 1e3, 'update_p99_ms': st.update_p99 * 1e3,
+                'update_max_ms': st.update_max * 1e3, 'skipped_periods': st.skipped_periods}

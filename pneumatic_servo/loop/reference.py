@@ -13,33 +13,34 @@
 # limitations under the License.
 
 """
-The trajectory node's core: answer each sample with the reference at its time.
+The reference source of the loop: the trajectory being played, sampled at each sample's time.
 
-The reference is not played on a clock of its own: each sample (stamp t_k) is answered with
-the reference at t_k - t_start, so the graph needs no synchronised clocks and lockstep runs
-are reproducible. The values are those of `Trajectory.sample_arrays(dt)` indexed by the sample
-number since the start, exactly what the headless runner feeds its controller. The state is
-`ended` from the last sample of the run on (the lockstep plant stops there, as the runner
-does); samples after it get the last position at rest (v = a = 0), so a rig keeps its piston
-under control.
+A play is scheduled to start at a sample stamp (integer ns): the sample stamped t_k >= t_start
+is answered with element (t_k - t_start) / dt of `Trajectory.sample_arrays(dt)`, exactly what the
+headless runner feeds its controller, so the loop needs no second clock and lockstep runs are
+reproducible. From the play's last sample on its state is `ended` and later samples get its last
+position at rest (v = a = 0), so a rig keeps its piston under control. Before the first play
+starts there is no reference (the loop then writes its idle command); before a later play
+starts, the previous one's last position holds.
 
-The node also announces its state (waiting, running, ended) with the steps of the trajectory
-on /diagnostics, so that the metrics node scores the steps that were really played, including
-after a restart with other parameters.
+Because the start is part of the play, every copy of the player agrees on every sample: the
+trajectory node's (hosted with the loop, or watching the samples), a distributed controller's,
+and the metrics node's. `generation` counts the plays so that a copy knows a new one from its
+`Status`. `schedule` comes from the trajectory node's thread while the loop's thread samples:
+both hold the lock for a few attribute reads.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 import enum
-from typing import Any, Mapping
+import threading
+from typing import Any, Optional
 
 from pneumatic_servo.experiment.trajectories import Trajectory
-from pneumatic_servo.signals import Reference
+from pneumatic_servo.signals import Reference, Sample
 from pneumatic_servo.wire import interface as itf
-
-#: Name of the DiagnosticStatus the trajectory node publishes on /diagnostics.
-STATUS_NAME = f'{itf.PREFIX}/trajectory'
+from pneumatic_servo.wire.interface import to_nanoseconds
 
 
 class State(enum.Enum):
@@ -52,104 +53,125 @@ class State(enum.Enum):
 
 @dataclass(frozen=True)
 class Status:
-    """What the trajectory node announces: state, kind, start time and steps (absolute times)."""
+    """
+    What is played: state, kind and parameters (one-line YAML), play count, start, steps.
+
+    `start_ns` is the stamp of the play's first sample (0 while waiting), `steps` the step
+    times in absolute sample time with their targets (m).
+    """
 
     state: State
     trajectory: str
+    params: str
+    generation: int
     start_ns: int
     duration: float
     steps: tuple[tuple[float, float], ...]
 
-    def values(self) -> dict[str, str]:
-        """Return the status as DiagnosticStatus key-value pairs, SI units."""
-        out = {'trajectory': self.trajectory, 'start_s': repr(self.start_ns * 1e-9),
-               'start_ns': str(self.start_ns), 'duration_s': repr(self.duration),
-               'n_steps': str(len(self.steps))}
-        for i, (t, y) in enumerate(self.steps):
-            out[f'step_{i}_t_s'] = repr(t)
-            out[f'step_{i}_y_m'] = repr(y)
-        return out
 
+@dataclass(frozen=True)
+class _Play:
+    """One scheduled play: the arrays, when it starts, and its parameters."""
 
-def encode_status(m: itf.MessageSet, t: float, status: Status) -> Any:
-    """Return a DiagnosticArray with the trajectory status (level OK; message = state)."""
-    st = m.DiagnosticStatus(
-        level=m.byte(0), name=STATUS_NAME, message=status.state.value, hardware_id='',
-        values=[m.KeyValue(key=k, value=v) for k, v in status.values().items()])
-    sec, nanosec = itf.stamp_parts(t)
-    return m.DiagnosticArray(header=m.Header(stamp=m.Time(sec=sec, nanosec=nanosec),
-                                             frame_id=''), status=[st])
-
-
-def decode_status(msg: Any) -> Status | None:
-    """Return the trajectory status in a DiagnosticArray, or None if it holds none."""
-    for st in msg.status:
-        if st.name != STATUS_NAME:
-            continue
-        v: Mapping[str, str] = {kv.key: kv.value for kv in st.values}
-        n = int(v['n_steps'])
-        steps = tuple((float(v[f'step_{i}_t_s']), float(v[f'step_{i}_y_m'])) for i in range(n))
-        return Status(State(st.message), v['trajectory'], int(v['start_ns']),
-                      float(v['duration_s']), steps)
-    return None
+    trajectory: Trajectory
+    params: str
+    start_ns: int
+    y: list[float]
+    v: list[float]
+    a: list[float]
 
 
 class TrajectoryPlayer:
-    """Plays one trajectory against incoming sample stamps (integer ns)."""
+    """Plays scheduled trajectories against incoming sample stamps (integer ns)."""
 
-    def __init__(self, trajectory: Trajectory, dt: float, auto_start: bool = True):
+    def __init__(self, dt: float):
+        if not dt > 0.0:
+            raise ValueError(f'sample period = {dt!r} s must be > 0')
         self.dt_ns = int(round(dt * 1e9))
-        self._load(trajectory, dt)
-        self.state = State.WAITING
-        self.start_ns = 0
-        self._start_next = auto_start
+        self._lock = threading.Lock()
+        self._play: Optional[_Play] = None
+        self._previous: Optional[float] = None
+        self.generation = 0
+        #: Stamp of the newest sample answered (-1: none yet).
+        self.last_stamp = -1
 
-    def _load(self, trajectory: Trajectory, dt: float) -> None:
-        t, y, v, a = trajectory.sample_arrays(dt)
-        self.trajectory = trajectory
-        self._arrays = (t, y, v, a)
-        self._final = Reference(0.0, float(y[-1]))
+    def schedule(self, trajectory: Trajectory, start_ns: int, params: str = '',
+                 generation: Optional[int] = None) -> None:
+        """Play `trajectory` from the sample stamped start_ns on (a copy passes generation)."""
+        _, y, v, a = trajectory.sample_arrays(self.dt_ns * 1e-9)
+        play = _Play(trajectory, params, int(start_ns), y.tolist(), v.tolist(), a.tolist())
+        with self._lock:
+            if self._play is not None:
+                self._previous = self._play.y[-1]
+            self._play = play
+            self.generation = self.generation + 1 if generation is None else int(generation)
+
+    @property
+    def trajectory(self) -> Optional[Trajectory]:
+        """Return the trajectory of the current play (None before the first)."""
+        play = self._play
+        return None if play is None else play.trajectory
 
     @property
     def n_samples(self) -> int:
-        """Return the samples of one play of the trajectory (as the headless runner runs)."""
-        return len(self._arrays[0])
+        """Return the samples of the current play (as the headless runner runs it); 0 if none."""
+        play = self._play
+        return 0 if play is None else len(play.y)
 
-    def restart(self, trajectory: Trajectory | None = None, dt: float | None = None) -> None:
-        """Start again (with another trajectory if given) at the next sample."""
-        if trajectory is not None:
-            self._load(trajectory, self.dt_ns * 1e-9 if dt is None else dt)
-        self._start_next = True
+    def state_at(self, stamp_ns: int) -> State:
+        """Return the state of the current play at the sample stamped stamp_ns."""
+        play = self._play
+        if play is None:
+            return State.WAITING
+        k = self._index(play, stamp_ns)
+        if k < 0:
+            return State.WAITING
+        return State.ENDED if k >= len(play.y) - 1 else State.RUNNING
 
     def status(self) -> Status:
-        """Return the current status, steps in absolute sample time."""
-        t0 = self.start_ns * 1e-9
-        return Status(self.state, self.trajectory.name, self.start_ns,
-                      float(self.trajectory.duration),
-                      tuple((t0 + ts, y) for ts, y in self.trajectory.steps))
+        """Return the current play's status at the newest sample answered."""
+        with self._lock:
+            play, generation, last = self._play, self.generation, self.last_stamp
+        if play is None:
+            return Status(State.WAITING, '', '', generation, 0, 0.0, ())
+        t0 = play.start_ns * 1e-9
+        state = self.state_at(last) if last >= 0 else State.WAITING
+        if state is State.WAITING:
+            state = State.RUNNING   # scheduled: announced as running from its start on
+        return Status(state, play.trajectory.name, play.params, generation, play.start_ns,
+                      float(play.trajectory.duration),
+                      tuple((t0 + ts, y) for ts, y in play.trajectory.steps))
 
-    def answer(self, stamp_ns: int, t: float) -> tuple[Reference | None, bool]:
-        """
-        Return the reference for the sample stamped stamp_ns (t in s) and a state change flag.
+    def _index(self, play: _Play, stamp_ns: int) -> int:
+        return (stamp_ns - play.start_ns + self.dt_ns // 2) // self.dt_ns
 
-        The reference is None while waiting for a start; the flag is True when the state changed
-        (the caller then announces the new status).
-        """
-        changed = False
-        if self._start_next:
-            self._start_next = False
-            self.start_ns = stamp_ns
-            self.state = State.RUNNING
-            changed = True
-        if self.state is State.WAITING:
-            return None, changed
-        k = (stamp_ns - self.start_ns + self.dt_ns // 2) // self.dt_ns
+    def reference(self, sample: Sample) -> Optional[Reference]:
+        """Return the reference at the sample's time (the loop's reference source)."""
+        return self.answer(to_nanoseconds(sample.t), sample.t)
+
+    def answer(self, stamp_ns: int, t: float) -> Optional[Reference]:
+        """Return the reference for the sample stamped stamp_ns (t in s); None if none plays."""
+        with self._lock:
+            play, previous = self._play, self._previous
+            self.last_stamp = stamp_ns
+        if play is None:
+            return None
+        k = self._index(play, stamp_ns)
         if k < 0:
-            return None, changed
-        if self.state is State.ENDED or k >= self.n_samples:
-            return Reference(t, self._final.y), changed
-        if k == self.n_samples - 1:
-            self.state = State.ENDED   # the last sample of the run is being answered
-            changed = True
-        _, y, v, a = self._arrays
-        return Reference(t, float(y[k]), float(v[k]), float(a[k])), changed
+            return None if previous is None else Reference(t, previous)
+        if k >= len(play.y):
+            return Reference(t, play.y[-1])
+        return Reference(t, play.y[k], play.v[k], play.a[k])
+
+
+def encode_status(m: itf.MessageSet, t: float, status: Status) -> Any:
+    """Build the `trajectory` message of a status."""
+    return itf.encode_trajectory(m, t, status)
+
+
+def decode_status(msg: Any) -> Optional[Status]:
+    """Read a `trajectory` message as a Status (None if it holds none)."""
+    fields = itf.decode_trajectory(msg)
+    if fields is None:
+        return None
+    return Status(**{**fields, 'state': State(fields['state'])})

@@ -13,11 +13,21 @@
 # limitations under the License.
 
 """
-The `controller` node: answers each sample with a valve command.
+The `controller` node: the swappable controller, its parameters, its signals.
 
-Subscribes to `sample` and `reference` (and `truth` with the ideal estimator), pairs them by
-stamp, and publishes `valve_command` stamped with the sample it answers, plus
-`controller_state`. The parameter `controller` (and every gain, `zoh_ms`, `model_mass_kg`,
+Hosted (`realtime` executable, the rig and real-time simulation): the hardware node's loop
+thread calls this node's `ControllerCore` directly, so no sample leaves the process; the node
+declares the parameters, publishes `valve_command` and `controller_state` from the recording
+thread, and never sits on the per-sample path.
+
+Distributed (`ros2 run pneumatic_servo controller`, lockstep simulation, or a controller on
+another machine): subscribes to `sample` keeping only the newest (a late sample is never
+answered after a newer one; the skipped ones are counted), samples its own copy of the
+trajectory (the `trajectory` topic's plays) and answers at once with `valve_command` stamped
+with the sample, then `controller_state` and `reference`. Its compute time and dropped samples
+go to /diagnostics.
+
+Either way the parameter `controller` (and every gain, `zoh_ms`, `model_mass_kg`,
 `warmup_ms`) can be changed at runtime: the change applies at the next sample, as a whole and
 bumplessly (see `pneumatic_servo.loop.switching`).
 """
@@ -25,24 +35,38 @@ bumplessly (see `pneumatic_servo.loop.switching`).
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Any
+import time
+from typing import Any, Optional
+
+from rclpy.clock import Clock, ClockType
 
 from pneumatic_servo.control.registry import make_controller
-from pneumatic_servo.graph.lockstep import StampMatcher
-from pneumatic_servo.graph.params import controller_builder, controller_specs, ControllerConfig
+from pneumatic_servo.experiment.trajectories import make_trajectory
+from pneumatic_servo.graph.params import (
+    controller_builder,
+    controller_specs,
+    ControllerConfig,
+    parse_trajectory_params,
+)
 from pneumatic_servo.hardware.config import SAFE_STATES
+from pneumatic_servo.loop.recording import Histogram, Period
+from pneumatic_servo.loop.reference import decode_status, TrajectoryPlayer
 from pneumatic_servo.loop.switching import ControllerCore
 from pneumatic_servo.model.params import load_cylinder
-from pneumatic_servo.nodes.messages import MESSAGES, QOS_DATA, stamp_ns
+from pneumatic_servo.nodes.messages import MESSAGES, QOS_DATA, QOS_LATCHED, QOS_LATEST, stamp_ns
 from pneumatic_servo.nodes.runtime import declare, parameter_set, run, SafeNode
 from pneumatic_servo.wire import interface as itf
 
+#: Diagnostic status name of the distributed controller.
+STATUS_NAME = f'{itf.PREFIX}/controller'
+
 
 class ControllerNode(SafeNode):
-    """Thin shell over `ControllerCore`."""
+    """Thin shell over `ControllerCore`; `hosted` leaves the samples to the loop thread."""
 
-    def __init__(self, **kwargs: Any):
+    def __init__(self, hosted: bool = False, **kwargs: Any):
         super().__init__('controller', **kwargs)
+        self.hosted = hosted
         # gain defaults may depend on the cylinder and the hold: declare those two first
         first = declare(self, [s for s in controller_specs() if s.name in ('cylinder', 'zoh_ms')])
         cylinder = first['cylinder']
@@ -52,26 +76,18 @@ class ControllerNode(SafeNode):
         config: ControllerConfig = self.params.config
         self.core = ControllerCore(config, self._build, self._warmup)
         self._prepare_others(config)
-        streams = ('sample', 'reference') + (('truth',) if config.estimator == 'ideal' else ())
-        self.matcher = StampMatcher(streams)
-        self._last_sample: tuple[int, float] | None = None
-        self._answered = -1
         self._switches = 0
         m = MESSAGES
         self.pub_cmd = self.create_publisher(m.DynamicJointState, itf.TOPIC_VALVE_COMMAND,
                                              QOS_DATA)
         self.pub_state = self.create_publisher(m.DynamicJointState, itf.TOPIC_CONTROLLER_STATE,
                                                QOS_DATA)
-        self.create_subscription(m.DynamicJointState, itf.TOPIC_SAMPLE, self._on_sample,
-                                 QOS_DATA)
-        self.create_subscription(m.DynamicJointState, itf.TOPIC_REFERENCE, self._on_reference,
-                                 QOS_DATA)
-        if 'truth' in streams:
-            self.create_subscription(m.DynamicJointState, itf.TOPIC_TRUTH, self._on_truth,
-                                     QOS_DATA)
+        mode = 'hosted by the hardware loop' if hosted else 'distributed'
+        if not hosted:
+            self._setup_distributed(config)
         self.get_logger().info(
             f'{config.controller} on {cylinder}, zoh {config.zoh_ms} ms, model mass '
-            f'{config.model_mass:g} kg, estimator {config.estimator}; waiting for samples')
+            f'{config.model_mass:g} kg, estimator {config.estimator}; {mode}')
 
     def _prepare_others(self, config: ControllerConfig) -> None:
         """
@@ -100,31 +116,19 @@ class ControllerNode(SafeNode):
     def _on_accept(self, config: ControllerConfig) -> None:
         self.core.request(config)
 
-    # -- subscriptions ----------------------------------------------------------------------
-    def _on_sample(self, msg) -> None:
-        ns = stamp_ns(msg)
-        sample = itf.decode_sample(msg)
-        self._last_sample = (ns, sample.t)
-        self._offer('sample', ns, sample)
-
-    def _on_reference(self, msg) -> None:
-        self._offer('reference', stamp_ns(msg), itf.decode_reference(msg))
-
-    def _on_truth(self, msg) -> None:
-        self._offer('truth', stamp_ns(msg), itf.decode_truth(msg))
-
-    def _offer(self, stream: str, ns: int, value) -> None:
-        parts = self.matcher.put(stream, ns, value)
-        if parts is None:
+    # -- hosted: the recording thread publishes what the loop did ---------------------------
+    def publish_period(self, period: Period) -> None:
+        """Publish one period's command and controller state (recording thread)."""
+        sample, ref, u, internals, _ = period
+        if ref is None:
             return
-        sample, ref = parts[0], parts[1]
-        truth = parts[2] if len(parts) > 2 else None
-        u = self.core.step(sample, ref, truth)
-        self._answered = ns
         m = MESSAGES
         self.pub_cmd.publish(itf.encode_command(m, sample.t, u))
         self.pub_state.publish(itf.encode_controller_state(
-            m, sample.t, self.core.controller.name, self.core.internals()))
+            m, sample.t, self.core.controller.name, internals))
+        self._log_switch()
+
+    def _log_switch(self) -> None:
         if len(self.core.switches) != self._switches:
             self._switches = len(self.core.switches)
             sw = self.core.switches[-1]
@@ -132,13 +136,88 @@ class ControllerNode(SafeNode):
                 f'now running {sw.new.controller} (zoh {sw.new.zoh_ms} ms) from the sample at '
                 f't = {sw.t:.3f} s; it observed {sw.warmup_samples} samples before taking over')
 
+    # -- distributed: answer each newest sample --------------------------------------------
+    def _setup_distributed(self, config: ControllerConfig) -> None:
+        m = MESSAGES
+        self.player = TrajectoryPlayer(self.cylinder.dt)
+        self._truth = None
+        self._last_sample: Optional[tuple[int, float]] = None
+        self._answered = -1
+        self.received = 0
+        self.skipped = 0
+        self.unplayed = 0
+        self.compute = Histogram()
+        self.pub_ref = self.create_publisher(m.DynamicJointState, itf.TOPIC_REFERENCE, QOS_DATA)
+        self.pub_status = self.create_publisher(m.DiagnosticArray, itf.TOPIC_DIAGNOSTICS,
+                                                QOS_LATCHED)
+        self.create_subscription(m.DynamicJointState, itf.TOPIC_SAMPLE, self._on_sample,
+                                 QOS_LATEST)
+        self.create_subscription(m.DiagnosticArray, itf.TOPIC_TRAJECTORY, self._on_trajectory,
+                                 QOS_LATCHED)
+        if config.estimator == 'ideal':
+            self.create_subscription(m.DynamicJointState, itf.TOPIC_TRUTH, self._on_truth,
+                                     QOS_LATEST)
+        self.create_timer(1.0, self._on_status, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _on_trajectory(self, msg) -> None:
+        status = decode_status(msg)
+        if status is None or not status.trajectory or status.generation == self.player.generation:
+            return
+        trajectory = make_trajectory(status.trajectory, self.cylinder,
+                                     **parse_trajectory_params(status.params))
+        self.player.schedule(trajectory, status.start_ns, status.params, status.generation)
+        self.get_logger().info(f'playing {status.trajectory} (play {status.generation}) from '
+                               f't = {status.start_ns * 1e-9:.3f} s')
+
+    def _on_truth(self, msg) -> None:
+        self._truth = itf.decode_truth(msg)
+
+    def _on_sample(self, msg) -> None:
+        start = time.monotonic()
+        ns = stamp_ns(msg)
+        if ns <= self._answered:
+            return
+        sample = itf.decode_sample(msg)
+        self.received += 1
+        if self._last_sample is not None:
+            dt_ns = int(round(self.cylinder.dt * 1e9))
+            self.skipped += max(0, (ns - self._last_sample[0]) // dt_ns - 1)
+        self._last_sample = (ns, sample.t)
+        ref = self.player.answer(ns, sample.t)
+        if ref is None:
+            self.unplayed += 1
+            return
+        truth = self._truth if self._truth is not None and \
+            itf.to_nanoseconds(self._truth.t) == ns else None
+        u = self.core.step(sample, ref, truth)
+        m = MESSAGES
+        self.pub_cmd.publish(itf.encode_command(m, sample.t, u))
+        self._answered = ns
+        self.compute.add(time.monotonic() - start)
+        self.pub_state.publish(itf.encode_controller_state(
+            m, sample.t, self.core.controller.name, self.core.internals()))
+        self.pub_ref.publish(itf.encode_reference(m, ref))
+        self._log_switch()
+
+    def _on_status(self) -> None:
+        values = {'samples_received': self.received, 'samples_skipped': self.skipped,
+                  'samples_unplayed': self.unplayed,
+                  **self.compute.summary('compute_ms', 1e3)}
+        fields = {'level': 0, 'name': STATUS_NAME, 'hardware_id': '',
+                  'message': f'{self.core.controller.name}: {self.received} samples answered',
+                  'values': [(k, repr(v) if isinstance(v, float) else str(v))
+                             for k, v in values.items()]}
+        self.pub_status.publish(itf.encode_diagnostics(MESSAGES, time.time(), [fields]))
+
     def make_safe(self, why: str) -> None:
         """
-        Answer the newest unanswered sample with the safe state, so the plant can apply it.
+        Distributed: answer the newest unanswered sample with the safe state.
 
-        The valves themselves belong to the plant/DAQ node, which applies its own safe state
+        The valves themselves belong to the hardware node, which applies its own safe state
         when it stops or when commands stop coming.
         """
+        if self.hosted:
+            return
         safe = SAFE_STATES[self.core.config.safe_state]
         if self._last_sample is not None and self._last_sample[0] > self._answered:
             self.pub_cmd.publish(itf.encode_command(MESSAGES, self._last_sample[1], safe))
@@ -146,11 +225,11 @@ class ControllerNode(SafeNode):
                                    f'{self.core.config.safe_state}')
         else:
             self.get_logger().info(f'{why}: every sample was answered; stopping')
-        if self.matcher.dropped:
-            self.get_logger().warning(f'{self.matcher.dropped} samples found no matching '
-                                      'reference and went unanswered')
+        if self.skipped:
+            self.get_logger().warning(f'{self.skipped} samples were superseded by newer ones '
+                                      'before they could be answered')
 
 
 def main(args=None) -> int:
-    """Entry point of `ros2 run pneumatic_servo controller`."""
+    """Entry point of `ros2 run pneumatic_servo controller` (the distributed form)."""
     return run(ControllerNode, args)

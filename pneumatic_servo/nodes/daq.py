@@ -13,24 +13,31 @@
 # limitations under the License.
 
 """
-The `daq` node: the rig's hardware interface, with the same topics as the `plant` node.
+The `daq` node: the rig's hardware interface, running the control loop.
 
-A thin shell over `pneumatic_servo.hardware.rig.RigHardware` (backend, calibration and safety
-supervisor). A dedicated thread runs the 1 kHz loop: `read()` blocks until the next sample is
-due (hardware sample clock or steady-clock software timer), the sample is published, and the
-supervisor's watchdog is fed once per period. Commands are applied from the subscription
-callback as they arrive; one that answers an older sample than the last applied one is dropped.
-Status goes to /diagnostics; `~/reset_safety` (std_srvs/Trigger) clears a latched trip. On
-Ctrl-C, a launch shutdown or an exception, `RigHardware.shutdown()` writes the rig config's safe
-state before the process exits.
+A thin shell over `ControlLoop` with `RigHardware` (backend, calibration and the safety
+supervisor) as its hardware, in the loop's own thread: `read()` blocks until the next sample
+(hardware sample clock, or the loop's steady-clock pacer), the command is written before the
+next read, and every period feeds the supervisor's watchdog.
+
+- hosted (`realtime daq`, the rig): the loop calls the hosted controller node's core and samples
+  the hosted trajectory node's player; nothing of the per-sample path leaves the thread, and the
+  samples are published from the recording thread.
+- distributed (`ros2 run pneumatic_servo daq`): the loop publishes each sample and waits up to
+  `REALTIME_WAIT` of the period for the command answering it, else applies the newest command
+  not older than `max_command_age_ms`, else holds it (a miss); the supervisor's watchdog trips
+  when no fresh command comes for its timeout.
+
+Status (the supervisor's, the loop's timing, the remote controller's counts) goes to
+/diagnostics; `~/reset_safety` (std_srvs/Trigger) clears a latched trip. On Ctrl-C, a launch
+shutdown or an exception, `RigHardware.shutdown()` writes the rig config's safe state before the
+process exits.
 """
 
 from __future__ import annotations
 
-import math
-import threading
 import time
-from typing import Any
+from typing import Any, Optional
 
 from rclpy.clock import Clock, ClockType
 from std_srvs.srv import Trigger
@@ -38,80 +45,108 @@ from std_srvs.srv import Trigger
 from pneumatic_servo.graph.params import build_daq_config, daq_specs, DaqConfig
 from pneumatic_servo.hardware.config import load_rig
 from pneumatic_servo.hardware.rig import hardware_status_to_fields, make_backend, RigHardware
-from pneumatic_servo.nodes.messages import MESSAGES, QOS_DATA, QOS_LATCHED, stamp_ns
-from pneumatic_servo.nodes.runtime import parameter_set, run, SafeNode
+from pneumatic_servo.loop.control_loop import ControlLoop, Pacer
+from pneumatic_servo.loop.recording import Period
+from pneumatic_servo.loop.remote import FreeRunning, RemoteController
+from pneumatic_servo.nodes.messages import MESSAGES, QOS_DATA, QOS_LATCHED, QOS_LATEST, stamp_ns
+from pneumatic_servo.nodes.runtime import LoopThread, parameter_set, run, SafeNode
 from pneumatic_servo.wire import interface as itf
+
+#: Share of the period a distributed loop waits for the command of its sample.
+REALTIME_WAIT = 0.8
 
 
 class DaqNode(SafeNode):
-    """Thin shell over `RigHardware`."""
+    """Thin shell over `ControlLoop` with `RigHardware`."""
 
-    def __init__(self, **kwargs: Any):
+    def __init__(self, hosted: Optional[dict[str, Any]] = None, **kwargs: Any):
+        """`hosted`: {'controller': core, 'player': player, 'recorders': [...]} (realtime)."""
         super().__init__('daq', **kwargs)
         self.params = parameter_set(self, daq_specs(), build_daq_config, self._on_accept)
         cfg: DaqConfig = self.params.config
         rig = load_rig(cfg.rig)
-        self.loop = RigHardware(rig, make_backend(rig, cfg.backend or None))
-        self.loop.start()   # raises HardwareUnavailable naming what is missing
-        self._last_applied = -1
-        self.stale = 0
+        self.rig = RigHardware(rig, make_backend(rig, cfg.backend or None))
+        self.rig.start()   # raises HardwareUnavailable naming what is missing
+        dt = rig.dt
+        pacer = None if self.rig.hardware_timed else Pacer(dt)
         m = MESSAGES
         self.pub_sample = self.create_publisher(m.DynamicJointState, itf.TOPIC_SAMPLE, QOS_DATA)
         self.pub_status = self.create_publisher(m.DiagnosticArray, itf.TOPIC_DIAGNOSTICS,
                                                 QOS_LATCHED)
-        self.create_subscription(m.DynamicJointState, itf.TOPIC_VALVE_COMMAND, self._on_command,
-                                 QOS_DATA)
+        self.remote: Optional[RemoteController] = None
+        if hosted is not None:
+            self.loop = ControlLoop(self.rig, hosted['player'], hosted['controller'],
+                                    hosted['recorders'], dt=dt, pacer=pacer, budget=dt)
+        else:
+            self.remote = RemoteController(self._send, wait=REALTIME_WAIT * dt,
+                                           max_age=cfg.max_command_age_ms * 1e-3,
+                                           initial=rig.safety.safe_state)
+            self.loop = ControlLoop(self.rig, FreeRunning(), self.remote, dt=dt, pacer=pacer)
+            self.create_subscription(m.DynamicJointState, itf.TOPIC_VALVE_COMMAND,
+                                     self._on_command, QOS_LATEST)
+        self.thread = LoopThread(self.loop, self._on_loop_error, priority=cfg.loop_priority)
         self.create_service(Trigger, '~/reset_safety', self._on_reset)
         self.status_timer = self.create_timer(cfg.status_period_ms * 1e-3, self._on_status,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name='daq_loop', daemon=True)
-        self._thread.start()
+        if hosted is None:
+            self.thread.start()
         self.get_logger().info(
-            f'{rig.name}: backend {self.loop.backend.name}, '
-            f'{"hardware" if self.loop.hardware_timed else "software"} timing at '
-            f'{rig.rate:g} Hz, safe state {rig.safety.safe_state_name}')
+            f'{rig.name}: backend {self.rig.backend.name}, '
+            f'{"hardware" if self.rig.hardware_timed else "software"} timing at '
+            f'{rig.rate:g} Hz, safe state {rig.safety.safe_state_name}, '
+            f'{"hosted" if hosted is not None else "distributed"}')
 
     def _on_accept(self, config: DaqConfig) -> None:
         self.status_timer.timer_period_ns = config.status_period_ms * 1_000_000
+        if self.remote is not None:
+            self.remote.max_age_ns = config.max_command_age_ms * 1_000_000
 
-    def _run(self) -> None:
-        m = MESSAGES
-        while not self._stop.is_set():
-            sample = self.loop.read()
-            if not math.isnan(sample.y):
-                self.pub_sample.publish(itf.encode_sample(m, sample))
-            self.loop.apply(None, time.monotonic())
+    def start_loop(self) -> None:
+        """Hosted: start the loop (the host calls it once every node exists)."""
+        self.thread.start()
+
+    def _send(self, sample, _truth) -> None:
+        if sample.y == sample.y:   # a failed read (NaN) is not published
+            self.pub_sample.publish(itf.encode_sample(MESSAGES, sample))
+
+    def publish_period(self, period: Period) -> None:
+        """Hosted: publish one period's sample (recording thread)."""
+        sample = period[0]
+        if sample.y == sample.y:
+            self.pub_sample.publish(itf.encode_sample(MESSAGES, sample))
 
     def _on_command(self, msg) -> None:
-        ns = stamp_ns(msg)
-        if ns <= self._last_applied:
-            self.stale += 1
-            return
-        self._last_applied = ns
-        _, u = itf.decode_command(msg)
-        self.loop.apply(u, time.monotonic())
+        self.remote.offer(stamp_ns(msg), itf.decode_command(msg)[1])
+
+    def _on_loop_error(self, exc: BaseException) -> None:
+        self.rig.report_exception(exc, 'control loop')
+        self.get_logger().error(f'control loop failed: {type(exc).__name__}: {exc}; outputs '
+                                'in the safe state')
 
     def _on_reset(self, _request, response):
-        response.success, response.message = self.loop.reset_safety()
+        response.success, response.message = self.rig.reset_safety()
         self.get_logger().info(f'reset_safety: {response.message}')
         return response
 
     def _on_status(self) -> None:
-        fields = hardware_status_to_fields(self.loop.status())
-        fields['values'].append(('stale_commands', str(self.stale)))
+        fields = hardware_status_to_fields(self.rig.status())
+        values = {'scheduling': self.thread.scheduling or 'normal', **self.loop.report()}
+        if self.remote is not None:
+            values.update(self.remote.report())
+        fields['values'].extend((k, repr(v) if isinstance(v, float) else str(v))
+                                for k, v in values.items())
         self.pub_status.publish(itf.encode_diagnostics(MESSAGES, time.time(), [fields]))
 
     def make_safe(self, why: str) -> None:
-        """Stop the loop thread and shut the loop down: it writes the safe state."""
-        self._stop.set()
-        self._thread.join(timeout=1.0)
-        self.loop.shutdown()
+        """Stop the loop thread and shut the rig down: it writes the safe state."""
+        self.thread.stop()
+        self.rig.shutdown()
+        self._on_status()
         self.get_logger().info(f'{why}: valves in the safe state '
-                               f'{self.loop.config.safety.safe_state_name} '
-                               f'({"".join(str(int(x)) for x in self.loop.outputs)})')
+                               f'{self.rig.config.safety.safe_state_name} '
+                               f'({"".join(str(int(x)) for x in self.rig.outputs)})')
 
 
 def main(args=None) -> int:
-    """Entry point of `ros2 run pneumatic_servo daq`."""
+    """Entry point of `ros2 run pneumatic_servo daq` (the distributed form)."""
     return run(DaqNode, args)

@@ -67,6 +67,7 @@ def qos_profile(spec: itf.QosSpec) -> QoSProfile:
 
 
 QOS_DATA = qos_profile(itf.QOS_DATA)
+QOS_LATEST = qos_profile(itf.QOS_LATEST)
 QOS_CLOCK = qos_profile(itf.QOS_CLOCK)
 QOS_LATCHED = qos_profile(itf.QOS_LATCHED)
 

@@ -13,176 +13,202 @@
 # limitations under the License.
 
 """
-The `plant` node: the simulated rig, in lockstep with the graph or in real time.
+The `plant` node: the simulated rig (mock hardware) running the control loop.
 
-Publishes `sample`, `truth` and `/clock` (plant time), subscribes to `valve_command`. The plant
-and its initial position are built by the headless runner's own `build()`, and stepped by the
-same `Plant.step`, so a lockstep graph reproduces a runner's run sample for sample.
+The plant and its initial position are built by the headless runner's own `build_plant()`
+and stepped by the same `ControlLoop`, so a lockstep graph reproduces a runner's run sample for
+sample. Three forms:
 
-Both modes wait until the graph is connected (`expected_subscribers` on `sample`, a
+- hosted (`realtime plant`, real-time simulation): the loop thread calls the hosted controller
+  node's core and samples the hosted trajectory node's player at 1 kHz on the steady clock;
+  every period is published (`sample`, `truth`) from the recording thread.
+- lockstep (default, distributed): the plant owns /clock; the loop publishes sample k (and its
+  truth and clock) and waits for the command stamped t_k, or `command_timeout_ms`, then holds
+  the last command (a miss). Ends after the trajectory's samples (the runner's length) and
+  keeps the valves in the safe state.
+- real time, distributed (`lockstep: false` without hosting): the loop is paced at 1 kHz and
+  waits up to `REALTIME_WAIT` of the period for the command of each sample, else applies the
+  newest one not older than `max_command_age_ms`, else holds (a miss).
+
+The distributed forms wait until the graph is connected (`expected_subscribers` on `sample`, a
 `valve_command` publisher, then `start_delay_ms`) before the first sample.
-
-- lockstep (default): publishes sample k and integrates as soon as the command stamped t_k
-  arrives, or after `command_timeout_ms` (steady clock) with the last command held, counted
-  and logged as missed. Ends after the trajectory's samples (the runner's length) and keeps
-  the valves in the safe state.
-- real time: a 1 kHz steady-clock timer; each tick integrates with the newest command received
-  since the last tick (it may answer an earlier sample), else the held one (a miss), and
-  publishes the next sample. Warns when the timer cannot keep the rate. Runs until stopped.
 """
 
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import Any, Optional
 
 from rclpy.clock import Clock, ClockType
 
-from pneumatic_servo.experiment.runner import build
-from pneumatic_servo.graph.lockstep import CommandGate, LatestCommand, Offer, PlantLoop, StartGate
+from pneumatic_servo.experiment.runner import build_plant
+from pneumatic_servo.graph.lockstep import StartGate
 from pneumatic_servo.graph.params import build_plant_config, plant_specs, PlantConfig
 from pneumatic_servo.hardware.config import SAFE_STATES
-from pneumatic_servo.nodes.messages import MESSAGES, QOS_CLOCK, QOS_DATA, stamp_ns
-from pneumatic_servo.nodes.runtime import parameter_set, run, SafeNode
+from pneumatic_servo.hardware.mock import PlantHardware
+from pneumatic_servo.loop.control_loop import ArrayReference, ControlLoop, Pacer
+from pneumatic_servo.loop.recording import Period
+from pneumatic_servo.loop.remote import FreeRunning, RemoteController
+from pneumatic_servo.nodes.messages import (
+    MESSAGES,
+    QOS_CLOCK,
+    QOS_DATA,
+    QOS_LATCHED,
+    QOS_LATEST,
+    stamp_ns,
+)
+from pneumatic_servo.nodes.runtime import LoopThread, parameter_set, run, SafeNode
 from pneumatic_servo.wire import interface as itf
 
-#: Lockstep watchdog period (s): resolution of the start gate and of the command deadline.
-WATCHDOG_PERIOD = 0.005
-#: At most one missed-command warning per this many seconds (the count is always kept).
-WARN_EVERY = 1.0
-#: Real time: the achieved tick rate is checked over windows of this many seconds.
-RATE_WINDOW = 5.0
+#: Graph check period (s) before the start of a distributed run.
+WATCH_PERIOD = 0.005
+#: Share of the period a distributed real-time loop waits for the command of its sample.
+REALTIME_WAIT = 0.8
+#: Period of the status on /diagnostics (s).
+STATUS_PERIOD = 1.0
+#: Diagnostic status name of the plant's loop.
+STATUS_NAME = f'{itf.PREFIX}/plant'
 
 
 class PlantNode(SafeNode):
-    """Thin shell over `PlantLoop` + `CommandGate`."""
+    """Thin shell over `ControlLoop` with the plant as its hardware."""
 
-    def __init__(self, **kwargs: Any):
+    def __init__(self, hosted: Optional[dict[str, Any]] = None, **kwargs: Any):
+        """`hosted`: {'controller': core, 'player': player, 'recorders': [...]} (realtime)."""
         super().__init__('plant', **kwargs)
         self.params = parameter_set(self, plant_specs(), build_plant_config, self._on_accept)
         cfg: PlantConfig = self.params.config
         self.cfg = cfg
-        cylinder, plant, trajectory, _ = build(cfg.run)
+        if hosted is not None and cfg.lockstep:
+            raise ValueError('lockstep = true: a hosted (real-time) plant cannot run in '
+                             'lockstep; set lockstep false or start the distributed graph')
+        cylinder, plant, trajectory = build_plant(cfg.run)
         self.dt = cylinder.dt
-        n = len(trajectory.sample_arrays(cylinder.dt)[0]) if cfg.lockstep else 0
-        gate = (CommandGate(timeout=cfg.command_timeout_ms * 1e-3) if cfg.lockstep
-                else LatestCommand())
-        self.loop = PlantLoop(plant, trajectory.initial_position, gate, n_samples=n)
-        self.start_gate = StartGate(cfg.expected_subscribers, cfg.start_delay_ms * 1e-3)
+        self.hardware = PlantHardware(plant, trajectory.initial_position)
         m = MESSAGES
         self.pub_sample = self.create_publisher(m.DynamicJointState, itf.TOPIC_SAMPLE, QOS_DATA)
         self.pub_truth = self.create_publisher(m.DynamicJointState, itf.TOPIC_TRUTH, QOS_DATA)
-        self.pub_clock = self.create_publisher(m.Clock, itf.TOPIC_CLOCK, QOS_CLOCK)
-        self.create_subscription(m.DynamicJointState, itf.TOPIC_VALVE_COMMAND, self._on_command,
-                                 QOS_DATA)
+        self.pub_status = self.create_publisher(m.DiagnosticArray, itf.TOPIC_DIAGNOSTICS,
+                                                QOS_LATCHED)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        period = WATCHDOG_PERIOD if cfg.lockstep else self.dt
-        self.timer = self.create_timer(period, self._on_timer, clock=steady)
-        self._last_warn = -float('inf')
-        self._rate_since: tuple[float, int] | None = None
-        self._finished_logged = False
-        mode = (f'lockstep, {n} samples, command timeout {cfg.command_timeout_ms} ms'
-                if cfg.lockstep else f'real time at {1.0 / self.dt:g} Hz')
+        self.remote: Optional[RemoteController] = None
+        self.start_gate: Optional[StartGate] = None
+        n = None
+        if hosted is not None:
+            self.loop = ControlLoop(self.hardware, hosted['player'], hosted['controller'],
+                                    hosted['recorders'], dt=self.dt, pacer=Pacer(self.dt),
+                                    budget=self.dt, wants_truth=True)
+            mode = f'real time at {1.0 / self.dt:g} Hz, hosted'
+        else:
+            self.pub_clock = self.create_publisher(m.Clock, itf.TOPIC_CLOCK, QOS_CLOCK)
+            wait = cfg.command_timeout_ms * 1e-3 if cfg.lockstep else REALTIME_WAIT * self.dt
+            self.remote = RemoteController(self._send, wait=wait,
+                                           max_age=0.0 if cfg.lockstep
+                                           else cfg.max_command_age_ms * 1e-3)
+            self.create_subscription(m.DynamicJointState, itf.TOPIC_VALVE_COMMAND,
+                                     self._on_command, QOS_LATEST)
+            if cfg.lockstep:
+                reference = ArrayReference(trajectory.sample_arrays(self.dt))
+                n = len(reference)
+                self.loop = ControlLoop(self.hardware, reference, self.remote, dt=self.dt)
+                mode = f'lockstep, {n} samples, command timeout {cfg.command_timeout_ms} ms'
+            else:
+                self.loop = ControlLoop(self.hardware, FreeRunning(), self.remote, dt=self.dt,
+                                        pacer=Pacer(self.dt))
+                mode = f'real time at {1.0 / self.dt:g} Hz, distributed'
+            self.start_gate = StartGate(cfg.expected_subscribers, cfg.start_delay_ms * 1e-3)
+            self.create_timer(WATCH_PERIOD, self._on_watch, clock=steady)
+        self.thread = LoopThread(self.loop, self._on_loop_error, self._on_loop_end, n,
+                                 priority=cfg.loop_priority)
+        self.create_timer(STATUS_PERIOD, self._on_status, clock=steady)
         self.get_logger().info(
             f'{cfg.run.cylinder} with {cfg.run.mass:g} kg, seed {cfg.run.seed}, start at '
-            f'{trajectory.initial_position * 1e3:.1f} mm ({cfg.run.trajectory}); {mode}; '
-            f'waiting for {cfg.expected_subscribers} sample subscriber(s)')
+            f'{trajectory.initial_position * 1e3:.1f} mm ({cfg.run.trajectory}); {mode}')
 
     def _on_accept(self, config: PlantConfig) -> None:
-        self.loop.gate.timeout = config.command_timeout_ms * 1e-3
+        if self.remote is not None and config.lockstep:
+            self.remote.wait = config.command_timeout_ms * 1e-3
         self.cfg = config
 
-    @staticmethod
-    def _now() -> float:
-        return time.monotonic()
+    @property
+    def finished(self) -> bool:
+        """Return True once a finite (lockstep) run has ended."""
+        return self.thread.finished
 
-    # -- publishing --------------------------------------------------------------------------
-    def _publish(self, sample) -> None:
+    # -- the distributed forms ------------------------------------------------------------
+    def _send(self, sample, truth) -> None:
+        """Publish a sample for the remote controller (the loop's thread)."""
         m = MESSAGES
         self.pub_clock.publish(itf.encode_clock(m, sample.t))
+        self.pub_truth.publish(itf.encode_truth(m, self.hardware.truth))
         self.pub_sample.publish(itf.encode_sample(m, sample))
-        self.pub_truth.publish(itf.encode_truth(m, self.loop.plant.truth))
 
-    def _advance(self, now: float) -> None:
-        timeout = None if self.cfg.lockstep else self.dt
-        release, sample = self.loop.advance(now, timeout)
-        if release.missed and self.cfg.lockstep:
-            self._warn_missed(release.stamp_ns)
-        if sample is not None:
-            self._publish(sample)
-        elif not self._finished_logged:
-            self._finished_logged = True
-            g = self.loop.gate
-            self.get_logger().info(
-                f'run complete: {self.loop.k} samples, {g.missed} missed command(s), '
-                f'{g.stale} late; holding the safe state {self.cfg.safe_state}')
-            self.loop.gate.force(SAFE_STATES[self.cfg.safe_state])
-
-    def _warn_missed(self, stamp: int) -> None:
-        now = self._now()
-        if now - self._last_warn >= WARN_EVERY:
-            self._last_warn = now
-            g = self.loop.gate
-            self.get_logger().warning(
-                f'no command for the sample at t = {stamp * 1e-9:.3f} s: holding '
-                f'{"".join(str(int(x)) for x in g.held)} ({g.missed} missed so far, '
-                f'{g.consecutive_missed} in a row)')
-
-    # -- callbacks ---------------------------------------------------------------------------
     def _on_command(self, msg) -> None:
-        ns = stamp_ns(msg)
-        _, u = itf.decode_command(msg)
-        if self.loop.finished or self.loop.k < 0:
-            return
-        offer = self.loop.gate.offer(ns, u)
-        if offer is Offer.ACCEPTED and self.cfg.lockstep:
-            self._advance(self._now())
+        self.remote.offer(stamp_ns(msg), itf.decode_command(msg)[1])
 
-    def _on_timer(self) -> None:
-        now = self._now()
-        if self.loop.k < 0:
-            n_sub = self.count_subscribers(itf.TOPIC_SAMPLE)
-            n_pub = self.count_publishers(itf.TOPIC_VALVE_COMMAND)
-            if self.start_gate.update(n_sub, n_pub, now):
-                self.get_logger().info(f'starting: {n_sub} sample subscriber(s), {n_pub} '
-                                       'command publisher(s)')
-                timeout = None if self.cfg.lockstep else self.dt
-                self._publish(self.loop.start(now, timeout))
+    def _on_watch(self) -> None:
+        if self.thread.started:
             return
-        if self.loop.finished:
-            return
-        if not self.cfg.lockstep:
-            self._advance(now)
-            self._check_rate(now)
-        elif self.loop.gate.expired(now):
-            self._advance(now)
+        n_sub = self.count_subscribers(itf.TOPIC_SAMPLE)
+        n_pub = self.count_publishers(itf.TOPIC_VALVE_COMMAND)
+        if self.start_gate.update(n_sub, n_pub, time.monotonic()):
+            self.get_logger().info(f'starting: {n_sub} sample subscriber(s), {n_pub} '
+                                   'command publisher(s)')
+            self.thread.start()
 
-    def _check_rate(self, now: float) -> None:
-        """Real time: warn when the timer falls behind the wall clock (rclpy overhead)."""
-        if self._rate_since is None:
-            self._rate_since = (now, self.loop.k)
-            return
-        t0, k0 = self._rate_since
-        if now - t0 >= RATE_WINDOW:
-            rate = (self.loop.k - k0) / (now - t0)
-            self._rate_since = (now, self.loop.k)
-            if rate < 0.95 / self.dt:
-                g = self.loop.gate
-                self.get_logger().warning(
-                    f'real time not kept: {rate:.0f} Hz of {1.0 / self.dt:g} Hz over the last '
-                    f'{now - t0:.1f} s (simulated time runs slower than the wall); '
-                    f'{g.received} commands applied, {g.missed} ticks without a new one, '
-                    f'command lag up to {g.max_lag} samples')
+    # -- hosted: the recording thread publishes ----------------------------------------------
+    def publish_period(self, period: Period) -> None:
+        """Publish one period's sample and truth (recording thread)."""
+        sample, _, _, _, truth = period
+        m = MESSAGES
+        self.pub_sample.publish(itf.encode_sample(m, sample))
+        if truth is not None:
+            self.pub_truth.publish(itf.encode_truth(m, truth))
+
+    def start_loop(self) -> None:
+        """Hosted: start the loop (the host calls it once every node exists)."""
+        self.thread.start()
+
+    # -- the end ------------------------------------------------------------------------------
+    def _on_loop_end(self) -> None:
+        self.hardware.hold(SAFE_STATES[self.cfg.safe_state])
+        self.get_logger().info(f'run complete: {self.loop.k} samples; {self._counts()}; '
+                               f'holding the safe state {self.cfg.safe_state}')
+
+    def _on_loop_error(self, exc: BaseException) -> None:
+        self.hardware.hold(SAFE_STATES[self.cfg.safe_state])
+        self.get_logger().error(f'control loop failed: {type(exc).__name__}: {exc}; valves in '
+                                f'the safe state {self.cfg.safe_state}')
+        self.exit_code = 1
+        self.done = True
+
+    def _counts(self) -> str:
+        if self.remote is None:
+            return f'{self.loop.late_updates} late update(s), {self.loop.overruns} overrun(s)'
+        r = self.remote
+        return f'{r.answered_in_time} answered in time, {r.missed} missed, {r.stale} stale'
+
+    def _on_status(self) -> None:
+        values = {'scheduling': self.thread.scheduling or 'normal', **self.loop.report()}
+        if self.remote is not None:
+            values.update(self.remote.report())
+        fields = {'level': 0, 'name': STATUS_NAME, 'hardware_id': f'plant:{self.cfg.run.cylinder}',
+                  'message': self._counts(),
+                  'values': [(k, repr(v) if isinstance(v, float) else str(v))
+                             for k, v in values.items()]}
+        self.pub_status.publish(itf.encode_diagnostics(MESSAGES, time.time(), [fields]))
 
     def make_safe(self, why: str) -> None:
-        """Hold the configured safe state from now on (the simulated valves close or vent)."""
-        self.loop.gate.force(SAFE_STATES[self.cfg.safe_state])
-        g = self.loop.gate
-        self.get_logger().info(
-            f'{why}: valves to the safe state {self.cfg.safe_state} after {max(self.loop.k, 0)} '
-            f'samples ({g.received} commands, {g.missed} missed, {g.stale} late)')
+        """Stop the loop and hold the configured safe state (the simulated valves)."""
+        self.thread.stop()
+        if self.remote is not None:
+            self.remote.force(SAFE_STATES[self.cfg.safe_state])
+        self.hardware.hold(SAFE_STATES[self.cfg.safe_state])
+        self._on_status()
+        self.get_logger().info(f'{why}: valves to the safe state {self.cfg.safe_state} after '
+                               f'{self.loop.k} samples ({self._counts()})')
 
 
 def main(args=None) -> int:
-    """Entry point of `ros2 run pneumatic_servo plant`."""
+    """Entry point of `ros2 run pneumatic_servo plant` (the distributed form)."""
     return run(PlantNode, args)

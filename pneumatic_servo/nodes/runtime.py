@@ -31,6 +31,8 @@ spun in slices of 0.1 s so that the flag is seen promptly even when no message a
 
 from __future__ import annotations
 
+import gc
+import os
 import signal
 import sys
 import threading
@@ -52,6 +54,8 @@ from pneumatic_servo.graph.params import ParamSet, ParamSpec
 
 #: Executor slice (s): the longest a stop request waits to be noticed.
 SPIN_SLICE = 0.1
+#: sys.setswitchinterval while a control loop runs (s): its longest wait for the GIL.
+SWITCH_INTERVAL = 1e-4
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -129,8 +133,16 @@ class SafeNode(Node):
         """Put what the node drives in its safe state; the context is still valid here."""
 
 
-def run(factory: Callable[[], SafeNode], args: Sequence[str] | None = None) -> int:
-    """Initialise rclpy, spin the node until stopped, make it safe, shut down; exit code."""
+def run(factory: Callable[[], SafeNode | Sequence[SafeNode]],
+        args: Sequence[str] | None = None,
+        after_safe: Callable[[], None] = lambda: None) -> int:
+    """
+    Initialise rclpy, spin the node(s) until stopped, make them safe, shut down; exit code.
+
+    A factory may return several nodes (one process hosting the real-time graph): they share
+    one executor; each is made safe in the order given (the hardware first) and the process
+    ends when any of them is done. `after_safe` runs once every node is safe.
+    """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     reason = ['stopped']
@@ -141,35 +153,113 @@ def run(factory: Callable[[], SafeNode], args: Sequence[str] | None = None) -> i
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    node: SafeNode | None = None
+    nodes: list[SafeNode] = []
     code = 0
     try:
-        node = factory()
+        made = factory()
+        nodes = [made] if isinstance(made, SafeNode) else list(made)
         executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok() and not stop.is_set() and not node.done:
+        for node in nodes:
+            executor.add_node(node)
+        while rclpy.ok() and not stop.is_set() and not any(n.done for n in nodes):
             executor.spin_once(timeout_sec=SPIN_SLICE)
-        code = node.exit_code
-        if node.done:
+        code = max((n.exit_code for n in nodes), default=0)
+        if any(n.done for n in nodes):
             reason[0] = 'finished'
     except (KeyboardInterrupt, ExternalShutdownException):
         reason[0] = 'shutdown'
     except Exception as exc:  # noqa: BLE001 - any failure: outputs safe, then exit 1
         reason[0] = f'{type(exc).__name__}: {exc}'
-        if node is not None:
-            node.get_logger().error(f'{reason[0]}\n{traceback.format_exc()}')
+        if nodes:
+            nodes[0].get_logger().error(f'{reason[0]}\n{traceback.format_exc()}')
         else:
             print(f'{exc}', file=sys.stderr)
         code = 1
     finally:
-        if node is not None:
+        for node in nodes:
             try:
                 node.make_safe(reason[0])
-            finally:
-                node.destroy_node()
+            except Exception as exc:  # noqa: BLE001 - the others must still be made safe
+                print(f'{node.get_name()}: make_safe failed: {exc}', file=sys.stderr)
+                code = 1
+        after_safe()
+        for node in nodes:
+            node.destroy_node()
         rclpy.try_shutdown()
         # the work is done: a second Ctrl-C (a terminal signals the launch and every node)
         # must not kill the interpreter while it exits, after Python restored SIG_DFL
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
     return code
+
+
+class LoopThread:
+    """
+    The control loop's own thread: `ControlLoop.run` until stopped, errors made safe.
+
+    `on_error(exc)` runs in the loop's thread when the loop raises (the hardware node writes
+    its safe state there); `on_end()` when it returns (a finite lockstep run). The interpreter's
+    switch interval is lowered so that the loop waits at most that long for the GIL while the
+    executor or the recording thread holds it (Python's default, 5 ms, is five periods), and
+    the start-up heap (numba, scipy, rclpy: a full collection of it held the GIL for 200 ms
+    here) is collected once and frozen out of the collector's reach before the loop starts.
+    """
+
+    def __init__(self, loop: Any, on_error: Callable[[BaseException], None],
+                 on_end: Callable[[], None] = lambda: None, n: int | None = None,
+                 priority: int = 0):
+        self.loop = loop
+        self.priority = priority
+        #: What became of the priority request: '' (none asked), 'SCHED_FIFO 80', or why not.
+        self.scheduling = ''
+        self._on_error = on_error
+        self._on_end = on_end
+        self._n = n
+        self._stop = threading.Event()
+        self.error: BaseException | None = None
+        self.finished = False
+        self._thread = threading.Thread(target=self._run, name='control_loop', daemon=True)
+
+    def start(self) -> None:
+        """Start the loop."""
+        sys.setswitchinterval(SWITCH_INTERVAL)
+        gc.collect()
+        gc.freeze()
+        self._thread.start()
+
+    @property
+    def started(self) -> bool:
+        """Return True once start() was called."""
+        return self._thread.ident is not None
+
+    def stop(self, timeout: float = 1.0) -> None:
+        """Ask the loop to stop after its current period and wait for it."""
+        self._stop.set()
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join(timeout)
+
+    def _run(self) -> None:
+        if self.priority > 0:
+            self.scheduling = set_realtime_priority(self.priority)
+        try:
+            self.loop.run(self._n, self._stop.is_set)
+        except BaseException as exc:  # noqa: BLE001 - the loop's failure ends in the safe state
+            self.error = exc
+            self._on_error(exc)
+            return
+        self.finished = True
+        self._on_end()
+
+
+def set_realtime_priority(priority: int) -> str:
+    """
+    Give the calling thread SCHED_FIFO at `priority` (1-99), as ros2_control's loop asks.
+
+    Returns what was set, or why not (no permission: run as root or grant CAP_SYS_NICE /
+    an rtprio limit in /etc/security/limits.conf); the loop then runs at normal priority.
+    """
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (AttributeError, OSError) as exc:
+        return f'normal (SCHED_FIFO {priority} refused: {exc})'
+    return f'SCHED_FIFO {priority}'

@@ -37,6 +37,7 @@ TOPIC_REFERENCE = f'{PREFIX}/reference'
 TOPIC_CONTROLLER_STATE = f'{PREFIX}/controller_state'
 TOPIC_TRUTH = f'{PREFIX}/truth'
 TOPIC_METRICS = f'{PREFIX}/metrics'
+TOPIC_TRAJECTORY = f'{PREFIX}/trajectory'
 TOPIC_DIAGNOSTICS = '/diagnostics'
 TOPIC_CLOCK = '/clock'
 
@@ -72,7 +73,11 @@ class QosSpec:
 
 #: Data at the 1 kHz sample rate: reliable so that lockstep and bag recording see every sample;
 #: depth 100 buffers 0.1 s of a slow subscriber before the oldest is dropped.
+#: Published streams: every sample reaches the recorder and the monitors.
 QOS_DATA = QosSpec(depth=100, reliable=True)
+#: The distributed form's control path (a controller's samples, a hardware's commands): the
+#: subscriber keeps only the newest, so a late one never answers an old sample.
+QOS_LATEST = QosSpec(depth=1, reliable=True)
 #: /clock: best effort, depth 1, as rclpy's TimeSource subscribes; lockstep never relies on it.
 QOS_CLOCK = QosSpec(depth=1, reliable=False)
 #: Metrics and diagnostics: reliable, latched so that a late subscriber gets the last report.
@@ -102,6 +107,9 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(TOPIC_TRUTH, DYNAMIC_JOINT_STATE, '1 kHz (simulation only)', QOS_DATA,
               'piston/position [m], velocity [m/s], acceleration [m/s^2]; '
               'chamber_a, chamber_b/pressure [Pa abs]; v1..v4/state [0..1]'),
+    TopicSpec(TOPIC_TRAJECTORY, DIAGNOSTIC_ARRAY, 'on each (re)start and end', QOS_LATCHED,
+              'state (waiting, running, ended); key/value: trajectory, params (YAML), '
+              'generation, start_ns, duration_s, step_<i>_t_s, step_<i>_y_m'),
     TopicSpec(TOPIC_METRICS, DIAGNOSTIC_ARRAY, 'on each step, and at the end', QOS_LATCHED,
               'key/value: rmse_m, sps_hz, step_<i>_sse_m, step_<i>_ts_s, step_<i>_os_m'),
     TopicSpec(TOPIC_CLOCK, CLOCK, '1 kHz (lockstep only)', QOS_CLOCK, 'clock [s]'),
@@ -288,3 +296,41 @@ def encode_diagnostics(m: MessageSet, t: float, statuses: Sequence[Mapping[str, 
                            hardware_id=s['hardware_id'],
                            values=[m.KeyValue(key=k, value=v) for k, v in s['values']])
         for s in statuses])
+
+
+#: Name of the DiagnosticStatus of the trajectory topic.
+TRAJECTORY_STATUS = f'{PREFIX}/trajectory'
+
+
+def encode_trajectory(m: MessageSet, t: float, status: Any) -> Any:
+    """Build the `trajectory` message of a `loop.reference.Status` (message = its state)."""
+    values = {'trajectory': status.trajectory, 'params': status.params,
+              'generation': str(status.generation), 'start_ns': str(status.start_ns),
+              'start_s': repr(status.start_ns * 1e-9), 'duration_s': repr(status.duration),
+              'n_steps': str(len(status.steps))}
+    for i, (ts, y) in enumerate(status.steps):
+        values[f'step_{i}_t_s'] = repr(ts)
+        values[f'step_{i}_y_m'] = repr(y)
+    st = m.DiagnosticStatus(level=m.byte(0), name=TRAJECTORY_STATUS, message=status.state.value,
+                            hardware_id='',
+                            values=[m.KeyValue(key=k, value=v) for k, v in values.items()])
+    return m.DiagnosticArray(header=_header(m, t), status=[st])
+
+
+def decode_trajectory(msg: Any) -> dict[str, Any] | None:
+    """
+    Read a `trajectory` message as plain fields, or None if it holds no trajectory status.
+
+    Returns {'state', 'trajectory', 'params', 'generation', 'start_ns', 'duration', 'steps'};
+    `loop.reference.Status(**fields)` with State(fields['state']) rebuilds the status.
+    """
+    for st in msg.status:
+        if st.name != TRAJECTORY_STATUS:
+            continue
+        v: Mapping[str, str] = {kv.key: kv.value for kv in st.values}
+        n = int(v['n_steps'])
+        steps = tuple((float(v[f'step_{i}_t_s']), float(v[f'step_{i}_y_m'])) for i in range(n))
+        return {'state': st.message, 'trajectory': v['trajectory'], 'params': v['params'],
+                'generation': int(v['generation']), 'start_ns': int(v['start_ns']),
+                'duration': float(v['duration_s']), 'steps': steps}
+    return None

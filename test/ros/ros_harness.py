@@ -94,7 +94,7 @@ class Graph:
 
     def run(self, timeout: float = 300.0, every: Callable[[], None] | None = None) -> bool:
         """Spin until the plant's run is over; True if it finished in time."""
-        return spin_until(self.executor, lambda: self.plant.loop.finished, timeout, every)
+        return spin_until(self.executor, lambda: self.plant.finished, timeout, every)
 
     def drain(self, seconds: float = 0.5) -> None:
         """Spin a little longer so the last messages reach the recorder."""
@@ -102,6 +102,7 @@ class Graph:
 
     def close(self) -> None:
         """Destroy every node."""
+        self.plant.make_safe('test over')
         for n in self.nodes:
             self.executor.remove_node(n)
             n.destroy_node()

@@ -43,8 +43,8 @@ def test_lockstep_graph_equals_the_headless_runner(tmp_path):
         assert graph.run(timeout=600.0), 'the lockstep run did not finish'
         graph.drain()
         rec = graph.recorder
-        gate = graph.plant.loop.gate
-        assert (gate.missed, gate.stale) == (0, 0)
+        remote = graph.plant.remote
+        assert (remote.missed, remote.stale) == (0, 0)
     finally:
         graph.close()
     want = simulate(config).run
@@ -81,13 +81,13 @@ def test_runtime_swap_takes_effect_at_the_next_sample_without_a_missed_command()
     try:
         assert graph.run(timeout=600.0, every=maybe_switch)
         graph.drain()
-        gate = graph.plant.loop.gate
+        remote = graph.plant.remote
         states = graph.recorder.states
         core = graph.controller.core
     finally:
         graph.close()
     assert switched == ['smc3']                 # not yet: at the next sample boundary
-    assert gate.missed == 0
+    assert remote.missed == 0
     names = [name for _, name, _ in states]
     k = names.index('smci3')
     assert set(names[:k]) == {'smc3'} and set(names[k:]) == {'smci3'}
