@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import collections
 import math
+import os
 import threading
 from typing import Callable, Iterable, Mapping, Optional
 
@@ -90,10 +91,15 @@ class Drain:
         self._on_error = on_error
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._priority = 0
 
     def start(self) -> None:
         """Start draining."""
         self._thread.start()
+
+    def set_priority(self, priority: int) -> None:
+        """Run the thread at SCHED_FIFO `priority` from its next batch on (Linux; best effort)."""
+        self._priority = priority
 
     def stop(self, timeout: float = 2.0) -> None:
         """Drain what is queued, then end the thread (waiting up to `timeout` s)."""
@@ -103,7 +109,14 @@ class Drain:
             self._thread.join(timeout)
 
     def _run(self) -> None:
+        applied = 0
         while True:
+            if self._priority != applied:
+                applied = self._priority
+                try:
+                    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(applied))
+                except (AttributeError, OSError):
+                    pass   # the loop's status reports whether real-time scheduling was had
             stopping = self._stop.is_set()
             for period in self.queue.take(0.05):
                 for consume in self.consumers:

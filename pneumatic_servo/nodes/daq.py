@@ -101,8 +101,9 @@ class DaqNode(SafeNode):
         if self.remote is not None:
             self.remote.max_age_ns = config.max_command_age_ms * 1_000_000
 
-    def start_loop(self) -> None:
-        """Hosted: start the loop (the host calls it once every node exists)."""
+    def start_loop(self, helpers=()) -> None:
+        """Hosted: start the loop once every node exists; helpers run just below it."""
+        self.thread.helpers.extend(helpers)
         self.thread.start()
 
     def _send(self, sample, _truth) -> None:

@@ -165,8 +165,9 @@ class PlantNode(SafeNode):
         if truth is not None:
             self.pub_truth.publish(itf.encode_truth(m, truth))
 
-    def start_loop(self) -> None:
-        """Hosted: start the loop (the host calls it once every node exists)."""
+    def start_loop(self, helpers=()) -> None:
+        """Hosted: start the loop once every node exists; helpers run just below it."""
+        self.thread.helpers.extend(helpers)
         self.thread.start()
 
     # -- the end ------------------------------------------------------------------------------

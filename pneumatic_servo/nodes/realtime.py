@@ -71,7 +71,7 @@ class _Host:
         self.drain = Drain(queue, consumers, lambda exc: node.get_logger().error(
             f'recording: {type(exc).__name__}: {exc}'))
         self.drain.start()
-        node.start_loop()
+        node.start_loop([self.drain])
         node.get_logger().info(f'{self.hardware}, trajectory, controller and metrics in one '
                                'process; the control loop runs in its own thread')
         return [node, trajectory, controller, metrics]

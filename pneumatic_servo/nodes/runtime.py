@@ -210,6 +210,10 @@ class LoopThread:
                  priority: int = 0):
         self.loop = loop
         self.priority = priority
+        #: Threads that take the GIL beside the loop (the recording drain): they run just
+        #: below the loop's priority, so that a normal-priority process cannot pre-empt one of
+        #: them while it holds the GIL the loop waits for (priority inversion).
+        self.helpers: list[Any] = []
         #: What became of the priority request: '' (none asked), 'SCHED_FIFO 80', or why not.
         self.scheduling = ''
         self._on_error = on_error
@@ -221,10 +225,12 @@ class LoopThread:
         self._thread = threading.Thread(target=self._run, name='control_loop', daemon=True)
 
     def start(self) -> None:
-        """Start the loop."""
+        """Start the loop; the calling thread (the executor's) runs just below its priority."""
         sys.setswitchinterval(SWITCH_INTERVAL)
         gc.collect()
         gc.freeze()
+        if self.priority > 1:
+            set_realtime_priority(self.priority - 1)
         self._thread.start()
 
     @property
@@ -241,6 +247,8 @@ class LoopThread:
     def _run(self) -> None:
         if self.priority > 0:
             self.scheduling = set_realtime_priority(self.priority)
+            for thread in self.helpers:
+                thread.set_priority(self.priority - 1)
         try:
             self.loop.run(self._n, self._stop.is_set)
         except BaseException as exc:  # noqa: BLE001 - the loop's failure ends in the safe state

@@ -31,11 +31,10 @@ pytestmark = [pytest.mark.ros, pytest.mark.usefixtures('ros_context')]
 def test_the_hosted_rig_graph_answers_every_sample_in_its_own_thread():
     from pneumatic_servo.nodes.realtime import _Host
     host = _Host('daq')
-    recorder = ros_harness.Recorder()
     nodes = host.build()
     daq, _, controller, _ = nodes
     executor = SingleThreadedExecutor()
-    for n in [recorder, *nodes]:
+    for n in nodes:
         executor.add_node(n)
     try:
         ros_harness.spin_until(executor, lambda: daq.loop.k >= 1500, 120.0)
@@ -48,7 +47,7 @@ def test_the_hosted_rig_graph_answers_every_sample_in_its_own_thread():
         host.stop_recording()
         time.sleep(0.2)
         ros_harness.spin_until(executor, lambda: False, 0.5)
-        for n in [recorder, *nodes]:
+        for n in nodes:
             executor.remove_node(n)
             n.destroy_node()
     loop = daq.loop
@@ -57,10 +56,11 @@ def test_the_hosted_rig_graph_answers_every_sample_in_its_own_thread():
     # every period called the controller (the trajectory played from the first sample); how
     # many of those updates came late is a wall-time figure: benchmarks/realtime.py reports it
     assert loop.updates.count == loop.k >= 3000
-    # the switch landed at a sample boundary; the commands on the topic answer their samples
-    names = [name for _, name, _ in recorder.states]
-    k = names.index('smc7')
-    assert set(names[:k]) == {'smc3'} and set(names[k:]) == {'smc7'}
-    stamps = [round(t * 1e9) for t, _ in recorder.commands]
-    assert stamps == sorted(stamps)
-    assert set(stamps) <= {round(s.t * 1e9) for s in recorder.samples}
+    # the switch landed at a sample boundary, after the request
+    switch = controller.core.switches[-1]
+    assert (switch.old.controller, switch.new.controller) == ('smc3', 'smc7')
+    assert round(switch.t * 1e3) * 1e-3 == pytest.approx(switch.t, abs=1e-9)
+    assert 1.5 <= switch.t
+    # every period reached the recording thread and none was dropped
+    queue = host.drain.queue
+    assert queue.recorded == loop.k and queue.dropped == 0
