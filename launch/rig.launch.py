@@ -68,15 +68,18 @@ def _graph(context):
         raise RuntimeError(f'bag {bag} exists; choose a new path (nothing was started)')
     common = {'cylinder': rig.cylinder.name}
     common.update({k: args[k] for k in ('trajectory', 'trajectory_params') if k in args})
+    distributed = args.get('distributed', False)
+    watchers = (3 if distributed else 0) + (1 if bag else 0)   # trajectory, controller, metrics
     overrides = {
-        'daq': {'cylinder': rig.cylinder.name, **({'rig': args['rig']} if 'rig' in args else {})},
+        'daq': {'expected_subscribers': watchers,
+                **({'rig': args['rig']} if 'rig' in args else {})},
         'trajectory': {**common, **({'exit_on_end': args['end_with_trajectory']}
                                     if 'end_with_trajectory' in args else {})},
         'controller': {**common, **{k: args[k] for k in ('controller', 'zoh_ms') if k in args}},
         'metrics': {},
     }
     parameters = [params_file, override_file(overrides)]
-    if args.get('distributed', False):
+    if distributed:
         actions = [Node(package='pneumatic_servo', executable=name, name=name, output='screen',
                         emulate_tty=True, parameters=parameters,
                         on_exit=Shutdown(reason=f'{name} exited'))

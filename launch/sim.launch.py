@@ -80,7 +80,10 @@ def _graph(context):
     sim_time = {'use_sim_time': args['use_sim_time']} if 'use_sim_time' in args else {}
     plant = {**common, 'lockstep': lockstep,
              **{k: args[k] for k in ('mass_kg', 'seed') if k in args}}
-    if bag:   # the recorder is one more subscriber of the samples to wait for
+    distributed = lockstep or args.get('distributed', False)
+    if not distributed:   # hosted: only a recorder subscribes to the samples
+        plant['expected_subscribers'] = 1 if bag else 0
+    elif bag:   # the recorder is one more subscriber of the samples to wait for
         plant['expected_subscribers'] = 1 + param_value(params_file, 'plant',
                                                         'expected_subscribers', 3)
     overrides = {
@@ -92,7 +95,7 @@ def _graph(context):
         'metrics': dict(sim_time),
     }
     parameters = [params_file, override_file(overrides)]
-    if lockstep or args.get('distributed', False):
+    if distributed:
         actions = [Node(package='pneumatic_servo', executable=name, name=name, output='screen',
                         emulate_tty=True, parameters=parameters,
                         on_exit=Shutdown(reason=f'{name} exited'))

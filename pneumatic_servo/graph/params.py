@@ -589,6 +589,7 @@ class DaqConfig:
     rig: str
     backend: str
     status_period_ms: int
+    expected_subscribers: int
     max_command_age_ms: int
     loop_priority: int
 
@@ -604,6 +605,10 @@ def daq_specs() -> list[ParamSpec]:
                   choices=('',) + tuple(BACKENDS)),
         ParamSpec('status_period_ms', 1000, 'Period of the DAQ status on /diagnostics',
                   unit='ms', low=10, high=60_000),
+        ParamSpec('expected_subscribers', 0,
+                  'Subscribers of the sample topic (a bag recorder) to wait for before the '
+                  'loop starts; the outputs stay in the safe state meanwhile', read_only=True,
+                  low=0, high=100),
         *_loop_specs(),
     ]
 
@@ -614,6 +619,7 @@ def build_daq_config(values: Mapping[str, Any]) -> DaqConfig:
     load_rig(values['rig'])
     return DaqConfig(rig=values['rig'], backend=values['backend'],
                      status_period_ms=int(values['status_period_ms']),
+                     expected_subscribers=int(values['expected_subscribers']),
                      max_command_age_ms=int(values['max_command_age_ms']),
                      loop_priority=int(values['loop_priority']))
 

@@ -205,6 +205,7 @@ class ControlLoop:
         self.consecutive_overruns = 0
         self.late_updates = 0
         self._last_start = math.nan
+        self._first_start = math.nan
         #: Whole-run histograms: the period between reads, and read-to-command time.
         self.periods = Histogram()
         self.updates = Histogram()
@@ -227,6 +228,8 @@ class ControlLoop:
             else:
                 self.consecutive_overruns = 0
         self._last_start = start
+        if self.k == 0:
+            self._first_start = start
         truth = self.hardware.truth if self._wants_truth else None
         ref = self.reference.reference(sample)
         if ref is None:
@@ -274,7 +277,9 @@ class ControlLoop:
     def report(self) -> dict[str, float | int]:
         """Return the statistics as status values: counts, and times in ms."""
         st = self.stats()
-        return {'loop_periods': st.periods, 'period_p50_ms': st.period_p50 * 1e3,
+        span = self._last_start - self._first_start
+        rate = (st.periods - 1) / span if st.periods > 1 and span > 0.0 else math.nan
+        return {'loop_periods': st.periods, 'loop_rate_hz': rate, 'period_p50_ms': st.period_p50 * 1e3,
                 'period_p99_ms': st.period_p99 * 1e3, 'period_max_ms': st.period_max * 1e3,
                 'overruns': st.overruns, 'late_updates': st.late_updates,
                 'update_p50_ms': st.update_p50 * 1e3, 'update_p99_ms': st.update_p99 * 1e3,

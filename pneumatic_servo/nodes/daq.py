@@ -53,7 +53,9 @@ from pneumatic_servo.nodes.runtime import LoopThread, parameter_set, run, SafeNo
 from pneumatic_servo.wire import interface as itf
 
 #: Share of the period a distributed loop waits for the command of its sample.
-REALTIME_WAIT = 0.8
+REALTIME_WAIT = 0.5
+#: Period of the start check (s).
+WATCH_PERIOD = 0.005
 
 
 class DaqNode(SafeNode):
@@ -85,11 +87,12 @@ class DaqNode(SafeNode):
             self.create_subscription(m.DynamicJointState, itf.TOPIC_VALVE_COMMAND,
                                      self._on_command, QOS_LATEST)
         self.thread = LoopThread(self.loop, self._on_loop_error, priority=cfg.loop_priority)
+        self._armed = hosted is None   # hosted: once the host has built every node
+        self.create_timer(WATCH_PERIOD, self._on_watch,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_service(Trigger, '~/reset_safety', self._on_reset)
         self.status_timer = self.create_timer(cfg.status_period_ms * 1e-3, self._on_status,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
-        if hosted is None:
-            self.thread.start()
         self.get_logger().info(
             f'{rig.name}: backend {self.rig.backend.name}, '
             f'{"hardware" if self.rig.hardware_timed else "software"} timing at '
@@ -102,9 +105,16 @@ class DaqNode(SafeNode):
             self.remote.max_age_ns = config.max_command_age_ms * 1_000_000
 
     def start_loop(self, helpers=()) -> None:
-        """Hosted: start the loop once every node exists; helpers run just below it."""
+        """Hosted: start the loop once the graph is connected; helpers run just below it."""
         self.thread.helpers.extend(helpers)
-        self.thread.start()
+        self._armed = True
+
+    def _on_watch(self) -> None:
+        """Start the loop once `expected_subscribers` follow the samples (a bag recorder)."""
+        wanted = self.params.config.expected_subscribers
+        if self._armed and not self.thread.started and \
+                self.count_subscribers(itf.TOPIC_SAMPLE) >= wanted:
+            self.thread.start()
 
     def _send(self, sample, _truth) -> None:
         if sample.y == sample.y:   # a failed read (NaN) is not published

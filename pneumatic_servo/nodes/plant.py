@@ -30,8 +30,9 @@ sample. Three forms:
   waits up to `REALTIME_WAIT` of the period for the command of each sample, else applies the
   newest one not older than `max_command_age_ms`, else holds (a miss).
 
-The distributed forms wait until the graph is connected (`expected_subscribers` on `sample`, a
-`valve_command` publisher, then `start_delay_ms`) before the first sample.
+Every form waits until the graph is connected (`expected_subscribers` on `sample`: the
+distributed nodes and a bag recorder; a `valve_command` publisher; then `start_delay_ms`)
+before the first sample.
 """
 
 from __future__ import annotations
@@ -63,7 +64,7 @@ from pneumatic_servo.wire import interface as itf
 #: Graph check period (s) before the start of a distributed run.
 WATCH_PERIOD = 0.005
 #: Share of the period a distributed real-time loop waits for the command of its sample.
-REALTIME_WAIT = 0.8
+REALTIME_WAIT = 0.5
 #: Period of the status on /diagnostics (s).
 STATUS_PERIOD = 1.0
 #: Diagnostic status name of the plant's loop.
@@ -92,7 +93,6 @@ class PlantNode(SafeNode):
                                                 QOS_LATCHED)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.remote: Optional[RemoteController] = None
-        self.start_gate: Optional[StartGate] = None
         n = None
         if hosted is not None:
             self.loop = ControlLoop(self.hardware, hosted['player'], hosted['controller'],
@@ -116,8 +116,9 @@ class PlantNode(SafeNode):
                 self.loop = ControlLoop(self.hardware, FreeRunning(), self.remote, dt=self.dt,
                                         pacer=Pacer(self.dt))
                 mode = f'real time at {1.0 / self.dt:g} Hz, distributed'
-            self.start_gate = StartGate(cfg.expected_subscribers, cfg.start_delay_ms * 1e-3)
-            self.create_timer(WATCH_PERIOD, self._on_watch, clock=steady)
+        self.start_gate = StartGate(cfg.expected_subscribers, cfg.start_delay_ms * 1e-3)
+        self._armed = hosted is None   # hosted: once the host has built every node
+        self.create_timer(WATCH_PERIOD, self._on_watch, clock=steady)
         self.thread = LoopThread(self.loop, self._on_loop_error, self._on_loop_end, n,
                                  priority=cfg.loop_priority)
         self.create_timer(STATUS_PERIOD, self._on_status, clock=steady)
@@ -147,7 +148,7 @@ class PlantNode(SafeNode):
         self.remote.offer(stamp_ns(msg), itf.decode_command(msg)[1])
 
     def _on_watch(self) -> None:
-        if self.thread.started:
+        if self.thread.started or not self._armed:
             return
         n_sub = self.count_subscribers(itf.TOPIC_SAMPLE)
         n_pub = self.count_publishers(itf.TOPIC_VALVE_COMMAND)
@@ -166,9 +167,9 @@ class PlantNode(SafeNode):
             self.pub_truth.publish(itf.encode_truth(m, truth))
 
     def start_loop(self, helpers=()) -> None:
-        """Hosted: start the loop once every node exists; helpers run just below it."""
+        """Hosted: start the loop once the graph is connected; helpers run just below it."""
         self.thread.helpers.extend(helpers)
-        self.thread.start()
+        self._armed = True
 
     # -- the end ------------------------------------------------------------------------------
     def _on_loop_end(self) -> None:
