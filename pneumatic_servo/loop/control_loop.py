@@ -280,7 +280,8 @@ class ControlLoop:
         span = self._last_start - self._first_start
         rate = (st.periods - 1) / span if st.periods > 1 and span > 0.0 else math.nan
         return {'loop_periods': st.periods, 'loop_rate_hz': rate,
-                'period_p50_ms': st.period_p50 * 1e3, 'period_p99_ms': st.period_p99 * 1e3, 'period_max_ms': st.period_max * 1e3,
+                'period_p50_ms': st.period_p50 * 1e3, 'period_p99_ms': st.period_p99 * 1e3,
+                'period_max_ms': st.period_max * 1e3,
                 'overruns': st.overruns, 'late_updates': st.late_updates,
                 'update_p50_ms': st.update_p50 * 1e3, 'update_p99_ms': st.update_p99 * 1e3,
                 'update_max_ms': st.update_max * 1e3, 'skipped_periods': st.skipped_periods}
