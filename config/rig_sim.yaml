@@ -57,6 +57,15 @@ safety:
   soft_limit: {value: 0.025, unit: m, source: 'assumption: 25 mm from either stroke end, outside the 222-422 mm multistep; leaves room to brake from about 1 m/s on the trapped air before the end cap'}
   max_speed: {value: 5.0, unit: m/s, source: 'assumption: about twice the highest speed the 600 kPa supply can give this 2.14 kg piston through the valves; a larger jump between samples is a lost or spurious count'}
   supply_min: {value: 450000.0, unit: Pa, source: 'assumption: 75 % of the 600 kPa absolute supply (config/hfc.yaml); below it the controllers lose the authority their gains assume'}
+  stroke_margin: {value: 0.002, unit: m, source: 'assumption: 2 mm beyond either stroke end (200 counts); a reading further out cannot come from a correctly zeroed encoder on this cylinder (wrong offset, lost counts, wrong direction)'}
+  stall_force: {value: 150.0, unit: N, source: 'assumption: net pneumatic force (pa*Aa - pb*Ab - p0*(Aa - Ab)) in the commanded direction about twice the HFC static friction at that pressure difference (56.7 N + 6.66e-5 N/Pa * 306 kPa = 77 N, config/hfc.yaml), 61 % of the 245 N the 600 kPa supply can give'}
+  stall_time: {value: 0.05, unit: s, source: 'assumption: 50 ms with that force and not one count; a free 2.14 kg piston moves about 30 mm in that time (a 20 kg payload still 4 mm), so only a frozen encoder or a piston on an end stop reads still'}
+  max_overruns: {value: 10, unit: '1', source: 'assumption: 10 consecutive periods longer than 1.5 periods (15 ms or more late in all): a controller that cannot keep up, not a single pre-emption spike (5 ms max measured by benchmarks/daq_loop.py)'}
+  # required: the DAQ card's own watchdog timer drives the valve lines to safe_state when the
+  # software stops feeding it (a killed or hung process); off: a card without one (wire an
+  # external relay watchdog instead, README "The rig")
+  hardware_watchdog: required
+  hardware_watchdog_timeout: {value: 0.05, unit: s, source: 'assumption: 50 missed 1 kHz feeds: longer than the 20 ms software watchdog (which acts first while the process runs) and than pre-emption spikes, short enough that at 1 m/s the piston travels at most 50 mm after the software died'}
 sim:
   initial_position: {value: 0.222, unit: m, source: 'thesis 5.2.2: the multistep starts at rest at 222 mm'}
   seed: {value: 0, unit: '1', source: 'assumption: fixed seed of the simulated sensor noise, for reproducible runs'}

@@ -94,7 +94,7 @@ def test_loop_sample_equals_plant_truth_through_counts_and_volts() -> None:
     moved = 0.0
     for _ in range(60):
         s = loop.read()
-        loop.apply((True, False, False, True), 0.0)  # fill A, vent B: moves towards +y
+        loop.apply((True, False, False, True))  # fill A, vent B: moves towards +y
         tr = backend.truth
         moved = s.y - 0.222
         assert abs(s.y - tr.y) <= 0.5e-5 + 1e-12

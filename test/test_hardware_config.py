@@ -17,6 +17,7 @@
 from __future__ import annotations
 
 import builtins
+import collections
 import copy
 import enum
 from pathlib import Path
@@ -140,9 +141,11 @@ def test_missing_nidaqmx_package_is_named(monkeypatch: pytest.MonkeyPatch) -> No
 class _FakeNi:
     """A stand-in for the nidaqmx package: records calls, serves canned readings."""
 
-    def __init__(self, devices=('Dev1',), driver=True, refuse_hw=False) -> None:
+    def __init__(self, devices=('Dev1',), driver=True, refuse_hw=False,
+                 watchdog=True) -> None:
         ni = self
         self.calls: list[tuple] = []
+        self.watchdog_expired = False
         self.counts = 1234.0
         self.volts = [1.0, 2.0, 3.0]
 
@@ -167,6 +170,7 @@ class _FakeNi:
             EncoderType=enum_of('EncoderType', 'X_1 X_2 X_4 TWO_PULSE_COUNTING'),
             LengthUnits=enum_of('LengthUnits', 'METERS INCHES TICKS'),
             LineGrouping=enum_of('LineGrouping', 'CHAN_PER_LINE CHAN_FOR_ALL_LINES'),
+            Level=enum_of('Level', 'HIGH LOW TRISTATE NO_CHANGE'),
             AcquisitionType=enum_of('AcquisitionType', 'FINITE CONTINUOUS HW_TIMED_SINGLE_POINT'))
 
         class System:
@@ -181,7 +185,29 @@ class _FakeNi:
             def __init__(self, name: str) -> None:
                 self.product_type = 'PCIe-6365'
 
-        self.system = types.SimpleNamespace(System=System, Device=Device)
+        class WatchdogTask:
+            def __init__(self, device_name: str, task_name: str = '', timeout: float = 10
+                         ) -> None:
+                if not watchdog:
+                    raise DaqError('Requested value is not a supported value for this property')
+                self.name = task_name
+                ni.calls.append((task_name, 'WatchdogTask', (device_name,), {'timeout': timeout}))
+
+            def cfg_watchdog_do_expir_states(self, states: list) -> list:
+                ni.calls.append((self.name, 'cfg_watchdog_do_expir_states', (list(states),), {}))
+                return []
+
+            @property
+            def expired(self) -> bool:
+                return ni.watchdog_expired
+
+            def __getattr__(self, method: str) -> Any:   # start, reset_timer, close, ...
+                return lambda: ni.calls.append((self.name, method, (), {}))
+
+        self.system = types.SimpleNamespace(System=System, Device=Device,
+                                            WatchdogTask=WatchdogTask)
+        self.types = types.SimpleNamespace(DOExpirationState=collections.namedtuple(
+            'DOExpirationState', ['physical_channel', 'expiration_state']))
 
         class Collection:
             def __init__(self, task: 'Task', kind: str) -> None:
@@ -282,8 +308,54 @@ def test_hardware_timed_setup_and_scaled_reads() -> None:
     assert s.pb == pytest.approx(37.5 * 6894.757293168361)
     assert s.t == 0.0 and loop.read().t == pytest.approx(1e-3)
     loop.shutdown()
-    assert ni.calls[-4][1] == 'write' and ni.calls[-4][2] == ((False,) * 4,)
-    assert [m for _, m, _, _ in ni.calls[-3:]] == ['close'] * 3
+    assert ni.calls[-5][1] == 'write' and ni.calls[-5][2] == ((False,) * 4,)
+    assert [m for _, m, _, _ in ni.calls[-4:]] == ['close'] * 4
+
+
+def test_hardware_watchdog_setup_feed_expiry_and_clear() -> None:
+    """Check the card's timer holds the four valve lines' safe levels, and its life cycle."""
+    ni = _FakeNi()
+    ni.volts = [2.0, 2.0, 4.0]   # supply 87.5 psia = 603 kPa: above supply_min
+    cfg = load_rig('rig_ni_pcie6365')
+    clock = [5.0]
+    rig = RigHardware(cfg, NidaqmxBackend(cfg, module=ni), clock=lambda: clock[0])
+    rig.start()
+    calls = [(task, method, args, kwargs) for task, method, args, kwargs in ni.calls
+             if task == 'rig_ni_pcie6365_watchdog']
+    assert calls[0] == ('rig_ni_pcie6365_watchdog', 'WatchdogTask', ('Dev1',),
+                        {'timeout': cfg.safety.hardware_watchdog_timeout})
+    (states,) = calls[1][2]
+    assert [(s.physical_channel, s.expiration_state.name) for s in states] == [
+        (f'Dev1/port0/line{i}', 'LOW') for i in range(4)]   # hold: all de-energised
+    assert calls[2][1] == 'start'
+    assert ni.calls.index(('rig_ni_pcie6365_do', 'start', (), {})) < ni.calls.index(calls[0])
+    n = len(ni.calls)
+    rig.read()
+    rig.apply((True, False, True, False))
+    assert ('rig_ni_pcie6365_watchdog', 'reset_timer', (), {}) in ni.calls[n:]
+    ni.watchdog_expired = True           # the card timed out (the process was stalled)
+    clock[0] += 1.0
+    rig.read()
+    status = rig.status()
+    assert status.fault == 'hardware_watchdog' and status.values['outputs'] == '0000'
+    assert status.values['hardware_watchdog'] == 'expired' and status.values['outputs_confirmed']
+    n = len(ni.calls)
+    ok, message = rig.reset_safety()
+    assert ok, message
+    assert [m for _, m, _, _ in ni.calls[n:]] == ['clear_expiration', 'reset_timer']
+    ni.watchdog_expired = False
+    rig.read()
+    assert rig.trip is None
+    rig.shutdown()
+
+
+def test_card_without_a_watchdog_timer_is_refused_naming_the_setting() -> None:
+    cfg = load_rig('rig_ni_pcie6365')
+    ni = _FakeNi(watchdog=False)
+    rig = RigHardware(cfg, NidaqmxBackend(cfg, module=ni))
+    with pytest.raises(HardwareUnavailable, match='safety.hardware_watchdog: off'):
+        rig.start()
+    assert ni.calls[-1][1] == 'close'   # every task opened was closed again
 
 
 def test_auto_timing_falls_back_to_software() -> None:
@@ -334,3 +406,15 @@ def test_backend_uses_only_names_the_real_nidaqmx_has() -> None:
                         (writers.DigitalMultiChannelWriter, 'write_one_sample_one_line')):
         assert hasattr(cls, method), (cls, method)
     assert hasattr(ni.errors, 'DaqNotFoundError') and hasattr(ni.system.System, 'local')
+    import inspect
+
+    import nidaqmx.system
+    import nidaqmx.types
+    watchdog = nidaqmx.system.WatchdogTask
+    parameters = list(inspect.signature(watchdog).parameters)
+    assert parameters[:3] == ['device_name', 'task_name', 'timeout']
+    for method in ('cfg_watchdog_do_expir_states', 'start', 'reset_timer', 'clear_expiration',
+                   'expired', 'close'):
+        assert hasattr(watchdog, method), method
+    assert nidaqmx.types.DOExpirationState._fields == ('physical_channel', 'expiration_state')
+    assert c.Level.HIGH and c.Level.LOW

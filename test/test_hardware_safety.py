@@ -66,7 +66,7 @@ class Rig:
     def cycle(self, u: Optional[ValveCommand]) -> Sample:
         """read(), then apply(u) at the same clock time, then one period passes."""
         s = self.loop.read()
-        self.loop.apply(u, self.clock())
+        self.loop.apply(u)
         self.clock.t += self.cfg.dt
         return s
 
@@ -76,7 +76,7 @@ class Rig:
             s = self.loop.read()
             if self.loop.trip is not None:
                 assert self.backend.lines == self.safe, 'safe state not written by read()'
-            self.loop.apply(u, self.clock())
+            self.loop.apply(u)
             if self.loop.trip is not None:
                 assert self.backend.lines == self.safe, 'safe state not written by apply()'
                 assert isinstance(s, Sample)
@@ -144,7 +144,7 @@ def test_fault_reaches_safe_state_latches_and_resets(name, inject, clear, during
     # reset alone does not re-apply anything: the next fresh command does
     rig.loop.read()
     assert rig.backend.lines == rig.safe
-    rig.loop.apply(FILL_BOTH, rig.clock())
+    rig.loop.apply(FILL_BOTH)
     assert rig.backend.lines == FILL_BOTH
     rig.clock.t += rig.cfg.dt
     rig.cycle(FILL_BOTH)
@@ -232,7 +232,7 @@ def _near_b_end(gap: float) -> RigConfig:
 def test_soft_limit_refuses_a_command_towards_the_near_end() -> None:
     rig = Rig(_near_b_end(0.010))  # 10 mm from the end, inside the 25 mm soft limit
     rig.cycle(None)
-    rig.loop.apply(PUSH_B, rig.clock())
+    rig.loop.apply(PUSH_B)
     assert rig.backend.lines == HOLD
     status = rig.loop.status()
     assert status.fault == 'soft_limit' and 'chamber-B end' in status.message
@@ -254,7 +254,7 @@ def test_soft_limit_trips_within_one_sample_of_entering_while_commanded() -> Non
         ys.append(rig.loop.read().y)
         if rig.loop.trip is not None:
             break
-        rig.loop.apply(PUSH_B, rig.clock())
+        rig.loop.apply(PUSH_B)
         rig.clock.t += rig.cfg.dt
     assert rig.loop.trip is not None and rig.loop.trip.fault.value == 'soft_limit'
     assert rig.backend.lines == HOLD
@@ -279,7 +279,7 @@ def test_write_failure_reports_unconfirmed_outputs_and_retries() -> None:
 def test_malformed_command_and_node_exceptions_trip() -> None:
     rig = Rig()
     _warm(rig)
-    rig.loop.apply((True, False, True), rig.clock())  # type: ignore[arg-type]
+    rig.loop.apply((True, False, True))  # type: ignore[arg-type]
     assert rig.backend.lines == HOLD and rig.loop.trip.fault.value == 'exception'
     assert rig.loop.reset_safety()[0]
     rig.cycle(FILL_BOTH)
@@ -310,7 +310,7 @@ def test_shutdown_writes_the_safe_state_and_cannot_be_reset() -> None:
     assert rig.loop.reset_safety()[0] is False
     s = rig.loop.read()  # no exception after shutdown, no hardware access
     assert math.isnan(s.y)
-    assert rig.loop.apply(FILL_BOTH, rig.clock()) == HOLD
+    assert rig.loop.apply(FILL_BOTH) == HOLD
     rig.loop.shutdown()  # idempotent
 
 

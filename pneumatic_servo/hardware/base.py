@@ -91,3 +91,21 @@ class HardwareBackend(abc.ABC):
     @abc.abstractmethod
     def close(self) -> None:
         """Release the hardware; idempotent. The lines keep their last written level."""
+
+    # -- the hardware watchdog: an on-card timer that outlives the process ------------------
+
+    def arm_watchdog(self, timeout: float, safe_state: ValveCommand) -> bool:
+        """
+        Start the card's watchdog timer: lines to `safe_state` if not fed for `timeout` [s].
+
+        Returns False if the hardware has no such timer (the default); raises
+        HardwareUnavailable if it has one that refuses the set-up.
+        """
+        return False
+
+    def feed_watchdog(self) -> bool:
+        """Restart the armed timer; return False if it had expired (lines locked safe)."""
+        return True
+
+    def clear_watchdog(self) -> None:
+        """Unlock the lines after an expiry and restart the timer (the reset path)."""

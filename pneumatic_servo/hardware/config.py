@@ -54,6 +54,9 @@ TIMINGS = ('auto', 'hardware', 'software')
 DECODINGS = ('X1', 'X2', 'X4')
 TERMINAL_CONFIGS = ('RSE', 'NRSE', 'DIFF', 'PSEUDO_DIFF')
 VALVE_KEYS = ('v1', 'v2', 'v3', 'v4')
+#: `safety.hardware_watchdog`: 'required' arms the card's watchdog timer at start (a backend
+#: without one refuses to start); 'off' for a card without it (use an external relay watchdog).
+HARDWARE_WATCHDOG = ('required', 'off')
 
 _DEVICE = r'[A-Za-z][A-Za-z0-9_-]*'
 _PATTERNS = {
@@ -91,7 +94,13 @@ class PressureConfig:
 
 @dataclass(frozen=True, slots=True)
 class SafetyConfig:
-    """Safety supervisor settings, SI; `y_min`/`y_max` are the cylinder's stroke ends [m]."""
+    """
+    Safety supervisor settings, SI.
+
+    `y_min`/`y_max` are the cylinder's stroke ends [m], `area_a`/`area_b` its piston areas
+    [m^2] and `p0` the atmospheric pressure [Pa] (for the pneumatic force of the stall check);
+    `hardware_watchdog_timeout` is None when `safety.hardware_watchdog` is 'off'.
+    """
 
     safe_state_name: str
     safe_state: ValveCommand
@@ -99,8 +108,16 @@ class SafetyConfig:
     soft_limit: float
     max_speed: float
     supply_min: float
+    stroke_margin: float
+    stall_force: float
+    stall_time: float
+    max_overruns: int
+    hardware_watchdog_timeout: float | None
     y_min: float
     y_max: float
+    area_a: float
+    area_b: float
+    p0: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -220,7 +237,9 @@ def _read_pressure(doc: Mapping[str, Any], device: str, file: Path) -> PressureC
 def _read_safety(doc: Mapping[str, Any], cyl: CylinderParams, supply: PressureCalibration,
                  rate: float, file: Path) -> SafetyConfig:
     check_keys(doc, 'safety', ('safe_state', 'watchdog_period', 'soft_limit', 'max_speed',
-                               'supply_min'), file)
+                               'supply_min', 'stroke_margin', 'stall_force', 'stall_time',
+                               'max_overruns', 'hardware_watchdog',
+                               'hardware_watchdog_timeout'), file)
     geo = cyl.geometry
     name = read_choice(doc, 'safety.safe_state', tuple(SAFE_STATES), file)
     supply_min = read_quantity(doc, 'safety.supply_min', 'Pa', supply.p_low, cyl.ps, file,
@@ -236,7 +255,19 @@ def _read_safety(doc: Mapping[str, Any], cyl: CylinderParams, supply: PressureCa
                                  high_open=True),
         max_speed=read_quantity(doc, 'safety.max_speed', 'm/s', 0.0, 100.0, file,
                                 low_open=True),
-        supply_min=supply_min, y_min=geo.y_a0, y_max=geo.y_b0)
+        supply_min=supply_min,
+        stroke_margin=read_quantity(doc, 'safety.stroke_margin', 'm', 0.0, geo.stroke / 2.0,
+                                    file, high_open=True),
+        stall_force=read_quantity(doc, 'safety.stall_force', 'N', 0.0, 1e5, file,
+                                  low_open=True),
+        stall_time=read_quantity(doc, 'safety.stall_time', 's', 2.0 / rate, 1.0, file),
+        max_overruns=read_int(doc, 'safety.max_overruns', 1, 100000, file),
+        hardware_watchdog_timeout=(
+            read_quantity(doc, 'safety.hardware_watchdog_timeout', 's', 2.0 / rate, 1.0, file)
+            if read_choice(doc, 'safety.hardware_watchdog', HARDWARE_WATCHDOG, file)
+            == 'required' else None),
+        y_min=geo.y_a0, y_max=geo.y_b0, area_a=geo.area_a, area_b=geo.area_b,
+        p0=cyl.gas.p0)
 
 
 def _resolve(name_or_path: str | Path) -> Path:

@@ -27,6 +27,13 @@ both readings of a sample are taken on the same hardware edge and `read()` block
 If the device refuses that (`auto` only), both tasks are read on demand and the loop paces
 itself on the steady clock; its measured period statistics are in the loop's status.
 
+Hardware watchdog: `arm_watchdog()` creates the card's watchdog timer task
+(`nidaqmx.system.WatchdogTask` on the device) with a DO expiration state per valve line (the
+configured safe state: LOW for a de-energised valve, HIGH for an energised one) and starts it;
+`feed_watchdog()` resets its timer every period. If the process hangs, is killed or loses the
+CPU for longer than the timeout, the card itself drives the lines to their expiration states
+and holds them there until `clear_watchdog()` (the reset path) clears the expiry.
+
 `nidaqmx` is imported in `connect()` only; without it, without the NI-DAQmx driver, or without
 the device, `connect()` raises HardwareUnavailable naming what is missing.
 """
@@ -68,6 +75,8 @@ class NidaqmxBackend(HardwareBackend):
         self._ai_reader: Any = None
         self._ci_reader: Any = None
         self._do_writer: Any = None
+        self._ni: Any = None
+        self._watchdog: Any = None
         self.timing_note = ''
 
     @property
@@ -90,6 +99,7 @@ class NidaqmxBackend(HardwareBackend):
             import nidaqmx.stream_readers
             import nidaqmx.stream_writers
             import nidaqmx.system
+            import nidaqmx.types
         except ImportError as exc:
             raise HardwareUnavailable(
                 f"{self._cfg.file}: backend 'nidaqmx' needs NI's Python package 'nidaqmx', "
@@ -155,6 +165,7 @@ class NidaqmxBackend(HardwareBackend):
     def connect(self) -> None:
         """Check package, driver and device, then start the tasks with all lines low."""
         ni = self._import()
+        self._ni = ni
         self._check_device(ni)
         want_hw = self._cfg.timing != 'software'
         try:
@@ -203,8 +214,46 @@ class NidaqmxBackend(HardwareBackend):
                 task.close()
             except Exception:  # noqa: BLE001 - closing what could be opened; nothing to report
                 pass
-        self._ai_reader = self._ci_reader = self._do_writer = None
+        self._ai_reader = self._ci_reader = self._do_writer = self._watchdog = None
 
     def close(self) -> None:
-        """Clear the tasks (static DO lines keep their last level)."""
+        """Clear the tasks and the watchdog task (static DO lines keep their last level)."""
         self._close_tasks()
+
+    def arm_watchdog(self, timeout: float, safe_state: ValveCommand) -> bool:
+        """Create and start the card's watchdog timer task with the safe state per DO line."""
+        ni = self._ni
+        level = ni.constants.Level
+        states = [ni.types.DOExpirationState(physical_channel=line,
+                                             expiration_state=level.HIGH if on else level.LOW)
+                  for line, on in zip(self._cfg.valve_lines, safe_state, strict=True)]
+        try:
+            task = ni.system.WatchdogTask(self._cfg.device, f'{self._cfg.name}_watchdog',
+                                          timeout=timeout)
+        except ni.errors.DaqError as exc:
+            raise HardwareUnavailable(
+                f'{self.hardware_id}: no watchdog timer ({_first_line(exc)}); with a card '
+                f'without one set safety.hardware_watchdog: off in {self._cfg.file} and wire an '
+                f'external watchdog relay in the valve supply') from exc
+        self._tasks.append(task)
+        try:
+            task.cfg_watchdog_do_expir_states(states)
+            task.start()
+        except ni.errors.DaqError as exc:
+            raise HardwareUnavailable(f'{self.hardware_id}: cannot start the watchdog timer '
+                                      f'on {", ".join(self._cfg.valve_lines)}: '
+                                      f'{_first_line(exc)}') from exc
+        self._watchdog = task
+        return True
+
+    def feed_watchdog(self) -> bool:
+        """Reset the card's watchdog timer; return False if it has expired."""
+        if self._watchdog.expired:
+            return False
+        self._watchdog.reset_timer()
+        return True
+
+    def clear_watchdog(self) -> None:
+        """Clear the card's expiry (the lines unlock at their safe level) and restart it."""
+        self._watchdog.clear_expiration()
+        self._watchdog.reset_timer()

@@ -21,10 +21,15 @@ writes commands to on a rig (the DAQ backends) and with the simulated DAQ (`hard
 -> Sample and `write(command or None)` (None: no fresh command this period, which feeds the
 watchdog), `status()` at a low rate, `reset_safety()` from a std_srvs/Trigger service, and
 `shutdown()` in a `finally`. No call raises after `start()`: every exception trips the
-supervisor, the safe state is written and the status says why.
+supervisor, the safe state is written and the status says why (a status field that fails is
+reported as failed).
 
 `read()` blocks until the next sample only on a hardware-timed backend; otherwise the loop's
-`Pacer` starts each period. Time is the rig's own steady clock (`clock`), never a caller's.
+`Pacer` starts each period. Time is the rig's own steady clock (`clock`), never a caller's: a
+clock reading that is NaN or runs backwards trips CLOCK. `read()` also counts consecutive
+overrun periods (longer than `OVERRUN_FACTOR` periods; `safety.max_overruns` of them trip
+LOOP_OVERRUN) and feeds the card's watchdog timer (`safety.hardware_watchdog`), which drives
+the lines to the safe state on the card itself when the process stops feeding it.
 """
 
 from __future__ import annotations
@@ -140,6 +145,9 @@ class RigHardware:
         self._next = math.nan
         self._samples = 0
         self._overruns = 0
+        self._consecutive = 0
+        self._wd_armed = False
+        self._wd_expired = False
         self._exceptions = 0
         self._trip_written = math.nan
         self._nan_t = math.nan
@@ -181,6 +189,26 @@ class RigHardware:
             self._backend.connect()
             self._state = 'running'
             self._write(self._cfg.safety.safe_state)
+            timeout = self._cfg.safety.hardware_watchdog_timeout
+            if timeout is not None:
+                self._arm_watchdog(timeout)
+
+    def _arm_watchdog(self, timeout: float) -> None:
+        """Arm the card's watchdog timer; without one, close and raise HardwareUnavailable."""
+        try:
+            armed = self._backend.arm_watchdog(timeout, self._cfg.safety.safe_state)
+        except BaseException:
+            self._state = 'stopped'
+            self._backend.close()
+            raise
+        if not armed:
+            self._state = 'stopped'
+            self._backend.close()
+            raise HardwareUnavailable(
+                f'{self._cfg.file}: safety.hardware_watchdog = required, but backend '
+                f'{self._backend.name} has no watchdog timer; set it to off and wire an '
+                f'external watchdog relay in the valve supply (README, "The rig")')
+        self._wd_armed = True
 
     def shutdown(self) -> None:
         """Write the safe state, latch SHUTDOWN and close the backend; never raises."""
@@ -188,7 +216,7 @@ class RigHardware:
             if self._state in ('shutdown', 'stopped'):
                 self._state = 'shutdown'
                 return
-            now = self._clock()
+            now = self._now()
             self._safety.trip(Fault.SHUTDOWN, 'loop shut down', now)
             self._enter_safe(now)
             self._state = 'shutdown'
@@ -203,23 +231,31 @@ class RigHardware:
         """
         Wait for and return the next calibrated Sample; checks it and trips on a fault.
 
-        On a failed read the Sample holds NaN (the safe state is already written).
+        Feeds the card's watchdog first, every period, whether or not the read succeeds. On a
+        failed read the Sample holds NaN (the safe state is already written).
         """
         if self._state != 'running':
             return self._nan_sample()
+        with self._lock:
+            self._feed_watchdog()
         try:
             raw = self._backend.read()
         except Exception as exc:  # noqa: BLE001 - any backend failure must end in the safe state
             self.report_exception(exc, 'read')
             return self._nan_sample()
         with self._lock:
-            now = self._clock()
+            before = self._safety.tripped
             try:
+                now = self._now()
                 if not math.isnan(self._last_read):
                     period = now - self._last_read
                     self._periods.append(period)
                     if period > OVERRUN_FACTOR * self._dt:
                         self._overruns += 1
+                        self._consecutive += 1
+                        self._safety.check_overruns(self._consecutive, now)
+                    else:
+                        self._consecutive = 0
                 self._last_read = now
                 self._samples += 1
                 cal = self._cals
@@ -229,18 +265,46 @@ class RigHardware:
                                 ps=cal[2].to_pascal(raw.volts[2]))
                 self._raw, self._sample = raw, sample
                 self._nan_t = math.nan
-                tripped = self._safety.check_sample(raw, sample, self._held, now) is not None
-                if tripped or (self._safety.tripped is not None and not self._outputs_ok):
-                    self._enter_safe(now)
+                self._safety.check_sample(raw, sample, self._held, now)
+                self._settle(before, now)
                 return sample
             except Exception as exc:  # noqa: BLE001 - e.g. a malformed raw sample
                 self.report_exception(exc, 'read')
                 return self._nan_sample()
 
-    def apply(self, command: Optional[ValveCommand], now: Optional[float] = None
-              ) -> ValveCommand:
+    def _feed_watchdog(self) -> None:
+        """Feed the card's timer; an expired one trips HARDWARE_WATCHDOG (lines already safe)."""
+        if not self._wd_armed or self._wd_expired:
+            return
+        try:
+            alive = self._backend.feed_watchdog()
+        except Exception as exc:  # noqa: BLE001 - the card then expires on its own
+            self.report_exception(exc, 'feed_watchdog')
+            return
+        if not alive:
+            self._wd_expired = True
+            now = self._now()
+            before = self._safety.tripped
+            self._safety.trip(Fault.HARDWARE_WATCHDOG,
+                              "the card's watchdog timer expired (not fed for "
+                              f'{self._cfg.safety.hardware_watchdog_timeout:g} s): the card '
+                              'holds the lines in the safe state', now,
+                              {'hardware_watchdog_timeout_s':
+                               self._cfg.safety.hardware_watchdog_timeout})
+            self._held = self._outputs = self._cfg.safety.safe_state
+            self._outputs_ok = True
+            if before is None:
+                self._trip_written = now
+
+    def _settle(self, before: Optional[Trip], now: float) -> None:
+        """Write the safe state after a new trip, or again while the last write is unconfirmed."""
+        trip = self._safety.tripped
+        if trip is not None and (trip is not before or not self._outputs_ok):
+            self._enter_safe(now)
+
+    def apply(self, command: Optional[ValveCommand]) -> ValveCommand:
         """
-        Apply a fresh command (or None: none arrived) at steady-clock time `now`.
+        Apply a fresh command (or None: none arrived) now, on the rig's own clock.
 
         Writes the command if the supervisor allows it, else the safe state; with None the
         previous command is held until the watchdog expires. Returns the lines now written.
@@ -249,7 +313,7 @@ class RigHardware:
             if self._state != 'running':
                 return self._outputs
             try:
-                now = self._clock() if now is None else now
+                now = self._now()
                 if command is None:
                     trip = self._safety.check_watchdog(now)
                     wanted = self._safety.output(self._held)
@@ -288,13 +352,22 @@ class RigHardware:
             if ok:
                 self._held = self._cfg.safety.safe_state
                 self._trip_written = math.nan
+                self._consecutive = 0
+                if self._wd_expired:
+                    try:
+                        self._backend.clear_watchdog()
+                    except Exception as exc:  # noqa: BLE001 - the lines stay locked safe
+                        self.report_exception(exc, 'clear_watchdog')
+                        return False, (f"cannot clear the card's watchdog: "
+                                       f'{type(exc).__name__}: {exc}')
+                    self._wd_expired = False
             return ok, message
 
     def report_exception(self, exc: BaseException, where: str = 'node') -> None:
         """Trip on an exception raised anywhere in the loop (the node reports its own too)."""
         with self._lock:
             self._exceptions += 1
-            now = self._clock()
+            now = self._now()
             self._safety.trip(Fault.EXCEPTION, f'{type(exc).__name__} in {where}: {exc}', now,
                               {})
             self._enter_safe(now)
@@ -302,64 +375,102 @@ class RigHardware:
     # -- status ------------------------------------------------------------------------------
 
     def status(self) -> HardwareStatus:
-        """Return the current status: ERROR while tripped, WARN on timing overruns, else OK."""
+        """
+        Return the current status: ERROR while tripped, WARN on timing overruns, else OK.
+
+        Never raises: a backend field that raises is reported as failed and trips EXCEPTION
+        (a backend that misbehaves is not trusted with the valves).
+        """
         with self._lock:
-            trip = self._safety.tripped
-            now = self._clock()
-            periods = sorted(self._periods)
-            late = sum(1 for p in periods if p > OVERRUN_FACTOR * self._dt)
-            values: dict[str, Any] = {
-                'state': self._state,
-                'backend': self._backend.name,
-                'timing': 'hardware' if self._backend.hardware_timed else 'software',
-                'rate_hz': self._cfg.rate,
-                'samples': self._samples,
-                'period_p50_s': _percentile(periods, 50.0),
-                'period_p99_s': _percentile(periods, 99.0),
-                'period_max_s': periods[-1] if periods else math.nan,
-                'jitter_p99_s': _percentile(sorted(abs(x - self._dt) for x in periods), 99.0),
-                'overruns': self._overruns,
-                'safe_state': self._cfg.safety.safe_state_name,
-                'outputs': ''.join('1' if x else '0' for x in self._outputs),
-                'outputs_confirmed': self._outputs_ok,
-                'armed': self._safety.armed,
-                'command_age_s': self._safety.command_age(now),
-                'trips': self._safety.trip_count,
-                'exceptions': self._exceptions,
-            }
-            if self._backend.timing_note:
-                values['timing_note'] = self._backend.timing_note
-            if self._sample is not None:
-                values.update(y_m=self._sample.y, pa_pa=self._sample.pa,
-                              pb_pa=self._sample.pb, ps_pa=self._sample.ps)
-            if self._raw is not None:
-                values['encoder_counts'] = self._raw.counts
-                values.update({f'{name}_volts': v
-                               for name, v in zip(SENSORS, self._raw.volts, strict=True)})
-            if trip is not None:
-                values.update(fault=trip.fault.value, trip_time_s=trip.time,
-                              safe_written_s=self._trip_written)
-                values.update(trip.values)
-                level = Level.WARN if trip.fault is Fault.SHUTDOWN else Level.ERROR
-                if not self._outputs_ok:
-                    level = Level.ERROR
-                message = f'{trip.fault.value}: {trip.reason}; outputs ' + (
-                    f'in the safe state ({self._cfg.safety.safe_state_name})'
-                    if self._outputs_ok else 'NOT confirmed safe (write failed)')
-                return HardwareStatus(level, message, self._backend.hardware_id,
-                                      trip.fault.value, values)
-            if self._state != 'running':
-                return HardwareStatus(Level.WARN, f'loop {self._state}',
-                                      self._backend.hardware_id, None, values)
-            if not self._safety.armed:
-                return HardwareStatus(Level.OK, 'idle: outputs in the safe state until a '
-                                      'fresh valve command', self._backend.hardware_id, None,
-                                      values)
-            if late:
-                return HardwareStatus(Level.WARN, f'{late} of the last {len(periods)} periods '
-                                      f'overran {OVERRUN_FACTOR:g} x {self._dt:g} s',
-                                      self._backend.hardware_id, None, values)
-            return HardwareStatus(Level.OK, 'running', self._backend.hardware_id, None, values)
+            try:
+                return self._status()
+            except Exception as exc:  # noqa: BLE001 - the last resort of the promise above
+                self.report_exception(exc, 'status')
+                return HardwareStatus(Level.ERROR, f'status failed: {type(exc).__name__}: '
+                                      f'{exc}', 'unknown', Fault.EXCEPTION.value, {})
+
+    def _backend_fields(self) -> tuple[dict[str, Any], str]:
+        """Return the backend's status fields and hardware id, each failing one as failed."""
+        failed: list[str] = []
+
+        def get(name: str, read: Callable[[], Any]) -> Any:
+            try:
+                return read()
+            except Exception as exc:  # noqa: BLE001 - reported as a failed field
+                failed.append(f'{name} ({type(exc).__name__}: {exc})')
+                return f'failed: {type(exc).__name__}: {exc}'
+
+        b = self._backend
+        hardware_id = get('hardware_id', lambda: str(b.hardware_id))
+        timed = get('hardware_timed', lambda: b.hardware_timed)
+        fields = {'backend': get('name', lambda: str(b.name)),
+                  'timing': timed if isinstance(timed, str) else
+                  ('hardware' if timed else 'software')}
+        note = get('timing_note', lambda: str(b.timing_note))
+        if note:
+            fields['timing_note'] = note
+        if failed and self._state == 'running':
+            fields['failed_fields'] = ', '.join(failed)
+            self._safety.trip(Fault.EXCEPTION, f'status field {failed[0]} raised', self._now())
+            self._exceptions += len(failed)
+            self._enter_safe(self._now())
+        return fields, hardware_id
+
+    def _status(self) -> HardwareStatus:
+        fields, hardware_id = self._backend_fields()
+        trip = self._safety.tripped
+        now = self._now()
+        periods = sorted(self._periods)
+        late = sum(1 for p in periods if p > OVERRUN_FACTOR * self._dt)
+        values: dict[str, Any] = {
+            'state': self._state,
+            **fields,
+            'rate_hz': self._cfg.rate,
+            'samples': self._samples,
+            'period_p50_s': _percentile(periods, 50.0),
+            'period_p99_s': _percentile(periods, 99.0),
+            'period_max_s': periods[-1] if periods else math.nan,
+            'jitter_p99_s': _percentile(sorted(abs(x - self._dt) for x in periods), 99.0),
+            'overruns': self._overruns,
+            'consecutive_overruns': self._consecutive,
+            'safe_state': self._cfg.safety.safe_state_name,
+            'outputs': ''.join('1' if x else '0' for x in self._outputs),
+            'outputs_confirmed': self._outputs_ok,
+            'armed': self._safety.armed,
+            'command_age_s': self._safety.command_age(now),
+            'hardware_watchdog': ('expired' if self._wd_expired else 'fed')
+            if self._wd_armed else 'off',
+            'trips': self._safety.trip_count,
+            'exceptions': self._exceptions,
+        }
+        if self._sample is not None:
+            values.update(y_m=self._sample.y, pa_pa=self._sample.pa,
+                          pb_pa=self._sample.pb, ps_pa=self._sample.ps)
+        if self._raw is not None:
+            values['encoder_counts'] = self._raw.counts
+            values.update({f'{name}_volts': v
+                           for name, v in zip(SENSORS, self._raw.volts, strict=True)})
+        if trip is not None:
+            values.update(fault=trip.fault.value, trip_time_s=trip.time,
+                          safe_written_s=self._trip_written)
+            values.update(trip.values)
+            level = Level.WARN if trip.fault is Fault.SHUTDOWN else Level.ERROR
+            if not self._outputs_ok:
+                level = Level.ERROR
+            message = f'{trip.fault.value}: {trip.reason}; outputs ' + (
+                f'in the safe state ({self._cfg.safety.safe_state_name})'
+                if self._outputs_ok else 'NOT confirmed safe (write failed)')
+            return HardwareStatus(level, message, hardware_id, trip.fault.value, values)
+        if self._state != 'running':
+            return HardwareStatus(Level.WARN, f'loop {self._state}', hardware_id, None, values)
+        if not self._safety.armed:
+            return HardwareStatus(Level.OK, 'idle: outputs in the safe state until a '
+                                  'fresh valve command', hardware_id, None, values)
+        if late:
+            return HardwareStatus(Level.WARN, f'{late} of the last {len(periods)} periods '
+                                  f'overran {OVERRUN_FACTOR:g} x {self._dt:g} s',
+                                  hardware_id, None, values)
+        return HardwareStatus(Level.OK, 'running', hardware_id, None, values)
 
     # -- internals ---------------------------------------------------------------------------
 
@@ -370,6 +481,9 @@ class RigHardware:
 
     def _write(self, lines: ValveCommand) -> None:
         """Write lines; on failure the outputs are unconfirmed and the exception propagates."""
+        if self._wd_expired:   # the card holds its lines safe until the watchdog is cleared
+            self._outputs, self._outputs_ok = self._cfg.safety.safe_state, True
+            return
         self._outputs_ok = False
         self._backend.write(lines)
         self._outputs = lines
@@ -381,9 +495,17 @@ class RigHardware:
         try:
             self._write(self._cfg.safety.safe_state)
             if math.isnan(self._trip_written) and self._safety.tripped is not None:
-                self._trip_written = self._clock()
+                self._trip_written = now
         except Exception:  # noqa: BLE001 - reported through outputs_confirmed = false
             self._exceptions += 1
+
+    def _now(self) -> float:
+        """Return the rig clock's time; a failing, NaN or backwards clock trips CLOCK."""
+        try:
+            now = float(self._clock())
+        except Exception:  # noqa: BLE001 - a broken clock is a CLOCK fault, not an escape
+            now = math.nan
+        return self._safety.check_clock(now)
 
     def _nan_sample(self) -> Sample:
         """Return a Sample for a period whose reading failed: NaN values, time one period on."""

@@ -15,10 +15,11 @@
 """
 The safety supervisor: decides when the rig must go to its safe state, and latches it.
 
-Pure logic, no I/O: `RigHardware` feeds it every raw sample and every command and writes the safe
-state to the outputs in the same call in which a check fails, i.e. within one sample of the
-detection. A trip latches until `reset()`, which refuses while the cause is still measured and
-never re-applies an old command: outputs stay safe until the next fresh command arrives.
+Pure logic, no I/O: `RigHardware` feeds it every raw sample and every command, with times from
+the rig's own steady clock only, and writes the safe state to the outputs in the same call in
+which a check fails, i.e. within one sample of the detection. A trip latches until `reset()`,
+which refuses while the cause is still measured and never re-applies an old command: outputs
+stay safe until the next fresh command arrives.
 
 Directions: chamber A's pressure pushes the piston towards +y (Va = Aa*y). A command pushes
 towards +y if it fills A or vents B more than it vents A or fills B:
@@ -52,6 +53,12 @@ class Fault(enum.Enum):
     ENCODER_JUMP = 'encoder_jump'
     SOFT_LIMIT = 'soft_limit'
     SUPPLY_LOW = 'supply_low'
+    ENCODER_RANGE = 'encoder_range'
+    ENCODER_STALL = 'encoder_stall'
+    TIMESTAMP = 'timestamp'
+    CLOCK = 'clock'
+    LOOP_OVERRUN = 'loop_overrun'
+    HARDWARE_WATCHDOG = 'hardware_watchdog'
     EXCEPTION = 'exception'
     SHUTDOWN = 'shutdown'
 
@@ -86,6 +93,9 @@ class SafetySupervisor:
         self.trip_count = 0
         self._last_command_time = math.nan
         self._prev: Optional[RawSample] = None
+        self._last_now = math.nan
+        self._stall_since = math.nan
+        self._stall_counts = math.nan
 
     @property
     def config(self) -> SafetyConfig:
@@ -108,10 +118,38 @@ class SafetySupervisor:
 
     # -- checks -----------------------------------------------------------------------------
 
+    def pneumatic_force(self, sample: Sample) -> float:
+        """Return the net pneumatic force on the piston towards +y [N]."""
+        c = self._cfg
+        return sample.pa * c.area_a - sample.pb * c.area_b - c.p0 * (c.area_a - c.area_b)
+
+    def check_clock(self, now: float) -> float:
+        """
+        Return the time to use for a reading `now` of the rig's own steady clock.
+
+        A NaN or a reading earlier than the last one trips CLOCK and returns the last good time.
+        """
+        last = self._last_now
+        if math.isnan(now) or now < last:
+            self.trip(Fault.CLOCK, f'the steady clock reads {now!r} s after {last!r} s', last,
+                      {'clock_s': now, 'previous_clock_s': last})
+            return last
+        self._last_now = now
+        return now
+
     def _measurement_fault(self, raw: RawSample, sample: Sample) -> Optional[tuple]:
         """Return (fault, reason, values) for a reading no working sensor can give."""
+        if math.isnan(raw.t):
+            return Fault.TIMESTAMP, 'sample timestamp is NaN', {'sample_t_s': raw.t}
         if not math.isfinite(raw.counts):
             return Fault.SENSOR_NAN, f'encoder reads {raw.counts!r}', {}
+        low = self._cfg.y_min - self._cfg.stroke_margin
+        high = self._cfg.y_max + self._cfg.stroke_margin
+        if not low <= sample.y <= high:
+            return (Fault.ENCODER_RANGE,
+                    f'encoder reads y = {sample.y:.6g} m, outside the stroke [{low:.6g}, '
+                    f'{high:.6g}] m (stroke_margin {self._cfg.stroke_margin:g} m): wrong zero, '
+                    f'lost counts or wrong direction', {'y_m': sample.y})
         for name, volts in zip(SENSORS, raw.volts, strict=True):
             if math.isnan(volts):
                 return Fault.SENSOR_NAN, f'{name} sensor reads NaN', {}
@@ -136,8 +174,12 @@ class SafetySupervisor:
         bad = self._measurement_fault(raw, sample)
         if bad is not None:
             return self.trip(bad[0], bad[1], now, bad[2])
+        if prev is not None and not raw.t > prev.t:
+            return self.trip(Fault.TIMESTAMP,
+                             f'sample timestamp {raw.t!r} s does not increase (previous '
+                             f'{prev.t!r} s)', now, {'sample_t_s': raw.t, 'previous_t_s': prev.t})
         if prev is not None and math.isfinite(prev.counts):
-            elapsed = max(raw.t - prev.t, 0.0)
+            elapsed = raw.t - prev.t
             jump = abs(raw.counts - prev.counts) * self._resolution
             allowed = self._cfg.max_speed * elapsed + 2.0 * self._resolution
             if jump > allowed:
@@ -146,8 +188,39 @@ class SafetySupervisor:
                                  f'{allowed:.6g} m possible at {self._cfg.max_speed:g} m/s',
                                  now, {'jump_m': jump, 'elapsed_s': elapsed})
         if self.armed:
-            return self._check_soft_limit(sample.y, held, now) or self.check_watchdog(now)
+            return (self._check_soft_limit(sample.y, held, now)
+                    or self._check_stall(raw, sample, held, now) or self.check_watchdog(now))
+        self._stall_since = math.nan
         return None
+
+    def _check_stall(self, raw: RawSample, sample: Sample, u: ValveCommand,
+                     now: float) -> Optional[Trip]:
+        """Trip if the encoder stays within one count while u drives above `stall_force`."""
+        force = command_direction(u) * self.pneumatic_force(sample)
+        if force <= self._cfg.stall_force:
+            self._stall_since = math.nan
+            return None
+        if math.isnan(self._stall_since) or abs(raw.counts - self._stall_counts) > 1.0:
+            self._stall_since, self._stall_counts = now, raw.counts
+            return None
+        still = now - self._stall_since
+        if still > self._cfg.stall_time + CLOCK_EPS_S:
+            return self.trip(Fault.ENCODER_STALL,
+                             f'encoder still at {raw.counts:.0f} counts for {still:.6g} s while '
+                             f'{u} drives {force:.4g} N (stall_force {self._cfg.stall_force:g} '
+                             f'N, stall_time {self._cfg.stall_time:g} s): frozen encoder or '
+                             f'piston on an end stop', now,
+                             {'encoder_counts': raw.counts, 'still_s': still, 'force_n': force})
+        return None
+
+    def check_overruns(self, consecutive: int, now: float) -> Optional[Trip]:
+        """Trip LOOP_OVERRUN once `consecutive` overrun periods reach `max_overruns`."""
+        if self.tripped is not None or consecutive < self._cfg.max_overruns:
+            return None
+        return self.trip(Fault.LOOP_OVERRUN,
+                         f'{consecutive} consecutive periods overran (max_overruns '
+                         f'{self._cfg.max_overruns}): the loop cannot keep up', now,
+                         {'consecutive_overruns': float(consecutive)})
 
     def _check_soft_limit(self, y: float, u: ValveCommand, now: float) -> Optional[Trip]:
         direction = command_direction(u)
@@ -206,5 +279,6 @@ class SafetySupervisor:
         cleared = self.tripped
         self.tripped = None
         self.armed = False
+        self._stall_since = math.nan
         return True, (f'cleared {cleared.fault.value} ({cleared.reason}); outputs stay in the '
                       f'safe state until a fresh valve command')

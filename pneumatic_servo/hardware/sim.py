@@ -20,11 +20,19 @@ sensor volts with the inverse of the rig config's calibration, so the loop's sca
 run exactly as on the DAQ. Each `read()` after the first advances the plant by one period with
 the lines last written, as a DAQ's outputs hold between samples. Fault-injection hooks let the
 tests break the measurement chain or the backend on purpose.
+
+The valve lines live on an emulated card, `SimCard`, with the watchdog timer of an NI X-series
+card: armed with a timeout and a safe state, it drives the lines to the safe state once not
+fed for the timeout, and keeps them there until cleared. Its state is in shared memory, so a
+card made in one process keeps timing out after the process that fed it was killed; its own
+daemon thread (`timer_period`) or any reader of its lines makes it expire, never the loop.
 """
 
 from __future__ import annotations
 
 import math
+import multiprocessing
+import threading
 import time
 from typing import Callable, Optional
 
@@ -34,18 +42,139 @@ from pneumatic_servo.model.plant import Plant
 from pneumatic_servo.signals import ALL_CLOSED, Truth, ValveCommand
 
 
+# Slots of the card's shared state (doubles).
+_ARMED, _TIMEOUT, _FED, _EXPIRED, _EXPIRED_AT, _FEEDS = range(6)
+_SAFE, _LINES = 6, 10
+
+
+class SimCard:
+    """
+    The emulated DO lines and watchdog timer of a DAQ card, shareable with a child process.
+
+    `clock` must be a steady clock common to every process using the card (time.monotonic is
+    system-wide) or a test's fake clock; `timer_period` [s] starts a daemon thread on arming
+    that checks the timer that often (None: it expires when its lines are next read).
+    """
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic,
+                 timer_period: Optional[float] = None) -> None:
+        self._clock = clock
+        self._state = multiprocessing.get_context('fork').Array('d', 14)
+        self._timer_period = timer_period
+        self._stop = threading.Event()
+
+    def _get(self, slot: int) -> float:
+        return self._state[slot]
+
+    def _poll(self) -> None:
+        """Expire the timer if armed and not fed for longer than its timeout (lock held)."""
+        st = self._state
+        if st[_ARMED] and not st[_EXPIRED]:
+            now = self._clock()
+            if now - st[_FED] > st[_TIMEOUT]:
+                st[_EXPIRED], st[_EXPIRED_AT] = 1.0, now
+
+    def poll(self) -> None:
+        """Check the timer now (what the card's own counter does continuously)."""
+        with self._state.get_lock():
+            self._poll()
+
+    @property
+    def lines(self) -> ValveCommand:
+        """Return the lines as driven: the safe state once the timer expired."""
+        with self._state.get_lock():
+            self._poll()
+            st = self._state
+            base = _SAFE if st[_EXPIRED] else _LINES
+            return tuple(bool(st[base + i]) for i in range(4))  # type: ignore[return-value]
+
+    def write(self, lines: ValveCommand) -> None:
+        """Drive the lines (ignored while expired: the card holds its safe state)."""
+        with self._state.get_lock():
+            self._poll()
+            if not self._state[_EXPIRED]:
+                for i, x in enumerate(lines):
+                    self._state[_LINES + i] = float(bool(x))
+
+    def arm(self, timeout: float, safe_state: ValveCommand) -> None:
+        """Start the timer; the first expiry is `timeout` [s] after now unless fed."""
+        with self._state.get_lock():
+            st = self._state
+            st[_TIMEOUT], st[_FED], st[_EXPIRED], st[_ARMED] = timeout, self._clock(), 0.0, 1.0
+            for i, x in enumerate(safe_state):
+                st[_SAFE + i] = float(bool(x))
+        if self._timer_period is not None:
+            self._stop.clear()
+            threading.Thread(target=self._run_timer, name='sim_card_watchdog',
+                             daemon=True).start()
+
+    def _run_timer(self) -> None:
+        while not self._stop.wait(self._timer_period):
+            self.poll()
+
+    def feed(self) -> bool:
+        """Restart the timer; return False (and do nothing) if it has expired."""
+        with self._state.get_lock():
+            self._poll()
+            st = self._state
+            if st[_EXPIRED]:
+                return False
+            st[_FED] = self._clock()
+            st[_FEEDS] += 1.0
+            return True
+
+    def clear(self) -> None:
+        """Clear an expiry: the lines stay in the safe state until written; timer restarts."""
+        with self._state.get_lock():
+            st = self._state
+            for i in range(4):
+                st[_LINES + i] = st[_SAFE + i]
+            st[_EXPIRED], st[_FED] = 0.0, self._clock()
+
+    def disarm(self) -> None:
+        """Stop the timer (a closed watchdog task); the lines keep their level."""
+        self._stop.set()
+        with self._state.get_lock():
+            self._poll()
+            self._state[_ARMED] = 0.0
+
+    @property
+    def expired(self) -> bool:
+        """Return True from the expiry of the timer until it is cleared."""
+        with self._state.get_lock():
+            self._poll()
+            return bool(self._state[_EXPIRED])
+
+    @property
+    def last_feed(self) -> float:
+        """Clock time of the last feed (or of arming) [s]."""
+        return self._get(_FED)
+
+    @property
+    def expired_at(self) -> float:
+        """Clock time at which the expiry was acted on [s] (valid once `expired`)."""
+        return self._get(_EXPIRED_AT)
+
+    @property
+    def feeds(self) -> int:
+        """Return how many times the timer was fed."""
+        return int(self._get(_FEEDS))
+
+
 class SimBackend(HardwareBackend):
     """A simulated DAQ wired to the simulated cylinder of the rig config."""
 
     name = 'sim'
 
     def __init__(self, config: RigConfig, *, mass: float | None = None,
-                 sensors: bool | None = None, clock: Callable[[], float] = time.monotonic
-                 ) -> None:
+                 sensors: bool | None = None, clock: Callable[[], float] = time.monotonic,
+                 card: Optional[SimCard] = None) -> None:
+        """Simulate the config's rig; `card` (default: a new one on `clock`) holds the lines."""
         self._cfg = config
         self._plant = Plant(config.cylinder, mass=mass, seed=config.sim.seed, sensors=sensors)
         self._clock = clock
-        self._lines: ValveCommand = ALL_CLOSED
+        self.card = card if card is not None else SimCard(clock)
+        self._written: ValveCommand = ALL_CLOSED
         self._open = False
         self._k = -1
         #: (sample index, clock time, lines) at every change of the outputs.
@@ -74,8 +203,8 @@ class SimBackend(HardwareBackend):
 
     @property
     def lines(self) -> ValveCommand:
-        """Return the valve lines as last written."""
-        return self._lines
+        """Return the valve lines as the card drives them (safe once its watchdog expired)."""
+        return self.card.lines
 
     @property
     def sample_index(self) -> int:
@@ -89,6 +218,8 @@ class SimBackend(HardwareBackend):
         self._volts_override: dict[int, float] = {}
         self._count_offset = 0
         self._count_nan = False
+        self._count_frozen: Optional[float] = None
+        self._t_override: Optional[float] = None
         self._supply_pa: Optional[float] = None
         self._read_error: Optional[BaseException] = None
         self._write_error: Optional[BaseException] = None
@@ -104,6 +235,14 @@ class SimBackend(HardwareBackend):
     def inject_encoder_jump(self, counts: int) -> None:
         """Add `counts` to every following encoder reading (lost or spurious counts)."""
         self._count_offset += counts
+
+    def inject_encoder_freeze(self) -> None:
+        """Make the encoder keep its present count whatever the piston does (a broken cable)."""
+        self._count_frozen = math.nan
+
+    def inject_timestamp(self, t: float) -> None:
+        """Make every following sample carry the time `t` [s] (NaN, or a time that repeats)."""
+        self._t_override = t
 
     def inject_supply_drop(self, pressure: float) -> None:
         """Make the supply sensor read `pressure` [Pa abs] (a failing compressor)."""
@@ -132,28 +271,48 @@ class SimBackend(HardwareBackend):
             raise RuntimeError('sim backend read before connect()')
         if self._read_error is not None:
             raise self._read_error
-        sample = self._plant.sample if self._k < 0 else self._plant.step(self._lines)
+        sample = self._plant.sample if self._k < 0 else self._plant.step(self.card.lines)
         self._k += 1
         cal = self._cfg.encoder.calibration
         counts = math.nan if self._count_nan else float(cal.to_counts(sample.y)
                                                         + self._count_offset)
+        if self._count_frozen is not None:
+            if math.isnan(self._count_frozen):
+                self._count_frozen = counts
+            counts = self._count_frozen
         pressures = [sample.pa, sample.pb,
                      sample.ps if self._supply_pa is None else self._supply_pa]
         calibrations = self._cfg.pressure.calibrations
         volts = [c.to_volts(p) for c, p in zip(calibrations, pressures, strict=True)]
         for i, v in self._volts_override.items():
             volts[i] = v
-        return RawSample(t=sample.t, counts=counts, volts=tuple(volts))  # type: ignore[arg-type]
+        t = sample.t if self._t_override is None else self._t_override
+        return RawSample(t=t, counts=counts, volts=tuple(volts))  # type: ignore[arg-type]
 
     def write(self, lines: ValveCommand) -> None:
         """Latch the four lines; the plant sees them from the next step on."""
         if self._write_error is not None:
             raise self._write_error
         lines = tuple(bool(x) for x in lines)  # type: ignore[assignment]
-        if lines != self._lines or not self.line_changes:
+        if lines != self._written or not self.line_changes:
             self.line_changes.append((self._k, self._clock(), lines))
-        self._lines = lines
+        self._written = lines
+        self.card.write(lines)
 
     def close(self) -> None:
-        """Stop reading; the lines keep their last value."""
+        """Stop reading and the card's timer; the lines keep their last value."""
         self._open = False
+        self.card.disarm()
+
+    def arm_watchdog(self, timeout: float, safe_state: ValveCommand) -> bool:
+        """Arm the emulated card's watchdog timer."""
+        self.card.arm(timeout, safe_state)
+        return True
+
+    def feed_watchdog(self) -> bool:
+        """Feed the emulated card's timer; False once it has expired."""
+        return self.card.feed()
+
+    def clear_watchdog(self) -> None:
+        """Clear the emulated card's expiry and restart its timer."""
+        self.card.clear()

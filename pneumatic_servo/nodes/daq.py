@@ -81,7 +81,7 @@ class DaqNode(SafeNode):
             sample = self.loop.read()
             if not math.isnan(sample.y):
                 self.pub_sample.publish(itf.encode_sample(m, sample))
-            self.loop.apply(None, time.monotonic())
+            self.loop.apply(None)
 
     def _on_command(self, msg) -> None:
         ns = stamp_ns(msg)
@@ -90,7 +90,7 @@ class DaqNode(SafeNode):
             return
         self._last_applied = ns
         _, u = itf.decode_command(msg)
-        self.loop.apply(u, time.monotonic())
+        self.loop.apply(u)
 
     def _on_reset(self, _request, response):
         response.success, response.message = self.loop.reset_safety()
