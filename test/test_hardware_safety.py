@@ -359,3 +359,291 @@ def test_encode_diagnostics_builds_one_status_per_report() -> None:
     assert status.level == b'\x02' and status.hardware_id == 'sim:hfc'
     assert status.message.startswith('sensor_range: chamber_a sensor reads 0 V')
     assert {kv.key: kv.value for kv in status.values}['chamber_a_volts'] == '0.0'
+
+
+# -- encoder plausibility ---------------------------------------------------------------------
+
+@pytest.mark.parametrize('offset, words', [
+    (-30000, ['-0.078', 'outside the stroke']),   # zeroed 0.3 m off: reads 0.222 - 0.3 m
+    (-72200, ['-0.5', 'outside the stroke']),     # reads -0.5 m
+    (41000, ['0.632', 'outside the stroke']),     # 10 mm beyond the chamber-B end
+])
+def test_start_up_reading_outside_the_stroke_trips_and_refuses_commands(offset, words) -> None:
+    rig = Rig()
+    rig.backend.inject_encoder_jump(offset)   # before the first read
+    rig.cycle(PUSH_B)
+    status = rig.loop.status()
+    assert status.fault == 'encoder_range' and status.level is Level.ERROR
+    assert all(w in status.message for w in words), status.message
+    for _ in range(100):   # the push towards B is never applied
+        rig.cycle(PUSH_B)
+        assert rig.backend.lines == HOLD
+    ok, message = rig.loop.reset_safety()
+    assert not ok and 'outside the stroke' in message
+    rig.backend.clear_faults()   # re-zeroed
+    rig.cycle(None)
+    assert rig.loop.reset_safety()[0]
+    rig.cycle(FILL_BOTH)
+    assert rig.backend.lines == FILL_BOTH
+
+
+def test_reading_drifting_out_of_the_stroke_trips_at_the_first_sample_outside() -> None:
+    rig = Rig()
+    _warm(rig)
+    low = rig.cfg.safety.y_min - rig.cfg.safety.stroke_margin
+    ys = []
+    for _ in range(3000):   # lost counts at 1 m/s: slower than an encoder jump
+        rig.backend.inject_encoder_jump(-100)
+        ys.append(rig.cycle(FILL_BOTH).y)
+        if rig.loop.trip is not None:
+            break
+    assert rig.loop.trip.fault.value == 'encoder_range'
+    assert ys[-1] < low <= ys[-2] and rig.backend.lines == HOLD
+
+
+def _push_b_until_trip(rig: Rig, limit: int = 3000) -> tuple[list[Sample], list[float]]:
+    samples, truths = [], []
+    for _ in range(limit):
+        samples.append(rig.cycle(PUSH_B))
+        truths.append(rig.backend.truth.y)
+        if rig.loop.trip is not None:
+            return samples, truths
+    raise AssertionError('no trip')
+
+
+def _force(rig: Rig, s: Sample) -> float:
+    c = rig.cfg.safety
+    return s.pa * c.area_a - s.pb * c.area_b - c.p0 * (c.area_a - c.area_b)
+
+
+def test_frozen_encoder_under_a_driving_force_trips_stall_before_the_end_stop() -> None:
+    rig = Rig()
+    for _ in range(10):
+        rig.cycle(FILL_BOTH)
+    rig.backend.inject_encoder_freeze()   # from sample 10 on: a broken cable
+    samples, truths = _push_b_until_trip(rig)
+    status = rig.loop.status()
+    assert status.fault == 'encoder_stall' and 'frozen encoder' in status.message
+    assert rig.backend.lines == HOLD
+    # bound: stall_time (+ one period) after the force first exceeded stall_force
+    first = next(i for i, s in enumerate(samples) if _force(rig, s) > rig.cfg.safety.stall_force)
+    elapsed = (len(samples) - 1 - first) * rig.cfg.dt
+    assert rig.cfg.safety.stall_time < elapsed <= rig.cfg.safety.stall_time + rig.cfg.dt + 1e-9
+    # the piston moved (the encoder did not) and stopped well short of the end stop
+    assert truths[-1] - truths[0] > 0.005
+    assert truths[-1] < rig.cfg.safety.y_max - rig.cfg.safety.soft_limit
+    ok, message = rig.loop.reset_safety()   # the cause is an event: reset, but the next push
+    assert ok, message                      # with the frozen encoder trips again
+    _push_b_until_trip(rig)
+    assert rig.loop.trip.fault.value == 'encoder_stall'
+
+
+def test_moving_encoder_under_the_same_push_is_no_stall() -> None:
+    rig = Rig()   # the issue's reference run: the soft limit, not the stall check, trips
+    samples, _ = _push_b_until_trip(rig)
+    assert rig.loop.trip.fault.value == 'soft_limit'
+    assert len(samples) == 607
+
+
+def test_frozen_encoder_without_a_driving_force_does_not_trip() -> None:
+    rig = Rig()
+    rig.backend.inject_encoder_freeze()
+    for _ in range(500):   # both chambers filled: direction 0, no drive
+        rig.cycle(FILL_BOTH)
+    assert rig.loop.trip is None
+
+
+def test_encoder_zeroed_off_by_less_than_the_stroke_is_caught_on_the_end_stop() -> None:
+    rig = Rig()
+    rig.backend.inject_encoder_jump(-10000)   # reads 0.1 m short: inside the stroke at start
+    samples, truths = _push_b_until_trip(rig)
+    assert rig.loop.trip.fault.value == 'encoder_stall'
+    assert truths[-1] == pytest.approx(rig.cfg.safety.y_max, abs=1e-3)   # on the end stop
+    assert samples[-1].y == pytest.approx(truths[-1] - 0.1, abs=1e-4)
+    assert rig.backend.lines == HOLD
+
+
+# -- one clock --------------------------------------------------------------------------------
+
+def test_nan_sample_timestamp_trips_and_reset_waits_for_good_ones() -> None:
+    rig = Rig()
+    _warm(rig)
+    rig.backend.inject_timestamp(math.nan)
+    rig.cycle(FILL_BOTH)
+    assert rig.loop.status().fault == 'timestamp' and rig.backend.lines == HOLD
+    ok, message = rig.loop.reset_safety()
+    assert not ok and 'NaN' in message
+    rig.backend.clear_faults()
+    rig.cycle(None)
+    assert rig.loop.reset_safety()[0]
+    rig.cycle(FILL_BOTH)
+    assert rig.backend.lines == FILL_BOTH and rig.loop.trip is None
+
+
+def test_repeated_sample_timestamp_trips() -> None:
+    rig = Rig()
+    _warm(rig)
+    rig.backend.inject_timestamp(0.0042)   # every sample from now on at the same time
+    rig.cycle(FILL_BOTH)
+    rig.cycle(FILL_BOTH)
+    status = rig.loop.status()
+    assert status.fault == 'timestamp' and 'does not increase' in status.message
+    assert rig.backend.lines == HOLD
+
+
+@pytest.mark.parametrize('reading', [99.0, math.nan, 'raise'])
+def test_rig_clock_that_runs_backwards_reads_nan_or_fails_trips(reading) -> None:
+    rig = Rig()
+    _warm(rig)
+    good = rig.clock.t
+
+    def broken() -> float:
+        if reading == 'raise':
+            raise OSError('clock_gettime failed')
+        return reading
+
+    rig.loop._clock = broken   # the rig's own clock breaks
+    rig.loop.read()
+    rig.loop.apply(FILL_BOTH)
+    status = rig.loop.status()   # nothing escapes
+    assert status.fault == 'clock' and rig.backend.lines == HOLD
+    assert status.values['trip_time_s'] == good
+    rig.loop._clock = rig.clock
+    rig.cycle(None)
+    assert rig.loop.reset_safety()[0]
+
+
+def test_watchdog_uses_the_rig_clock_whatever_the_caller_runs_on() -> None:
+    """Check the issue's time.time() caller: apply() takes no time, the rig clock decides."""
+    rig = Rig()
+    _warm(rig)
+    with pytest.raises(TypeError):
+        rig.loop.apply(FILL_BOTH, 1.8e9)  # type: ignore[call-arg]
+    n = rig.run_until_trip(None, limit=30)
+    assert n == 21 and rig.loop.trip.fault.value == 'watchdog'
+    assert 0.02 < rig.loop.trip.values['command_age_s'] <= 0.0215
+
+
+# -- overruns ---------------------------------------------------------------------------------
+
+def test_consecutive_overruns_trip_loop_overrun_and_isolated_ones_do_not() -> None:
+    rig = Rig()
+    _warm(rig)
+    n = rig.cfg.safety.max_overruns
+    for _ in range(3):   # n - 1 late periods, then a punctual one: never n in a row
+        for _ in range(n - 1):
+            rig.cycle(FILL_BOTH)
+            rig.clock.t += rig.cfg.dt   # this period took two
+        rig.cycle(FILL_BOTH)
+    rig.cycle(FILL_BOTH)
+    assert rig.loop.trip is None and rig.backend.lines == FILL_BOTH
+    for k in range(1, n + 1):
+        rig.cycle(FILL_BOTH)
+        rig.clock.t += rig.cfg.dt
+        if k < n:
+            assert rig.loop.trip is None
+    rig.loop.read()   # the n-th late period ends at this read
+    status = rig.loop.status()
+    assert status.fault == 'loop_overrun' and f'{n} consecutive' in status.message
+    assert rig.backend.lines == HOLD
+    assert rig.loop.reset_safety()[0]
+    rig.cycle(FILL_BOTH)
+    assert rig.loop.trip is None and rig.backend.lines == FILL_BOTH
+
+
+def test_control_loop_with_a_controller_that_cannot_keep_up_trips_loop_overrun() -> None:
+    from pneumatic_servo.loop.control_loop import ControlLoop
+    from pneumatic_servo.signals import Reference
+
+    rig = Rig()
+
+    class Slow:
+        """A controller whose update takes two periods of the (fake) clock."""
+
+        def step(self, sample, ref, truth=None):
+            rig.clock.t += 2 * rig.cfg.dt
+            return FILL_BOTH
+
+        def internals(self):
+            return {}
+
+    class Hold:
+        def reference(self, sample):
+            return Reference(sample.t, 0.222, 0.0, 0.0)
+
+    loop = ControlLoop(rig.loop, Hold(), Slow(), dt=rig.cfg.dt, clock=rig.clock)
+    loop.run(rig.cfg.safety.max_overruns + 5)
+    assert rig.loop.trip.fault.value == 'loop_overrun'
+    assert loop.stats().consecutive_overruns >= rig.cfg.safety.max_overruns
+    assert rig.backend.lines == HOLD
+
+
+# -- status never raises ----------------------------------------------------------------------
+
+class _BadIdBackend(SimBackend):
+    broken = False
+
+    @property
+    def hardware_id(self) -> str:
+        if self.broken:
+            return str(1 / 0)
+        return 'sim:ok'
+
+
+def test_a_raising_status_field_is_reported_and_trips() -> None:
+    rig = Rig()
+    rig.backend = _BadIdBackend(rig.cfg, clock=rig.clock)
+    rig.loop = RigHardware(rig.cfg, rig.backend, clock=rig.clock)
+    rig.loop.start()
+    _warm(rig)
+    rig.backend.broken = True
+    status = rig.loop.status()   # no ZeroDivisionError escapes
+    assert status.level is Level.ERROR and status.fault == 'exception'
+    assert 'hardware_id' in status.message and 'ZeroDivisionError' in status.message
+    assert 'ZeroDivisionError' in status.values['failed_fields']
+    assert rig.backend.lines == HOLD
+    for _ in range(3):
+        rig.cycle(FILL_BOTH)
+        assert rig.backend.lines == HOLD
+    rig.backend.broken = False
+    assert rig.loop.reset_safety()[0]
+    rig.cycle(FILL_BOTH)
+    assert rig.backend.lines == FILL_BOTH and rig.loop.status().level is Level.OK
+
+
+@pytest.mark.parametrize('name', ['smc3', 'smc7', 'smci3', 'smci7'])
+def test_closed_loop_multistep_through_the_rig_trips_nothing(name: str) -> None:
+    """Check the new checks leave a working controller alone: the HFC multistep, 4 s."""
+    from pneumatic_servo.control.registry import make_controller
+    from pneumatic_servo.experiment.trajectories import make_trajectory
+    from pneumatic_servo.loop.control_loop import ArrayReference, ControlLoop
+
+    rig = Rig()
+    cyl = rig.cfg.cylinder
+    controller = make_controller(name, cyl)
+    controller.reset()
+    trajectory = make_trajectory('multistep', cyl)
+    assert trajectory.initial_position == rig.cfg.sim.initial_position
+
+    class Adapter:
+        def step(self, sample, ref, truth=None):
+            return controller.step(sample, ref)
+
+        def internals(self):
+            return {}
+
+    errors: list[float] = []
+
+    class Tick:
+        """Advance the rig's fake clock one period per loop period; keep the tracking error."""
+
+        def record(self, sample, ref, command, internals, truth):
+            rig.clock.t += rig.cfg.dt
+            errors.append(abs(ref.y - sample.y))
+
+    reference = ArrayReference(trajectory.sample_arrays(cyl.dt))
+    loop = ControlLoop(rig.loop, reference, Adapter(), [Tick()], dt=cyl.dt, clock=rig.clock)
+    loop.run(len(reference))
+    assert rig.loop.trip is None, rig.loop.status().message
+    assert rig.loop.status().level is Level.OK
+    assert max(errors[-200:]) < 0.005   # it did track: within 5 mm at the end of the last step

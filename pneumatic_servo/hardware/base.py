@@ -107,5 +107,9 @@ class HardwareBackend(abc.ABC):
         """Restart the armed timer; return False if it had expired (lines locked safe)."""
         return True
 
+    def watchdog_expired(self) -> bool:
+        """Return True if the armed timer has expired (asked by the status, never feeds it)."""
+        return False
+
     def clear_watchdog(self) -> None:
         """Unlock the lines after an expiry and restart the timer (the reset path)."""

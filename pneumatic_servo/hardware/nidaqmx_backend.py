@@ -253,6 +253,10 @@ class NidaqmxBackend(HardwareBackend):
         self._watchdog.reset_timer()
         return True
 
+    def watchdog_expired(self) -> bool:
+        """Return the card's watchdog `expired` flag."""
+        return bool(self._watchdog.expired)
+
     def clear_watchdog(self) -> None:
         """Clear the card's expiry (the lines unlock at their safe level) and restart it."""
         self._watchdog.clear_expiration()

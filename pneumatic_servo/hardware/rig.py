@@ -282,6 +282,11 @@ class RigHardware:
             self.report_exception(exc, 'feed_watchdog')
             return
         if not alive:
+            self._on_card_expired()
+
+    def _on_card_expired(self) -> None:
+        """Latch HARDWARE_WATCHDOG: the card itself already holds the lines in the safe state."""
+        if not self._wd_expired:
             self._wd_expired = True
             now = self._now()
             before = self._safety.tripped
@@ -417,6 +422,12 @@ class RigHardware:
         return fields, hardware_id
 
     def _status(self) -> HardwareStatus:
+        if self._wd_armed and self._state == 'running' and not self._wd_expired:
+            try:
+                if self._backend.watchdog_expired():
+                    self._on_card_expired()   # the loop stopped feeding it: dead or hung
+            except Exception as exc:  # noqa: BLE001 - reported like any other failure
+                self.report_exception(exc, 'watchdog_expired')
         fields, hardware_id = self._backend_fields()
         trip = self._safety.tripped
         now = self._now()

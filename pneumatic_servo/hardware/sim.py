@@ -104,12 +104,16 @@ class SimCard:
             for i, x in enumerate(safe_state):
                 st[_SAFE + i] = float(bool(x))
         if self._timer_period is not None:
-            self._stop.clear()
-            threading.Thread(target=self._run_timer, name='sim_card_watchdog',
-                             daemon=True).start()
+            self.start_timer(self._timer_period)
 
-    def _run_timer(self) -> None:
-        while not self._stop.wait(self._timer_period):
+    def start_timer(self, period: float) -> None:
+        """Check the timer every `period` [s] from a daemon thread of this process."""
+        self._stop.clear()
+        threading.Thread(target=self._run_timer, args=(period,), name='sim_card_watchdog',
+                         daemon=True).start()
+
+    def _run_timer(self, period: float) -> None:
+        while not self._stop.wait(period):
             self.poll()
 
     def feed(self) -> bool:
@@ -312,6 +316,10 @@ class SimBackend(HardwareBackend):
     def feed_watchdog(self) -> bool:
         """Feed the emulated card's timer; False once it has expired."""
         return self.card.feed()
+
+    def watchdog_expired(self) -> bool:
+        """Return True once the emulated card's timer has expired."""
+        return self.card.expired
 
     def clear_watchdog(self) -> None:
         """Clear the emulated card's expiry and restart its timer."""
