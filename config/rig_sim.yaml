@@ -66,6 +66,14 @@ safety:
   # external relay watchdog instead, README "The rig")
   hardware_watchdog: required
   hardware_watchdog_timeout: {value: 0.05, unit: s, source: 'assumption: 50 missed 1 kHz feeds: longer than the 20 ms software watchdog (which acts first while the process runs) and than pre-emption spikes, short enough that at 1 m/s the piston travels at most 50 mm after the software died'}
+  # homing at start (hardware/homing.py): drive slowly to an end stop, detect it, zero there
+  homing:
+    required: false  # the sim starts where its counter is zeroed
+    end: a
+    speed: {value: 0.05, unit: m/s, source: 'assumption: 50 mm/s approach (brakes above it), slow enough that the piston stops on the end cap without a shock; the stroke takes 12 s at most'}
+    stop_time: {value: 0.2, unit: s, source: 'assumption: 200 ms without a count while pushing above stall_force: four stall_times, so a slow approach is not taken for the stop'}
+    min_travel: {value: 0.005, unit: m, source: 'assumption: 5 mm (500 counts) counted before the stop, or the routine cannot tell a stop from a frozen encoder'}
+    timeout: {value: 20.0, unit: s, source: 'assumption: the full 600 mm stroke at 50 mm/s plus margin'}
 sim:
   initial_position: {value: 0.222, unit: m, source: 'thesis 5.2.2: the multistep starts at rest at 222 mm'}
   seed: {value: 0, unit: '1', source: 'assumption: fixed seed of the simulated sensor noise, for reproducible runs'}

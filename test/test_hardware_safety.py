@@ -647,3 +647,78 @@ def test_closed_loop_multistep_through_the_rig_trips_nothing(name: str) -> None:
     assert rig.loop.trip is None, rig.loop.status().message
     assert rig.loop.status().level is Level.OK
     assert max(errors[-200:]) < 0.005   # it did track: within 5 mm at the end of the last step
+
+
+# -- homing -----------------------------------------------------------------------------------
+
+def _homing_rig(start: float = 0.222, **homing) -> Rig:
+    cfg = load_rig('rig_sim')
+    settings = dataclasses.replace(cfg.safety.homing, required=True, **homing)
+    return Rig(dataclasses.replace(cfg, sim=SimConfig(initial_position=start, seed=0),
+                                   safety=dataclasses.replace(cfg.safety, homing=settings)))
+
+
+def _home(rig: Rig, limit: int = 30000) -> list[float]:
+    """Cycle with no command until the homing ends; return the true speeds on the way."""
+    ok, message = rig.loop.home()
+    assert ok, message
+    speeds = []
+    for _ in range(limit):
+        rig.cycle(None)
+        speeds.append(abs(rig.backend.truth.v))
+        if not rig.loop.status().message.startswith('homing towards'):
+            return speeds
+    raise AssertionError('homing did not end')
+
+
+@pytest.mark.parametrize('end', ['a', 'b'])
+def test_homing_finds_the_end_stop_and_sets_the_zero(end: str) -> None:
+    rig = _homing_rig(end=end)
+    rig.backend.inject_encoder_jump(-30000)   # the counter started 0.3 m off
+    for _ in range(20):   # required: no command is accepted, and the count is no position
+        rig.cycle(PUSH_B)
+        assert rig.backend.lines == HOLD
+    status = rig.loop.status()
+    assert status.level is Level.WARN and 'not homed' in status.message
+    assert rig.loop.trip is None   # reads -0.078 m: not checked against the stroke yet
+    speeds = _home(rig)
+    status = rig.loop.status()
+    assert rig.loop.trip is None and f'homed on end {end}' in status.values['homing']
+    stop = rig.cfg.safety.y_min if end == 'a' else rig.cfg.safety.y_max
+    assert rig.backend.truth.y == pytest.approx(stop, abs=1e-6)   # it is on the stop
+    s = rig.cycle(None)
+    assert s.y == pytest.approx(rig.backend.truth.y, abs=1.5e-5)   # and reads it, +- 1 count
+    # slow: the approach stays well under the 0.5 m/s of a full push from the same start
+    assert max(speeds) < 4 * rig.cfg.safety.homing.speed
+    rig.cycle(FILL_BOTH)   # now commands are accepted
+    assert rig.backend.lines == FILL_BOTH and rig.loop.status().level is Level.OK
+
+
+def test_homing_with_a_frozen_encoder_fails_safe() -> None:
+    rig = _homing_rig()
+    rig.cycle(None)
+    rig.backend.inject_encoder_freeze()
+    _home(rig)
+    status = rig.loop.status()
+    assert status.fault == 'homing' and 'frozen encoder' in status.message
+    assert rig.backend.lines == HOLD and 'not homed' not in status.message
+    assert rig.loop.reset_safety()[0]
+    rig.cycle(FILL_BOTH)
+    assert rig.backend.lines == HOLD   # still not homed: commands are refused
+
+
+def test_homing_that_finds_no_stop_in_time_fails_safe() -> None:
+    rig = _homing_rig(timeout=0.5)   # 0.2 m to go at 0.05 m/s: 4 s needed
+    _home(rig)
+    status = rig.loop.status()
+    assert status.fault == 'homing' and 'no end stop found within 0.5 s' in status.message
+    assert rig.backend.lines == HOLD
+
+
+def test_homing_is_refused_while_a_fault_is_latched() -> None:
+    rig = _homing_rig()
+    rig.backend.inject_supply_drop(3.0e5)
+    rig.cycle(None)
+    ok, message = rig.loop.home()
+    assert not ok and 'supply_low' in message
+    assert rig.backend.lines == HOLD

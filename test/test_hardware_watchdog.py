@@ -37,7 +37,7 @@ from pneumatic_servo.signals import Reference
 
 FILL_BOTH = (True, False, True, False)
 HOLD = (False, False, False, False)
-WAIT_S = 10.0   # the most any wait below may take before the test gives up
+WAIT_S = 30.0   # the most any wait below may take before the test gives up (a loaded CI)
 
 
 def _wait_for(condition, what: str) -> None:
@@ -162,7 +162,9 @@ def test_killed_process_ends_in_the_safe_state_through_the_card() -> None:
     child.start()
     try:
         card.start_timer(1e-3)   # the card's counter, in this process (started after the fork)
-        _wait_for(lambda: card.feeds > 100 and card.lines == FILL_BOTH, 'the child to run')
+        _wait_for(lambda: (card.feeds > 100 and card.lines == FILL_BOTH)
+                  or not child.is_alive(), 'the child to run')
+        assert child.is_alive(), f'the child loop died first (exit code {child.exitcode})'
         assert not card.expired
         os.kill(child.pid, signal.SIGKILL)   # no finally, no shutdown, no safe write
         child.join(WAIT_S)

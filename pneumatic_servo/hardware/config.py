@@ -31,11 +31,13 @@ from typing import Any, Mapping, Tuple
 from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.hardware.base import SENSORS
 from pneumatic_servo.hardware.calibration import EncoderCalibration, PressureCalibration
+from pneumatic_servo.hardware.homing import HomingConfig
 from pneumatic_servo.model.params import (
     check_keys,
     CylinderParams,
     load_cylinder,
     load_yaml,
+    read_bool,
     read_choice,
     read_int,
     read_quantity,
@@ -113,6 +115,7 @@ class SafetyConfig:
     stall_time: float
     max_overruns: int
     hardware_watchdog_timeout: float | None
+    homing: HomingConfig
     y_min: float
     y_max: float
     area_a: float
@@ -239,7 +242,9 @@ def _read_safety(doc: Mapping[str, Any], cyl: CylinderParams, supply: PressureCa
     check_keys(doc, 'safety', ('safe_state', 'watchdog_period', 'soft_limit', 'max_speed',
                                'supply_min', 'stroke_margin', 'stall_force', 'stall_time',
                                'max_overruns', 'hardware_watchdog',
-                               'hardware_watchdog_timeout'), file)
+                               'hardware_watchdog_timeout', 'homing'), file)
+    check_keys(doc, 'safety.homing', ('required', 'end', 'speed', 'stop_time', 'min_travel',
+                                      'timeout'), file)
     geo = cyl.geometry
     name = read_choice(doc, 'safety.safe_state', tuple(SAFE_STATES), file)
     supply_min = read_quantity(doc, 'safety.supply_min', 'Pa', supply.p_low, cyl.ps, file,
@@ -266,6 +271,16 @@ def _read_safety(doc: Mapping[str, Any], cyl: CylinderParams, supply: PressureCa
             read_quantity(doc, 'safety.hardware_watchdog_timeout', 's', 2.0 / rate, 1.0, file)
             if read_choice(doc, 'safety.hardware_watchdog', HARDWARE_WATCHDOG, file)
             == 'required' else None),
+        homing=HomingConfig(
+            required=read_bool(doc, 'safety.homing.required', file),
+            end=read_choice(doc, 'safety.homing.end', ('a', 'b'), file),
+            speed=read_quantity(doc, 'safety.homing.speed', 'm/s', 0.0, 1.0, file,
+                                low_open=True),
+            stop_time=read_quantity(doc, 'safety.homing.stop_time', 's', 2.0 / rate, 5.0, file),
+            min_travel=read_quantity(doc, 'safety.homing.min_travel', 'm', 0.0, geo.stroke,
+                                     file),
+            timeout=read_quantity(doc, 'safety.homing.timeout', 's', 0.0, 600.0, file,
+                                  low_open=True)),
         y_min=geo.y_a0, y_max=geo.y_b0, area_a=geo.area_a, area_b=geo.area_b,
         p0=cyl.gas.p0)
 

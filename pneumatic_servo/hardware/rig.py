@@ -35,6 +35,7 @@ the lines to the safe state on the card itself when the process stops feeding it
 from __future__ import annotations
 
 import collections
+import dataclasses
 from dataclasses import dataclass, field
 import enum
 import math
@@ -44,6 +45,7 @@ from typing import Any, Callable, Optional
 
 from pneumatic_servo.hardware.base import HardwareBackend, HardwareUnavailable, RawSample, SENSORS
 from pneumatic_servo.hardware.config import RigConfig
+from pneumatic_servo.hardware.homing import Homing
 from pneumatic_servo.hardware.safety import Fault, SafetySupervisor, Trip
 from pneumatic_servo.loop.control_loop import OVERRUN_FACTOR
 from pneumatic_servo.signals import Sample, Truth, ValveCommand
@@ -148,6 +150,9 @@ class RigHardware:
         self._consecutive = 0
         self._wd_armed = False
         self._wd_expired = False
+        self._homing: Optional[Homing] = None
+        self._homing_note = ''
+        self._safety.position_known = not config.safety.homing.required
         self._exceptions = 0
         self._trip_written = math.nan
         self._nan_t = math.nan
@@ -266,11 +271,61 @@ class RigHardware:
                 self._raw, self._sample = raw, sample
                 self._nan_t = math.nan
                 self._safety.check_sample(raw, sample, self._held, now)
+                if self._homing is not None:
+                    self._home_step(raw, sample, now)
                 self._settle(before, now)
                 return sample
             except Exception as exc:  # noqa: BLE001 - e.g. a malformed raw sample
                 self.report_exception(exc, 'read')
                 return self._nan_sample()
+
+    def home(self) -> tuple[bool, str]:
+        """Start the homing routine (`safety.homing`); returns (started, message)."""
+        with self._lock:
+            if self._state != 'running':
+                return False, f'the loop is {self._state}'
+            if self._safety.tripped is not None:
+                return False, (f'{self._safety.tripped.fault.value} is latched: reset it '
+                               f'first')
+            if self._homing is not None:
+                return False, 'homing is already running'
+            cfg = self._cfg.safety
+            self._homing = Homing(cfg.homing, resolution=self._enc.resolution,
+                                  stall_force=cfg.stall_force, start=self._now())
+            self._safety.position_known = False
+            self._safety.armed = False
+            self._held = cfg.safe_state
+            self._homing_note = f'homing towards end {cfg.homing.end}'
+            return True, f'{self._homing_note} at up to {cfg.homing.speed:g} m/s'
+
+    def _home_step(self, raw: RawSample, sample: Sample, now: float) -> None:
+        """Run one sample of the homing routine (not while a trip is latched)."""
+        homing = self._homing
+        assert homing is not None
+        if self._safety.tripped is not None:
+            self._homing = None
+            self._homing_note = f'homing aborted by {self._safety.tripped.fault.value}'
+            return
+        lines = homing.step(raw, self._safety.pneumatic_force(sample),
+                            self._enc.direction, now)
+        if homing.result is None:
+            self._write(lines)
+            return
+        self._homing = None
+        if homing.result != 'done':
+            self._homing_note = f'homing failed: {homing.result}'
+            self._safety.trip(Fault.HOMING, homing.result, now,
+                              {'homing_travel_m': homing.travel})
+            return
+        cfg = self._cfg.safety
+        end = cfg.y_min if cfg.homing.end == 'a' else cfg.y_max
+        self._enc = dataclasses.replace(
+            self._enc, offset=end - self._enc.direction * self._enc.resolution
+            * homing.stop_counts)
+        self._safety.position_known = True
+        self._homing_note = (f'homed on end {cfg.homing.end} (y = {end:.6g} m at '
+                             f'{homing.stop_counts:.0f} counts, travel {homing.travel:.4g} m)')
+        self._write(cfg.safe_state)
 
     def _feed_watchdog(self) -> None:
         """Feed the card's timer; an expired one trips HARDWARE_WATCHDOG (lines already safe)."""
@@ -315,8 +370,9 @@ class RigHardware:
         previous command is held until the watchdog expires. Returns the lines now written.
         """
         with self._lock:
-            if self._state != 'running':
-                return self._outputs
+            if self._state != 'running' or self._homing is not None \
+                    or not self._safety.position_known:
+                return self._outputs   # not while homing, nor before a required homing
             try:
                 now = self._now()
                 if command is None:
@@ -451,6 +507,8 @@ class RigHardware:
             'command_age_s': self._safety.command_age(now),
             'hardware_watchdog': ('expired' if self._wd_expired else 'fed')
             if self._wd_armed else 'off',
+            'position_known': self._safety.position_known,
+            'encoder_offset_m': self._enc.offset,
             'trips': self._safety.trip_count,
             'exceptions': self._exceptions,
         }
@@ -472,8 +530,17 @@ class RigHardware:
                 f'in the safe state ({self._cfg.safety.safe_state_name})'
                 if self._outputs_ok else 'NOT confirmed safe (write failed)')
             return HardwareStatus(level, message, hardware_id, trip.fault.value, values)
+        if self._homing_note:
+            values['homing'] = self._homing_note
         if self._state != 'running':
             return HardwareStatus(Level.WARN, f'loop {self._state}', hardware_id, None, values)
+        if self._homing is not None:
+            values['homing_travel_m'] = self._homing.travel
+            return HardwareStatus(Level.OK, self._homing_note, hardware_id, None, values)
+        if not self._safety.position_known:
+            return HardwareStatus(Level.WARN, 'not homed: safety.homing.required, so no valve '
+                                  'command is accepted before home() succeeded',
+                                  hardware_id, None, values)
         if not self._safety.armed:
             return HardwareStatus(Level.OK, 'idle: outputs in the safe state until a '
                                   'fresh valve command', hardware_id, None, values)

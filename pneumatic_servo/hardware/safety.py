@@ -55,6 +55,7 @@ class Fault(enum.Enum):
     SUPPLY_LOW = 'supply_low'
     ENCODER_RANGE = 'encoder_range'
     ENCODER_STALL = 'encoder_stall'
+    HOMING = 'homing'
     TIMESTAMP = 'timestamp'
     CLOCK = 'clock'
     LOOP_OVERRUN = 'loop_overrun'
@@ -90,6 +91,8 @@ class SafetySupervisor:
         self._pressures = tuple(pressures)
         self.tripped: Optional[Trip] = None
         self.armed = False
+        #: False before a required homing: the count is no position, the stroke is not checked.
+        self.position_known = True
         self.trip_count = 0
         self._last_command_time = math.nan
         self._prev: Optional[RawSample] = None
@@ -145,7 +148,7 @@ class SafetySupervisor:
             return Fault.SENSOR_NAN, f'encoder reads {raw.counts!r}', {}
         low = self._cfg.y_min - self._cfg.stroke_margin
         high = self._cfg.y_max + self._cfg.stroke_margin
-        if not low <= sample.y <= high:
+        if self.position_known and not low <= sample.y <= high:
             return (Fault.ENCODER_RANGE,
                     f'encoder reads y = {sample.y:.6g} m, outside the stroke [{low:.6g}, '
                     f'{high:.6g}] m (stroke_margin {self._cfg.stroke_margin:g} m): wrong zero, '
