@@ -23,8 +23,8 @@ on the HFC's stick-slip the peaks are about 2.5 x `speed`, against 0.5 m/s at fu
 stop is found when the encoder stays within one count for `stop_time` while the pneumatic
 force towards the end exceeds `safety.stall_force` (a free piston would move). A routine that
 counted less than `min_travel` before that cannot tell a stop from a frozen encoder and fails,
-as does one that takes longer than `timeout`. Pure logic: `RigHardware` feeds it the samples and writes its
-commands, with every other safety check still running.
+as does one that takes longer than `timeout`. Pure logic: `RigHardware` feeds it the samples
+and writes its commands, with every other safety check still running.
 """
 
 from __future__ import annotations
