@@ -20,7 +20,8 @@ supervisor). A dedicated thread runs the 1 kHz loop: `read()` blocks until the n
 due (hardware sample clock or steady-clock software timer), the sample is published, and the
 supervisor's watchdog is fed once per period. Commands are applied from the subscription
 callback as they arrive; one that answers an older sample than the last applied one is dropped.
-Status goes to /diagnostics; `~/reset_safety` (std_srvs/Trigger) clears a latched trip. On
+Status goes to /diagnostics; `~/reset_safety` (std_srvs/Trigger) clears a latched trip and
+`~/home` (std_srvs/Trigger) starts the homing routine (`safety.homing`). On
 Ctrl-C, a launch shutdown or an exception, `RigHardware.shutdown()` writes the rig config's safe
 state before the process exits.
 """
@@ -62,6 +63,7 @@ class DaqNode(SafeNode):
         self.create_subscription(m.DynamicJointState, itf.TOPIC_VALVE_COMMAND, self._on_command,
                                  QOS_DATA)
         self.create_service(Trigger, '~/reset_safety', self._on_reset)
+        self.create_service(Trigger, '~/home', self._on_home)
         self.status_timer = self.create_timer(cfg.status_period_ms * 1e-3, self._on_status,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._stop = threading.Event()
@@ -95,6 +97,11 @@ class DaqNode(SafeNode):
     def _on_reset(self, _request, response):
         response.success, response.message = self.loop.reset_safety()
         self.get_logger().info(f'reset_safety: {response.message}')
+        return response
+
+    def _on_home(self, _request, response):
+        response.success, response.message = self.loop.home()
+        self.get_logger().info(f'home: {response.message}')
         return response
 
     def _on_status(self) -> None:
