@@ -59,7 +59,7 @@ class SimCard:
     def __init__(self, clock: Callable[[], float] = time.monotonic,
                  timer_period: Optional[float] = None) -> None:
         self._clock = clock
-        self._state = multiprocessing.get_context('fork').Array('d', 14)
+        self._state = multiprocessing.Array('d', 14)
         self._timer_period = timer_period
         self._stop = threading.Event()
 
