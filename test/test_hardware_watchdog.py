@@ -176,3 +176,27 @@ def test_killed_process_ends_in_the_safe_state_through_the_card() -> None:
         card.disarm()
         if child.is_alive():
             child.kill()
+
+
+class _RefusingBackend(SimBackend):
+    """A sim backend whose DO writes fail while the card's watchdog has expired (as DAQmx)."""
+
+    def write(self, lines) -> None:
+        if self.card.expired:
+            raise OSError('DAQmx: watchdog timer expired; outputs locked')
+        super().write(lines)
+
+
+def test_shutdown_after_an_unnoticed_expiry_reports_the_card_safe() -> None:
+    cfg = load_rig('rig_sim')
+    clock = _FakeClock()
+    backend = _RefusingBackend(cfg, clock=clock)
+    rig = RigHardware(cfg, backend, clock=clock)
+    rig.start()
+    rig.read()
+    rig.apply(FILL_BOTH)
+    clock.t += 1.0   # the loop stalled for a second; nobody read the card since
+    rig.shutdown()   # writes nothing to the locked card: its lines are already safe
+    status = rig.status()
+    assert backend.lines == HOLD and status.values['outputs_confirmed'] is True
+    assert status.values['exceptions'] == 0 and status.fault == 'shutdown'

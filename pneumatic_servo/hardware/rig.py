@@ -223,6 +223,11 @@ class RigHardware:
                 return
             now = self._now()
             self._safety.trip(Fault.SHUTDOWN, 'loop shut down', now)
+            if self._wd_armed and not self._wd_expired:
+                try:   # an expired card already holds the lines safe and may refuse writes
+                    self._wd_expired = bool(self._backend.watchdog_expired())
+                except Exception:  # noqa: BLE001 - then the safe write below decides
+                    self._exceptions += 1
             self._enter_safe(now)
             self._state = 'shutdown'
             try:
