@@ -722,3 +722,16 @@ def test_homing_is_refused_while_a_fault_is_latched() -> None:
     ok, message = rig.loop.home()
     assert not ok and 'supply_low' in message
     assert rig.backend.lines == HOLD
+
+
+def test_failed_optional_homing_keeps_the_configured_zero() -> None:
+    rig = Rig()   # rig_sim: homing not required, the configured zero is trusted
+    rig.cycle(None)
+    rig.backend.inject_encoder_freeze()
+    _home(rig)
+    assert rig.loop.trip.fault.value == 'homing'
+    rig.backend.clear_faults()
+    rig.cycle(None)
+    assert rig.loop.reset_safety()[0]
+    rig.cycle(FILL_BOTH)
+    assert rig.backend.lines == FILL_BOTH   # commands accepted on the configured zero

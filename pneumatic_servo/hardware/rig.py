@@ -152,7 +152,9 @@ class RigHardware:
         self._wd_expired = False
         self._homing: Optional[Homing] = None
         self._homing_note = ''
-        self._safety.position_known = not config.safety.homing.required
+        #: True while the encoder zero is trusted: the config's offset, or a homing's result.
+        self._zeroed = not config.safety.homing.required
+        self._safety.position_known = self._zeroed
         self._exceptions = 0
         self._trip_written = math.nan
         self._nan_t = math.nan
@@ -309,6 +311,7 @@ class RigHardware:
         assert homing is not None
         if self._safety.tripped is not None:
             self._homing = None
+            self._safety.position_known = self._zeroed   # the zero is the one before
             self._homing_note = f'homing aborted by {self._safety.tripped.fault.value}'
             return
         lines = homing.step(raw, self._safety.pneumatic_force(sample),
@@ -318,6 +321,7 @@ class RigHardware:
             return
         self._homing = None
         if homing.result != 'done':
+            self._safety.position_known = self._zeroed
             self._homing_note = f'homing failed: {homing.result}'
             self._safety.trip(Fault.HOMING, homing.result, now,
                               {'homing_travel_m': homing.travel})
@@ -327,7 +331,7 @@ class RigHardware:
         self._enc = dataclasses.replace(
             self._enc, offset=end - self._enc.direction * self._enc.resolution
             * homing.stop_counts)
-        self._safety.position_known = True
+        self._zeroed = self._safety.position_known = True
         self._homing_note = (f'homed on end {cfg.homing.end} (y = {end:.6g} m at '
                              f'{homing.stop_counts:.0f} counts, travel {homing.travel:.4g} m)')
         self._write(cfg.safe_state)
