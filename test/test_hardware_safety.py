@@ -715,6 +715,19 @@ def test_homing_that_finds_no_stop_in_time_fails_safe() -> None:
     assert rig.backend.lines == HOLD
 
 
+def test_homing_clears_a_wrong_zero() -> None:
+    rig = Rig()   # rig_sim trusts its configured zero: a counter 0.3 m off trips at once
+    rig.backend.inject_encoder_jump(-30000)
+    rig.cycle(PUSH_B)
+    assert rig.loop.trip.fault.value == 'encoder_range'
+    assert not rig.loop.reset_safety()[0]
+    _home(rig)   # allowed for this one fault: it is what homing fixes
+    assert rig.loop.trip is None and rig.backend.truth.y == pytest.approx(rig.cfg.safety.y_min)
+    s = rig.cycle(FILL_BOTH)
+    assert s.y == pytest.approx(rig.backend.truth.y, abs=1.5e-5)
+    assert rig.backend.lines == FILL_BOTH
+
+
 def test_homing_is_refused_while_a_fault_is_latched() -> None:
     rig = _homing_rig()
     rig.backend.inject_supply_drop(3.0e5)

@@ -287,10 +287,18 @@ class RigHardware:
                 return self._nan_sample()
 
     def home(self) -> tuple[bool, str]:
-        """Start the homing routine (`safety.homing`); returns (started, message)."""
+        """
+        Start the homing routine (`safety.homing`); returns (started, message).
+
+        Refused while a fault is latched, except ENCODER_RANGE: a wrong zero is what homing
+        fixes, so it clears that fault and runs.
+        """
         with self._lock:
             if self._state != 'running':
                 return False, f'the loop is {self._state}'
+            trip = self._safety.tripped
+            if trip is not None and trip.fault is Fault.ENCODER_RANGE:
+                self._safety.reset(None, None)
             if self._safety.tripped is not None:
                 return False, (f'{self._safety.tripped.fault.value} is latched: reset it '
                                f'first')
