@@ -29,7 +29,8 @@ next read, and every period feeds the supervisor's watchdog.
   when no fresh command comes for its timeout.
 
 Status (the supervisor's, the loop's timing, the remote controller's counts) goes to
-/diagnostics; `~/reset_safety` (std_srvs/Trigger) clears a latched trip. On Ctrl-C, a launch
+/diagnostics; `~/reset_safety` (std_srvs/Trigger) clears a latched trip and `~/home`
+(std_srvs/Trigger) starts the homing routine (`safety.homing`). On Ctrl-C, a launch
 shutdown or an exception, `RigHardware.shutdown()` writes the rig config's safe state before the
 process exits.
 """
@@ -91,6 +92,7 @@ class DaqNode(SafeNode):
         self.create_timer(WATCH_PERIOD, self._on_watch,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_service(Trigger, '~/reset_safety', self._on_reset)
+        self.create_service(Trigger, '~/home', self._on_home)
         self.status_timer = self.create_timer(cfg.status_period_ms * 1e-3, self._on_status,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
@@ -137,6 +139,11 @@ class DaqNode(SafeNode):
     def _on_reset(self, _request, response):
         response.success, response.message = self.rig.reset_safety()
         self.get_logger().info(f'reset_safety: {response.message}')
+        return response
+
+    def _on_home(self, _request, response):
+        response.success, response.message = self.rig.home()
+        self.get_logger().info(f'home: {response.message}')
         return response
 
     def _on_status(self) -> None:
