@@ -60,6 +60,7 @@ from pneumatic_servo.model.params import (
     read_int,
     read_quantity,
 )
+from pneumatic_servo.model.valves import valve_state_step
 from pneumatic_servo.resources import config_path
 from pneumatic_servo.signals import Reference, Sample, ValveCommand
 
@@ -252,8 +253,7 @@ class Dvmpc(Controller):
         """Advance the replayed valve switching states (3.6.7) by one sample under `cmd`."""
         for i, u in enumerate(cmd):
             inc_open, inc_close = self._inc[i]
-            s = self._valves[i] + inc_open if u else self._valves[i] - inc_close
-            self._valves[i] = 1.0 if s >= 1.0 - 1e-9 else max(0.0, s)
+            self._valves[i] = valve_state_step(self._valves[i], u, inc_open, inc_close)
 
     def observe(self, sample: Sample, ref: Reference) -> None:
         """Track a held sample: the position, and the valves under the held command."""

@@ -52,6 +52,7 @@ import numpy as np
 
 from pneumatic_servo.control.modes import DVMPC_ALLOWED
 from pneumatic_servo.model.params import CylinderParams
+from pneumatic_servo.model.valves import valve_state_step
 
 #: Chamber options of a valve pair: 0 closed, 1 fills from the supply, 2 vents.
 CLOSED, FILL, VENT = 0, 1, 2
@@ -177,9 +178,7 @@ class ValveTables:
         inc_open, inc_close = dt / tau[0], dt / tau[1]
 
         def update(s: float, cmd: bool) -> float:
-            s = s + inc_open if cmd else s - inc_close
-            s = 1.0 if s >= 1.0 - 1e-9 else max(0.0, s)
-            return round(s, 9)
+            return round(valve_state_step(s, cmd, inc_open, inc_close), 9)   # a table key
 
         states: list[tuple[float, float]] = [(0.0, 0.0)]
         index = {states[0]: 0}
