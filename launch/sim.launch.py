@@ -38,11 +38,11 @@ from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction
 from launch_ros.actions import Node
 
 from pneumatic_servo.graph.launch_support import (
-    bag_topics,
     given,
     override_file,
     param_value,
     parse_bool,
+    record_command,
 )
 
 ARGS = (
@@ -105,9 +105,8 @@ def _graph(context):
                         output='screen', emulate_tty=True, parameters=parameters,
                         on_exit=Shutdown(reason='realtime exited'))]
     if bag:
-        actions.append(ExecuteProcess(
-            cmd=['ros2', 'bag', 'record', '-o', bag, '-s', 'sqlite3', *bag_topics(simulated=True)],
-            output='screen', name='bag_record'))
+        actions.append(ExecuteProcess(cmd=record_command(bag, simulated=True),
+                                      output='screen', name='bag_record'))
     return actions
 
 

@@ -23,6 +23,7 @@ from pneumatic_servo.graph.launch_support import (
     override_file,
     param_value,
     parse_bool,
+    record_command,
 )
 
 
@@ -58,3 +59,14 @@ def test_a_rig_bag_records_no_simulation_only_topic():
     assert set(sim) - set(rig) == {'/pneumatic_servo/truth', '/clock'}
     assert '/diagnostics' in rig and '/pneumatic_servo/sample' in rig
     assert '/pneumatic_servo/trajectory' in rig
+
+
+def test_the_recorder_keeps_a_second_of_every_1_khz_topic():
+    cmd = record_command('/tmp/b', simulated=True)
+    with open(cmd[cmd.index('--qos-profile-overrides-path') + 1]) as f:
+        qos = yaml.safe_load(f)
+    assert set(qos) == {'/pneumatic_servo/sample', '/pneumatic_servo/valve_command',
+                        '/pneumatic_servo/reference', '/pneumatic_servo/controller_state',
+                        '/pneumatic_servo/truth'}
+    assert {q['depth'] for q in qos.values()} == {1000}
+    assert cmd[-len(bag_topics(True)):] == bag_topics(True)

@@ -76,6 +76,30 @@ def parse_bool(text: str) -> bool:
     return value == 'true'
 
 
+#: History depth of the recorder's subscriptions to the 1 kHz topics (1 s): rosbag2 would
+#: subscribe with depth 10, and a recorder descheduled for 10 ms then loses samples.
+RECORDER_DEPTH = 1000
+
+
+def recorder_qos_file(simulated: bool) -> str:
+    """Write `ros2 bag record --qos-profile-overrides-path` for the 1 kHz topics; its path."""
+    recorded = set(bag_topics(simulated))
+    doc = {bag_topic(t.name): {'history': 'keep_last', 'depth': RECORDER_DEPTH,
+                               'reliability': 'reliable', 'durability': 'volatile'}
+           for t in itf.TOPICS if bag_topic(t.name) in recorded
+           and t.qos.reliable and not t.qos.transient_local}
+    fd, path = tempfile.mkstemp(prefix='pneumatic_servo_recorder_qos_', suffix='.yaml')
+    with open(fd, 'w') as f:
+        yaml.safe_dump(doc, f)
+    return path
+
+
+def record_command(bag: str, simulated: bool) -> list[str]:
+    """Return the `ros2 bag record` command line of a launch's `bag:=`."""
+    return ['ros2', 'bag', 'record', '-o', bag, '-s', 'sqlite3', '--qos-profile-overrides-path',
+            recorder_qos_file(simulated), *bag_topics(simulated)]
+
+
 def bag_topics(simulated: bool) -> list[str]:
     """Return the topics a launch records: the interface's, without truth and /clock on a rig."""
     rig_only = () if simulated else (itf.TOPIC_TRUTH, itf.TOPIC_CLOCK)

@@ -73,8 +73,9 @@ class QosSpec:
 
 #: Data at the 1 kHz sample rate: reliable so that lockstep and bag recording see every sample;
 #: depth 100 buffers 0.1 s of a slow subscriber before the oldest is dropped.
-#: Published streams: every sample reaches the recorder and the monitors.
-QOS_DATA = QosSpec(depth=100, reliable=True)
+#: Published streams: every sample reaches the recorder and the monitors (1 s of history
+#: for a reader that falls behind).
+QOS_DATA = QosSpec(depth=1000, reliable=True)
 #: The distributed form's control path (a controller's samples, a hardware's commands): the
 #: subscriber keeps only the newest, so a late one never answers an old sample.
 QOS_LATEST = QosSpec(depth=1, reliable=True)

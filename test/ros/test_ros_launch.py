@@ -53,7 +53,8 @@ def test_launched_graph_records_the_runners_run(tmp_path):
         log, _ = proc.communicate(timeout=30)
         pytest.fail('the launch did not end with the trajectory:\n' + log[-4000:])
     assert proc.returncode == 0, log[-4000:]
-    assert 'run complete: 4000 samples, 0 missed command(s)' in log, log[-4000:]
+    assert 'run complete: 4000 samples; 4000 answered in time, 0 missed, 0 stale' in log, \
+        log[-4000:]
     got = read_run(bag)
     want = simulate(replace(RunConfig(), controller='smci7', zoh_ms=10, seed=1)).run
     assert len(got.samples) == 4000
@@ -61,6 +62,28 @@ def test_launched_graph_records_the_runners_run(tmp_path):
     assert got.commands == want.commands
     assert [(r.y, r.v, r.a) for r in got.references] == \
         [(r.y, r.v, r.a) for r in want.references]
+
+
+@pytest.mark.skipif(not _installed(), reason='needs ros2 and an installed pneumatic_servo')
+def test_a_params_file_value_takes_effect_when_no_argument_overrides_it(tmp_path):
+    params = tmp_path / 'params.yaml'
+    params.write_text(
+        "/**:\n  ros__parameters:\n    trajectory_params: '{targets: [0.3], hold: 0.3}'\n"
+        'plant:\n  ros__parameters: {expected_subscribers: 3, start_delay_ms: 300}\n'
+        'controller:\n  ros__parameters: {controller: smc7, zoh_ms: 5}\n')
+    cmd = ['ros2', 'launch', 'pneumatic_servo', 'sim.launch.py', f'params_file:={params}',
+           'end_with_trajectory:=true', 'zoh_ms:=10']   # the argument beats the file's 5
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env={**os.environ, 'PYTHONUNBUFFERED': '1'}, start_new_session=True)
+    try:
+        log, _ = proc.communicate(timeout=300)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGINT)
+        log, _ = proc.communicate(timeout=30)
+        pytest.fail('the launch did not end with the trajectory:\n' + log[-4000:])
+    assert proc.returncode == 0, log[-4000:]
+    assert 'smc7 on hfc, zoh 10 ms' in log, log[-4000:]
+    assert 'run complete: 300 samples' in log, log[-4000:]
 
 
 def read_run_of(run, tmp_path):
