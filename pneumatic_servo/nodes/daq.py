@@ -45,7 +45,12 @@ from std_srvs.srv import Trigger
 
 from pneumatic_servo.graph.params import build_daq_config, daq_specs, DaqConfig
 from pneumatic_servo.hardware.config import load_rig
-from pneumatic_servo.hardware.rig import hardware_status_to_fields, make_backend, RigHardware
+from pneumatic_servo.hardware.rig import (
+    hardware_status_to_fields,
+    HardwareUnavailable,
+    make_backend,
+    RigHardware,
+)
 from pneumatic_servo.loop.control_loop import ControlLoop, Pacer
 from pneumatic_servo.loop.recording import Period
 from pneumatic_servo.loop.remote import FreeRunning, RemoteController
@@ -69,9 +74,7 @@ class DaqNode(SafeNode):
         cfg: DaqConfig = self.params.config
         rig = load_rig(cfg.rig)
         self.rig = RigHardware(rig, make_backend(rig, cfg.backend or None))
-        self.rig.start()   # raises HardwareUnavailable naming what is missing
         dt = rig.dt
-        pacer = None if self.rig.hardware_timed else Pacer(dt)
         m = MESSAGES
         self.pub_sample = self.create_publisher(m.DynamicJointState, itf.TOPIC_SAMPLE, QOS_DATA)
         self.pub_status = self.create_publisher(m.DiagnosticArray, itf.TOPIC_DIAGNOSTICS,
@@ -79,12 +82,12 @@ class DaqNode(SafeNode):
         self.remote: Optional[RemoteController] = None
         if hosted is not None:
             self.loop = ControlLoop(self.rig, hosted['player'], hosted['controller'],
-                                    hosted['recorders'], dt=dt, pacer=pacer, budget=dt)
+                                    hosted['recorders'], dt=dt, budget=dt)
         else:
             self.remote = RemoteController(self._send, wait=REALTIME_WAIT * dt,
                                            max_age=cfg.max_command_age_ms * 1e-3,
                                            initial=rig.safety.safe_state)
-            self.loop = ControlLoop(self.rig, FreeRunning(), self.remote, dt=dt, pacer=pacer)
+            self.loop = ControlLoop(self.rig, FreeRunning(), self.remote, dt=dt)
             self.create_subscription(m.DynamicJointState, itf.TOPIC_VALVE_COMMAND,
                                      self._on_command, QOS_LATEST)
         self.thread = LoopThread(self.loop, self._on_loop_error, priority=cfg.loop_priority)
@@ -96,10 +99,10 @@ class DaqNode(SafeNode):
         self.status_timer = self.create_timer(cfg.status_period_ms * 1e-3, self._on_status,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
-            f'{rig.name}: backend {self.rig.backend.name}, '
-            f'{"hardware" if self.rig.hardware_timed else "software"} timing at '
-            f'{rig.rate:g} Hz, safe state {rig.safety.safe_state_name}, '
-            f'{"hosted" if hosted is not None else "distributed"}')
+            f'{rig.name}: backend {self.rig.backend.name} at {rig.rate:g} Hz, safe state '
+            f'{rig.safety.safe_state_name}, {"hosted" if hosted is not None else "distributed"}'
+            f'; the rig starts with the loop once {cfg.expected_subscribers} sample '
+            'subscriber(s) are there')
 
     def _on_accept(self, config: DaqConfig) -> None:
         self.status_timer.timer_period_ns = config.status_period_ms * 1_000_000
@@ -112,11 +115,31 @@ class DaqNode(SafeNode):
         self._armed = True
 
     def _on_watch(self) -> None:
-        """Start the loop once `expected_subscribers` follow the samples (a bag recorder)."""
+        """
+        Start the rig and its loop once `expected_subscribers` follow the samples.
+
+        The rig starts here, not at construction, because starting it arms the card's
+        watchdog, which only the running loop feeds. A rig that cannot start ends the node
+        with the reason (HardwareUnavailable names what is missing).
+        """
         wanted = self.params.config.expected_subscribers
-        if self._armed and not self.thread.started and \
-                self.count_subscribers(itf.TOPIC_SAMPLE) >= wanted:
-            self.thread.start()
+        if not self._armed or self.thread.started or self.done or \
+                self.count_subscribers(itf.TOPIC_SAMPLE) < wanted:
+            return
+        try:
+            self.thread.start(before=self._start_rig)
+        except HardwareUnavailable as exc:
+            self.get_logger().error(str(exc))
+            self.exit_code = 1
+            self.done = True
+            return
+        self.get_logger().info(f'{"hardware" if self.rig.hardware_timed else "software"} '
+                               'timing; the loop runs')
+
+    def _start_rig(self) -> None:
+        self.rig.start()
+        # after start(): an 'auto' backend knows only now whether it has a sample clock
+        self.loop.pacer = None if self.rig.hardware_timed else Pacer(self.rig.config.dt)
 
     def _send(self, sample, _truth) -> None:
         if sample.y == sample.y:   # a failed read (NaN) is not published

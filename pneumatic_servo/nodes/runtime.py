@@ -224,13 +224,19 @@ class LoopThread:
         self.finished = False
         self._thread = threading.Thread(target=self._run, name='control_loop', daemon=True)
 
-    def start(self) -> None:
-        """Start the loop; the calling thread (the executor's) runs just below its priority."""
+    def start(self, before: Callable[[], None] = lambda: None) -> None:
+        """
+        Start the loop; the calling thread (the executor's) runs just below its priority.
+
+        `before` runs after the collection and right before the thread starts (the rig's
+        start, which arms the card's watchdog that only the loop feeds); it may raise.
+        """
         sys.setswitchinterval(SWITCH_INTERVAL)
         gc.collect()
         gc.freeze()
         if self.priority > 1:
             set_realtime_priority(self.priority - 1)
+        before()
         self._thread.start()
 
     @property
