@@ -22,3 +22,17 @@ class ConfigError(ValueError):
     The message always names the file, the field path (e.g. `valves.a.c_fill`), the offending
     value and the allowed range or choices, so that the user can fix the file without the code.
     """
+
+
+def yaml_error_line(file: object, exc: Exception) -> str:
+    """
+    Return a YAML parser error as one line: the file, line and column, and the problem.
+
+    PyYAML's messages span several lines (the context, a caret under the source); a user needs
+    only where and what.
+    """
+    mark = getattr(exc, 'problem_mark', None)
+    problem = getattr(exc, 'problem', None) or ' '.join(str(exc).split())
+    if mark is None:
+        return f'{file}: invalid YAML ({problem})'
+    return f'{file}: invalid YAML at line {mark.line + 1}, column {mark.column + 1} ({problem})'

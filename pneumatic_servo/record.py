@@ -16,18 +16,31 @@
 The record of one run in memory: what a loop produced, or what a bag holds.
 
 Kept apart from the bag writer so that the runner, the metrics and the plots import without
-rosbags; `pneumatic_servo.wire.bag` reads and writes it.
+rosbags; `pneumatic_servo.wire.bag` reads and writes it. A loop hands every sample to its
+`Recorder`s: `Run` keeps it in memory (short runs, plots), `wire.bag.BagRecorder` writes it as it
+comes, `experiment.evaluation.StreamingScorer` scores it on the way.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Mapping, Protocol
 
 import numpy as np
 
 from pneumatic_servo.signals import Reference, Sample, Truth, ValveCommand
 from pneumatic_servo.wire import interface as itf
+
+
+class Recorder(Protocol):
+    """What a closed loop hands each sample k to, and closes at the end of the run."""
+
+    def record(self, sample: Sample, reference: Reference, command: ValveCommand,
+               internals: Mapping[str, float], truth: Truth | None) -> None:
+        """Take sample k, its reference, the command answering it and the loop's state."""
+
+    def close(self) -> None:
+        """End the run: everything recorded is complete."""
 
 
 class RunError(ValueError):
@@ -48,6 +61,19 @@ class Run:
     #: The run's metrics (a RunMetrics), written as the `metrics` topic's final report.
     metrics: Any = None
 
+    def record(self, sample: Sample, reference: Reference, command: ValveCommand,
+               internals: Mapping[str, float], truth: Truth | None) -> None:
+        """Keep sample k and what came with it (a `Recorder`)."""
+        self.samples.append(sample)
+        self.references.append(reference)
+        self.commands.append(command)
+        if truth is not None:
+            self.truths.append(truth)
+        self.internals.append(internals)  # type: ignore[arg-type]
+
+    def close(self) -> None:
+        """Do nothing: the run is complete in memory as soon as the last sample is recorded."""
+
 
 def run_arrays(run: Run) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Return (t, y, y_ref, valve commands n x 4) of a run, for the metrics."""
@@ -56,6 +82,11 @@ def run_arrays(run: Run) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray
     y = np.fromiter((s.y for s in run.samples), float, len(run.samples))
     yr = np.fromiter((r.y for r in run.references), float, len(run.references))
     u = np.array(run.commands, dtype=bool).reshape(-1, 4)
-    if not (np.all(np.isfinite(y)) and np.all(np.isfinite(yr))):
-        raise RunError('run holds non-finite positions')
+    check_finite(y, yr)
     return t, y, yr, u
+
+
+def check_finite(y: np.ndarray, y_ref: np.ndarray) -> None:
+    """Raise RunError unless every position and reference is finite (a run that can be scored)."""
+    if not (np.all(np.isfinite(y)) and np.all(np.isfinite(y_ref))):
+        raise RunError('run holds non-finite positions')

@@ -193,7 +193,7 @@ def test_multistep_per_step_values_and_averages():
     assert d['rmse_mm'] == pytest.approx(m.rmse * 1e3) and d['sps'] == 0.0
     assert d['steps'][3] == {'t_step_s': 3.0, 'target_mm': pytest.approx(332.0),
                              'sse_mm': pytest.approx(sse[3] * 1e3), 'ts_s': m.steps[3].ts,
-                             'os_mm': pytest.approx(5.0)}
+                             'os_mm': pytest.approx(5.0), 'incomplete': ''}
 
 
 def test_one_na_step_makes_that_average_na_only():
@@ -210,19 +210,20 @@ def test_one_na_step_makes_that_average_na_only():
 def test_sse_window_is_clipped_to_the_steps_segment():
     # Segment 0 lasts 0.7 s: its SSE window is 0.6-0.7 s (the next step's samples excluded).
     # Segment 1 lasts 0.3 s: no sample in 0.6-1.0 s after it, so its SSE is N/A.
-    t = np.arange(1000) * DT
-    y = np.where(t < 0.7, 0.3 + 2e-4 * (t >= 0.65), 0.25)
+    t = np.arange(2000) * DT
+    y = np.where(t < 0.7, 0.3 + 2e-4 * (t >= 0.65), np.where(t < 1.0 - DT / 2, 0.25, 0.3))
     y[699] = 0.3 + 4e-4
     y[700] = 0.26  # far from either target: only segment 1 may see it
-    y_ref = np.where(t < 0.7, 0.3, 0.25)
-    m = compute_metrics(t, y, y_ref, _closed(t.size), [(0.0, 0.3), (0.7, 0.25)])
+    y_ref = np.where(t < 0.7, 0.3, np.where(t < 1.0 - DT / 2, 0.25, 0.3))
+    m = compute_metrics(t, y, y_ref, _closed(t.size), [(0.0, 0.3), (0.7, 0.25), (1.0, 0.3)])
     assert m.steps[0].sse == pytest.approx(4e-4, rel=1e-9)
     assert m.steps[1].sse is None and m.sse is None
     assert m.steps[1].ts == pytest.approx(0.001, abs=1e-12)
+    assert [s.incomplete for s in m.steps] == ['', '', '']
 
 
 def test_step_between_samples_and_samples_before_the_first_step():
-    t = np.arange(1000) * DT
+    t = np.arange(1300) * DT
     y = np.where(t < 0.2005, 0.1, 0.2)
     y_ref = np.where(t < 0.2005, 0.1, 0.2)
     m = compute_metrics(t, y, y_ref, _closed(t.size), [(0.2005, 0.2)])
@@ -317,3 +318,28 @@ def test_tracker_rejects_bad_samples_and_missing_steps():
         tracker.finish()
     with pytest.raises(ValueError, match=r'steps\[1\]: t_step = 0 s is not after'):
         MetricsTracker([(0.0, 0.3), (0.0, 0.2)])
+
+
+def test_a_run_cut_off_mid_step_flags_that_step_and_no_other():
+    # The thesis multistep stopped 0.5 s into its fourth step.
+    t, y, y_ref, steps = _multistep_run()
+    m = compute_metrics(t[:3500], y[:3500], y_ref[:3500], _closed(3500), steps)
+    full = compute_metrics(t, y, y_ref, _closed(t.size), steps)
+    assert m.steps[:3] == full.steps[:3] and [s.incomplete for s in m.steps[:3]] == [''] * 3
+    cut = m.steps[3]
+    assert (cut.sse, cut.ts, cut.os) == (None, None, None)
+    assert cut.incomplete == 'the run ends 0.500 s into this step; scoring it needs 1 s'
+    assert (m.sse, m.ts, m.os) == (None, None, None)
+    # A step as long as every earlier one is complete, however short (a fast square wave).
+    fast = compute_metrics(t[:1000], y_ref[:1000], y_ref[:1000], _closed(1000),
+                           [(0.0, 0.422), (0.5, 0.222)])
+    assert [s.incomplete for s in fast.steps] == ['', '']
+
+
+def test_tracker_flags_the_same_cut_off_step():
+    t, y, y_ref, steps = _multistep_run()
+    tracker = MetricsTracker(steps)
+    for k in range(3500):
+        tracker.add(t[k], y[k], y_ref[k], (False,) * 4)
+    assert tracker.finish() == compute_metrics(t[:3500], y[:3500], y_ref[:3500],
+                                               _closed(3500), steps)

@@ -58,7 +58,8 @@ def test_evaluate_of_the_runner_bag_equals_the_in_memory_metrics(tmp_path, smc3_
     row = json.loads(capsys.readouterr().out.strip())
     assert set(row) == {'bag', 'rmse_mm', 'sps', 'sse_mm', 'ts_s', 'os_mm', 'steps'}
     assert row['rmse_mm'] == pytest.approx(smc3_run.metrics.rmse * 1e3)
-    assert len(row['steps']) == 4 and set(row['steps'][0]) == {'sse_mm', 'ts_s', 'os_mm'}
+    assert len(row['steps']) == 4
+    assert set(row['steps'][0]) == {'sse_mm', 'ts_s', 'os_mm', 'incomplete'}
 
 
 def test_simulate_writes_its_bag_and_prints_the_table(tmp_path, capsys):

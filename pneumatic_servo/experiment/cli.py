@@ -22,14 +22,21 @@ bad input is one line on stderr naming what is wrong, exit code 2, and nothing i
 from __future__ import annotations
 
 import argparse
+import errno
 import json
+import os
 from pathlib import Path
+import shutil
+import sqlite3
 import sys
-from typing import NoReturn, Sequence
+import tempfile
+from typing import Any, NoReturn, Sequence
+
+import yaml
 
 from pneumatic_servo.control.registry import available_controllers
 from pneumatic_servo.errors import ConfigError
-from pneumatic_servo.experiment.evaluation import score_run
+from pneumatic_servo.experiment.evaluation import score_arrays
 from pneumatic_servo.experiment.metrics import RunMetrics
 from pneumatic_servo.experiment.runner import (
     CYLINDERS,
@@ -38,9 +45,17 @@ from pneumatic_servo.experiment.runner import (
     RunConfig,
     simulate,
 )
-from pneumatic_servo.experiment.trajectories import TRAJECTORIES
+from pneumatic_servo.experiment.trajectories import make_trajectory, TRAJECTORIES
 from pneumatic_servo.record import RunError
-from pneumatic_servo.wire.bag import BagError, read_run, write_run
+from pneumatic_servo.wire.bag import (
+    BagError,
+    BagRecorder,
+    check_destination,
+    DEFAULT_STORAGE,
+    read_arrays,
+    STORAGES,
+    write_run,
+)
 
 PROG = 'pneumatic-servo'
 
@@ -92,96 +107,164 @@ def _json_line(bag: str, m: RunMetrics) -> str:
     d = m.to_mm_dict()
     return json.dumps({'bag': bag, 'rmse_mm': d['rmse_mm'], 'sps': d['sps'],
                        'sse_mm': d['sse_mm'], 'ts_s': d['ts_s'], 'os_mm': d['os_mm'],
-                       'steps': [{k: s[k] for k in ('sse_mm', 'ts_s', 'os_mm')}
+                       'steps': [{k: s[k] for k in ('sse_mm', 'ts_s', 'os_mm', 'incomplete')}
                                  for s in d['steps']]})
 
 
-def _new_path(path: Path, what: str) -> Path:
-    if path.exists():
-        raise UsageError(f'{what} {path} exists; choose a new path (nothing was written)')
-    if not path.parent.is_dir():
-        raise UsageError(f'{what} {path}: directory {path.parent} does not exist')
-    return path
+def _incomplete_notes(label: str, m: RunMetrics) -> list[str]:
+    return [f'{label}: step {i + 1} incomplete, its values N/A: {s.incomplete}'
+            for i, s in enumerate(m.steps) if s.incomplete]
 
 
 def _config(args: argparse.Namespace, controller: str) -> RunConfig:
     cfg = RunConfig(cylinder=args.cylinder, controller=controller, zoh_ms=args.zoh_ms,
                     mass=args.mass_kg, model_mass=args.model_mass_kg,
-                    trajectory=getattr(args, 'trajectory', 'multistep'), seed=args.seed,
-                    estimator=args.estimator, sensors=not args.no_sensors,
+                    trajectory=args.trajectory, trajectory_params=dict(args.trajectory_param),
+                    seed=args.seed, estimator=args.estimator, sensors=not args.no_sensors,
                     gains=dict(args.gain))
     try:
         cfg.validate()
-    except ValueError as exc:
+        make_trajectory(cfg.trajectory, cfg.cylinder, **cfg.trajectory_params)
+    except (TypeError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     return cfg
 
 
+#: What a failed write raises: the file system's errors and sqlite's (a full disk, say).
+_WRITE_ERRORS = (OSError, sqlite3.Error)
+
+
+def _write_error(path: Any, exc: BaseException) -> UsageError:
+    text = getattr(exc, 'strerror', None) or ' '.join(str(exc).split())
+    return UsageError(f'{path}: writing failed ({text}); nothing was written')
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
-    """Run one controller, write its bag, print its metrics."""
-    bag = _new_path(Path(args.bag), 'bag')
+    """Run one controller, streaming its bag to disk and its metrics on the way."""
     cfg = _config(args, args.controller)
-    result = simulate(cfg)
-    write_run(bag, result.run)
+    try:
+        with BagRecorder(args.bag, controller=cfg.controller, metadata=cfg.describe(),
+                         storage=args.storage) as bag:
+            result = simulate(cfg, recorders=[bag])
+    except BagError as exc:
+        raise UsageError(str(exc)) from None
+    except RunError as exc:
+        raise UsageError(f'{args.bag}: {exc} (the bag is written, without a metrics report)')
+    except _WRITE_ERRORS as exc:
+        raise _write_error(args.bag, exc) from None
     if args.json:
-        print(_json_line(str(bag), result.metrics))
+        print(_json_line(str(bag.path), result.metrics))
     else:
         print(format_table([(cfg.controller, result.metrics)]))
-        print(f'bag: {bag}  (simulated {result.trajectory.duration:g} s in '
-              f'{result.wall_time:.2f} s)')
+        for line in _incomplete_notes(cfg.controller, result.metrics):
+            print(line)
+        print(f'bag: {bag.path}  (simulated {result.trajectory.duration:g} s in '
+              f'{result.wall_time:.2f} s, recording included)')
     return 0
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    """Score bags with the thesis metrics; all bags are checked before anything is printed."""
-    scored = []
+    """Score every readable bag; report each bad one with its path; exit 2 if any failed."""
+    scored, failed = [], []
     for name in args.bags:
         try:
-            scored.append((name, score_run(read_run(name))))
-        except (BagError, RunError) as exc:
-            raise UsageError(f'{name}: {exc}' if isinstance(exc, RunError) else str(exc)) from None
+            scored.append((name, score_arrays(*read_arrays(name))))
+        except BagError as exc:
+            failed.append(str(exc))
+        except RunError as exc:
+            failed.append(f'{name}: {exc}')
     if args.json:
         for name, m in scored:
             print(_json_line(name, m))
-    else:
+    elif scored:
         print(format_table(scored))
-    return 0
+        for name, m in scored:
+            for line in _incomplete_notes(name, m):
+                print(line)
+    for text in failed:
+        print(f'{PROG}: error: {text}', file=sys.stderr)
+    return 2 if failed else 0
+
+
+def _move_into_place(tmp: Path, requested: Path | None, label: str) -> Path:
+    """
+    Rename the finished directory `tmp` onto its name, atomically; return that name.
+
+    Without a requested name, the first of compare_<label>, compare_<label>_1, ... that is free
+    at the moment of the rename: a concurrent compare that took a name first makes the rename
+    fail (its directory is not empty), and the next name is tried.
+    """
+    if requested is not None:
+        if os.path.lexists(requested):
+            raise UsageError(f'output directory {requested} appeared while running; the '
+                             f'results are kept in {tmp}')
+        os.rename(tmp, requested)
+        return requested
+    k = 0
+    while True:
+        out = Path(f'compare_{label}' + (f'_{k}' if k else ''))
+        k += 1
+        if os.path.lexists(out):
+            continue
+        try:
+            os.rename(tmp, out)
+        except OSError as exc:
+            if exc.errno in (errno.EEXIST, errno.ENOTEMPTY, errno.ENOTDIR):
+                continue
+            raise
+        return out
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """Run every available controller on one setting; one table, bags and PNGs under --out."""
     from pneumatic_servo.experiment.plotting import plot_comparison, plot_run
     label = f'{args.cylinder}_zoh{args.zoh_ms}ms_{args.mass_kg:g}kg'
-    if args.out is None:
-        out = Path(f'compare_{label}')
-        k = 1
-        while out.exists():
-            out, k = Path(f'compare_{label}_{k}'), k + 1
-    else:
-        out = _new_path(Path(args.out), 'output directory')
+    requested = None
+    if args.out is not None:
+        try:
+            requested = check_destination(args.out)
+        except BagError as exc:
+            raise UsageError(f'output directory {exc}') from None
     names = args.controllers.split(',') if args.controllers else list(available_controllers())
     configs = [_config(args, name) for name in names]
-    results, skipped = [], []
-    for cfg in configs:
-        try:
-            results.append(simulate(cfg))
-        except (ValueError, ConfigError) as exc:
-            skipped.append(f'{cfg.controller}: skipped ({exc})')
-    if not results:
-        raise UsageError('no controller could run: ' + '; '.join(skipped))
-    out.mkdir()
-    for r in results:
-        write_run(out / r.config.controller, r.run)
-        plot_run(r.run, out / f'{r.config.controller}.png',
-                 f'{r.config.controller.upper()} on the {args.cylinder.upper()}, '
-                 f'ZOH {args.zoh_ms} ms, payload {args.mass_kg:g} kg')
-    plot_comparison([(r.config.controller, r.run) for r in results], out / 'compare.png',
-                    f'{args.cylinder.upper()} multistep, ZOH {args.zoh_ms} ms, '
-                    f'payload {args.mass_kg:g} kg (model {args.model_mass_kg:g} kg)')
+    parent = Path('.') if requested is None else requested.parent
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f'.compare_{label}.', suffix='.partial', dir=parent))
+    except OSError as exc:
+        raise UsageError(f'{requested or parent}: cannot write here ({exc.strerror}; nothing '
+                         f'was written)') from None
+    keep = False
+    try:
+        results, skipped = [], []
+        for cfg in configs:
+            try:
+                results.append(simulate(cfg))
+            except (ValueError, ConfigError) as exc:
+                skipped.append(f'{cfg.controller}: skipped ({exc})')
+        if not results:
+            raise UsageError('no controller could run: ' + '; '.join(skipped))
+        setting = (f'{args.cylinder.upper()} {args.trajectory}, ZOH {args.zoh_ms} ms, '
+                   f'payload {args.mass_kg:g} kg')
+        for r in results:
+            write_run(tmp / r.config.controller, r.run, args.storage)
+            plot_run(r.run, tmp / f'{r.config.controller}.png',
+                     f'{r.config.controller.upper()} on the {setting}')
+        plot_comparison([(r.config.controller, r.run) for r in results], tmp / 'compare.png',
+                        f'{setting} (model {args.model_mass_kg:g} kg)')
+        keep = True  # from here on the results are complete: never remove them
+        out = _move_into_place(tmp, requested, label)
+    except _WRITE_ERRORS as exc:
+        raise _write_error(requested or parent, exc) from None
+    finally:
+        if not keep:
+            shutil.rmtree(tmp, ignore_errors=True)
     print(f'{args.cylinder.upper()}, ZOH {args.zoh_ms} ms, payload {args.mass_kg:g} kg, '
           f'controller model {args.model_mass_kg:g} kg, seed {args.seed}, '
-          f'estimator {args.estimator}')
+          f'estimator {args.estimator}, trajectory {args.trajectory}')
     print(format_table([(r.config.controller, r.metrics) for r in results]))
+    for r in results:
+        for line in _incomplete_notes(r.config.controller, r.metrics):
+            print(line)
     for line in skipped:
         print(line)
     rtf = ', '.join(f'{r.config.controller} {r.trajectory.duration / r.wall_time:.3g}x'
@@ -212,6 +295,18 @@ def _gain(text: str) -> tuple[str, float]:
     return name, number
 
 
+def _trajectory_param(text: str) -> tuple[str, Any]:
+    name, sep, value = text.partition('=')
+    try:
+        parsed = yaml.safe_load(value) if sep else None
+    except yaml.YAMLError:
+        parsed = None
+    if not sep or not name or parsed is None:
+        raise argparse.ArgumentTypeError(f'{text!r} is not NAME=VALUE (SI units; a list as '
+                                         f'[0.3, 0.4])')
+    return name, parsed
+
+
 def _add_setting(p: argparse.ArgumentParser) -> None:
     p.add_argument('--cylinder', default='hfc', choices=CYLINDERS,
                    help='cylinder preset (default: hfc)')
@@ -230,17 +325,23 @@ def _add_setting(p: argparse.ArgumentParser) -> None:
                    help='ideal sensors: no quantization, noise or filter')
     p.add_argument('--gain', type=_gain, action='append', default=[], metavar='NAME=VALUE',
                    help='override a controller gain in SI units, e.g. eps=0.001 (repeatable)')
+    p.add_argument('--trajectory', default='multistep', choices=TRAJECTORIES,
+                   help="reference trajectory (default: the cylinder's multistep)")
+    p.add_argument('--trajectory-param', type=_trajectory_param, action='append', default=[],
+                   metavar='NAME=VALUE',
+                   help='set a trajectory parameter in SI units, e.g. duration=60 (repeatable)')
+    p.add_argument('--storage', default=DEFAULT_STORAGE, choices=tuple(STORAGES),
+                   help=f'bag storage (default {DEFAULT_STORAGE}; mcap opens in Foxglove and '
+                        'PlotJuggler without ROS)')
 
 
 def parser() -> argparse.ArgumentParser:
     """Return the argument parser of `pneumatic-servo`."""
-    p = _Parser(prog=PROG, description=__doc__.splitlines()[0])
+    p = _Parser(prog=PROG, description=__doc__.strip().splitlines()[0])
     sub = p.add_subparsers(dest='command', required=True, parser_class=_Parser)
     s = sub.add_parser('simulate', help='run one controller, write a bag, print its metrics')
     _add_setting(s)
     s.add_argument('--controller', required=True, help='smc3, smc7, smci3, smci7 or dvmpc')
-    s.add_argument('--trajectory', default='multistep', choices=TRAJECTORIES,
-                   help="reference trajectory (default: the cylinder's multistep)")
     s.add_argument('--bag', required=True, help='output bag directory (must not exist)')
     s.add_argument('--json', action='store_true', help='print the metrics as one JSON line')
     s.set_defaults(func=cmd_simulate)
@@ -269,6 +370,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as exc:
         print(f'{PROG}: error: {exc}', file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f'{PROG}: interrupted; nothing of the unfinished run was kept', file=sys.stderr)
+        return 130
 
 
 def evaluate_main(argv: Sequence[str] | None = None) -> int:

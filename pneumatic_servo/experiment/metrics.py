@@ -34,6 +34,10 @@ Readings of 5.2.3 where the text leaves a choice:
   step, below it for a downward one), 0 if the response never passes it. The direction is from
   the previous step's target to this target; for the first step from the position at its first
   sample (the piston at rest before the run). A zero-size step has OS = 0.
+- A run cut off mid-step: the last step is incomplete when its segment (to the end of the last
+  sample period) is shorter than both the SSE window's end (1.0 s) and every earlier step's
+  segment (so a square wave of short half periods is not flagged). Its SSE, ts and OS are N/A
+  and `incomplete` says why.
 - Averages over the steps; one N/A step makes that average N/A (None); None without steps.
 """
 
@@ -65,18 +69,24 @@ def _mm(value: float | None) -> float | None:
 
 @dataclass(frozen=True)
 class StepMetrics:
-    """One step's response: time [s], target [m], SSE [m] | None, ts [s] | None, OS [m]."""
+    """
+    One step's response: time [s], target [m], SSE [m], ts [s], OS [m]; None = N/A.
+
+    `incomplete` is empty for a scored step, else why the run ended too early to score it.
+    """
 
     t_step: float
     target: float
     sse: float | None
     ts: float | None
-    os: float
+    os: float | None
+    incomplete: str = ''
 
-    def to_mm_dict(self) -> dict[str, float | None]:
-        """Return the edge form: t_step_s, target_mm, sse_mm, ts_s, os_mm (None = N/A)."""
+    def to_mm_dict(self) -> dict[str, Any]:
+        """Return the edge form: t_step_s, target_mm, sse_mm, ts_s, os_mm, incomplete."""
         return {'t_step_s': self.t_step, 'target_mm': self.target * 1e3,
-                'sse_mm': _mm(self.sse), 'ts_s': self.ts, 'os_mm': self.os * 1e3}
+                'sse_mm': _mm(self.sse), 'ts_s': self.ts, 'os_mm': _mm(self.os),
+                'incomplete': self.incomplete}
 
 
 @dataclass(frozen=True)
@@ -126,24 +136,77 @@ def _check_band(settle_band: float) -> float:
     return band
 
 
-def _step_metrics(t_step: float, target: float, direction_from: float, t: np.ndarray,
-                  y: np.ndarray, band: float) -> StepMetrics:
-    """Metrics of one step from its segment's samples (t, y), which must not be empty."""
-    e = y - target
-    outside = np.flatnonzero(np.abs(e) > band)
-    if outside.size == 0:
-        ts: float | None = float(t[0] - t_step)
-    elif outside[-1] == e.size - 1:
-        ts = None
-    else:
-        ts = float(t[outside[-1] + 1] - t_step)
-    late = ts is None or ts > SSE_LATE_AFTER + TIME_TOLERANCE
-    start, end = SSE_LATE_WINDOW if late else SSE_WINDOW
-    window = (t >= t_step + start - TIME_TOLERANCE) & (t <= t_step + end + TIME_TOLERANCE)
-    sse = float(np.max(np.abs(e[window]))) if window.any() else None
-    direction = np.sign(target - direction_from)
-    os = max(0.0, float(np.max(direction * e))) if direction != 0.0 else 0.0
-    return StepMetrics(t_step=t_step, target=target, sse=sse, ts=ts, os=os)
+class _StepAccumulator:
+    """
+    One step's SSE, ts and OS, fed its segment in chunks: memory flat in the segment's length.
+
+    Chunks are numpy arrays, so a whole segment (compute_metrics) and a node's sample-by-sample
+    feed (MetricsTracker, buffered) share this one implementation and agree exactly.
+    """
+
+    def __init__(self, t_step: float, target: float, direction_from: float | None,
+                 band: float) -> None:
+        self.t_step, self.target, self.band = t_step, target, band
+        self._direction_from = direction_from  # None: the position at the first sample
+        self._direction = 0.0
+        self.n = 0
+        self._settled_at: float | None = None  # first sample after the last one outside
+        self._sse: dict[tuple[float, float], float | None] = {
+            SSE_WINDOW: None, SSE_LATE_WINDOW: None}
+        self._os = -math.inf
+
+    def add(self, t: np.ndarray, y: np.ndarray) -> None:
+        """Feed the next samples (t [s], y [m]) of the segment."""
+        if t.size == 0:
+            return
+        if self.n == 0:
+            start = float(y[0]) if self._direction_from is None else self._direction_from
+            self._direction = float(np.sign(self.target - start))
+        self.n += t.size
+        e = y - self.target
+        outside = np.flatnonzero(np.abs(e) > self.band)
+        if outside.size == 0:
+            if self._settled_at is None:
+                self._settled_at = float(t[0])
+        elif outside[-1] == e.size - 1:
+            self._settled_at = None
+        else:
+            self._settled_at = float(t[outside[-1] + 1])
+        for (start, end), best in self._sse.items():
+            window = ((t >= self.t_step + start - TIME_TOLERANCE)
+                      & (t <= self.t_step + end + TIME_TOLERANCE))
+            if window.any():
+                value = float(np.max(np.abs(e[window])))
+                self._sse[(start, end)] = value if best is None else max(best, value)
+        self._os = max(self._os, float(np.max(self._direction * e)))
+
+    def result(self) -> StepMetrics:
+        """Return the step's metrics from the samples fed (at least one)."""
+        ts = None if self._settled_at is None else self._settled_at - self.t_step
+        late = ts is None or ts > SSE_LATE_AFTER + TIME_TOLERANCE
+        sse = self._sse[SSE_LATE_WINDOW if late else SSE_WINDOW]
+        os = max(0.0, self._os) if self._direction != 0.0 else 0.0
+        return StepMetrics(t_step=self.t_step, target=self.target, sse=sse, ts=ts, os=os)
+
+
+def _flag_cut_off(steps: list[StepMetrics], t_end: float) -> list[StepMetrics]:
+    """
+    Mark the last step incomplete if the run ended before it could be scored (module docstring).
+
+    t_end is the end of the run: the last sample's time plus one sample period.
+    """
+    if not steps:
+        return steps
+    last = steps[-1]
+    length = t_end - last.t_step
+    earlier = [b.t_step - a.t_step for a, b in zip(steps, steps[1:])]
+    needed = min([SSE_WINDOW[1], *earlier])
+    if length >= needed - TIME_TOLERANCE:
+        return steps
+    reason = f'the run ends {length:.3f} s into this step; scoring it needs {needed:g} s'
+    cut = StepMetrics(t_step=last.t_step, target=last.target, sse=None, ts=None, os=None,
+                      incomplete=reason)
+    return steps[:-1] + [cut]
 
 
 def _average(values: Sequence[float | None]) -> float | None:
@@ -153,6 +216,7 @@ def _average(values: Sequence[float | None]) -> float | None:
 
 
 def _run_metrics(rmse: float, sps: float, steps: Sequence[StepMetrics]) -> RunMetrics:
+    """Assemble a run's metrics with the step averages."""
     return RunMetrics(rmse=rmse, sps=sps, steps=tuple(steps),
                       sse=_average([s.sse for s in steps]), ts=_average([s.ts for s in steps]),
                       os=_average([s.os for s in steps]))
@@ -229,26 +293,32 @@ def compute_metrics(t: Any, y: Any, y_ref: Any, valve_cmds: Any,
             last = t.size
         if first >= last:
             raise ValueError(f'steps[{i}] at t = {t_step:g} s has no sample in its segment')
-        previous = step_list[i - 1][1] if i > 0 else float(y[first])
-        results.append(_step_metrics(t_step, target, previous, t[first:last], y[first:last],
-                                     band))
-    return _run_metrics(rmse, sps, results)
+        step = _StepAccumulator(t_step, target, step_list[i - 1][1] if i > 0 else None, band)
+        step.add(t[first:last], y[first:last])
+        results.append(step.result())
+    t_end = float(t[-1]) + (float(t[-1]) - float(t[0])) / (t.size - 1)
+    return _run_metrics(rmse, sps, _flag_cut_off(results, t_end))
 
 
 class MetricsTracker:
     """
-    Streaming form of `compute_metrics`, for a node that sees one sample at a time.
+    Streaming form of `compute_metrics`, for a node or a recorder that sees one sample at a time.
 
     Feed samples with `add`; `rmse` and `sps` are the running values; `add` returns the
     StepMetrics of the steps whose segment the sample closed (a step is known once the next
-    step's first sample arrives, the last one at `finish`). `finish()` returns the same
-    RunMetrics as compute_metrics on the same samples (exactly: the same per-step code, and an
-    exactly rounded running sum of squares).
+    step's first sample arrives, the last one at `finish`). Steps are given up front or, when
+    found on the way (a recorded reference), announced with `add_step` before their first
+    sample. `finish()` returns the same RunMetrics as compute_metrics on the same samples
+    (exactly: the same per-step code, and an exactly rounded running sum of squares); memory
+    stays flat in the run's length.
     """
 
-    def __init__(self, steps: Iterable[Sequence[float]], *,
+    #: Samples of the current segment buffered before they are folded into its step.
+    CHUNK = 4096
+
+    def __init__(self, steps: Iterable[Sequence[float]] = (), *,
                  settle_band: float = SETTLE_BAND) -> None:
-        self._steps = _check_steps(steps)
+        self._steps = list(_check_steps(steps))
         self._band = _check_band(settle_band)
         self._n = 0
         self._partials: list[float] = []  # exact running sum of e^2 (Shewchuk's algorithm)
@@ -257,6 +327,7 @@ class MetricsTracker:
         self._t_last = 0.0
         self._last_cmd: tuple[bool, ...] = ()
         self._current = -1  # index of the step whose segment is being filled
+        self._step: _StepAccumulator | None = None
         self._seg_t: list[float] = []
         self._seg_y: list[float] = []
         self._done: list[StepMetrics] = []
@@ -285,6 +356,18 @@ class MetricsTracker:
         """Return the StepMetrics emitted so far."""
         return tuple(self._done)
 
+    def add_step(self, t_step: float, target: float) -> None:
+        """Announce a step found on the way; it must come after the steps and samples so far."""
+        i = len(self._steps)
+        (step,) = _check_steps([(t_step, target)])
+        if self._steps and step[0] <= self._steps[-1][0] + TIME_TOLERANCE:
+            raise ValueError(f'steps[{i}]: t_step = {t_step:g} s is not after the previous step '
+                             f'({self._steps[-1][0]:g} s)')
+        if self._n and step[0] <= self._t_last:
+            raise ValueError(f'steps[{i}]: t_step = {t_step:g} s is not after the last sample '
+                             f'({self._t_last:g} s)')
+        self._steps.append(step)
+
     def add(self, t: float, y: float, y_ref: float,
             valve_cmd: Sequence[bool]) -> tuple[StepMetrics, ...]:
         """Feed one sample (t [s], y [m], y_ref [m], 4 valve commands); return steps completed."""
@@ -310,10 +393,15 @@ class MetricsTracker:
             if self._current >= 0:
                 completed.append(self._close_segment())
             self._current = nxt
+            t_step, target = self._steps[nxt]
+            previous = self._steps[nxt - 1][1] if nxt > 0 else None
+            self._step = _StepAccumulator(t_step, target, previous, self._band)
             nxt += 1
-        if self._current >= 0:
+        if self._step is not None:
             self._seg_t.append(t)
             self._seg_y.append(y)
+            if len(self._seg_t) >= self.CHUNK:
+                self._flush()
 
         e = y - y_ref
         self._add_square(e * e)
@@ -337,18 +425,22 @@ class MetricsTracker:
         steps = list(self._done)
         if self._current >= 0 and len(steps) == self._current:
             steps.append(self._close_segment())
-        return _run_metrics(self.rmse, self.sps, steps)
+        t_end = self._t_last + (self._t_last - self._t_first) / (self._n - 1)
+        return _run_metrics(self.rmse, self.sps, _flag_cut_off(steps, t_end))
+
+    def _flush(self) -> None:
+        assert self._step is not None
+        self._step.add(np.array(self._seg_t), np.array(self._seg_y))
+        self._seg_t, self._seg_y = [], []
 
     def _close_segment(self) -> StepMetrics:
-        i = self._current
-        if not self._seg_t:
+        self._flush()
+        assert self._step is not None
+        if self._step.n == 0:
+            i = self._current
             raise ValueError(f'steps[{i}] at t = {self._steps[i][0]:g} s has no sample in its '
                              f'segment')
-        t_step, target = self._steps[i]
-        previous = self._steps[i - 1][1] if i > 0 else self._seg_y[0]
-        result = _step_metrics(t_step, target, previous, np.array(self._seg_t),
-                               np.array(self._seg_y), self._band)
-        self._seg_t, self._seg_y = [], []
+        result = self._step.result()
         self._done.append(result)
         return result
 

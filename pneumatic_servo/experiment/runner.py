@@ -26,21 +26,23 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 import math
 import time
-from typing import Any
+from typing import Any, Sequence
 
 from pneumatic_servo.control.registry import available_controllers, make_controller
-from pneumatic_servo.experiment.evaluation import score_run
+from pneumatic_servo.experiment.evaluation import StreamingScorer
 from pneumatic_servo.experiment.metrics import RunMetrics
 from pneumatic_servo.experiment.trajectories import make_trajectory, Trajectory
 from pneumatic_servo.model.params import CylinderParams, load_cylinder
 from pneumatic_servo.model.plant import Plant
-from pneumatic_servo.record import Run
+from pneumatic_servo.record import Recorder, Run
 from pneumatic_servo.signals import Reference
 
 CYLINDERS = ('hfc', 'lfc')
 #: The nominal payload of the thesis (5.2.1), the default of the controllers' model.
 NOMINAL_MASS = 2.14
 ESTIMATORS = ('filtered', 'ideal')
+#: Reference samples turned into Python floats at a time: memory flat in the run's length.
+_CHUNK = 65536
 
 
 @dataclass(frozen=True)
@@ -90,17 +92,17 @@ class RunConfig:
 
 @dataclass
 class RunResult:
-    """A finished run: the recorded signals, their metrics and the wall time it took (s)."""
+    """
+    A finished run: its signals (None if recorders took them), metrics, wall time (s).
+
+    The metrics are the thesis's (section 5.2.3); the wall time includes the recorders.
+    """
 
     config: RunConfig
-    run: Run
+    run: Run | None
     trajectory: Trajectory
     wall_time: float
-
-    @property
-    def metrics(self) -> RunMetrics:
-        """Return the thesis metrics of the run (section 5.2.3), which holds them."""
-        return self.run.metrics
+    metrics: RunMetrics
 
 
 def build(config: RunConfig, cylinder: CylinderParams | None = None,
@@ -121,29 +123,42 @@ def build(config: RunConfig, cylinder: CylinderParams | None = None,
     return cylinder, plant, trajectory, controller
 
 
-def simulate(config: RunConfig, cylinder: CylinderParams | None = None) -> RunResult:
-    """Run one closed-loop simulation over the trajectory's duration (see `build`)."""
+def simulate(config: RunConfig, cylinder: CylinderParams | None = None,
+             recorders: Sequence[Recorder] | None = None) -> RunResult:
+    """
+    Run one closed-loop simulation over the trajectory's duration (see `build`).
+
+    Every sample goes to each of `recorders` (a bag written as it comes, say) and is scored on
+    the way; without recorders the run is kept in memory as `RunResult.run`. Raises RunError
+    (after closing the recorders) when the run cannot be scored.
+    """
     cylinder, plant, trajectory, controller = build(config, cylinder)
     _, y_ref, v_ref, a_ref = trajectory.sample_arrays(cylinder.dt)
-    run = Run(controller=controller.name, metadata=config.describe())
-    samples, commands, refs = run.samples, run.commands, run.references
-    truths, internals = run.truths, run.internals
+    run = Run(controller=controller.name, metadata=config.describe()) if recorders is None \
+        else None
+    scorer = StreamingScorer()
+    sinks = [scorer, *([run] if run is not None else recorders)]
     wants_truth = controller.needs_truth
     start = time.perf_counter()
     sample = plant.reset(trajectory.initial_position)
     controller.reset()
-    for y_k, v_k, a_k in zip(y_ref.tolist(), v_ref.tolist(), a_ref.tolist(), strict=True):
-        ref = Reference(sample.t, y_k, v_k, a_k)
-        truth = plant.truth
-        if wants_truth:
-            controller.observe_truth(truth)
-        u = controller.step(sample, ref)
-        samples.append(sample)
-        refs.append(ref)
-        commands.append(u)
-        truths.append(truth)
-        internals.append(controller.internals())
-        sample = plant.step(u)
+    for k0 in range(0, y_ref.size, _CHUNK):
+        chunk = slice(k0, k0 + _CHUNK)
+        for y_k, v_k, a_k in zip(y_ref[chunk].tolist(), v_ref[chunk].tolist(),
+                                 a_ref[chunk].tolist(), strict=True):
+            ref = Reference(sample.t, y_k, v_k, a_k)
+            truth = plant.truth
+            if wants_truth:
+                controller.observe_truth(truth)
+            u = controller.step(sample, ref)
+            internals = controller.internals()
+            for sink in sinks:
+                sink.record(sample, ref, u, internals, truth)
+            sample = plant.step(u)
+    for sink in sinks:
+        sink.close()
     wall = time.perf_counter() - start
-    run.metrics = score_run(run)
-    return RunResult(config, run, trajectory, wall)
+    metrics = scorer.metrics
+    if run is not None:
+        run.metrics = metrics
+    return RunResult(config, run, trajectory, wall, metrics)

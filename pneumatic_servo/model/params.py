@@ -31,7 +31,7 @@ from typing import Any, Iterable, Mapping, Union
 
 import yaml
 
-from pneumatic_servo.errors import ConfigError
+from pneumatic_servo.errors import ConfigError, yaml_error_line
 from pneumatic_servo.model import friction as _friction
 from pneumatic_servo.resources import config_path
 
@@ -216,7 +216,7 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ConfigError(f'{path}: invalid YAML ({exc})') from exc
+        raise ConfigError(yaml_error_line(path, exc)) from None
     if not isinstance(data, dict):
         raise ConfigError(f'{path}: top level must be a mapping, got {type(data).__name__}')
     return data

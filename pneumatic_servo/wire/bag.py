@@ -15,17 +15,29 @@
 """
 Reading and writing runs as ROS 2 bags with rosbags, in the topics of `interface`.
 
-Format: rosbag2 metadata version 8 with the sqlite3 storage. rosbags 0.11 writes versions 8 and
-9 only; version 8 is the oldest, and Humble's metadata reader (which has no upper version check
-and reads the fields up to version 5) and Jazzy's both accept it; sqlite3 is the default storage
-on both distributions, where mcap needs an extra plugin on Humble. Message definitions are
-stored in the bag (version 8 does), so PlotJuggler and AnyReader need no installed types.
+Format: rosbag2 metadata version 8, with the sqlite3 storage (default) or mcap. rosbags 0.11
+writes versions 8 and 9 only; version 8 is the oldest, and Humble's metadata reader (which has no
+upper version check and reads the fields up to version 5) and Jazzy's both accept it; sqlite3 is
+the default storage on Humble, mcap Jazzy's (on Humble it needs the rosbag2_storage_mcap plugin)
+and opens in Foxglove and PlotJuggler without ROS. Message definitions are stored in the bag, so
+PlotJuggler and AnyReader need no installed types.
+
+Writing streams (`BagRecorder`): each sample's messages are written as they come, into a hidden
+sibling directory that is renamed onto the destination only when the bag is complete, so an
+interrupted or failed write leaves nothing behind. Reading for scores (`read_arrays`) streams
+too: messages of the interface's fixed layout are decoded in numpy chunks, not one by one.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+import os
 from pathlib import Path
-from typing import Sequence
+import shutil
+import struct
+import tempfile
+from types import TracebackType
+from typing import Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 from rosbags.highlevel import AnyReader
@@ -39,13 +51,18 @@ from rosbags.interfaces import (
 )
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+import yaml
 
-from pneumatic_servo.record import Run
+from pneumatic_servo.errors import yaml_error_line
+from pneumatic_servo.experiment.evaluation import StreamingScorer
+from pneumatic_servo.record import check_finite, Run
 from pneumatic_servo.signals import Reference, Sample, Truth, ValveCommand
 from pneumatic_servo.wire import interface as itf
 
 BAG_VERSION = 8
-STORAGE = StoragePlugin.SQLITE3
+#: The storages a bag can be written in (`--storage`); the first is the default.
+STORAGES = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}
+DEFAULT_STORAGE = 'sqlite3'
 
 #: control_msgs is not in rosbags' built-in stores: its two definitions, as in control_msgs.
 _CONTROL_MSGS = {
@@ -105,55 +122,166 @@ def bag_topic(name: str) -> str:
     return name if name.startswith('/') else '/' + name
 
 
-def write_run(path: Path | str, run: Run) -> Path:
-    """
-    Write a run as a bag at `path` (a new directory); refuses an existing path.
-
-    The sample k, its reference, the controller's state and the command answering it are all
-    stamped and logged at the sample time t_k.
-    """
+def check_destination(path: Path | str) -> Path:
+    """Return `path` as a Path if a new bag can go there; else raise BagError saying why."""
     path = Path(path)
-    if path.exists():
-        raise BagError(f'{path}: output path exists; choose a new one (nothing was written)')
-    if not path.parent.is_dir():
-        raise BagError(f'{path.parent}: directory does not exist (nothing was written)')
-    m = MESSAGES
-    ser = TYPESTORE.serialize_cdr
-    with Writer(path, version=BAG_VERSION, storage_plugin=STORAGE) as writer:
-        def conn(name: str, msgtype: str, qos: itf.QosSpec):
-            return writer.add_connection(bag_topic(name), msgtype, typestore=TYPESTORE,
-                                         offered_qos_profiles=[_qos(qos)])
-        c_sample = conn(itf.TOPIC_SAMPLE, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA)
-        c_cmd = conn(itf.TOPIC_VALVE_COMMAND, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA)
-        c_ref = conn(itf.TOPIC_REFERENCE, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA)
-        c_state = conn(itf.TOPIC_CONTROLLER_STATE, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA)
-        c_truth = (conn(itf.TOPIC_TRUTH, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA)
-                   if run.truths else None)
-        c_clock = conn(itf.TOPIC_CLOCK, itf.CLOCK, itf.QOS_CLOCK)
-        djs = itf.DYNAMIC_JOINT_STATE
-        for k, s in enumerate(run.samples):
-            ns = itf.to_nanoseconds(s.t)
-            writer.write(c_clock, ns, ser(itf.encode_clock(m, s.t), itf.CLOCK))
-            writer.write(c_sample, ns, ser(itf.encode_sample(m, s), djs))
-            if k < len(run.references):
-                writer.write(c_ref, ns, ser(itf.encode_reference(m, run.references[k]), djs))
-            if k < len(run.internals):
-                msg = itf.encode_controller_state(m, s.t, run.controller, run.internals[k])
-                writer.write(c_state, ns, ser(msg, djs))
-            if k < len(run.commands):
-                writer.write(c_cmd, ns, ser(itf.encode_command(m, s.t, run.commands[k]), djs))
-            if c_truth is not None and k < len(run.truths):
-                writer.write(c_truth, ns, ser(itf.encode_truth(m, run.truths[k]), djs))
-        if run.metrics is not None and run.samples:
-            c_metrics = conn(itf.TOPIC_METRICS, itf.DIAGNOSTIC_ARRAY, itf.QOS_LATCHED)
-            t_end = run.samples[-1].t
-            msg = itf.encode_metrics(m, t_end, itf.final_report(run.metrics),
-                                     message=f'final ({len(run.samples)} samples)')
-            writer.write(c_metrics, itf.to_nanoseconds(t_end), ser(msg, itf.DIAGNOSTIC_ARRAY))
-        if run.metadata:
-            writer.set_custom_data('pneumatic_servo', ' '.join(
-                f'{k}={v}' for k, v in sorted(run.metadata.items())))
+    if os.path.lexists(path):
+        what = 'is a dangling symlink' if path.is_symlink() and not path.exists() else 'exists'
+        raise BagError(f'{path}: output path {what}; choose a new one (nothing was written)')
+    parent = path.parent
+    if not parent.is_dir():
+        raise BagError(f'{parent}: directory does not exist (nothing was written)')
     return path
+
+
+class BagRecorder:
+    """
+    A `Recorder` writing each sample's messages as they come, in the topics of `interface`.
+
+    The sample k, its reference, the controller's state, the command answering it and the
+    plant's truth (simulation only) are all stamped and logged at the sample time t_k; `close`
+    adds the `metrics` topic's final report (scored on the way) and renames the finished bag
+    onto `path`. Use it as a context manager: leaving the block by an exception (a full disk,
+    Ctrl-C), or without `close`, removes everything written. The destination is checked and
+    the bag opened at construction, so a bad path fails before a run starts.
+    """
+
+    def __init__(self, path: Path | str, *, controller: str,
+                 metadata: Mapping[str, str] | None = None,
+                 storage: str = DEFAULT_STORAGE) -> None:
+        if storage not in STORAGES:
+            raise BagError(f'storage = {storage!r} is unknown; choose one of '
+                           f'{", ".join(STORAGES)}')
+        self.path = check_destination(path)
+        self._controller = controller
+        self._metadata = dict(metadata or {})
+        self._scorer = StreamingScorer()
+        self._last_t: float | None = None
+        self._count = 0
+        try:
+            self._tmp = Path(tempfile.mkdtemp(prefix=f'.{self.path.name}.', suffix='.partial',
+                                              dir=self.path.parent))
+        except OSError as exc:
+            raise BagError(f'{self.path}: cannot write here ({exc.strerror}; nothing was '
+                           f'written)') from None
+        self._writer: Writer | None = Writer(self._tmp / self.path.name, version=BAG_VERSION,
+                                             storage_plugin=STORAGES[storage])
+        try:
+            self._writer.open()
+        except Exception as exc:  # noqa: BLE001 - rosbags wraps OSError in its own types
+            self.discard()
+            raise BagError(f'{self.path}: cannot write a bag here ({exc}; nothing was '
+                           f'written)') from None
+        self._conn = {}
+        for name, msgtype, qos in ((itf.TOPIC_SAMPLE, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA),
+                                   (itf.TOPIC_VALVE_COMMAND, itf.DYNAMIC_JOINT_STATE,
+                                    itf.QOS_DATA),
+                                   (itf.TOPIC_REFERENCE, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA),
+                                   (itf.TOPIC_CONTROLLER_STATE, itf.DYNAMIC_JOINT_STATE,
+                                    itf.QOS_DATA),
+                                   (itf.TOPIC_CLOCK, itf.CLOCK, itf.QOS_CLOCK)):
+            self._connect(name, msgtype, qos)
+        self._closed = False
+
+    def _connect(self, name: str, msgtype: str, qos: itf.QosSpec) -> None:
+        assert self._writer is not None
+        self._conn[name] = self._writer.add_connection(
+            bag_topic(name), msgtype, typestore=TYPESTORE, offered_qos_profiles=[_qos(qos)])
+
+    def _write(self, topic: str, ns: int, msg: object, msgtype: str) -> None:
+        assert self._writer is not None
+        self._writer.write(self._conn[topic], ns, TYPESTORE.serialize_cdr(msg, msgtype))
+
+    def record(self, sample: Sample, reference: Reference | None, command: ValveCommand | None,
+               internals: Mapping[str, float], truth: Truth | None) -> None:
+        """
+        Write sample k's messages (a `Recorder`).
+
+        A reference or command of None, or empty internals, is not written (a recording that
+        lost that message), and the sample is then not scored.
+        """
+        m, djs, t = MESSAGES, itf.DYNAMIC_JOINT_STATE, sample.t
+        ns = itf.to_nanoseconds(t)
+        self._write(itf.TOPIC_CLOCK, ns, itf.encode_clock(m, t), itf.CLOCK)
+        self._write(itf.TOPIC_SAMPLE, ns, itf.encode_sample(m, sample), djs)
+        if reference is not None:
+            self._write(itf.TOPIC_REFERENCE, ns, itf.encode_reference(m, reference), djs)
+        if internals:
+            self._write(itf.TOPIC_CONTROLLER_STATE, ns,
+                        itf.encode_controller_state(m, t, self._controller, internals), djs)
+        if command is not None:
+            self._write(itf.TOPIC_VALVE_COMMAND, ns, itf.encode_command(m, t, command), djs)
+        if truth is not None:
+            if itf.TOPIC_TRUTH not in self._conn:
+                self._connect(itf.TOPIC_TRUTH, djs, itf.QOS_DATA)
+            self._write(itf.TOPIC_TRUTH, ns, itf.encode_truth(m, truth), djs)
+        if reference is not None and command is not None:
+            self._scorer.record(sample, reference, command, internals, truth)
+        self._last_t = t
+        self._count += 1
+
+    def close(self) -> None:
+        """Finish the bag (final metrics report, metadata) and move it onto the destination."""
+        if self._closed:
+            return
+        assert self._writer is not None
+        try:
+            metrics = self._scorer.metrics
+        except ValueError:
+            metrics = None  # a run that cannot be scored is still recorded, without a report
+        if metrics is not None and self._last_t is not None:
+            self._connect(itf.TOPIC_METRICS, itf.DIAGNOSTIC_ARRAY, itf.QOS_LATCHED)
+            msg = itf.encode_metrics(MESSAGES, self._last_t, itf.final_report(metrics),
+                                     message=f'final ({self._count} samples)')
+            self._write(itf.TOPIC_METRICS, itf.to_nanoseconds(self._last_t), msg,
+                        itf.DIAGNOSTIC_ARRAY)
+        if self._metadata:
+            self._writer.set_custom_data('pneumatic_servo', ' '.join(
+                f'{k}={v}' for k, v in sorted(self._metadata.items())))
+        self._writer.close()
+        self._writer = None
+        if os.path.lexists(self.path):
+            self._closed = True
+            raise BagError(f'{self.path}: appeared while recording; the complete bag is kept '
+                           f'at {self._tmp / self.path.name}')
+        os.rename(self._tmp / self.path.name, self.path)
+        os.rmdir(self._tmp)
+        self._closed = True
+
+    def discard(self) -> None:
+        """Remove everything written so far (the run was interrupted or failed)."""
+        writer, self._writer = self._writer, None
+        if writer is not None:
+            try:
+                writer.close()
+            except Exception:  # noqa: BLE001,S110 - the bag is removed anyway
+                pass
+        shutil.rmtree(self._tmp, ignore_errors=True)
+        self._closed = True
+
+    def __enter__(self) -> 'BagRecorder':
+        """Return the recorder; the block's end discards an unfinished bag."""
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        """Discard the bag unless `close` finished it."""
+        if not self._closed:
+            self.discard()
+
+
+def write_run(path: Path | str, run: Run, storage: str = DEFAULT_STORAGE) -> Path:
+    """Write a run in memory as a bag at `path` (a new directory); refuses an existing path."""
+    def at(items: list, k: int):
+        return items[k] if k < len(items) else None
+
+    with BagRecorder(path, controller=run.controller, metadata=run.metadata,
+                     storage=storage) as bag:
+        for k, sample in enumerate(run.samples):
+            bag.record(sample, at(run.references, k), at(run.commands, k),
+                       at(run.internals, k) or {}, at(run.truths, k))
+        bag.close()
+    return bag.path
 
 
 def _find(connections: Sequence, suffix: str):
@@ -161,28 +289,35 @@ def _find(connections: Sequence, suffix: str):
     return matches[0] if matches else None
 
 
-def read_run(path: Path | str) -> Run:
-    """
-    Read a bag of the interface (written by the runner or by `ros2 bag record`).
-
-    Raises BagError naming the bag and what is wrong: missing, unreadable, or without the
-    sample, reference or valve_command topics.
-    """
-    path = Path(path)
+def _open(path: Path) -> AnyReader:
     if not path.exists():
         raise BagError(f'{path}: no such bag')
+    if not path.is_dir():
+        raise BagError(f'{path}: not a bag (a bag is a directory with metadata.yaml)')
+    metadata = path / 'metadata.yaml'
+    if not metadata.is_file():
+        raise BagError(f'{path}: not a bag (no metadata.yaml)')
+    try:
+        yaml.safe_load(metadata.read_text(encoding='utf-8'))
+    except (OSError, UnicodeError, yaml.YAMLError) as exc:
+        text = (yaml_error_line(metadata, exc) if isinstance(exc, yaml.YAMLError)
+                else f'{metadata}: cannot read ({_one_line(exc)})')
+        raise BagError(f'{text}; not a readable ROS 2 bag') from None
     try:
         reader = AnyReader([path], default_typestore=TYPESTORE)
         reader.open()
     except Exception as exc:  # noqa: BLE001 - rosbags raises several types for a corrupt bag
-        raise BagError(f'{path}: not a readable ROS 2 bag ({exc})') from None
-    try:
-        return _read_open(path, reader)
-    finally:
-        reader.close()
+        raise BagError(f'{path}: not a readable ROS 2 bag ({_one_line(exc)})') from None
+    return reader
 
 
-def _read_open(path: Path, reader: AnyReader) -> Run:
+def _one_line(exc: BaseException) -> str:
+    """Return an exception's text on one line (a YAML error spans several)."""
+    return ' '.join(str(exc).split())
+
+
+def _interface_connections(path: Path, reader: AnyReader) -> dict[str, object]:
+    """Return the interface's connections by topic; BagError if a needed one is missing."""
     conns = reader.connections
     needed = {t: _find(conns, t.split('/')[-1]) for t in
               (itf.TOPIC_SAMPLE, itf.TOPIC_REFERENCE, itf.TOPIC_VALVE_COMMAND)}
@@ -194,65 +329,246 @@ def _read_open(path: Path, reader: AnyReader) -> Run:
         if c.msgtype != itf.DYNAMIC_JOINT_STATE:
             raise BagError(f'{path}: topic {c.topic} is {c.msgtype}, expected '
                            f'{itf.DYNAMIC_JOINT_STATE}')
-    c_state = _find(conns, itf.TOPIC_CONTROLLER_STATE.split('/')[-1])
-    c_truth = _find(conns, itf.TOPIC_TRUTH.split('/')[-1])
-    wanted = [c for c in (*needed.values(), c_state, c_truth) if c is not None]
-    samples: list[Sample] = []
-    refs: dict[float, Reference] = {}
-    cmds: dict[float, ValveCommand] = {}
-    states: dict[float, dict[str, float]] = {}
-    truths: dict[float, Truth] = {}
-    controller = ''
+    for t in (itf.TOPIC_CONTROLLER_STATE, itf.TOPIC_TRUTH):
+        c = _find(conns, t.split('/')[-1])
+        if c is not None and c.msgtype == itf.DYNAMIC_JOINT_STATE:
+            needed[t] = c
+    return needed
+
+
+def _messages(path: Path, reader: AnyReader, conns: Sequence) -> Iterator[tuple]:
+    """Yield (connection, raw) of the given connections; BagError for a corrupt storage file."""
     try:
-        for conn, _, raw in reader.messages(connections=wanted):
-            msg = reader.deserialize(raw, conn.msgtype)
-            if conn is needed[itf.TOPIC_SAMPLE]:
-                samples.append(itf.decode_sample(msg))
-            elif conn is needed[itf.TOPIC_REFERENCE]:
-                r = itf.decode_reference(msg)
-                refs[r.t] = r
-            elif conn is needed[itf.TOPIC_VALVE_COMMAND]:
-                t, u = itf.decode_command(msg)
-                cmds[t] = u
-            elif conn is c_state:
-                t, controller, values = itf.decode_controller_state(msg)
-                states[t] = values
-            else:
-                tr = itf.decode_truth(msg)
-                truths[tr.t] = tr
-    except (KeyError, ValueError) as exc:
-        raise BagError(f'{path}: a message does not follow the interface ({exc})') from None
+        for conn, _, raw in reader.messages(connections=conns):
+            yield conn, raw
+    except BagError:
+        raise
     except Exception as exc:  # noqa: BLE001 - a truncated or corrupt storage file
-        raise BagError(f'{path}: corrupt bag ({exc})') from None
-    samples.sort(key=lambda s: s.t)
-    return _align(path, samples, refs, cmds, states, truths, controller)
+        raise BagError(f'{path}: corrupt bag ({_one_line(exc)})') from None
 
 
-def _align(path: Path, samples: list[Sample], refs: dict, cmds: dict, states: dict,
-           truths: dict, controller: str) -> Run:
+def _stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def align(sample_ns: np.ndarray, ref_ns: np.ndarray,
+          cmd_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
-    Pair every sample with the reference and command stamped at its time.
+    Pair every sample with the reference and command stamped at its time (stamps in ns).
 
-    A sample without a command (the last one of a recorded run, or a dropped message) takes
-    the previous command, as the plant holds it; a sample without a reference is dropped.
+    Returns indices (samples, references, commands) of the kept samples in time order. A sample
+    without a command (the last one of a recorded run, or a dropped message) takes the
+    previous kept sample's command, as the plant holds it; a sample without a reference is
+    dropped, as is one before any command. Of messages with equal stamps, the last counts.
     """
-    run = Run(controller=controller)
-    last: ValveCommand | None = None
-    for s in samples:
-        r = refs.get(s.t)
-        if r is None:
-            continue
-        u = cmds.get(s.t, last)
-        if u is None:
-            continue
-        last = u
-        run.samples.append(s)
-        run.references.append(r)
-        run.commands.append(u)
-        if s.t in states:
-            run.internals.append(states[s.t])
-        if s.t in truths:
-            run.truths.append(truths[s.t])
-    if not run.samples:
+    order = np.argsort(sample_ns, kind='stable')
+    ns = sample_ns[order]
+
+    def lookup(stamps: np.ndarray) -> np.ndarray:
+        srt = np.argsort(stamps, kind='stable')
+        pos = np.searchsorted(stamps[srt], ns, side='right') - 1
+        hit = (pos >= 0) & (stamps[srt][np.maximum(pos, 0)] == ns)
+        return np.where(hit, srt[np.maximum(pos, 0)], -1)
+
+    ref = lookup(ref_ns)
+    keep = ref >= 0
+    order, ns, ref = order[keep], ns[keep], ref[keep]
+    cmd = lookup(cmd_ns)
+    last = np.maximum.accumulate(np.where(cmd >= 0, np.arange(cmd.size), -1))
+    held = last >= 0
+    cmd = cmd[np.maximum(last, 0)]
+    return order[held], ref[held], cmd[held]
+
+
+def read_run(path: Path | str) -> Run:
+    """
+    Read a bag of the interface (written by the runner or by `ros2 bag record`) into memory.
+
+    Raises BagError naming the bag and what is wrong: missing, not a bag, unreadable, or
+    without the sample, reference or valve_command topics. For scores of long runs use
+    `read_arrays`, which keeps no per-message objects.
+    """
+    path = Path(path)
+    reader = _open(path)
+    try:
+        conns = _interface_connections(path, reader)
+        by_conn = {id(c): t for t, c in conns.items()}
+        got: dict[str, list] = {t: [] for t in conns}
+        controller = ''
+        for conn, raw in _messages(path, reader, list(conns.values())):
+            topic = by_conn[id(conn)]
+            try:
+                msg = reader.deserialize(raw, conn.msgtype)
+                ns = _stamp_ns(msg)
+                if topic == itf.TOPIC_SAMPLE:
+                    got[topic].append((ns, itf.decode_sample(msg)))
+                elif topic == itf.TOPIC_REFERENCE:
+                    got[topic].append((ns, itf.decode_reference(msg)))
+                elif topic == itf.TOPIC_VALVE_COMMAND:
+                    got[topic].append((ns, itf.decode_command(msg)[1]))
+                elif topic == itf.TOPIC_CONTROLLER_STATE:
+                    _, controller, values = itf.decode_controller_state(msg)
+                    got[topic].append((ns, values))
+                else:
+                    got[topic].append((ns, itf.decode_truth(msg)))
+            except (KeyError, ValueError) as exc:
+                raise BagError(f'{path}: a message does not follow the interface '
+                               f'({exc})') from None
+    finally:
+        reader.close()
+
+    def stamps(topic: str) -> np.ndarray:
+        return np.array([ns for ns, _ in got[topic]], dtype=np.int64)
+
+    samples, refs, cmds = (got[t] for t in (itf.TOPIC_SAMPLE, itf.TOPIC_REFERENCE,
+                                            itf.TOPIC_VALVE_COMMAND))
+    i_s, i_r, i_c = align(stamps(itf.TOPIC_SAMPLE), stamps(itf.TOPIC_REFERENCE),
+                          stamps(itf.TOPIC_VALVE_COMMAND))
+    if not i_s.size:
         raise BagError(f'{path}: no sample has a matching reference and valve command')
+    states = dict(got.get(itf.TOPIC_CONTROLLER_STATE, []))
+    truths = dict(got.get(itf.TOPIC_TRUTH, []))
+    run = Run(controller=controller)
+    for k_s, k_r, k_c in zip(i_s.tolist(), i_r.tolist(), i_c.tolist()):
+        ns, sample = samples[k_s]
+        run.samples.append(sample)
+        run.references.append(refs[k_r][1])
+        run.commands.append(cmds[k_c][1])
+        if ns in states:
+            run.internals.append(states[ns])
+        if ns in truths:
+            run.truths.append(truths[ns])
     return run
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Where a fixed-layout message keeps its stamp and values, found from a probe message."""
+
+    size: int
+    template: np.ndarray  # the probe's bytes
+    fixed: np.ndarray  # True where every message of the layout has the probe's byte
+    offsets: tuple[int, ...]  # byte offset of each value (float64, little endian)
+
+
+def _layout(msg) -> _Layout:
+    """Serialize a probe message with distinct marker values; locate its stamp and values."""
+    count = 0
+    for iv in msg.interface_values:
+        iv.values = 1.0 + 2.0 ** -20 * (count + 1 + np.arange(len(iv.values)))
+        count += len(iv.values)
+    markers = [float(x) for iv in msg.interface_values for x in iv.values]
+    raw = bytes(TYPESTORE.serialize_cdr(msg, itf.DYNAMIC_JOINT_STATE))
+    offsets = tuple(raw.index(struct.pack('<d', v)) for v in markers)
+    fixed = np.ones(len(raw), dtype=bool)
+    fixed[4:12] = False  # header.stamp: sec (int32), nanosec (uint32) after the CDR header
+    for off in offsets:
+        fixed[off:off + 8] = False
+    return _Layout(len(raw), np.frombuffer(raw, dtype=np.uint8), fixed, offsets)
+
+
+class _Column:
+    """
+    One topic's (stamp, values) read in numpy chunks: flat memory and no per-message objects.
+
+    A message of the interface's layout is decoded from its bytes at fixed offsets; any other
+    (another writer's encoding) goes through the type store and the interface's decoder.
+    """
+
+    CHUNK = 16384
+
+    def __init__(self, layout: _Layout, values: Sequence[int],
+                 decode: Callable[[object], tuple[float, ...]]) -> None:
+        self._layout, self._values, self._decode = layout, list(values), decode
+        self._buffer = bytearray()
+        self._rows = 0
+        self._ns: list[np.ndarray] = []
+        self._vals: list[np.ndarray] = []
+
+    def add(self, raw: bytes | memoryview) -> None:
+        """Take one serialized message."""
+        if len(raw) == self._layout.size:
+            self._buffer += raw
+            self._rows += 1
+            if self._rows == self.CHUNK:
+                self._flush()
+        else:
+            self._slow(bytes(raw))
+
+    def _slow(self, raw: bytes) -> None:
+        msg = TYPESTORE.deserialize_cdr(raw, itf.DYNAMIC_JOINT_STATE)
+        self._ns.append(np.array([_stamp_ns(msg)], dtype=np.int64))
+        self._vals.append(np.array([self._decode(msg)], dtype=float))
+
+    def _flush(self) -> None:
+        if not self._rows:
+            return
+        lay = self._layout
+        rows = np.frombuffer(bytes(self._buffer), dtype=np.uint8).reshape(self._rows, lay.size)
+        self._buffer, self._rows = bytearray(), 0
+        ok = (rows[:, lay.fixed] == lay.template[lay.fixed]).all(axis=1)
+        for raw in rows[~ok]:
+            self._slow(raw.tobytes())
+        good = rows[ok]
+        sec = np.ascontiguousarray(good[:, 4:8]).view('<i4').ravel().astype(np.int64)
+        nanosec = np.ascontiguousarray(good[:, 8:12]).view('<u4').ravel().astype(np.int64)
+        self._ns.append(sec * 1_000_000_000 + nanosec)
+        off = [lay.offsets[i] for i in self._values]
+        self._vals.append(np.column_stack([
+            np.ascontiguousarray(good[:, o:o + 8]).view('<f8').ravel() for o in off]))
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return (stamps in ns, values n x k) of every message taken."""
+        self._flush()
+        if not self._ns:
+            return np.zeros(0, np.int64), np.zeros((0, len(self._values)))
+        return np.concatenate(self._ns), np.concatenate(self._vals)
+
+
+def _columns() -> dict[str, _Column]:
+    """Return fresh columns of the three topics a score needs: positions and commands."""
+    zero = Sample(0.0, 0.0, 0.0, 0.0, 0.0)
+    return {
+        itf.TOPIC_SAMPLE: _Column(_layout(itf.encode_sample(MESSAGES, zero)), [0],
+                                  lambda msg: (itf.decode_sample(msg).y,)),
+        itf.TOPIC_REFERENCE: _Column(_layout(itf.encode_reference(MESSAGES, Reference(0.0, 0.0))),
+                                     [0], lambda msg: (itf.decode_reference(msg).y,)),
+        itf.TOPIC_VALVE_COMMAND: _Column(
+            _layout(itf.encode_command(MESSAGES, 0.0, (False,) * 4)), range(4),
+            lambda msg: tuple(float(x) for x in itf.decode_command(msg)[1])),
+    }
+
+
+def read_arrays(path: Path | str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return (t, y, y_ref, valve commands n x 4) of a bag, aligned as `read_run` aligns them.
+
+    Streams: no per-message objects are kept, so a 1 000 s run reads in seconds. Raises
+    BagError as `read_run` does, and RunError for non-finite positions.
+    """
+    path = Path(path)
+    reader = _open(path)
+    try:
+        conns = _interface_connections(path, reader)
+        columns = _columns()
+        by_conn = {id(conns[t]): col for t, col in columns.items()}
+        for conn, raw in _messages(path, reader, [conns[t] for t in columns]):
+            try:
+                by_conn[id(conn)].add(raw)
+            except (KeyError, ValueError) as exc:
+                raise BagError(f'{path}: a message does not follow the interface '
+                               f'({exc})') from None
+        (s_ns, s_v), (r_ns, r_v), (c_ns, c_v) = (columns[t].arrays() for t in columns)
+    except BagError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a truncated or corrupt message
+        raise BagError(f'{path}: corrupt bag ({_one_line(exc)})') from None
+    finally:
+        reader.close()
+    i_s, i_r, i_c = align(s_ns, r_ns, c_ns)
+    if not i_s.size:
+        raise BagError(f'{path}: no sample has a matching reference and valve command')
+    t = s_ns[i_s] / 1e9
+    y, y_ref = s_v[i_s, 0], r_v[i_r, 0]
+    check_finite(y, y_ref)
+    return t, y, y_ref, c_v[i_c] >= 0.5
