@@ -46,7 +46,9 @@ setup(
                  'flake8-builtins', 'flake8-comprehensions', 'flake8-docstrings',
                  'flake8-import-order', 'flake8-quotes',
                  # as ament_pep257 on Jazzy (6.2.3); 6.3 exempts properties from D401
-                 'pydocstyle>=6.1,<6.3'],
+                 'pydocstyle>=6.1,<6.3',
+                 # an independent reader of the mcap bags (not rosbags), for their test
+                 'mcap>=1.1', 'mcap-ros2-support>=0.5'],
         'nomad': ['PyNomadBBO>=4.4'],
         'nidaqmx': ['nidaqmx>=0.9'],
     },
@@ -58,11 +60,11 @@ setup(
     entry_points={
         'console_scripts': [
             'pneumatic-servo = pneumatic_servo.experiment.cli:main',
-            'controller = pneumatic_servo.nodes.controller:main',
-            'plant = pneumatic_servo.nodes.plant:main',
-            'trajectory = pneumatic_servo.nodes.trajectory:main',
-            'metrics = pneumatic_servo.nodes.metrics:main',
-            'daq = pneumatic_servo.nodes.daq:main',
+            'controller = pneumatic_servo.ros_entry:controller',
+            'plant = pneumatic_servo.ros_entry:plant',
+            'trajectory = pneumatic_servo.ros_entry:trajectory',
+            'metrics = pneumatic_servo.ros_entry:metrics',
+            'daq = pneumatic_servo.ros_entry:daq',
             'evaluate = pneumatic_servo.experiment.cli:evaluate_main',
         ],
     },

@@ -20,18 +20,25 @@ HFC hold 5 ms N_p 15, LFC hold 5 ms N_p 20, HFC hold 1 ms (N_p 15 in 7 blocks), 
 ms with N_p cut to 5 so that exhaustive enumeration is feasible. On each state it runs the
 default compiled search (config/dvmpc.yaml), the same with a 1024 beam, 4 per first mode and
 budgets that never bind (the best-known reference where exhaustive is out of reach), the numpy
-exhaustive reference where 8^B <= 8^6, and NOMAD if PyNomadBBO is installed, and prints per
-solver: mean / p99 / max solve time, nodes (prediction steps; NOMAD: sequences evaluated), the
-share of states it proved optimal, the cost relative to the best found, the share of states
-where it is at or below NOMAD, and its speed-up over NOMAD in this run (mean time ratio); then
-the default solver's solve times in the closed loop itself. Each solver runs over all the
-states before the next, so its times are of back-to-back solves; the closed-loop line has the
-solves between plant steps. States on which NOMAD crashes (NomadCrashed) leave the comparison
+exhaustive reference where 8^B <= 8^6, and NOMAD if PyNomadBBO is installed, twice: `nomad`
+set up as one would for a 15-variable integer problem on a 1 ms budget (the poll with
+orthogonal 2N directions, no quadratic-model, SGTELIB or Nelder-Mead search; NOMAD_SETUPS
+'lean') and `nomad-default` with NOMAD 4's default searches, both with the same evaluation
+budget (--nomad-evals; NOMAD's times are measured inside its forked child, the fork left
+out). It prints per solver: mean / p99 / max solve time, nodes (prediction steps; NOMAD:
+sequences evaluated), the share of states it proved optimal, the cost relative to the best
+found, the share of states where it is at or below the lean NOMAD, and its speed-up over it in
+this run (mean time ratio); the thesis's published NOMAD figure where it has one (its PC, an
+i5-2400) as the anchor; then the default solver's solve times in the closed loop itself. Each
+solver runs over all the states before the next, so its times are of back-to-back solves; the
+closed-loop line has the solves between plant steps. States on which NOMAD crashes (NomadCrashed)
+leave the comparison
 and are counted. The load average is printed with every table (timings are wall time).
 Comparison order: a sequence satisfying (4.4.7) beats one that does not; among satisfying
 ones the lower J wins, among the others the lower V_N (the solvers' own fallback rule).
 
 Usage: python benchmarks/dvmpc.py [--states 60] [--nomad-evals 200] [--seed 0] [--case N ...]
+                                  [--no-nomad-default]
 """
 
 from __future__ import annotations
@@ -57,6 +64,9 @@ from pneumatic_servo.control.dvmpc.solvers import (
 from pneumatic_servo.experiment.runner import build, RunConfig
 from pneumatic_servo.model.params import load_cylinder
 from pneumatic_servo.signals import Reference
+
+#: The thesis's NOMAD solve times on the rig's PC (notes.md): case label -> (mean, max) in ms.
+THESIS_NOMAD = {'HFC hold 5 ms N_p 15': (2.75, 8.0)}
 
 CASES = (
     ('HFC hold 5 ms N_p 15', RunConfig(cylinder='hfc', controller='dvmpc', zoh_ms=5)),
@@ -133,7 +143,9 @@ def run_case(label: str, problems: list[Problem], solvers: dict) -> None:
             except NomadCrashed:
                 crashed.add(i)                          # the state leaves the comparison
                 sols[name].append(None)
-            times[name].append(time.perf_counter() - t0)
+            elapsed = time.perf_counter() - t0
+            # NOMAD: its own time in the forked child, not the fork's
+            times[name].append(getattr(solver, 'last_time', elapsed))
     for name in solvers:
         if sols[name]:
             sols[name] = [s for i, s in enumerate(sols[name]) if i not in crashed]
@@ -144,6 +156,10 @@ def run_case(label: str, problems: list[Problem], solvers: dict) -> None:
     has_nomad = 'nomad' in names
     dropped = f'; {len(crashed)} more left out: NOMAD crashed on them' if crashed else ''
     print(f'\n{label}: {n_kept} states{dropped} ({_load()})')
+    if label in THESIS_NOMAD:
+        mean, peak = THESIS_NOMAD[label]
+        print(f'  thesis NOMAD on its PC (i5-2400): mean {mean:.2f} ms, max {peak:.0f} ms '
+              f'(the anchor for the nomad rows)')
     print(f'  {"solver":12s} {"mean ms":>8s} {"p99 ms":>8s} {"max ms":>8s} {"nodes":>7s} '
           f'{"exact":>6s} {"ok 4.4.7":>8s} {"=best":>6s} {"gap mean":>9s} {"gap max":>9s} '
           f'{"<=NOMAD":>8s} {"xNOMAD":>7s}')
@@ -180,6 +196,8 @@ def main() -> None:
     parser.add_argument('--states', type=int, default=60)
     parser.add_argument('--nomad-evals', type=int, default=200)
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--no-nomad-default', action='store_true',
+                        help="leave out NOMAD's default searches (10-30 s per solve)")
     parser.add_argument('--case', type=int, action='append', choices=range(1, len(CASES) + 1),
                         help='run only case N (1-based, repeatable): ' +
                         '; '.join(f'{i} {c[0]}' for i, c in enumerate(CASES, 1)))
@@ -199,7 +217,10 @@ def main() -> None:
                                                refine_budget=40_000),
                    'exhaustive': ExhaustiveSolver()}
         if importlib.util.find_spec('PyNomad') is not None:
-            solvers['nomad'] = NomadSolver(args.nomad_evals, args.seed)
+            solvers['nomad'] = NomadSolver(args.nomad_evals, args.seed, setup='lean')
+            if not args.no_nomad_default:
+                solvers['nomad-default'] = NomadSolver(args.nomad_evals, args.seed,
+                                                       setup='default')
         run_case(label, problems, solvers)
         t = loop_times * 1e3
         print(f'  default solver in the closed loop that gave the states ({len(t)} solves): '

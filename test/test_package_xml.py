@@ -36,3 +36,11 @@ def test_package_xml_is_a_valid_format_3_manifest():
 def test_setup_py_version_matches_package_xml():
     text = (ROOT / 'setup.py').read_text()
     assert f"version='{package.parse_package(str(ROOT / 'package.xml')).version}'" in text
+
+
+def test_the_declared_licence_ships_as_its_text():
+    pkg = package.parse_package(str(ROOT / 'package.xml'))
+    assert [str(lic) for lic in pkg.licenses] == ['Apache-2.0']
+    text = (ROOT / 'LICENSE').read_text()
+    assert 'Apache License' in text and 'Version 2.0, January 2004' in text
+    assert 'END OF TERMS AND CONDITIONS' in text

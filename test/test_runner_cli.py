@@ -160,3 +160,39 @@ def test_runner_bag_has_the_simulated_graphs_topics_and_its_final_report(tmp_pat
     values = {kv.key: kv.value for kv in report.values}
     assert float(values['rmse_m']) == smc3_run.metrics.rmse
     assert values['step_0_sse_m'] == repr(smc3_run.metrics.steps[0].sse)
+
+
+def test_help_describes_the_command(capsys):
+    with pytest.raises(SystemExit):
+        main(['--help'])
+    out = capsys.readouterr().out
+    assert 'simulate, evaluate and compare controllers' in out
+
+
+def test_compare_takes_the_trajectory_and_its_parameters(tmp_path, capsys):
+    out = tmp_path / 'cmp'
+    assert main(['compare', '--controllers', 'smc3', '--trajectory', 'square',
+                 '--trajectory-param', 'period=1.0', '--trajectory-param', 'duration=2.0',
+                 '--out', str(out)]) == 0
+    assert 'trajectory square' in capsys.readouterr().out
+    run = read_run(out / 'smc3')
+    # A 1 s square wave over 2 s: four half periods of 0.5 s, 2000 samples.
+    assert len(run.samples) == 2000
+    assert len({r.y for r in run.references}) == 2
+
+
+def test_a_bad_trajectory_parameter_is_one_line(tmp_path, capsys):
+    _fails(['simulate', '--controller', 'smc3', '--trajectory', 'sine', '--trajectory-param',
+            'amplitude=-1', '--bag', str(tmp_path / 'b')], capsys, 'amplitude', '-1', 'range')
+    _fails(['compare', '--trajectory-param', 'duration', '--out', str(tmp_path / 'c')], capsys,
+           'NAME=VALUE')
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_compare_says_on_stdout_which_controller_it_skipped(tmp_path, capsys):
+    assert main(['compare', '--zoh-ms', '7', '--controllers', 'smc3,dvmpc',
+                 '--out', str(tmp_path / 'c')]) == 0
+    out = capsys.readouterr().out
+    assert 'dvmpc: skipped' in out and '7 ms hold' in out
+    names = sorted(p.name for p in (tmp_path / 'c').iterdir())
+    assert names == ['compare.png', 'smc3', 'smc3.png']

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import os
 from pathlib import Path
 import shutil
+import sqlite3
 import struct
 import tempfile
 from types import TracebackType
@@ -172,6 +173,16 @@ class BagRecorder:
             self.discard()
             raise BagError(f'{self.path}: cannot write a bag here ({exc}; nothing was '
                            f'written)') from None
+        m = MESSAGES
+        self._packers = {
+            itf.TOPIC_CLOCK: _Packer(itf.encode_clock(m, 0.0), itf.CLOCK),
+            itf.TOPIC_SAMPLE: _Packer(itf.encode_sample(m, Sample(0.0, 0.0, 0.0, 0.0, 0.0))),
+            itf.TOPIC_REFERENCE: _Packer(itf.encode_reference(m, Reference(0.0, 0.0))),
+            itf.TOPIC_VALVE_COMMAND: _Packer(itf.encode_command(m, 0.0, (False,) * 4)),
+            itf.TOPIC_TRUTH: _Packer(itf.encode_truth(m, Truth(0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                                               (0.0,) * 4))),
+        }
+        self._state_packers: dict[tuple[str, ...], _Packer] = {}
         self._conn = {}
         for name, msgtype, qos in ((itf.TOPIC_SAMPLE, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA),
                                    (itf.TOPIC_VALVE_COMMAND, itf.DYNAMIC_JOINT_STATE,
@@ -188,9 +199,18 @@ class BagRecorder:
         self._conn[name] = self._writer.add_connection(
             bag_topic(name), msgtype, typestore=TYPESTORE, offered_qos_profiles=[_qos(qos)])
 
-    def _write(self, topic: str, ns: int, msg: object, msgtype: str) -> None:
+    def _write(self, topic: str, ns: int, raw: bytes | bytearray) -> None:
         assert self._writer is not None
-        self._writer.write(self._conn[topic], ns, TYPESTORE.serialize_cdr(msg, msgtype))
+        self._writer.write(self._conn[topic], ns, raw)
+
+    def _state(self, t: float, internals: Mapping[str, float]) -> bytearray:
+        names = tuple(internals)
+        packer = self._state_packers.get(names)
+        if packer is None:
+            probe = itf.encode_controller_state(MESSAGES, 0.0, self._controller,
+                                                dict.fromkeys(names, 0.0))
+            packer = self._state_packers[names] = _Packer(probe)
+        return packer.pack(t, (tuple(internals.values()),))
 
     def record(self, sample: Sample, reference: Reference | None, command: ValveCommand | None,
                internals: Mapping[str, float], truth: Truth | None) -> None:
@@ -200,21 +220,23 @@ class BagRecorder:
         A reference or command of None, or empty internals, is not written (a recording that
         lost that message), and the sample is then not scored.
         """
-        m, djs, t = MESSAGES, itf.DYNAMIC_JOINT_STATE, sample.t
+        pk, t = self._packers, sample.t
         ns = itf.to_nanoseconds(t)
-        self._write(itf.TOPIC_CLOCK, ns, itf.encode_clock(m, t), itf.CLOCK)
-        self._write(itf.TOPIC_SAMPLE, ns, itf.encode_sample(m, sample), djs)
+        self._write(itf.TOPIC_CLOCK, ns, pk[itf.TOPIC_CLOCK].pack(t))
+        self._write(itf.TOPIC_SAMPLE, ns, pk[itf.TOPIC_SAMPLE].pack(t, itf.sample_values(sample)))
         if reference is not None:
-            self._write(itf.TOPIC_REFERENCE, ns, itf.encode_reference(m, reference), djs)
+            self._write(itf.TOPIC_REFERENCE, ns,
+                        pk[itf.TOPIC_REFERENCE].pack(t, itf.reference_values(reference)))
         if internals:
-            self._write(itf.TOPIC_CONTROLLER_STATE, ns,
-                        itf.encode_controller_state(m, t, self._controller, internals), djs)
+            self._write(itf.TOPIC_CONTROLLER_STATE, ns, self._state(t, internals))
         if command is not None:
-            self._write(itf.TOPIC_VALVE_COMMAND, ns, itf.encode_command(m, t, command), djs)
+            self._write(itf.TOPIC_VALVE_COMMAND, ns,
+                        pk[itf.TOPIC_VALVE_COMMAND].pack(t, itf.command_values(command)))
         if truth is not None:
             if itf.TOPIC_TRUTH not in self._conn:
-                self._connect(itf.TOPIC_TRUTH, djs, itf.QOS_DATA)
-            self._write(itf.TOPIC_TRUTH, ns, itf.encode_truth(m, truth), djs)
+                self._connect(itf.TOPIC_TRUTH, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA)
+            self._write(itf.TOPIC_TRUTH, ns,
+                        pk[itf.TOPIC_TRUTH].pack(truth.t, itf.truth_values(truth)))
         if reference is not None and command is not None:
             self._scorer.record(sample, reference, command, internals, truth)
         self._last_t = t
@@ -233,8 +255,8 @@ class BagRecorder:
             self._connect(itf.TOPIC_METRICS, itf.DIAGNOSTIC_ARRAY, itf.QOS_LATCHED)
             msg = itf.encode_metrics(MESSAGES, self._last_t, itf.final_report(metrics),
                                      message=f'final ({self._count} samples)')
-            self._write(itf.TOPIC_METRICS, itf.to_nanoseconds(self._last_t), msg,
-                        itf.DIAGNOSTIC_ARRAY)
+            self._write(itf.TOPIC_METRICS, itf.to_nanoseconds(self._last_t),
+                        TYPESTORE.serialize_cdr(msg, itf.DIAGNOSTIC_ARRAY))
         if self._metadata:
             self._writer.set_custom_data('pneumatic_servo', ' '.join(
                 f'{k}={v}' for k, v in sorted(self._metadata.items())))
@@ -289,7 +311,8 @@ def _find(connections: Sequence, suffix: str):
     return matches[0] if matches else None
 
 
-def _open(path: Path) -> AnyReader:
+def _metadata(path: Path) -> dict:
+    """Return a bag's information from its metadata.yaml; BagError if it is not a bag."""
     if not path.exists():
         raise BagError(f'{path}: no such bag')
     if not path.is_dir():
@@ -298,11 +321,21 @@ def _open(path: Path) -> AnyReader:
     if not metadata.is_file():
         raise BagError(f'{path}: not a bag (no metadata.yaml)')
     try:
-        yaml.safe_load(metadata.read_text(encoding='utf-8'))
+        info = yaml.safe_load(metadata.read_text(encoding='utf-8'))
     except (OSError, UnicodeError, yaml.YAMLError) as exc:
         text = (yaml_error_line(metadata, exc) if isinstance(exc, yaml.YAMLError)
                 else f'{metadata}: cannot read ({_one_line(exc)})')
         raise BagError(f'{text}; not a readable ROS 2 bag') from None
+    bag = info.get('rosbag2_bagfile_information') if isinstance(info, dict) else None
+    if not isinstance(bag, dict):
+        raise BagError(f'{metadata}: no rosbag2_bagfile_information mapping; not a readable '
+                       f'ROS 2 bag')
+    return bag
+
+
+def _open(path: Path) -> AnyReader:
+    """Open a bag with rosbags; BagError naming the bag if it cannot be."""
+    _metadata(path)
     try:
         reader = AnyReader([path], default_typestore=TYPESTORE)
         reader.open()
@@ -316,9 +349,8 @@ def _one_line(exc: BaseException) -> str:
     return ' '.join(str(exc).split())
 
 
-def _interface_connections(path: Path, reader: AnyReader) -> dict[str, object]:
+def _interface_connections(path: Path, conns: Sequence) -> dict[str, object]:
     """Return the interface's connections by topic; BagError if a needed one is missing."""
-    conns = reader.connections
     needed = {t: _find(conns, t.split('/')[-1]) for t in
               (itf.TOPIC_SAMPLE, itf.TOPIC_REFERENCE, itf.TOPIC_VALVE_COMMAND)}
     missing = [t for t, c in needed.items() if c is None]
@@ -391,7 +423,7 @@ def read_run(path: Path | str) -> Run:
     path = Path(path)
     reader = _open(path)
     try:
-        conns = _interface_connections(path, reader)
+        conns = _interface_connections(path, reader.connections)
         by_conn = {id(c): t for t, c in conns.items()}
         got: dict[str, list] = {t: [] for t in conns}
         controller = ''
@@ -451,20 +483,52 @@ class _Layout:
     offsets: tuple[int, ...]  # byte offset of each value (float64, little endian)
 
 
-def _layout(msg) -> _Layout:
-    """Serialize a probe message with distinct marker values; locate its stamp and values."""
+def _layout(msg, msgtype: str = itf.DYNAMIC_JOINT_STATE) -> _Layout:
+    """
+    Serialize a probe message with distinct marker values; locate its stamp and values.
+
+    The stamp (header.stamp, or a Clock's clock) follows the 4-byte CDR header in both types.
+    """
     count = 0
-    for iv in msg.interface_values:
+    for iv in getattr(msg, 'interface_values', ()):
         iv.values = 1.0 + 2.0 ** -20 * (count + 1 + np.arange(len(iv.values)))
         count += len(iv.values)
-    markers = [float(x) for iv in msg.interface_values for x in iv.values]
-    raw = bytes(TYPESTORE.serialize_cdr(msg, itf.DYNAMIC_JOINT_STATE))
+    markers = [float(x) for iv in getattr(msg, 'interface_values', ()) for x in iv.values]
+    raw = bytes(TYPESTORE.serialize_cdr(msg, msgtype))
     offsets = tuple(raw.index(struct.pack('<d', v)) for v in markers)
     fixed = np.ones(len(raw), dtype=bool)
-    fixed[4:12] = False  # header.stamp: sec (int32), nanosec (uint32) after the CDR header
+    fixed[4:12] = False  # sec (int32), nanosec (uint32)
     for off in offsets:
         fixed[off:off + 8] = False
     return _Layout(len(raw), np.frombuffer(raw, dtype=np.uint8), fixed, offsets)
+
+
+_STAMP = struct.Struct('<iI')
+_F64 = struct.Struct('<d')
+
+
+class _Packer:
+    """
+    Serialize messages of one fixed layout by patching a probe's bytes: stamp and values.
+
+    The same bytes as the type store's serializer (a test checks it), about 30 times faster,
+    which is what lets a bag be written at the simulation's pace.
+    """
+
+    def __init__(self, probe, msgtype: str = itf.DYNAMIC_JOINT_STATE) -> None:
+        layout = _layout(probe, msgtype)
+        self._template = layout.template.tobytes()
+        self._offsets = layout.offsets
+
+    def pack(self, t: float, values: Sequence[Sequence[float]] = ()) -> bytearray:
+        """Return the message stamped t with `values` (grouped as the encoder groups them)."""
+        buf = bytearray(self._template)
+        _STAMP.pack_into(buf, 4, *itf.stamp_parts(t))
+        offsets = iter(self._offsets)
+        for group in values:
+            for v in group:
+                _F64.pack_into(buf, next(offsets), v)
+        return buf
 
 
 class _Column:
@@ -480,32 +544,35 @@ class _Column:
     def __init__(self, layout: _Layout, values: Sequence[int],
                  decode: Callable[[object], tuple[float, ...]]) -> None:
         self._layout, self._values, self._decode = layout, list(values), decode
-        self._buffer = bytearray()
-        self._rows = 0
+        self._pending: list[bytes] = []
         self._ns: list[np.ndarray] = []
         self._vals: list[np.ndarray] = []
 
     def add(self, raw: bytes | memoryview) -> None:
         """Take one serialized message."""
-        if len(raw) == self._layout.size:
-            self._buffer += raw
-            self._rows += 1
-            if self._rows == self.CHUNK:
-                self._flush()
-        else:
-            self._slow(bytes(raw))
+        self._pending.append(bytes(raw))
+        if len(self._pending) >= self.CHUNK:
+            self.add_many(self._pending)
+            self._pending = []
+
+    def add_many(self, raws: list[bytes]) -> None:
+        """Take serialized messages at once (a storage's chunk)."""
+        size = self._layout.size
+        good = [r for r in raws if len(r) == size]
+        if len(good) != len(raws):
+            for raw in raws:
+                if len(raw) != size:
+                    self._slow(raw)
+        if good:
+            self._decode_rows(np.frombuffer(b''.join(good), dtype=np.uint8).reshape(-1, size))
 
     def _slow(self, raw: bytes) -> None:
         msg = TYPESTORE.deserialize_cdr(raw, itf.DYNAMIC_JOINT_STATE)
         self._ns.append(np.array([_stamp_ns(msg)], dtype=np.int64))
         self._vals.append(np.array([self._decode(msg)], dtype=float))
 
-    def _flush(self) -> None:
-        if not self._rows:
-            return
+    def _decode_rows(self, rows: np.ndarray) -> None:
         lay = self._layout
-        rows = np.frombuffer(bytes(self._buffer), dtype=np.uint8).reshape(self._rows, lay.size)
-        self._buffer, self._rows = bytearray(), 0
         ok = (rows[:, lay.fixed] == lay.template[lay.fixed]).all(axis=1)
         for raw in rows[~ok]:
             self._slow(raw.tobytes())
@@ -519,10 +586,14 @@ class _Column:
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """Return (stamps in ns, values n x k) of every message taken."""
-        self._flush()
+        if self._pending:
+            self.add_many(self._pending)
+            self._pending = []
         if not self._ns:
             return np.zeros(0, np.int64), np.zeros((0, len(self._values)))
-        return np.concatenate(self._ns), np.concatenate(self._vals)
+        ns, vals = np.concatenate(self._ns), np.concatenate(self._vals)
+        self._ns, self._vals = [], []
+        return ns, vals
 
 
 def _columns() -> dict[str, _Column]:
@@ -539,6 +610,70 @@ def _columns() -> dict[str, _Column]:
     }
 
 
+@dataclass(frozen=True)
+class _Topic:
+    """A topic as a sqlite3 bag's topics table lists it."""
+
+    topic: str
+    msgtype: str
+
+
+def _sqlite_files(path: Path, info: dict) -> list[Path] | None:
+    """Return the storage files of an uncompressed sqlite3 bag, None for any other bag."""
+    if info.get('storage_identifier') != 'sqlite3' or info.get('compression_mode'):
+        return None
+    files = info.get('relative_file_paths')
+    if not isinstance(files, list) or not files:
+        raise BagError(f'{path}: metadata.yaml lists no storage files')
+    return [path / str(f) for f in files]
+
+
+def _sqlite(path: Path, file: Path) -> sqlite3.Connection:
+    try:
+        return sqlite3.connect(f'file:{file}?mode=ro&immutable=1', uri=True)
+    except sqlite3.Error as exc:
+        raise BagError(f'{path}: corrupt bag ({file.name}: {exc})') from None
+
+
+def _sqlite_topics(path: Path, files: list[Path]) -> list[_Topic]:
+    topics: dict[str, _Topic] = {}
+    for file in files:
+        db = _sqlite(path, file)
+        try:
+            for name, msgtype in db.execute('SELECT name, type FROM topics'):
+                topics[name] = _Topic(name, msgtype)
+        except sqlite3.Error as exc:
+            raise BagError(f'{path}: corrupt bag ({file.name}: {exc})') from None
+        finally:
+            db.close()
+    return list(topics.values())
+
+
+def _sqlite_read(path: Path, files: list[Path], columns: Mapping[str, _Column]) -> None:
+    """
+    Feed the named topics' messages to their columns, in chunks and in no particular order.
+
+    One plain query per file, without the time order rosbags asks for: the table has no index
+    on time, so SQLite would first sort every message, data included (and rosbags' open counts
+    them all twice); `align` orders by stamp anyway.
+    """
+    for file in files:
+        db = _sqlite(path, file)
+        try:
+            ids = {i: name for i, name in db.execute('SELECT id, name FROM topics')
+                   if name in columns}
+            marks = ','.join('?' * len(ids))
+            cursor = db.execute(
+                f'SELECT topic_id, data FROM messages WHERE topic_id IN ({marks})', tuple(ids))
+            while rows := cursor.fetchmany(_Column.CHUNK):
+                for topic_id, name in ids.items():
+                    columns[name].add_many([raw for tid, raw in rows if tid == topic_id])
+        except sqlite3.Error as exc:
+            raise BagError(f'{path}: corrupt bag ({file.name}: {exc})') from None
+        finally:
+            db.close()
+
+
 def read_arrays(path: Path | str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """
     Return (t, y, y_ref, valve commands n x 4) of a bag, aligned as `read_run` aligns them.
@@ -547,24 +682,29 @@ def read_arrays(path: Path | str) -> tuple[np.ndarray, np.ndarray, np.ndarray, n
     BagError as `read_run` does, and RunError for non-finite positions.
     """
     path = Path(path)
-    reader = _open(path)
+    files = _sqlite_files(path, _metadata(path))
+    reader = None if files is not None else _open(path)
     try:
-        conns = _interface_connections(path, reader)
+        conns = _interface_connections(
+            path, _sqlite_topics(path, files) if files is not None else reader.connections)
         columns = _columns()
-        by_conn = {id(conns[t]): col for t, col in columns.items()}
-        for conn, raw in _messages(path, reader, [conns[t] for t in columns]):
-            try:
-                by_conn[id(conn)].add(raw)
-            except (KeyError, ValueError) as exc:
-                raise BagError(f'{path}: a message does not follow the interface '
-                               f'({exc})') from None
-        (s_ns, s_v), (r_ns, r_v), (c_ns, c_v) = (columns[t].arrays() for t in columns)
+        by_topic = {conns[t].topic: col for t, col in columns.items()}
+        try:
+            if files is not None:
+                _sqlite_read(path, files, by_topic)
+            else:
+                for conn, raw in _messages(path, reader, [conns[t] for t in columns]):
+                    by_topic[conn.topic].add(raw)
+            (s_ns, s_v), (r_ns, r_v), (c_ns, c_v) = (columns[t].arrays() for t in columns)
+        except (KeyError, ValueError) as exc:
+            raise BagError(f'{path}: a message does not follow the interface ({exc})') from None
     except BagError:
         raise
     except Exception as exc:  # noqa: BLE001 - a truncated or corrupt message
         raise BagError(f'{path}: corrupt bag ({_one_line(exc)})') from None
     finally:
-        reader.close()
+        if reader is not None:
+            reader.close()
     i_s, i_r, i_c = align(s_ns, r_ns, c_ns)
     if not i_s.size:
         raise BagError(f'{path}: no sample has a matching reference and valve command')

@@ -176,9 +176,14 @@ def read_djs(msg: Any) -> dict[str, dict[str, float]]:
     }
 
 
+def sample_values(s: Sample) -> tuple[tuple[float, ...], ...]:
+    """Return the `sample` message's values in SAMPLE_LAYOUT's order."""
+    return (s.y,), (s.pa,), (s.pb,), (s.ps,)
+
+
 def encode_sample(m: MessageSet, s: Sample) -> Any:
     """Build the `sample` message."""
-    return _djs(m, s.t, SAMPLE_LAYOUT, ((s.y,), (s.pa,), (s.pb,), (s.ps,)))
+    return _djs(m, s.t, SAMPLE_LAYOUT, sample_values(s))
 
 
 def decode_sample(msg: Any) -> Sample:
@@ -189,9 +194,14 @@ def decode_sample(msg: Any) -> Sample:
                   ps=d['supply']['pressure'])
 
 
+def command_values(u: ValveCommand) -> tuple[tuple[float, ...], ...]:
+    """Return the `valve_command` message's values in COMMAND_LAYOUT's order (1.0 = open)."""
+    return tuple((1.0 if x else 0.0,) for x in u)
+
+
 def encode_command(m: MessageSet, t: float, u: ValveCommand) -> Any:
     """Build the `valve_command` message answering the sample taken at t."""
-    return _djs(m, t, COMMAND_LAYOUT, tuple((1.0 if x else 0.0,) for x in u))
+    return _djs(m, t, COMMAND_LAYOUT, command_values(u))
 
 
 def decode_command(msg: Any) -> tuple[float, ValveCommand]:
@@ -201,9 +211,14 @@ def decode_command(msg: Any) -> tuple[float, ValveCommand]:
     return stamp_seconds(msg.header.stamp), u  # type: ignore[return-value]
 
 
+def reference_values(r: Reference) -> tuple[tuple[float, ...], ...]:
+    """Return the `reference` message's values in REFERENCE_LAYOUT's order."""
+    return ((r.y, r.v, r.a),)
+
+
 def encode_reference(m: MessageSet, r: Reference) -> Any:
     """Build the `reference` message."""
-    return _djs(m, r.t, REFERENCE_LAYOUT, ((r.y, r.v, r.a),))
+    return _djs(m, r.t, REFERENCE_LAYOUT, reference_values(r))
 
 
 def decode_reference(msg: Any) -> Reference:
@@ -226,10 +241,14 @@ def decode_controller_state(msg: Any) -> tuple[float, str, dict[str, float]]:
     return stamp_seconds(msg.header.stamp), name, internals
 
 
+def truth_values(tr: Truth) -> tuple[tuple[float, ...], ...]:
+    """Return the `truth` message's values in TRUTH_LAYOUT's order."""
+    return ((tr.y, tr.v, tr.a), (tr.pa,), (tr.pb,)) + tuple((x,) for x in tr.valve_state)
+
+
 def encode_truth(m: MessageSet, tr: Truth) -> Any:
     """Build the `truth` message (simulation only)."""
-    return _djs(m, tr.t, TRUTH_LAYOUT,
-                ((tr.y, tr.v, tr.a), (tr.pa,), (tr.pb,)) + tuple((x,) for x in tr.valve_state))
+    return _djs(m, tr.t, TRUTH_LAYOUT, truth_values(tr))
 
 
 def decode_truth(msg: Any) -> Truth:

@@ -41,7 +41,11 @@ Solvers:
   (`budget_hit=True`).
 - `NomadSolver`: NOMAD's mesh adaptive direct search (PyNomadBBO, optional), set up as the
   thesis did: one integer variable in [1, 8] per decision, (4.4.7) as a progressive-barrier
-  constraint.
+  constraint. Its default set-up ('lean', `NOMAD_SETUPS`) is how one would run NOMAD on a
+  small integer problem with a millisecond budget: the poll alone (orthogonal 2N directions,
+  the last success first) plus the cheap speculative search, no quadratic-model, SGTELIB or
+  Nelder-Mead searches, whose model building costs seconds per solve at 15 variables.
+  'default' is NOMAD 4's own defaults, for comparison.
 """
 
 from __future__ import annotations
@@ -328,6 +332,15 @@ def warm_up(model: NominalModel, tables: ValveTables, h: float) -> float:
     return time.perf_counter() - t0
 
 
+#: NOMAD parameters added to the problem's own, per set-up (see the module docstring).
+NOMAD_SETUPS = {
+    'lean': ('QUAD_MODEL_SEARCH no', 'SGTELIB_MODEL_SEARCH no', 'NM_SEARCH no',
+             'SPECULATIVE_SEARCH yes', 'DIRECTION_TYPE ORTHO 2N',
+             'EVAL_QUEUE_SORT DIR_LAST_SUCCESS'),
+    'default': (),
+}
+
+
 class NomadCrashed(RuntimeError):
     """NOMAD died (a signal or an abort inside PyNomad) while solving one problem."""
 
@@ -339,18 +352,24 @@ class NomadSolver:
     The objective is J, (4.4.7) is a progressive-barrier constraint
     g = min(V_N - V_0, V_N - V_threshold) < 0; x0 is the warm start (else all M1). Among all
     points NOMAD evaluated, the rule of the module docstring picks the answer. `max_bb_eval`
-    bounds the evaluations per solve; `seed` makes runs repeatable. NOMAD 4.6 segfaults on
-    some problems ("ArrayOfDouble: Array is not defined", whatever its search options); so
-    where the platform can fork, each solve runs in a forked child and a crash raises
-    `NomadCrashed` for that problem instead of killing the caller.
+    bounds the evaluations per solve; `seed` makes runs repeatable; `setup` names the search
+    options (`NOMAD_SETUPS`). NOMAD 4.6 segfaults on some problems ("ArrayOfDouble: Array is
+    not defined", whatever its search options); so where the platform can fork, each solve
+    runs in a forked child and a crash raises `NomadCrashed` for that problem instead of
+    killing the caller. `last_time` is the last solve's time inside NOMAD (s), the fork left out.
     """
 
     name = 'nomad'
 
-    def __init__(self, max_bb_eval: int = 200, seed: int = 0):
+    def __init__(self, max_bb_eval: int = 200, seed: int = 0, setup: str = 'lean'):
         import PyNomad  # noqa: F401 - optional dependency: fail here, at construction
+        if setup not in NOMAD_SETUPS:
+            raise ValueError(f'setup = {setup!r} is unknown; choose one of '
+                             f'{", ".join(NOMAD_SETUPS)}')
         self.max_bb_eval = int(max_bb_eval)
         self.seed = int(seed)
+        self.setup = setup
+        self.last_time = math.nan
         methods = multiprocessing.get_all_start_methods()
         self._fork = multiprocessing.get_context('fork') if 'fork' in methods else None
 
@@ -363,7 +382,7 @@ class NomadSolver:
         child.start()
         send.close()
         try:
-            sol = receive.recv()
+            sol, self.last_time = receive.recv()
         except EOFError:
             sol = None
         finally:
@@ -374,11 +393,13 @@ class NomadSolver:
         return sol
 
     def _child(self, p: Problem, send) -> None:
-        send.send(self._solve_here(p))
+        sol = self._solve_here(p)
+        send.send((sol, self.last_time))
         send.close()
 
     def _solve_here(self, p: Problem) -> Solution:
         import PyNomad
+        start = time.perf_counter()
         nb = len(p.blocks)
         seen: dict[tuple[int, ...], tuple[float, float, float, float]] = {}
 
@@ -394,10 +415,12 @@ class NomadSolver:
         x0 = [float(m) for m in (p.warm if p.warm is not None else (1,) * nb)]
         params = ['BB_OUTPUT_TYPE OBJ PB', 'BB_INPUT_TYPE * I', f'MAX_BB_EVAL {self.max_bb_eval}',
                   f'MAX_EVAL {4 * self.max_bb_eval}', 'DISPLAY_DEGREE 0', f'SEED {self.seed}',
-                  'INITIAL_FRAME_SIZE * 2']   # NOMAD 4.6 aborts on some x0 with its default
+                  'INITIAL_FRAME_SIZE * 2',   # NOMAD 4.6 aborts on some x0 with its default
+                  *NOMAD_SETUPS[self.setup]]
         PyNomad.optimize(blackbox, x0, [1.0] * nb, [float(N_MODES)] * nb, params)
         keys = list(seen)
         cost, v_end, pa, pb = np.array([seen[s] for s in keys]).T
         best, ok = _choose(p, cost, v_end, pa, pb)
+        self.last_time = time.perf_counter() - start
         return Solution(p.expand_blocks(keys[best]), float(cost[best]), ok, len(keys), False,
                         float(v_end[best]))
