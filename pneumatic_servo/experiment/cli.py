@@ -36,7 +36,7 @@ import yaml
 
 from pneumatic_servo.control.registry import available_controllers
 from pneumatic_servo.errors import ConfigError
-from pneumatic_servo.experiment.evaluation import score_arrays
+from pneumatic_servo.experiment.evaluation import score_arrays, StreamingScorer
 from pneumatic_servo.experiment.metrics import RunMetrics
 from pneumatic_servo.experiment.runner import (
     CYLINDERS,
@@ -142,10 +142,11 @@ def _write_error(path: Any, exc: BaseException) -> UsageError:
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Run one controller, streaming its bag to disk and its metrics on the way."""
     cfg = _config(args, args.controller)
+    scorer = StreamingScorer()  # one scorer for the printed table and the bag's report
     try:
         with BagRecorder(args.bag, controller=cfg.controller, metadata=cfg.describe(),
-                         storage=args.storage) as bag:
-            result = simulate(cfg, recorders=[bag])
+                         storage=args.storage, scorer=scorer) as bag:
+            result = simulate(cfg, recorders=[scorer, bag])
     except BagError as exc:
         raise UsageError(str(exc)) from None
     except RunError as exc:

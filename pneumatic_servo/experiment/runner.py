@@ -29,7 +29,7 @@ import time
 from typing import Any, Sequence
 
 from pneumatic_servo.control.registry import available_controllers, make_controller
-from pneumatic_servo.experiment.evaluation import StreamingScorer
+from pneumatic_servo.experiment.evaluation import score_run, StreamingScorer
 from pneumatic_servo.experiment.metrics import RunMetrics
 from pneumatic_servo.experiment.trajectories import make_trajectory, Trajectory
 from pneumatic_servo.model.params import CylinderParams, load_cylinder
@@ -129,15 +129,22 @@ def simulate(config: RunConfig, cylinder: CylinderParams | None = None,
     Run one closed-loop simulation over the trajectory's duration (see `build`).
 
     Every sample goes to each of `recorders` (a bag written as it comes, say) and is scored on
-    the way; without recorders the run is kept in memory as `RunResult.run`. Raises RunError
-    (after closing the recorders) when the run cannot be scored.
+    the way; without recorders the run is kept in memory as `RunResult.run` and scored at the
+    end. Raises RunError (after closing the recorders) when the run cannot be scored.
     """
     cylinder, plant, trajectory, controller = build(config, cylinder)
     _, y_ref, v_ref, a_ref = trajectory.sample_arrays(cylinder.dt)
-    run = Run(controller=controller.name, metadata=config.describe()) if recorders is None \
-        else None
-    scorer = StreamingScorer()
-    sinks = [scorer, *([run] if run is not None else recorders)]
+    if recorders is None:  # in memory: scored at the end, vectorised, outside the wall time
+        run: Run | None = Run(controller=controller.name, metadata=config.describe())
+        scorer = None
+        sinks: list[Recorder] = [run]
+    else:  # scored on the way, by a StreamingScorer among the recorders if there is one
+        run = None
+        scorer = next((r for r in recorders if isinstance(r, StreamingScorer)), None)
+        if scorer is None:
+            scorer = StreamingScorer()
+            recorders = [scorer, *recorders]
+        sinks = list(recorders)
     wants_truth = controller.needs_truth
     start = time.perf_counter()
     sample = plant.reset(trajectory.initial_position)
@@ -158,7 +165,8 @@ def simulate(config: RunConfig, cylinder: CylinderParams | None = None,
     for sink in sinks:
         sink.close()
     wall = time.perf_counter() - start
-    metrics = scorer.metrics
     if run is not None:
-        run.metrics = metrics
+        metrics = run.metrics = score_run(run)
+    else:
+        metrics = scorer.metrics
     return RunResult(config, run, trajectory, wall, metrics)

@@ -141,22 +141,24 @@ class BagRecorder:
 
     The sample k, its reference, the controller's state, the command answering it and the
     plant's truth (simulation only) are all stamped and logged at the sample time t_k; `close`
-    adds the `metrics` topic's final report (scored on the way) and renames the finished bag
-    onto `path`. Use it as a context manager: leaving the block by an exception (a full disk,
-    Ctrl-C), or without `close`, removes everything written. The destination is checked and
+    adds the `metrics` topic's final report (scored on the way, by its own scorer or by
+    `scorer`, which its owner feeds) and renames the finished bag onto `path`. Use it as a
+    context manager: leaving the block by an exception (a full disk, Ctrl-C), or without
+    `close`, removes everything written. The destination is checked and
     the bag opened at construction, so a bad path fails before a run starts.
     """
 
     def __init__(self, path: Path | str, *, controller: str,
                  metadata: Mapping[str, str] | None = None,
-                 storage: str = DEFAULT_STORAGE) -> None:
+                 storage: str = DEFAULT_STORAGE, scorer: StreamingScorer | None = None) -> None:
         if storage not in STORAGES:
             raise BagError(f'storage = {storage!r} is unknown; choose one of '
                            f'{", ".join(STORAGES)}')
         self.path = check_destination(path)
         self._controller = controller
         self._metadata = dict(metadata or {})
-        self._scorer = StreamingScorer()
+        self._feeds_scorer = scorer is None
+        self._scorer = StreamingScorer() if scorer is None else scorer
         self._last_t: float | None = None
         self._count = 0
         try:
@@ -237,7 +239,7 @@ class BagRecorder:
                 self._connect(itf.TOPIC_TRUTH, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA)
             self._write(itf.TOPIC_TRUTH, ns,
                         pk[itf.TOPIC_TRUTH].pack(truth.t, itf.truth_values(truth)))
-        if reference is not None and command is not None:
+        if self._feeds_scorer and reference is not None and command is not None:
             self._scorer.record(sample, reference, command, internals, truth)
         self._last_t = t
         self._count += 1
@@ -511,8 +513,8 @@ class _Packer:
     """
     Serialize messages of one fixed layout by patching a probe's bytes: stamp and values.
 
-    The same bytes as the type store's serializer (a test checks it), about 30 times faster,
-    which is what lets a bag be written at the simulation's pace.
+    The same bytes as the type store's serializer (a test checks it), several times faster
+    than building and serializing each message: what lets a bag keep the simulation's pace.
     """
 
     def __init__(self, probe, msgtype: str = itf.DYNAMIC_JOINT_STATE) -> None:
