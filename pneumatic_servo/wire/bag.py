@@ -167,14 +167,24 @@ class BagRecorder:
         except OSError as exc:
             raise BagError(f'{self.path}: cannot write here ({exc.strerror}; nothing was '
                            f'written)') from None
-        self._writer: Writer | None = Writer(self._tmp / self.path.name, version=BAG_VERSION,
-                                             storage_plugin=STORAGES[storage])
+        self._writer: Writer | None = None
         try:
+            self._writer = Writer(self._tmp / self.path.name, version=BAG_VERSION,
+                                  storage_plugin=STORAGES[storage])
             self._writer.open()
         except Exception as exc:  # noqa: BLE001 - rosbags wraps OSError in its own types
             self.discard()
             raise BagError(f'{self.path}: cannot write a bag here ({exc}; nothing was '
                            f'written)') from None
+        try:
+            self._prepare()
+        except BaseException:
+            self.discard()
+            raise
+        self._closed = False
+
+    def _prepare(self) -> None:
+        """Build the message packers and add the connections every run has."""
         m = MESSAGES
         self._packers = {
             itf.TOPIC_CLOCK: _Packer(itf.encode_clock(m, 0.0), itf.CLOCK),
@@ -185,7 +195,7 @@ class BagRecorder:
                                                                (0.0,) * 4))),
         }
         self._state_packers: dict[tuple[str, ...], _Packer] = {}
-        self._conn = {}
+        self._conn: dict[str, object] = {}
         for name, msgtype, qos in ((itf.TOPIC_SAMPLE, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA),
                                    (itf.TOPIC_VALVE_COMMAND, itf.DYNAMIC_JOINT_STATE,
                                     itf.QOS_DATA),
@@ -194,7 +204,6 @@ class BagRecorder:
                                     itf.QOS_DATA),
                                    (itf.TOPIC_CLOCK, itf.CLOCK, itf.QOS_CLOCK)):
             self._connect(name, msgtype, qos)
-        self._closed = False
 
     def _connect(self, name: str, msgtype: str, qos: itf.QosSpec) -> None:
         assert self._writer is not None
