@@ -25,7 +25,8 @@ set up as one would for a 15-variable integer problem on a 1 ms budget (the poll
 orthogonal 2N directions, no quadratic-model, SGTELIB or Nelder-Mead search; NOMAD_SETUPS
 'lean') and `nomad-default` with NOMAD 4's default searches, both with the same evaluation
 budget (--nomad-evals; NOMAD's times are measured inside its forked child, the fork left
-out). It prints per solver: mean / p99 / max solve time, nodes (prediction steps; NOMAD:
+out, and NOMAD's own share, without our numpy cost evaluations, is printed too). It prints
+per solver: mean / p99 / max solve time, nodes (prediction steps; NOMAD:
 sequences evaluated), the share of states it proved optimal, the cost relative to the best
 found, the share of states where it is at or below the lean NOMAD, and its speed-up over it in
 this run (mean time ratio); the thesis's published NOMAD figure where it has one (its PC, an
@@ -131,6 +132,7 @@ def _load() -> str:
 def run_case(label: str, problems: list[Problem], solvers: dict) -> None:
     """Solve every problem with every solver; print the table of the module docstring."""
     times = {n: [] for n in solvers}
+    own = {n: [] for n in solvers}  # NOMAD: its time without our (numpy) cost evaluations
     sols = {n: [] for n in solvers}
     crashed: set[int] = set()
     for name, solver in solvers.items():                # one solver at a time: warm caches
@@ -146,10 +148,12 @@ def run_case(label: str, problems: list[Problem], solvers: dict) -> None:
             elapsed = time.perf_counter() - t0
             # NOMAD: its own time in the forked child, not the fork's
             times[name].append(getattr(solver, 'last_time', elapsed))
+            own[name].append(times[name][-1] - getattr(solver, 'last_blackbox_time', 0.0))
     for name in solvers:
         if sols[name]:
             sols[name] = [s for i, s in enumerate(sols[name]) if i not in crashed]
             times[name] = [t for i, t in enumerate(times[name]) if i not in crashed]
+            own[name] = [t for i, t in enumerate(own[name]) if i not in crashed]
     names = [n for n in solvers if sols[n]]
     n_kept = len(sols['search'])
     best = [min((sols[n][i] for n in names), key=_key) for i in range(n_kept)]
@@ -185,6 +189,11 @@ def run_case(label: str, problems: list[Problem], solvers: dict) -> None:
         print(f'  {n:12s} {t.mean():8.3f} {np.percentile(t, 99):8.3f} {t.max():8.3f} {nodes:7.0f} '
               f'{exact:6.1%} {ok:8.1%} {same / len(g):6.1%} {np.mean(g[np.isfinite(g)]):9.2e} '
               f'{g.max():9.2e} {versus:>8s} {speed:>7s}')
+    for n in names:
+        if n.startswith('nomad'):
+            t = np.array(own[n]) * 1e3
+            print(f'  {n}: NOMAD itself (our numpy cost evaluations left out) mean '
+                  f'{t.mean():.1f} ms, max {t.max():.1f} ms')
     if 'exhaustive' in names:
         within = np.mean([_key(a)[0] == _key(b)[0] and _key(a)[1] <= _key(b)[1] * 1.01
                           for a, b in zip(sols['search'], sols['exhaustive'], strict=True)])

@@ -321,6 +321,19 @@ def test_nomad_is_repeatable_and_not_better_than_exhaustive():
 
 
 @pytest.mark.skipif(importlib.util.find_spec('PyNomad') is None, reason='PyNomadBBO missing')
+def test_nomad_runs_lean_by_default_within_its_budget_and_splits_its_time():
+    p = _problem(np.random.default_rng(4), 3)
+    lean = NomadSolver(max_bb_eval=40, seed=1)
+    assert lean.setup == 'lean'
+    sol = lean.solve(p)
+    assert 0 < sol.nodes <= 40
+    assert 0.0 < lean.last_blackbox_time <= lean.last_time
+    with pytest.raises(ValueError, match="setup = 'fast' is unknown; choose one of lean, "
+                                         'default'):
+        NomadSolver(setup='fast')
+
+
+@pytest.mark.skipif(importlib.util.find_spec('PyNomad') is None, reason='PyNomadBBO missing')
 def test_a_nomad_crash_is_reported_and_the_caller_survives(monkeypatch):
     solver = NomadSolver(max_bb_eval=20)
     if solver._fork is None:

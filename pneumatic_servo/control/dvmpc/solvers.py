@@ -356,7 +356,9 @@ class NomadSolver:
     options (`NOMAD_SETUPS`). NOMAD 4.6 segfaults on some problems ("ArrayOfDouble: Array is
     not defined", whatever its search options); so where the platform can fork, each solve
     runs in a forked child and a crash raises `NomadCrashed` for that problem instead of
-    killing the caller. `last_time` is the last solve's time inside NOMAD (s), the fork left out.
+    killing the caller. `last_time` is the last solve's time (s), the fork left out, and
+    `last_blackbox_time` the part of it spent in our cost evaluations (numpy), so that NOMAD's
+    own share can be told apart.
     """
 
     name = 'nomad'
@@ -369,7 +371,7 @@ class NomadSolver:
         self.max_bb_eval = int(max_bb_eval)
         self.seed = int(seed)
         self.setup = setup
-        self.last_time = math.nan
+        self.last_time = self.last_blackbox_time = math.nan
         methods = multiprocessing.get_all_start_methods()
         self._fork = multiprocessing.get_context('fork') if 'fork' in methods else None
 
@@ -382,7 +384,7 @@ class NomadSolver:
         child.start()
         send.close()
         try:
-            sol, self.last_time = receive.recv()
+            sol, self.last_time, self.last_blackbox_time = receive.recv()
         except EOFError:
             sol = None
         finally:
@@ -394,7 +396,7 @@ class NomadSolver:
 
     def _child(self, p: Problem, send) -> None:
         sol = self._solve_here(p)
-        send.send((sol, self.last_time))
+        send.send((sol, self.last_time, self.last_blackbox_time))
         send.close()
 
     def _solve_here(self, p: Problem) -> Solution:
@@ -402,14 +404,17 @@ class NomadSolver:
         start = time.perf_counter()
         nb = len(p.blocks)
         seen: dict[tuple[int, ...], tuple[float, float, float, float]] = {}
+        in_blackbox = [0.0]
 
         def blackbox(x) -> int:
+            t0 = time.perf_counter()
             seq = tuple(min(N_MODES, max(1, int(round(x.get_coord(i))))) for i in range(nb))
             if seq not in seen:
                 seen[seq] = tuple(float(r[0]) for r in evaluate(p, np.array([seq])))
             cost, v_end = seen[seq][:2]
             g = min(v_end - p.v0, v_end - p.v_threshold)
             x.setBBO(f'{cost!r} {g!r}'.encode())
+            in_blackbox[0] += time.perf_counter() - t0
             return 1
 
         x0 = [float(m) for m in (p.warm if p.warm is not None else (1,) * nb)]
@@ -422,5 +427,6 @@ class NomadSolver:
         cost, v_end, pa, pb = np.array([seen[s] for s in keys]).T
         best, ok = _choose(p, cost, v_end, pa, pb)
         self.last_time = time.perf_counter() - start
+        self.last_blackbox_time = in_blackbox[0]
         return Solution(p.expand_blocks(keys[best]), float(cost[best]), ok, len(keys), False,
                         float(v_end[best]))
