@@ -184,7 +184,8 @@ def run_case(label: str, problems: list[Problem], solvers: dict) -> None:
             share = np.mean([_better_or_equal(a, b)
                              for a, b in zip(sols[n], sols['nomad'], strict=True)])
             versus = f'{share:.1%}'
-            speed = f'{np.mean(times["nomad"]) * 1e3 / t.mean():.0f}'
+            ratio = np.mean(times['nomad']) * 1e3 / t.mean()
+            speed = f'{ratio:.0f}' if ratio >= 10 else f'{ratio:.2f}'
         nodes = np.mean([s.nodes for s in sols[n]])
         print(f'  {n:12s} {t.mean():8.3f} {np.percentile(t, 99):8.3f} {t.max():8.3f} {nodes:7.0f} '
               f'{exact:6.1%} {ok:8.1%} {same / len(g):6.1%} {np.mean(g[np.isfinite(g)]):9.2e} '
