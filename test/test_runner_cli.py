@@ -167,6 +167,9 @@ def test_help_describes_the_command(capsys):
         main(['--help'])
     out = capsys.readouterr().out
     assert 'simulate, evaluate and compare controllers' in out
+    with pytest.raises(SystemExit):
+        main(['evaluate', '--help'])
+    assert 'score bags with the thesis metrics' in capsys.readouterr().out
 
 
 def test_compare_takes_the_trajectory_and_its_parameters(tmp_path, capsys):

@@ -340,17 +340,20 @@ def parser() -> argparse.ArgumentParser:
     """Return the argument parser of `pneumatic-servo`."""
     p = _Parser(prog=PROG, description=__doc__.strip().splitlines()[0])
     sub = p.add_subparsers(dest='command', required=True, parser_class=_Parser)
-    s = sub.add_parser('simulate', help='run one controller, write a bag, print its metrics')
+    text = 'run one controller, write a bag, print its metrics'
+    s = sub.add_parser('simulate', help=text, description=text)
     _add_setting(s)
     s.add_argument('--controller', required=True, help='smc3, smc7, smci3, smci7 or dvmpc')
     s.add_argument('--bag', required=True, help='output bag directory (must not exist)')
     s.add_argument('--json', action='store_true', help='print the metrics as one JSON line')
     s.set_defaults(func=cmd_simulate)
-    e = sub.add_parser('evaluate', help='score bags with the thesis metrics')
+    text = 'score bags with the thesis metrics'
+    e = sub.add_parser('evaluate', help=text, description=text)
     e.add_argument('bags', nargs='+', metavar='BAG', help='bag directories')
     e.add_argument('--json', action='store_true', help='one JSON object per bag, per line')
     e.set_defaults(func=cmd_evaluate)
-    c = sub.add_parser('compare', help='run every controller: table, bags and figures')
+    text = 'run every controller: table, bags and figures'
+    c = sub.add_parser('compare', help=text, description=text)
     _add_setting(c)
     c.add_argument('--controllers', default=None,
                    help='comma-separated subset (default: all available)')
