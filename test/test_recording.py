@@ -17,6 +17,7 @@
 from dataclasses import replace
 import os
 import sqlite3
+import struct
 
 import numpy as np
 import pytest
@@ -303,3 +304,29 @@ def test_an_mcap_bag_reads_with_the_mcap_libraries_alone(tmp_path, in_memory):
     assert counts == {**{t: n for t in topics if t != '/pneumatic_servo/metrics'},
                       '/pneumatic_servo/metrics': 1}
     assert positions == [(*itf.stamp_parts(s.t), s.y) for s in in_memory.run.samples]
+
+
+def test_the_mcap_chunk_reader_agrees_with_rosbags(tmp_path, monkeypatch, in_memory):
+    wbag.write_run(tmp_path / 'b', in_memory.run, storage='mcap')
+    fast = read_arrays(tmp_path / 'b')
+    calls = []
+
+    def refuse(*args):
+        calls.append(args)
+        return False
+
+    monkeypatch.setattr(wbag, '_read_mcap_fast', refuse)
+    slow = read_arrays(tmp_path / 'b')
+    assert calls and all(np.array_equal(a, b) for a, b in zip(fast, slow, strict=True))
+    # A damaged chunk is left to rosbags, which names the bag.
+    monkeypatch.undo()
+    (file,) = (tmp_path / 'b').glob('*.mcap')
+    raw = bytearray(file.read_bytes())
+    _, header = struct.unpack_from('<BQ', raw, 8)  # the header record, then the first chunk
+    chunk = 8 + 9 + header
+    assert raw[chunk] == 0x06
+    struct.pack_into('<Q', raw, chunk + 9 + 16, 1 << 40)  # its uncompressed size
+    file.write_bytes(bytes(raw))
+    columns = dict(zip(('/pneumatic_servo/sample', '/pneumatic_servo/reference',
+                        '/pneumatic_servo/valve_command'), wbag._columns().values(), strict=True))
+    assert not wbag._read_mcap_fast(tmp_path / 'b', wbag._metadata(tmp_path / 'b'), columns)

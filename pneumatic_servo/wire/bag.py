@@ -685,6 +685,99 @@ def _sqlite_read(path: Path, files: list[Path], columns: Mapping[str, _Column]) 
             db.close()
 
 
+_MCAP_MAGIC = b'\x89MCAP0\r\n'
+_RECORD = struct.Struct('<BQ')  # MCAP record: opcode, body length
+_CHUNK_HEAD = struct.Struct('<QQQII')  # start, end, uncompressed size, crc, compression length
+_OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK, _OP_DATA_END = 0x04, 0x05, 0x06, 0x0F
+
+
+class _McapUnsupported(Exception):
+    """An MCAP file this reader does not handle: rosbags reads it instead."""
+
+
+def _mcap_records(data: bytes | memoryview, channels: dict[int, str],
+                  columns: Mapping[str, _Column]) -> None:
+    """Feed the messages of a chunk's records to their topics' columns; learn channels."""
+    pos, end = 0, len(data)
+    unpack, u16 = _RECORD.unpack_from, struct.Struct('<H').unpack_from
+    while pos < end:
+        op, length = unpack(data, pos)
+        body = pos + 9
+        if op == _OP_MESSAGE:
+            topic = channels.get(u16(data, body)[0])
+            if topic is not None:
+                columns[topic].add(bytes(data[body + 22:body + length]))
+        elif op == _OP_CHANNEL:
+            (channel,) = u16(data, body)
+            (size,) = struct.unpack_from('<I', data, body + 4)
+            topic = bytes(data[body + 8:body + 8 + size]).decode()
+            if topic in columns:
+                channels[channel] = topic
+        pos = body + length
+    if pos != end:
+        raise _McapUnsupported('records overrun their chunk')
+
+
+def _mcap_read(file: Path, columns: Mapping[str, _Column]) -> None:
+    """
+    Feed an MCAP file's messages of the given topics to their columns, a chunk at a time.
+
+    rosbags' reader builds a record object per message and sorts each chunk by time; this one
+    only slices the bytes of the wanted channels of uncompressed chunks (as rosbags writes them).
+    Anything else raises _McapUnsupported.
+    """
+    channels: dict[int, str] = {}
+    with open(file, 'rb') as f:
+        if f.read(8) != _MCAP_MAGIC:
+            raise _McapUnsupported('no MCAP magic')
+        while head := f.read(9):
+            if len(head) < 9:
+                raise _McapUnsupported('truncated record')
+            op, length = _RECORD.unpack(head)
+            if op == _OP_DATA_END:
+                return
+            if op not in (_OP_CHUNK, _OP_CHANNEL, _OP_MESSAGE):
+                f.seek(length, os.SEEK_CUR)
+                continue
+            body = f.read(length)
+            if len(body) < length:
+                raise _McapUnsupported('truncated record')
+            if op != _OP_CHUNK:
+                _mcap_records(head + body, channels, columns)
+                continue
+            _, _, size, _, name_length = _CHUNK_HEAD.unpack_from(body, 0)
+            if name_length:  # compressed chunks (ros2 bag record's presets): rosbags reads them
+                raise _McapUnsupported('compressed chunk')
+            records = memoryview(body)[32 + 8:]
+            if len(records) != size:
+                raise _McapUnsupported('chunk size mismatch')
+            _mcap_records(records, channels, columns)
+    raise _McapUnsupported('no data end record')
+
+
+def _mcap_files(path: Path, info: dict) -> list[Path] | None:
+    """Return the storage files of an mcap bag, None for any other bag."""
+    if info.get('storage_identifier') != 'mcap' or info.get('compression_mode'):
+        return None
+    files = info.get('relative_file_paths')
+    if not isinstance(files, list) or not files:
+        return None
+    return [path / str(f) for f in files]
+
+
+def _read_mcap_fast(path: Path, info: dict, columns: Mapping[str, _Column]) -> bool:
+    """Read an mcap bag with `_mcap_read`; False (columns spoilt) if rosbags must read it."""
+    files = _mcap_files(path, info)
+    if files is None:
+        return False
+    try:
+        for file in files:
+            _mcap_read(file, columns)
+    except (_McapUnsupported, OSError, struct.error, UnicodeError, ValueError):
+        return False
+    return True
+
+
 def read_arrays(path: Path | str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """
     Return (t, y, y_ref, valve commands n x 4) of a bag, aligned as `read_run` aligns them.
@@ -693,7 +786,8 @@ def read_arrays(path: Path | str) -> tuple[np.ndarray, np.ndarray, np.ndarray, n
     BagError as `read_run` does, and RunError for non-finite positions.
     """
     path = Path(path)
-    files = _sqlite_files(path, _metadata(path))
+    info = _metadata(path)
+    files = _sqlite_files(path, info)
     reader = None if files is not None else _open(path)
     try:
         conns = _interface_connections(
@@ -703,7 +797,9 @@ def read_arrays(path: Path | str) -> tuple[np.ndarray, np.ndarray, np.ndarray, n
         try:
             if files is not None:
                 _sqlite_read(path, files, by_topic)
-            else:
+            elif not _read_mcap_fast(path, info, by_topic):
+                columns = _columns()
+                by_topic = {conns[t].topic: col for t, col in columns.items()}
                 for conn, raw in _messages(path, reader, [conns[t] for t in columns]):
                     by_topic[conn.topic].add(raw)
             (s_ns, s_v), (r_ns, r_v), (c_ns, c_v) = (columns[t].arrays() for t in columns)
