@@ -189,6 +189,9 @@ def test_a_bad_trajectory_parameter_is_one_line(tmp_path, capsys):
             'amplitude=-1', '--bag', str(tmp_path / 'b')], capsys, 'amplitude', '-1', 'range')
     _fails(['compare', '--trajectory-param', 'duration', '--out', str(tmp_path / 'c')], capsys,
            'NAME=VALUE')
+    # 0.5 m of amplitude leaves the HFC's 20.4-620.4 mm stroke: refused before simulating.
+    _fails(['simulate', '--controller', 'smc3', '--trajectory', 'sine', '--trajectory-param',
+            'amplitude=0.5', '--bag', str(tmp_path / 'b')], capsys, 'stroke limits')
     assert list(tmp_path.iterdir()) == []
 
 

@@ -46,6 +46,7 @@ from pneumatic_servo.experiment.runner import (
     simulate,
 )
 from pneumatic_servo.experiment.trajectories import make_trajectory, TRAJECTORIES
+from pneumatic_servo.model.params import load_cylinder
 from pneumatic_servo.record import RunError
 from pneumatic_servo.wire.bag import (
     BagError,
@@ -124,7 +125,7 @@ def _config(args: argparse.Namespace, controller: str) -> RunConfig:
                     gains=dict(args.gain))
     try:
         cfg.validate()
-        make_trajectory(cfg.trajectory, cfg.cylinder, **cfg.trajectory_params)
+        make_trajectory(cfg.trajectory, load_cylinder(cfg.cylinder), **cfg.trajectory_params)
     except (TypeError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     return cfg
