@@ -192,6 +192,9 @@ def test_a_bad_trajectory_parameter_is_one_line(tmp_path, capsys):
     # 0.5 m of amplitude leaves the HFC's 20.4-620.4 mm stroke: refused before simulating.
     _fails(['simulate', '--controller', 'smc3', '--trajectory', 'sine', '--trajectory-param',
             'amplitude=0.5', '--bag', str(tmp_path / 'b')], capsys, 'stroke limits')
+    # Shorter than one sample: found when the run is built; the bag's start is removed.
+    _fails(['simulate', '--controller', 'smc3', '--trajectory', 'sine', '--trajectory-param',
+            'duration=0.0005', '--bag', str(tmp_path / 'b')], capsys, 'dt = 0.001 s')
     assert list(tmp_path.iterdir()) == []
 
 

@@ -152,6 +152,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     except RunError as exc:
         raise UsageError(f'{args.bag}: {exc} (the bag is written, without a metrics report)')
+    except ValueError as exc:  # a setting only the run's construction could check
+        raise UsageError(str(exc)) from None
     except _WRITE_ERRORS as exc:
         raise _write_error(args.bag, exc) from None
     if args.json:
