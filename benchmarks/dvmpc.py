@@ -20,18 +20,26 @@ HFC hold 5 ms N_p 15, LFC hold 5 ms N_p 20, HFC hold 1 ms (N_p 15 in 7 blocks), 
 ms with N_p cut to 5 so that exhaustive enumeration is feasible. On each state it runs the
 default compiled search (config/dvmpc.yaml), the same with a 1024 beam, 4 per first mode and
 budgets that never bind (the best-known reference where exhaustive is out of reach), the numpy
-exhaustive reference where 8^B <= 8^6, and NOMAD if PyNomadBBO is installed, and prints per
-solver: mean / p99 / max solve time, nodes (prediction steps; NOMAD: sequences evaluated), the
-share of states it proved optimal, the cost relative to the best found, the share of states
-where it is at or below NOMAD, and its speed-up over NOMAD in this run (mean time ratio); then
-the default solver's solve times in the closed loop itself. Each solver runs over all the
-states before the next, so its times are of back-to-back solves; the closed-loop line has the
-solves between plant steps. States on which NOMAD crashes (NomadCrashed) leave the comparison
+exhaustive reference where 8^B <= 8^6, and NOMAD if PyNomadBBO is installed, twice: `nomad`
+set up as one would for a 15-variable integer problem on a 1 ms budget (the poll with
+orthogonal 2N directions, no quadratic-model, SGTELIB or Nelder-Mead search; NOMAD_SETUPS
+'lean') and `nomad-default` with NOMAD 4's default searches, both with the same evaluation
+budget (--nomad-evals; NOMAD's times are measured inside its forked child, the fork left
+out, and NOMAD's own share, without our numpy cost evaluations, is printed too). It prints
+per solver: mean / p99 / max solve time, nodes (prediction steps; NOMAD:
+sequences evaluated), the share of states it proved optimal, the cost relative to the best
+found, the share of states where it is at or below the lean NOMAD, and its speed-up over it in
+this run (mean time ratio); the thesis's published NOMAD figure where it has one (its PC, an
+i5-2400) as the anchor; then the default solver's solve times in the closed loop itself. Each
+solver runs over all the states before the next, so its times are of back-to-back solves; the
+closed-loop line has the solves between plant steps. States on which NOMAD crashes (NomadCrashed)
+leave the comparison
 and are counted. The load average is printed with every table (timings are wall time).
 Comparison order: a sequence satisfying (4.4.7) beats one that does not; among satisfying
 ones the lower J wins, among the others the lower V_N (the solvers' own fallback rule).
 
 Usage: python benchmarks/dvmpc.py [--states 60] [--nomad-evals 200] [--seed 0] [--case N ...]
+                                  [--no-nomad-default]
 """
 
 from __future__ import annotations
@@ -57,6 +65,9 @@ from pneumatic_servo.control.dvmpc.solvers import (
 from pneumatic_servo.experiment.runner import build, RunConfig
 from pneumatic_servo.model.params import load_cylinder
 from pneumatic_servo.signals import Reference
+
+#: The thesis's NOMAD solve times on the rig's PC (notes.md): case label -> (mean, max) in ms.
+THESIS_NOMAD = {'HFC hold 5 ms N_p 15': (2.75, 8.0)}
 
 CASES = (
     ('HFC hold 5 ms N_p 15', RunConfig(cylinder='hfc', controller='dvmpc', zoh_ms=5)),
@@ -121,6 +132,7 @@ def _load() -> str:
 def run_case(label: str, problems: list[Problem], solvers: dict) -> None:
     """Solve every problem with every solver; print the table of the module docstring."""
     times = {n: [] for n in solvers}
+    own = {n: [] for n in solvers}  # NOMAD: its time without our (numpy) cost evaluations
     sols = {n: [] for n in solvers}
     crashed: set[int] = set()
     for name, solver in solvers.items():                # one solver at a time: warm caches
@@ -133,17 +145,25 @@ def run_case(label: str, problems: list[Problem], solvers: dict) -> None:
             except NomadCrashed:
                 crashed.add(i)                          # the state leaves the comparison
                 sols[name].append(None)
-            times[name].append(time.perf_counter() - t0)
+            elapsed = time.perf_counter() - t0
+            # NOMAD: its own time in the forked child, not the fork's
+            times[name].append(getattr(solver, 'last_time', elapsed))
+            own[name].append(times[name][-1] - getattr(solver, 'last_blackbox_time', 0.0))
     for name in solvers:
         if sols[name]:
             sols[name] = [s for i, s in enumerate(sols[name]) if i not in crashed]
             times[name] = [t for i, t in enumerate(times[name]) if i not in crashed]
+            own[name] = [t for i, t in enumerate(own[name]) if i not in crashed]
     names = [n for n in solvers if sols[n]]
     n_kept = len(sols['search'])
     best = [min((sols[n][i] for n in names), key=_key) for i in range(n_kept)]
     has_nomad = 'nomad' in names
     dropped = f'; {len(crashed)} more left out: NOMAD crashed on them' if crashed else ''
     print(f'\n{label}: {n_kept} states{dropped} ({_load()})')
+    if label in THESIS_NOMAD:
+        mean, peak = THESIS_NOMAD[label]
+        print(f'  thesis NOMAD on its PC (i5-2400): mean {mean:.2f} ms, max {peak:.0f} ms '
+              f'(the anchor for the nomad rows)')
     print(f'  {"solver":12s} {"mean ms":>8s} {"p99 ms":>8s} {"max ms":>8s} {"nodes":>7s} '
           f'{"exact":>6s} {"ok 4.4.7":>8s} {"=best":>6s} {"gap mean":>9s} {"gap max":>9s} '
           f'{"<=NOMAD":>8s} {"xNOMAD":>7s}')
@@ -164,11 +184,17 @@ def run_case(label: str, problems: list[Problem], solvers: dict) -> None:
             share = np.mean([_better_or_equal(a, b)
                              for a, b in zip(sols[n], sols['nomad'], strict=True)])
             versus = f'{share:.1%}'
-            speed = f'{np.mean(times["nomad"]) * 1e3 / t.mean():.0f}'
+            ratio = np.mean(times['nomad']) * 1e3 / t.mean()
+            speed = f'{ratio:.0f}' if ratio >= 10 else f'{ratio:.2f}'
         nodes = np.mean([s.nodes for s in sols[n]])
         print(f'  {n:12s} {t.mean():8.3f} {np.percentile(t, 99):8.3f} {t.max():8.3f} {nodes:7.0f} '
               f'{exact:6.1%} {ok:8.1%} {same / len(g):6.1%} {np.mean(g[np.isfinite(g)]):9.2e} '
               f'{g.max():9.2e} {versus:>8s} {speed:>7s}')
+    for n in names:
+        if n.startswith('nomad'):
+            t = np.array(own[n]) * 1e3
+            print(f'  {n}: NOMAD itself (our numpy cost evaluations left out) mean '
+                  f'{t.mean():.1f} ms, max {t.max():.1f} ms')
     if 'exhaustive' in names:
         within = np.mean([_key(a)[0] == _key(b)[0] and _key(a)[1] <= _key(b)[1] * 1.01
                           for a, b in zip(sols['search'], sols['exhaustive'], strict=True)])
@@ -180,6 +206,8 @@ def main() -> None:
     parser.add_argument('--states', type=int, default=60)
     parser.add_argument('--nomad-evals', type=int, default=200)
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--no-nomad-default', action='store_true',
+                        help="leave out NOMAD's default searches (10-30 s per solve)")
     parser.add_argument('--case', type=int, action='append', choices=range(1, len(CASES) + 1),
                         help='run only case N (1-based, repeatable): ' +
                         '; '.join(f'{i} {c[0]}' for i, c in enumerate(CASES, 1)))
@@ -199,7 +227,10 @@ def main() -> None:
                                                refine_budget=40_000),
                    'exhaustive': ExhaustiveSolver()}
         if importlib.util.find_spec('PyNomad') is not None:
-            solvers['nomad'] = NomadSolver(args.nomad_evals, args.seed)
+            solvers['nomad'] = NomadSolver(args.nomad_evals, args.seed, setup='lean')
+            if not args.no_nomad_default:
+                solvers['nomad-default'] = NomadSolver(args.nomad_evals, args.seed,
+                                                       setup='default')
         run_case(label, problems, solvers)
         t = loop_times * 1e3
         print(f'  default solver in the closed loop that gave the states ({len(t)} solves): '

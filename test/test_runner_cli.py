@@ -58,7 +58,8 @@ def test_evaluate_of_the_runner_bag_equals_the_in_memory_metrics(tmp_path, smc3_
     row = json.loads(capsys.readouterr().out.strip())
     assert set(row) == {'bag', 'rmse_mm', 'sps', 'sse_mm', 'ts_s', 'os_mm', 'steps'}
     assert row['rmse_mm'] == pytest.approx(smc3_run.metrics.rmse * 1e3)
-    assert len(row['steps']) == 4 and set(row['steps'][0]) == {'sse_mm', 'ts_s', 'os_mm'}
+    assert len(row['steps']) == 4
+    assert set(row['steps'][0]) == {'sse_mm', 'ts_s', 'os_mm', 'incomplete'}
 
 
 def test_simulate_writes_its_bag_and_prints_the_table(tmp_path, capsys):
@@ -159,3 +160,48 @@ def test_runner_bag_has_the_simulated_graphs_topics_and_its_final_report(tmp_pat
     values = {kv.key: kv.value for kv in report.values}
     assert float(values['rmse_m']) == smc3_run.metrics.rmse
     assert values['step_0_sse_m'] == repr(smc3_run.metrics.steps[0].sse)
+
+
+def test_help_describes_the_command(capsys):
+    with pytest.raises(SystemExit):
+        main(['--help'])
+    out = capsys.readouterr().out
+    assert 'simulate, evaluate and compare controllers' in out
+    with pytest.raises(SystemExit):
+        main(['evaluate', '--help'])
+    assert 'score bags with the thesis metrics' in capsys.readouterr().out
+
+
+def test_compare_takes_the_trajectory_and_its_parameters(tmp_path, capsys):
+    out = tmp_path / 'cmp'
+    assert main(['compare', '--controllers', 'smc3', '--trajectory', 'square',
+                 '--trajectory-param', 'period=1.0', '--trajectory-param', 'duration=2.0',
+                 '--out', str(out)]) == 0
+    assert 'trajectory square' in capsys.readouterr().out
+    run = read_run(out / 'smc3')
+    # A 1 s square wave over 2 s: four half periods of 0.5 s, 2000 samples.
+    assert len(run.samples) == 2000
+    assert len({r.y for r in run.references}) == 2
+
+
+def test_a_bad_trajectory_parameter_is_one_line(tmp_path, capsys):
+    _fails(['simulate', '--controller', 'smc3', '--trajectory', 'sine', '--trajectory-param',
+            'amplitude=-1', '--bag', str(tmp_path / 'b')], capsys, 'amplitude', '-1', 'range')
+    _fails(['compare', '--trajectory-param', 'duration', '--out', str(tmp_path / 'c')], capsys,
+           'NAME=VALUE')
+    # 0.5 m of amplitude leaves the HFC's 20.4-620.4 mm stroke: refused before simulating.
+    _fails(['simulate', '--controller', 'smc3', '--trajectory', 'sine', '--trajectory-param',
+            'amplitude=0.5', '--bag', str(tmp_path / 'b')], capsys, 'stroke limits')
+    # Shorter than one sample: found when the run is built; the bag's start is removed.
+    _fails(['simulate', '--controller', 'smc3', '--trajectory', 'sine', '--trajectory-param',
+            'duration=0.0005', '--bag', str(tmp_path / 'b')], capsys, 'dt = 0.001 s')
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_compare_says_on_stdout_which_controller_it_skipped(tmp_path, capsys):
+    assert main(['compare', '--zoh-ms', '7', '--controllers', 'smc3,dvmpc',
+                 '--out', str(tmp_path / 'c')]) == 0
+    out = capsys.readouterr().out
+    assert 'dvmpc: skipped' in out and '7 ms hold' in out
+    names = sorted(p.name for p in (tmp_path / 'c').iterdir())
+    assert names == ['compare.png', 'smc3', 'smc3.png']

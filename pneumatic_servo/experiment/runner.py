@@ -26,10 +26,10 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 import math
 import time
-from typing import Any
+from typing import Any, Sequence
 
 from pneumatic_servo.control.registry import available_controllers, make_controller
-from pneumatic_servo.experiment.evaluation import score_run
+from pneumatic_servo.experiment.evaluation import score_run, StreamingScorer
 from pneumatic_servo.experiment.metrics import RunMetrics
 from pneumatic_servo.experiment.trajectories import make_trajectory, Trajectory
 from pneumatic_servo.hardware.mock import PlantHardware
@@ -37,7 +37,7 @@ from pneumatic_servo.loop.control_loop import ArrayReference, ControlLoop
 from pneumatic_servo.loop.switching import ControllerCore
 from pneumatic_servo.model.params import CylinderParams, load_cylinder
 from pneumatic_servo.model.plant import Plant
-from pneumatic_servo.record import Run
+from pneumatic_servo.record import Recorder, Run
 
 CYLINDERS = ('hfc', 'lfc')
 #: The nominal payload of the thesis (5.2.1), the default of the controllers' model.
@@ -92,17 +92,17 @@ class RunConfig:
 
 @dataclass
 class RunResult:
-    """A finished run: the recorded signals, their metrics and the wall time it took (s)."""
+    """
+    A finished run: its signals (None if recorders took them), metrics, wall time (s).
+
+    The metrics are the thesis's (section 5.2.3); the wall time includes the recorders.
+    """
 
     config: RunConfig
-    run: Run
+    run: Run | None
     trajectory: Trajectory
     wall_time: float
-
-    @property
-    def metrics(self) -> RunMetrics:
-        """Return the thesis metrics of the run (section 5.2.3), which holds them."""
-        return self.run.metrics
+    metrics: RunMetrics
 
 
 def build_plant(config: RunConfig, cylinder: CylinderParams | None = None,
@@ -130,17 +130,39 @@ def build(config: RunConfig, cylinder: CylinderParams | None = None,
     return cylinder, plant, trajectory, controller
 
 
-def simulate(config: RunConfig, cylinder: CylinderParams | None = None) -> RunResult:
-    """Run one closed-loop simulation over the trajectory's duration (see `build`)."""
+def simulate(config: RunConfig, cylinder: CylinderParams | None = None,
+             recorders: Sequence[Recorder] | None = None) -> RunResult:
+    """
+    Run one closed-loop simulation over the trajectory's duration (see `build`).
+
+    Every sample goes to each of `recorders` (a bag written as it comes, say) and is scored on
+    the way; without recorders the run is kept in memory as `RunResult.run` and scored at the
+    end. Raises RunError (after closing the recorders) when the run cannot be scored.
+    """
     cylinder, plant, trajectory, controller = build(config, cylinder)
     reference = ArrayReference(trajectory.sample_arrays(cylinder.dt))
-    run = Run(controller=controller.name, metadata=config.describe())
+    if recorders is None:  # in memory: scored at the end, vectorised, outside the wall time
+        run: Run | None = Run(controller=controller.name, metadata=config.describe())
+        scorer = None
+        sinks: list[Recorder] = [run]
+    else:  # scored on the way, by a StreamingScorer among the recorders if there is one
+        run = None
+        scorer = next((r for r in recorders if isinstance(r, StreamingScorer)), None)
+        if scorer is None:
+            scorer = StreamingScorer()
+            recorders = [scorer, *recorders]
+        sinks = list(recorders)
     controller.reset()
     loop = ControlLoop(PlantHardware(plant, trajectory.initial_position), reference,
                        ControllerCore(config, lambda _: controller, lambda _: 0, history=1),
-                       [run], dt=cylinder.dt, wants_truth=True)
+                       sinks, dt=cylinder.dt, wants_truth=True)
     start = time.perf_counter()
     loop.run(len(reference))
+    for sink in sinks:
+        sink.close()
     wall = time.perf_counter() - start
-    run.metrics = score_run(run)
-    return RunResult(config, run, trajectory, wall)
+    if run is not None:
+        metrics = run.metrics = score_run(run)
+    else:
+        metrics = scorer.metrics
+    return RunResult(config, run, trajectory, wall, metrics)

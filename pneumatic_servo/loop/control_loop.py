@@ -42,9 +42,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 import time
-from typing import Callable, Iterable, Mapping, Optional, Protocol, Sequence
+from typing import Any, Callable, Iterable, Mapping, Optional, Protocol, Sequence
 
 from pneumatic_servo.loop.recording import Histogram
+from pneumatic_servo.record import Recorder
 from pneumatic_servo.signals import Reference, Sample, Truth, ValveCommand
 
 #: A period longer than this many nominal periods counts as an overrun.
@@ -85,26 +86,22 @@ class Stepper(Protocol):
         """Return the internal signals of the last step."""
 
 
-class Recorder(Protocol):
-    """Receives every period's signals, in the loop's thread (so it must be quick)."""
-
-    def record(self, sample: Sample, reference: Optional[Reference], command: ValveCommand,
-               internals: Mapping[str, float], truth: Optional[Truth]) -> None:
-        """Take one period's signals."""
-
-
 class ArrayReference:
     """
     The reference of a finite run: sample k gets element k of the trajectory's arrays.
 
     What the headless runner has always fed its controller: the trajectory sampled at
-    k * dt, indexed by the sample number, so no float time lookup can pick a neighbour.
+    k * dt, indexed by the sample number, so no float time lookup can pick a neighbour. The
+    arrays are turned into floats a chunk at a time, so a long run holds no list of them.
     """
 
-    def __init__(self, arrays: Sequence[Sequence[float]]):
-        _, y, v, a = arrays
-        self._y, self._v, self._a = list(y), list(v), list(a)
+    CHUNK = 4096
+
+    def __init__(self, arrays: Sequence[Any]):
+        _, self._y, self._v, self._a = arrays
         self._k = 0
+        self._chunk: tuple[list[float], list[float], list[float]] = ([], [], [])
+        self._base = 0
 
     def __len__(self) -> int:
         """Return the number of samples of the run."""
@@ -116,7 +113,14 @@ class ArrayReference:
         if k >= len(self._y):
             return None
         self._k = k + 1
-        return Reference(sample.t, self._y[k], self._v[k], self._a[k])
+        i = k - self._base
+        if i >= len(self._chunk[0]):
+            self._base, i = k, 0
+            end = k + self.CHUNK
+            self._chunk = (self._y[k:end].tolist(), self._v[k:end].tolist(),
+                           self._a[k:end].tolist())
+        y, v, a = self._chunk
+        return Reference(sample.t, y[i], v[i], a[i])
 
 
 class Pacer:

@@ -61,6 +61,9 @@ class QueueRecorder:
         self.recorded += 1
         self._wake.set()
 
+    def close(self) -> None:
+        """Do nothing: the drain publishes what is queued when it stops."""
+
     def take(self, timeout: float) -> list[Period]:
         """Return the queued periods in order (waiting up to timeout s for the first)."""
         if not self._queue:

@@ -15,17 +15,30 @@
 """
 Reading and writing runs as ROS 2 bags with rosbags, in the topics of `interface`.
 
-Format: rosbag2 metadata version 8 with the sqlite3 storage. rosbags 0.11 writes versions 8 and
-9 only; version 8 is the oldest, and Humble's metadata reader (which has no upper version check
-and reads the fields up to version 5) and Jazzy's both accept it; sqlite3 is the default storage
-on both distributions, where mcap needs an extra plugin on Humble. Message definitions are
-stored in the bag (version 8 does), so PlotJuggler and AnyReader need no installed types.
+Format: rosbag2 metadata version 8, with the sqlite3 storage (default) or mcap. rosbags 0.11
+writes versions 8 and 9 only; version 8 is the oldest, and Humble's metadata reader (which has no
+upper version check and reads the fields up to version 5) and Jazzy's both accept it; sqlite3 is
+the default storage on Humble, mcap Jazzy's (on Humble it needs the rosbag2_storage_mcap plugin)
+and opens in Foxglove and PlotJuggler without ROS. Message definitions are stored in the bag, so
+PlotJuggler and AnyReader need no installed types.
+
+Writing streams (`BagRecorder`): each sample's messages are written as they come, into a hidden
+sibling directory that is renamed onto the destination only when the bag is complete, so an
+interrupted or failed write leaves nothing behind. Reading for scores (`read_arrays`) streams
+too: messages of the interface's fixed layout are decoded in numpy chunks, not one by one.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+import os
 from pathlib import Path
-from typing import Sequence
+import shutil
+import sqlite3
+import struct
+import tempfile
+from types import TracebackType
+from typing import Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 from rosbags.highlevel import AnyReader
@@ -39,13 +52,18 @@ from rosbags.interfaces import (
 )
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+import yaml
 
-from pneumatic_servo.record import Run
+from pneumatic_servo.errors import yaml_error_line
+from pneumatic_servo.experiment.evaluation import StreamingScorer
+from pneumatic_servo.record import check_finite, Run
 from pneumatic_servo.signals import Reference, Sample, Truth, ValveCommand
 from pneumatic_servo.wire import interface as itf
 
 BAG_VERSION = 8
-STORAGE = StoragePlugin.SQLITE3
+#: The storages a bag can be written in (`--storage`); the first is the default.
+STORAGES = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}
+DEFAULT_STORAGE = 'sqlite3'
 
 #: control_msgs is not in rosbags' built-in stores: its two definitions, as in control_msgs.
 _CONTROL_MSGS = {
@@ -105,55 +123,198 @@ def bag_topic(name: str) -> str:
     return name if name.startswith('/') else '/' + name
 
 
-def write_run(path: Path | str, run: Run) -> Path:
-    """
-    Write a run as a bag at `path` (a new directory); refuses an existing path.
-
-    The sample k, its reference, the controller's state and the command answering it are all
-    stamped and logged at the sample time t_k.
-    """
+def check_destination(path: Path | str) -> Path:
+    """Return `path` as a Path if a new bag can go there; else raise BagError saying why."""
     path = Path(path)
-    if path.exists():
-        raise BagError(f'{path}: output path exists; choose a new one (nothing was written)')
-    if not path.parent.is_dir():
-        raise BagError(f'{path.parent}: directory does not exist (nothing was written)')
-    m = MESSAGES
-    ser = TYPESTORE.serialize_cdr
-    with Writer(path, version=BAG_VERSION, storage_plugin=STORAGE) as writer:
-        def conn(name: str, msgtype: str, qos: itf.QosSpec):
-            return writer.add_connection(bag_topic(name), msgtype, typestore=TYPESTORE,
-                                         offered_qos_profiles=[_qos(qos)])
-        c_sample = conn(itf.TOPIC_SAMPLE, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA)
-        c_cmd = conn(itf.TOPIC_VALVE_COMMAND, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA)
-        c_ref = conn(itf.TOPIC_REFERENCE, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA)
-        c_state = conn(itf.TOPIC_CONTROLLER_STATE, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA)
-        c_truth = (conn(itf.TOPIC_TRUTH, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA)
-                   if run.truths else None)
-        c_clock = conn(itf.TOPIC_CLOCK, itf.CLOCK, itf.QOS_CLOCK)
-        djs = itf.DYNAMIC_JOINT_STATE
-        for k, s in enumerate(run.samples):
-            ns = itf.to_nanoseconds(s.t)
-            writer.write(c_clock, ns, ser(itf.encode_clock(m, s.t), itf.CLOCK))
-            writer.write(c_sample, ns, ser(itf.encode_sample(m, s), djs))
-            if k < len(run.references):
-                writer.write(c_ref, ns, ser(itf.encode_reference(m, run.references[k]), djs))
-            if k < len(run.internals):
-                msg = itf.encode_controller_state(m, s.t, run.controller, run.internals[k])
-                writer.write(c_state, ns, ser(msg, djs))
-            if k < len(run.commands):
-                writer.write(c_cmd, ns, ser(itf.encode_command(m, s.t, run.commands[k]), djs))
-            if c_truth is not None and k < len(run.truths):
-                writer.write(c_truth, ns, ser(itf.encode_truth(m, run.truths[k]), djs))
-        if run.metrics is not None and run.samples:
-            c_metrics = conn(itf.TOPIC_METRICS, itf.DIAGNOSTIC_ARRAY, itf.QOS_LATCHED)
-            t_end = run.samples[-1].t
-            msg = itf.encode_metrics(m, t_end, itf.final_report(run.metrics),
-                                     message=f'final ({len(run.samples)} samples)')
-            writer.write(c_metrics, itf.to_nanoseconds(t_end), ser(msg, itf.DIAGNOSTIC_ARRAY))
-        if run.metadata:
-            writer.set_custom_data('pneumatic_servo', ' '.join(
-                f'{k}={v}' for k, v in sorted(run.metadata.items())))
+    if os.path.lexists(path):
+        what = 'is a dangling symlink' if path.is_symlink() and not path.exists() else 'exists'
+        raise BagError(f'{path}: output path {what}; choose a new one (nothing was written)')
+    parent = path.parent
+    if not parent.is_dir():
+        raise BagError(f'{parent}: directory does not exist (nothing was written)')
     return path
+
+
+class BagRecorder:
+    """
+    A `Recorder` writing each sample's messages as they come, in the topics of `interface`.
+
+    The sample k, its reference, the controller's state, the command answering it and the
+    plant's truth (simulation only) are all stamped and logged at the sample time t_k; `close`
+    adds the `metrics` topic's final report (scored on the way, by its own scorer or by
+    `scorer`, which its owner feeds) and renames the finished bag onto `path`. Use it as a
+    context manager: leaving the block by an exception (a full disk, Ctrl-C), or without
+    `close`, removes everything written. The destination is checked and
+    the bag opened at construction, so a bad path fails before a run starts.
+    """
+
+    def __init__(self, path: Path | str, *, controller: str,
+                 metadata: Mapping[str, str] | None = None,
+                 storage: str = DEFAULT_STORAGE, scorer: StreamingScorer | None = None) -> None:
+        if storage not in STORAGES:
+            raise BagError(f'storage = {storage!r} is unknown; choose one of '
+                           f'{", ".join(STORAGES)}')
+        self.path = check_destination(path)
+        self._controller = controller
+        self._metadata = dict(metadata or {})
+        self._feeds_scorer = scorer is None
+        self._scorer = StreamingScorer() if scorer is None else scorer
+        self._last_t: float | None = None
+        self._count = 0
+        try:
+            self._tmp = Path(tempfile.mkdtemp(prefix=f'.{self.path.name}.', suffix='.partial',
+                                              dir=self.path.parent))
+        except OSError as exc:
+            raise BagError(f'{self.path}: cannot write here ({exc.strerror}; nothing was '
+                           f'written)') from None
+        self._writer: Writer | None = None
+        try:
+            self._writer = Writer(self._tmp / self.path.name, version=BAG_VERSION,
+                                  storage_plugin=STORAGES[storage])
+            self._writer.open()
+        except Exception as exc:  # noqa: BLE001 - rosbags wraps OSError in its own types
+            self.discard()
+            raise BagError(f'{self.path}: cannot write a bag here ({exc}; nothing was '
+                           f'written)') from None
+        try:
+            self._prepare()
+        except BaseException:
+            self.discard()
+            raise
+        self._closed = False
+
+    def _prepare(self) -> None:
+        """Build the message packers and add the connections every run has."""
+        m = MESSAGES
+        self._packers = {
+            itf.TOPIC_CLOCK: _Packer(itf.encode_clock(m, 0.0), itf.CLOCK),
+            itf.TOPIC_SAMPLE: _Packer(itf.encode_sample(m, Sample(0.0, 0.0, 0.0, 0.0, 0.0))),
+            itf.TOPIC_REFERENCE: _Packer(itf.encode_reference(m, Reference(0.0, 0.0))),
+            itf.TOPIC_VALVE_COMMAND: _Packer(itf.encode_command(m, 0.0, (False,) * 4)),
+            itf.TOPIC_TRUTH: _Packer(itf.encode_truth(m, Truth(0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                                               (0.0,) * 4))),
+        }
+        self._state_packers: dict[tuple[str, ...], _Packer] = {}
+        self._conn: dict[str, object] = {}
+        for name, msgtype, qos in ((itf.TOPIC_SAMPLE, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA),
+                                   (itf.TOPIC_VALVE_COMMAND, itf.DYNAMIC_JOINT_STATE,
+                                    itf.QOS_DATA),
+                                   (itf.TOPIC_REFERENCE, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA),
+                                   (itf.TOPIC_CONTROLLER_STATE, itf.DYNAMIC_JOINT_STATE,
+                                    itf.QOS_DATA),
+                                   (itf.TOPIC_CLOCK, itf.CLOCK, itf.QOS_CLOCK)):
+            self._connect(name, msgtype, qos)
+
+    def _connect(self, name: str, msgtype: str, qos: itf.QosSpec) -> None:
+        assert self._writer is not None
+        self._conn[name] = self._writer.add_connection(
+            bag_topic(name), msgtype, typestore=TYPESTORE, offered_qos_profiles=[_qos(qos)])
+
+    def _write(self, topic: str, ns: int, raw: bytes | bytearray) -> None:
+        assert self._writer is not None
+        self._writer.write(self._conn[topic], ns, raw)
+
+    def _state(self, t: float, internals: Mapping[str, float]) -> bytearray:
+        names = tuple(internals)
+        packer = self._state_packers.get(names)
+        if packer is None:
+            probe = itf.encode_controller_state(MESSAGES, 0.0, self._controller,
+                                                dict.fromkeys(names, 0.0))
+            packer = self._state_packers[names] = _Packer(probe)
+        return packer.pack(t, (tuple(internals.values()),))
+
+    def record(self, sample: Sample, reference: Reference | None, command: ValveCommand | None,
+               internals: Mapping[str, float], truth: Truth | None) -> None:
+        """
+        Write sample k's messages (a `Recorder`).
+
+        A reference or command of None, or empty internals, is not written (a recording that
+        lost that message), and the sample is then not scored.
+        """
+        pk, t = self._packers, sample.t
+        ns = itf.to_nanoseconds(t)
+        self._write(itf.TOPIC_CLOCK, ns, pk[itf.TOPIC_CLOCK].pack(t))
+        self._write(itf.TOPIC_SAMPLE, ns, pk[itf.TOPIC_SAMPLE].pack(t, itf.sample_values(sample)))
+        if reference is not None:
+            self._write(itf.TOPIC_REFERENCE, ns,
+                        pk[itf.TOPIC_REFERENCE].pack(t, itf.reference_values(reference)))
+        if internals:
+            self._write(itf.TOPIC_CONTROLLER_STATE, ns, self._state(t, internals))
+        if command is not None:
+            self._write(itf.TOPIC_VALVE_COMMAND, ns,
+                        pk[itf.TOPIC_VALVE_COMMAND].pack(t, itf.command_values(command)))
+        if truth is not None:
+            if itf.TOPIC_TRUTH not in self._conn:
+                self._connect(itf.TOPIC_TRUTH, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA)
+            self._write(itf.TOPIC_TRUTH, ns,
+                        pk[itf.TOPIC_TRUTH].pack(truth.t, itf.truth_values(truth)))
+        if self._feeds_scorer and reference is not None and command is not None:
+            self._scorer.record(sample, reference, command, internals, truth)
+        self._last_t = t
+        self._count += 1
+
+    def close(self) -> None:
+        """Finish the bag (final metrics report, metadata) and move it onto the destination."""
+        if self._closed:
+            return
+        assert self._writer is not None
+        try:
+            metrics = self._scorer.metrics
+        except ValueError:
+            metrics = None  # a run that cannot be scored is still recorded, without a report
+        if metrics is not None and self._last_t is not None:
+            self._connect(itf.TOPIC_METRICS, itf.DIAGNOSTIC_ARRAY, itf.QOS_LATCHED)
+            msg = itf.encode_metrics(MESSAGES, self._last_t, itf.final_report(metrics),
+                                     message=f'final ({self._count} samples)')
+            self._write(itf.TOPIC_METRICS, itf.to_nanoseconds(self._last_t),
+                        TYPESTORE.serialize_cdr(msg, itf.DIAGNOSTIC_ARRAY))
+        if self._metadata:
+            self._writer.set_custom_data('pneumatic_servo', ' '.join(
+                f'{k}={v}' for k, v in sorted(self._metadata.items())))
+        self._writer.close()
+        self._writer = None
+        if os.path.lexists(self.path):
+            self._closed = True
+            raise BagError(f'{self.path}: appeared while recording; the complete bag is kept '
+                           f'at {self._tmp / self.path.name}')
+        os.rename(self._tmp / self.path.name, self.path)
+        os.rmdir(self._tmp)
+        self._closed = True
+
+    def discard(self) -> None:
+        """Remove everything written so far (the run was interrupted or failed)."""
+        writer, self._writer = self._writer, None
+        if writer is not None:
+            try:
+                writer.close()
+            except Exception:  # noqa: BLE001,S110 - the bag is removed anyway
+                pass
+        shutil.rmtree(self._tmp, ignore_errors=True)
+        self._closed = True
+
+    def __enter__(self) -> 'BagRecorder':
+        """Return the recorder; the block's end discards an unfinished bag."""
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        """Discard the bag unless `close` finished it."""
+        if not self._closed:
+            self.discard()
+
+
+def write_run(path: Path | str, run: Run, storage: str = DEFAULT_STORAGE) -> Path:
+    """Write a run in memory as a bag at `path` (a new directory); refuses an existing path."""
+    def at(items: list, k: int):
+        return items[k] if k < len(items) else None
+
+    with BagRecorder(path, controller=run.controller, metadata=run.metadata,
+                     storage=storage) as bag:
+        for k, sample in enumerate(run.samples):
+            bag.record(sample, at(run.references, k), at(run.commands, k),
+                       at(run.internals, k) or {}, at(run.truths, k))
+        bag.close()
+    return bag.path
 
 
 def _find(connections: Sequence, suffix: str):
@@ -161,29 +322,46 @@ def _find(connections: Sequence, suffix: str):
     return matches[0] if matches else None
 
 
-def read_run(path: Path | str) -> Run:
-    """
-    Read a bag of the interface (written by the runner or by `ros2 bag record`).
-
-    Raises BagError naming the bag and what is wrong: missing, unreadable, or without the
-    sample, reference or valve_command topics.
-    """
-    path = Path(path)
+def _metadata(path: Path) -> dict:
+    """Return a bag's information from its metadata.yaml; BagError if it is not a bag."""
     if not path.exists():
         raise BagError(f'{path}: no such bag')
+    if not path.is_dir():
+        raise BagError(f'{path}: not a bag (a bag is a directory with metadata.yaml)')
+    metadata = path / 'metadata.yaml'
+    if not metadata.is_file():
+        raise BagError(f'{path}: not a bag (no metadata.yaml)')
+    try:
+        info = yaml.safe_load(metadata.read_text(encoding='utf-8'))
+    except (OSError, UnicodeError, yaml.YAMLError) as exc:
+        text = (yaml_error_line(metadata, exc) if isinstance(exc, yaml.YAMLError)
+                else f'{metadata}: cannot read ({_one_line(exc)})')
+        raise BagError(f'{text}; not a readable ROS 2 bag') from None
+    bag = info.get('rosbag2_bagfile_information') if isinstance(info, dict) else None
+    if not isinstance(bag, dict):
+        raise BagError(f'{metadata}: no rosbag2_bagfile_information mapping; not a readable '
+                       f'ROS 2 bag')
+    return bag
+
+
+def _open(path: Path) -> AnyReader:
+    """Open a bag with rosbags; BagError naming the bag if it cannot be."""
+    _metadata(path)
     try:
         reader = AnyReader([path], default_typestore=TYPESTORE)
         reader.open()
     except Exception as exc:  # noqa: BLE001 - rosbags raises several types for a corrupt bag
-        raise BagError(f'{path}: not a readable ROS 2 bag ({exc})') from None
-    try:
-        return _read_open(path, reader)
-    finally:
-        reader.close()
+        raise BagError(f'{path}: not a readable ROS 2 bag ({_one_line(exc)})') from None
+    return reader
 
 
-def _read_open(path: Path, reader: AnyReader) -> Run:
-    conns = reader.connections
+def _one_line(exc: BaseException) -> str:
+    """Return an exception's text on one line (a YAML error spans several)."""
+    return ' '.join(str(exc).split())
+
+
+def _interface_connections(path: Path, conns: Sequence) -> dict[str, object]:
+    """Return the interface's connections by topic; BagError if a needed one is missing."""
     needed = {t: _find(conns, t.split('/')[-1]) for t in
               (itf.TOPIC_SAMPLE, itf.TOPIC_REFERENCE, itf.TOPIC_VALVE_COMMAND)}
     missing = [t for t, c in needed.items() if c is None]
@@ -194,65 +372,450 @@ def _read_open(path: Path, reader: AnyReader) -> Run:
         if c.msgtype != itf.DYNAMIC_JOINT_STATE:
             raise BagError(f'{path}: topic {c.topic} is {c.msgtype}, expected '
                            f'{itf.DYNAMIC_JOINT_STATE}')
-    c_state = _find(conns, itf.TOPIC_CONTROLLER_STATE.split('/')[-1])
-    c_truth = _find(conns, itf.TOPIC_TRUTH.split('/')[-1])
-    wanted = [c for c in (*needed.values(), c_state, c_truth) if c is not None]
-    samples: list[Sample] = []
-    refs: dict[float, Reference] = {}
-    cmds: dict[float, ValveCommand] = {}
-    states: dict[float, dict[str, float]] = {}
-    truths: dict[float, Truth] = {}
-    controller = ''
+    for t in (itf.TOPIC_CONTROLLER_STATE, itf.TOPIC_TRUTH):
+        c = _find(conns, t.split('/')[-1])
+        if c is not None and c.msgtype == itf.DYNAMIC_JOINT_STATE:
+            needed[t] = c
+    return needed
+
+
+def _messages(path: Path, reader: AnyReader, conns: Sequence) -> Iterator[tuple]:
+    """Yield (connection, raw) of the given connections; BagError for a corrupt storage file."""
     try:
-        for conn, _, raw in reader.messages(connections=wanted):
-            msg = reader.deserialize(raw, conn.msgtype)
-            if conn is needed[itf.TOPIC_SAMPLE]:
-                samples.append(itf.decode_sample(msg))
-            elif conn is needed[itf.TOPIC_REFERENCE]:
-                r = itf.decode_reference(msg)
-                refs[r.t] = r
-            elif conn is needed[itf.TOPIC_VALVE_COMMAND]:
-                t, u = itf.decode_command(msg)
-                cmds[t] = u
-            elif conn is c_state:
-                t, controller, values = itf.decode_controller_state(msg)
-                states[t] = values
-            else:
-                tr = itf.decode_truth(msg)
-                truths[tr.t] = tr
-    except (KeyError, ValueError) as exc:
-        raise BagError(f'{path}: a message does not follow the interface ({exc})') from None
+        for conn, _, raw in reader.messages(connections=conns):
+            yield conn, raw
+    except BagError:
+        raise
     except Exception as exc:  # noqa: BLE001 - a truncated or corrupt storage file
-        raise BagError(f'{path}: corrupt bag ({exc})') from None
-    samples.sort(key=lambda s: s.t)
-    return _align(path, samples, refs, cmds, states, truths, controller)
+        raise BagError(f'{path}: corrupt bag ({_one_line(exc)})') from None
 
 
-def _align(path: Path, samples: list[Sample], refs: dict, cmds: dict, states: dict,
-           truths: dict, controller: str) -> Run:
+def _stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def align(sample_ns: np.ndarray, ref_ns: np.ndarray,
+          cmd_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
-    Pair every sample with the reference and command stamped at its time.
+    Pair every sample with the reference and command stamped at its time (stamps in ns).
 
-    A sample without a command (the last one of a recorded run, or a dropped message) takes
-    the previous command, as the plant holds it; a sample without a reference is dropped.
+    Returns indices (samples, references, commands) of the kept samples in time order. A sample
+    without a command (the last one of a recorded run, or a dropped message) takes the
+    previous kept sample's command, as the plant holds it; a sample without a reference is
+    dropped, as is one before any command. Of messages with equal stamps, the last counts.
     """
-    run = Run(controller=controller)
-    last: ValveCommand | None = None
-    for s in samples:
-        r = refs.get(s.t)
-        if r is None:
-            continue
-        u = cmds.get(s.t, last)
-        if u is None:
-            continue
-        last = u
-        run.samples.append(s)
-        run.references.append(r)
-        run.commands.append(u)
-        if s.t in states:
-            run.internals.append(states[s.t])
-        if s.t in truths:
-            run.truths.append(truths[s.t])
-    if not run.samples:
+    order = np.argsort(sample_ns, kind='stable')
+    ns = sample_ns[order]
+
+    def lookup(stamps: np.ndarray) -> np.ndarray:
+        srt = np.argsort(stamps, kind='stable')
+        pos = np.searchsorted(stamps[srt], ns, side='right') - 1
+        hit = (pos >= 0) & (stamps[srt][np.maximum(pos, 0)] == ns)
+        return np.where(hit, srt[np.maximum(pos, 0)], -1)
+
+    ref = lookup(ref_ns)
+    keep = ref >= 0
+    order, ns, ref = order[keep], ns[keep], ref[keep]
+    cmd = lookup(cmd_ns)
+    last = np.maximum.accumulate(np.where(cmd >= 0, np.arange(cmd.size), -1))
+    held = last >= 0
+    cmd = cmd[np.maximum(last, 0)]
+    return order[held], ref[held], cmd[held]
+
+
+def read_run(path: Path | str) -> Run:
+    """
+    Read a bag of the interface (written by the runner or by `ros2 bag record`) into memory.
+
+    Raises BagError naming the bag and what is wrong: missing, not a bag, unreadable, or
+    without the sample, reference or valve_command topics. For scores of long runs use
+    `read_arrays`, which keeps no per-message objects.
+    """
+    path = Path(path)
+    reader = _open(path)
+    try:
+        conns = _interface_connections(path, reader.connections)
+        by_conn = {id(c): t for t, c in conns.items()}
+        got: dict[str, list] = {t: [] for t in conns}
+        controller = ''
+        for conn, raw in _messages(path, reader, list(conns.values())):
+            topic = by_conn[id(conn)]
+            try:
+                msg = reader.deserialize(raw, conn.msgtype)
+                ns = _stamp_ns(msg)
+                if topic == itf.TOPIC_SAMPLE:
+                    got[topic].append((ns, itf.decode_sample(msg)))
+                elif topic == itf.TOPIC_REFERENCE:
+                    got[topic].append((ns, itf.decode_reference(msg)))
+                elif topic == itf.TOPIC_VALVE_COMMAND:
+                    got[topic].append((ns, itf.decode_command(msg)[1]))
+                elif topic == itf.TOPIC_CONTROLLER_STATE:
+                    _, controller, values = itf.decode_controller_state(msg)
+                    got[topic].append((ns, values))
+                else:
+                    got[topic].append((ns, itf.decode_truth(msg)))
+            except (KeyError, ValueError) as exc:
+                raise BagError(f'{path}: a message does not follow the interface '
+                               f'({exc})') from None
+    finally:
+        reader.close()
+
+    def stamps(topic: str) -> np.ndarray:
+        return np.array([ns for ns, _ in got[topic]], dtype=np.int64)
+
+    samples, refs, cmds = (got[t] for t in (itf.TOPIC_SAMPLE, itf.TOPIC_REFERENCE,
+                                            itf.TOPIC_VALVE_COMMAND))
+    i_s, i_r, i_c = align(stamps(itf.TOPIC_SAMPLE), stamps(itf.TOPIC_REFERENCE),
+                          stamps(itf.TOPIC_VALVE_COMMAND))
+    if not i_s.size:
         raise BagError(f'{path}: no sample has a matching reference and valve command')
+    states = dict(got.get(itf.TOPIC_CONTROLLER_STATE, []))
+    truths = dict(got.get(itf.TOPIC_TRUTH, []))
+    run = Run(controller=controller)
+    for k_s, k_r, k_c in zip(i_s.tolist(), i_r.tolist(), i_c.tolist()):
+        ns, sample = samples[k_s]
+        run.samples.append(sample)
+        run.references.append(refs[k_r][1])
+        run.commands.append(cmds[k_c][1])
+        if ns in states:
+            run.internals.append(states[ns])
+        if ns in truths:
+            run.truths.append(truths[ns])
     return run
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Where a fixed-layout message keeps its stamp and values, found from a probe message."""
+
+    size: int
+    template: np.ndarray  # the probe's bytes
+    fixed: np.ndarray  # True where every message of the layout has the probe's byte
+    offsets: tuple[int, ...]  # byte offset of each value (float64, little endian)
+
+
+def _layout(msg, msgtype: str = itf.DYNAMIC_JOINT_STATE) -> _Layout:
+    """
+    Serialize a probe message with distinct marker values; locate its stamp and values.
+
+    The stamp (header.stamp, or a Clock's clock) follows the 4-byte CDR header in both types.
+    """
+    count = 0
+    for iv in getattr(msg, 'interface_values', ()):
+        iv.values = 1.0 + 2.0 ** -20 * (count + 1 + np.arange(len(iv.values)))
+        count += len(iv.values)
+    markers = [float(x) for iv in getattr(msg, 'interface_values', ()) for x in iv.values]
+    raw = bytes(TYPESTORE.serialize_cdr(msg, msgtype))
+    offsets = tuple(raw.index(struct.pack('<d', v)) for v in markers)
+    fixed = np.ones(len(raw), dtype=bool)
+    fixed[4:12] = False  # sec (int32), nanosec (uint32)
+    for off in offsets:
+        fixed[off:off + 8] = False
+    return _Layout(len(raw), np.frombuffer(raw, dtype=np.uint8), fixed, offsets)
+
+
+_STAMP = struct.Struct('<iI')
+_F64 = struct.Struct('<d')
+
+
+class _Packer:
+    """
+    Serialize messages of one fixed layout by patching a probe's bytes: stamp and values.
+
+    The same bytes as the type store's serializer (a test checks it), several times faster
+    than building and serializing each message: what lets a bag keep the simulation's pace.
+    """
+
+    def __init__(self, probe, msgtype: str = itf.DYNAMIC_JOINT_STATE) -> None:
+        layout = _layout(probe, msgtype)
+        self._template = layout.template.tobytes()
+        self._offsets = layout.offsets
+
+    def pack(self, t: float, values: Sequence[Sequence[float]] = ()) -> bytearray:
+        """Return the message stamped t with `values` (grouped as the encoder groups them)."""
+        buf = bytearray(self._template)
+        _STAMP.pack_into(buf, 4, *itf.stamp_parts(t))
+        offsets = iter(self._offsets)
+        for group in values:
+            for v in group:
+                _F64.pack_into(buf, next(offsets), v)
+        return buf
+
+
+class _Column:
+    """
+    One topic's (stamp, values) read in numpy chunks: flat memory and no per-message objects.
+
+    A message of the interface's layout is decoded from its bytes at fixed offsets; any other
+    (another writer's encoding) goes through the type store and the interface's decoder.
+    """
+
+    CHUNK = 16384
+
+    def __init__(self, layout: _Layout, values: Sequence[int],
+                 decode: Callable[[object], tuple[float, ...]]) -> None:
+        self._layout, self._values, self._decode = layout, list(values), decode
+        self._pending: list[bytes] = []
+        self._ns: list[np.ndarray] = []
+        self._vals: list[np.ndarray] = []
+
+    def add(self, raw: bytes | memoryview) -> None:
+        """Take one serialized message."""
+        self._pending.append(bytes(raw))
+        if len(self._pending) >= self.CHUNK:
+            self.add_many(self._pending)
+            self._pending = []
+
+    def add_many(self, raws: list[bytes]) -> None:
+        """Take serialized messages at once (a storage's chunk)."""
+        size = self._layout.size
+        good = [r for r in raws if len(r) == size]
+        if len(good) != len(raws):
+            for raw in raws:
+                if len(raw) != size:
+                    self._slow(raw)
+        if good:
+            self._decode_rows(np.frombuffer(b''.join(good), dtype=np.uint8).reshape(-1, size))
+
+    def _slow(self, raw: bytes) -> None:
+        msg = TYPESTORE.deserialize_cdr(raw, itf.DYNAMIC_JOINT_STATE)
+        self._ns.append(np.array([_stamp_ns(msg)], dtype=np.int64))
+        self._vals.append(np.array([self._decode(msg)], dtype=float))
+
+    def _decode_rows(self, rows: np.ndarray) -> None:
+        lay = self._layout
+        ok = (rows[:, lay.fixed] == lay.template[lay.fixed]).all(axis=1)
+        for raw in rows[~ok]:
+            self._slow(raw.tobytes())
+        good = rows[ok]
+        sec = np.ascontiguousarray(good[:, 4:8]).view('<i4').ravel().astype(np.int64)
+        nanosec = np.ascontiguousarray(good[:, 8:12]).view('<u4').ravel().astype(np.int64)
+        self._ns.append(sec * 1_000_000_000 + nanosec)
+        off = [lay.offsets[i] for i in self._values]
+        self._vals.append(np.column_stack([
+            np.ascontiguousarray(good[:, o:o + 8]).view('<f8').ravel() for o in off]))
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return (stamps in ns, values n x k) of every message taken."""
+        if self._pending:
+            self.add_many(self._pending)
+            self._pending = []
+        if not self._ns:
+            return np.zeros(0, np.int64), np.zeros((0, len(self._values)))
+        ns, vals = np.concatenate(self._ns), np.concatenate(self._vals)
+        self._ns, self._vals = [], []
+        return ns, vals
+
+
+def _columns() -> dict[str, _Column]:
+    """Return fresh columns of the three topics a score needs: positions and commands."""
+    zero = Sample(0.0, 0.0, 0.0, 0.0, 0.0)
+    return {
+        itf.TOPIC_SAMPLE: _Column(_layout(itf.encode_sample(MESSAGES, zero)), [0],
+                                  lambda msg: (itf.decode_sample(msg).y,)),
+        itf.TOPIC_REFERENCE: _Column(_layout(itf.encode_reference(MESSAGES, Reference(0.0, 0.0))),
+                                     [0], lambda msg: (itf.decode_reference(msg).y,)),
+        itf.TOPIC_VALVE_COMMAND: _Column(
+            _layout(itf.encode_command(MESSAGES, 0.0, (False,) * 4)), range(4),
+            lambda msg: tuple(float(x) for x in itf.decode_command(msg)[1])),
+    }
+
+
+@dataclass(frozen=True)
+class _Topic:
+    """A topic as a sqlite3 bag's topics table lists it."""
+
+    topic: str
+    msgtype: str
+
+
+def _sqlite_files(path: Path, info: dict) -> list[Path] | None:
+    """Return the storage files of an uncompressed sqlite3 bag, None for any other bag."""
+    if info.get('storage_identifier') != 'sqlite3' or info.get('compression_mode'):
+        return None
+    files = info.get('relative_file_paths')
+    if not isinstance(files, list) or not files:
+        raise BagError(f'{path}: metadata.yaml lists no storage files')
+    return [path / str(f) for f in files]
+
+
+def _sqlite(path: Path, file: Path) -> sqlite3.Connection:
+    try:
+        return sqlite3.connect(f'file:{file}?mode=ro&immutable=1', uri=True)
+    except sqlite3.Error as exc:
+        raise BagError(f'{path}: corrupt bag ({file.name}: {exc})') from None
+
+
+def _sqlite_topics(path: Path, files: list[Path]) -> list[_Topic]:
+    topics: dict[str, _Topic] = {}
+    for file in files:
+        db = _sqlite(path, file)
+        try:
+            for name, msgtype in db.execute('SELECT name, type FROM topics'):
+                topics[name] = _Topic(name, msgtype)
+        except sqlite3.Error as exc:
+            raise BagError(f'{path}: corrupt bag ({file.name}: {exc})') from None
+        finally:
+            db.close()
+    return list(topics.values())
+
+
+def _sqlite_read(path: Path, files: list[Path], columns: Mapping[str, _Column]) -> None:
+    """
+    Feed the named topics' messages to their columns, in chunks and in no particular order.
+
+    One plain query per file, without the time order rosbags asks for: the table has no index
+    on time, so SQLite would first sort every message, data included (and rosbags' open counts
+    them all twice); `align` orders by stamp anyway.
+    """
+    for file in files:
+        db = _sqlite(path, file)
+        try:
+            ids = {i: name for i, name in db.execute('SELECT id, name FROM topics')
+                   if name in columns}
+            marks = ','.join('?' * len(ids))
+            cursor = db.execute(
+                f'SELECT topic_id, data FROM messages WHERE topic_id IN ({marks})', tuple(ids))
+            while rows := cursor.fetchmany(_Column.CHUNK):
+                for topic_id, name in ids.items():
+                    columns[name].add_many([raw for tid, raw in rows if tid == topic_id])
+        except sqlite3.Error as exc:
+            raise BagError(f'{path}: corrupt bag ({file.name}: {exc})') from None
+        finally:
+            db.close()
+
+
+_MCAP_MAGIC = b'\x89MCAP0\r\n'
+_RECORD = struct.Struct('<BQ')  # MCAP record: opcode, body length
+_CHUNK_HEAD = struct.Struct('<QQQII')  # start, end, uncompressed size, crc, compression length
+_OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK, _OP_DATA_END = 0x04, 0x05, 0x06, 0x0F
+
+
+class _McapUnsupported(Exception):
+    """An MCAP file this reader does not handle: rosbags reads it instead."""
+
+
+def _mcap_records(data: bytes | memoryview, channels: dict[int, str],
+                  columns: Mapping[str, _Column]) -> None:
+    """Feed the messages of a chunk's records to their topics' columns; learn channels."""
+    pos, end = 0, len(data)
+    unpack, u16 = _RECORD.unpack_from, struct.Struct('<H').unpack_from
+    while pos < end:
+        op, length = unpack(data, pos)
+        body = pos + 9
+        if op == _OP_MESSAGE:
+            topic = channels.get(u16(data, body)[0])
+            if topic is not None:
+                columns[topic].add(bytes(data[body + 22:body + length]))
+        elif op == _OP_CHANNEL:
+            (channel,) = u16(data, body)
+            (size,) = struct.unpack_from('<I', data, body + 4)
+            topic = bytes(data[body + 8:body + 8 + size]).decode()
+            if topic in columns:
+                channels[channel] = topic
+        pos = body + length
+    if pos != end:
+        raise _McapUnsupported('records overrun their chunk')
+
+
+def _mcap_read(file: Path, columns: Mapping[str, _Column]) -> None:
+    """
+    Feed an MCAP file's messages of the given topics to their columns, a chunk at a time.
+
+    rosbags' reader builds a record object per message and sorts each chunk by time; this one
+    only slices the bytes of the wanted channels of uncompressed chunks (as rosbags writes them).
+    Anything else raises _McapUnsupported.
+    """
+    channels: dict[int, str] = {}
+    with open(file, 'rb') as f:
+        if f.read(8) != _MCAP_MAGIC:
+            raise _McapUnsupported('no MCAP magic')
+        while head := f.read(9):
+            if len(head) < 9:
+                raise _McapUnsupported('truncated record')
+            op, length = _RECORD.unpack(head)
+            if op == _OP_DATA_END:
+                return
+            if op not in (_OP_CHUNK, _OP_CHANNEL, _OP_MESSAGE):
+                f.seek(length, os.SEEK_CUR)
+                continue
+            body = f.read(length)
+            if len(body) < length:
+                raise _McapUnsupported('truncated record')
+            if op != _OP_CHUNK:
+                _mcap_records(head + body, channels, columns)
+                continue
+            _, _, size, _, name_length = _CHUNK_HEAD.unpack_from(body, 0)
+            if name_length:  # compressed chunks (ros2 bag record's presets): rosbags reads them
+                raise _McapUnsupported('compressed chunk')
+            records = memoryview(body)[32 + 8:]
+            if len(records) != size:
+                raise _McapUnsupported('chunk size mismatch')
+            _mcap_records(records, channels, columns)
+    raise _McapUnsupported('no data end record')
+
+
+def _mcap_files(path: Path, info: dict) -> list[Path] | None:
+    """Return the storage files of an mcap bag, None for any other bag."""
+    if info.get('storage_identifier') != 'mcap' or info.get('compression_mode'):
+        return None
+    files = info.get('relative_file_paths')
+    if not isinstance(files, list) or not files:
+        return None
+    return [path / str(f) for f in files]
+
+
+def _read_mcap_fast(path: Path, info: dict, columns: Mapping[str, _Column]) -> bool:
+    """Read an mcap bag with `_mcap_read`; False (columns spoilt) if rosbags must read it."""
+    files = _mcap_files(path, info)
+    if files is None:
+        return False
+    try:
+        for file in files:
+            _mcap_read(file, columns)
+    except (_McapUnsupported, OSError, struct.error, UnicodeError, ValueError):
+        return False
+    return True
+
+
+def read_arrays(path: Path | str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return (t, y, y_ref, valve commands n x 4) of a bag, aligned as `read_run` aligns them.
+
+    Streams: no per-message objects are kept, so a 1 000 s run reads in seconds. Raises
+    BagError as `read_run` does, and RunError for non-finite positions.
+    """
+    path = Path(path)
+    info = _metadata(path)
+    files = _sqlite_files(path, info)
+    reader = None if files is not None else _open(path)
+    try:
+        conns = _interface_connections(
+            path, _sqlite_topics(path, files) if files is not None else reader.connections)
+        columns = _columns()
+        by_topic = {conns[t].topic: col for t, col in columns.items()}
+        try:
+            if files is not None:
+                _sqlite_read(path, files, by_topic)
+            elif not _read_mcap_fast(path, info, by_topic):
+                columns = _columns()
+                by_topic = {conns[t].topic: col for t, col in columns.items()}
+                for conn, raw in _messages(path, reader, [conns[t] for t in columns]):
+                    by_topic[conn.topic].add(raw)
+            (s_ns, s_v), (r_ns, r_v), (c_ns, c_v) = (columns[t].arrays() for t in columns)
+        except (KeyError, ValueError) as exc:
+            raise BagError(f'{path}: a message does not follow the interface ({exc})') from None
+    except BagError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a truncated or corrupt message
+        raise BagError(f'{path}: corrupt bag ({_one_line(exc)})') from None
+    finally:
+        if reader is not None:
+            reader.close()
+    i_s, i_r, i_c = align(s_ns, r_ns, c_ns)
+    if not i_s.size:
+        raise BagError(f'{path}: no sample has a matching reference and valve command')
+    t = s_ns[i_s] / 1e9
+    y, y_ref = s_v[i_s, 0], r_v[i_r, 0]
+    check_finite(y, y_ref)
+    return t, y, y_ref, c_v[i_c] >= 0.5
