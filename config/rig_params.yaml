@@ -24,7 +24,7 @@ controller:
   ros__parameters:
     controller: smc3
     zoh_ms: 0
-    model_mass_kg: 2.14
+    model_mass_kg: 0.0          # 0 = the cylinder file's mass
     estimator: filtered         # a rig has no truth: only filtered
     warmup_ms: 100
 

@@ -5,14 +5,14 @@
 # as e.g.  controller: {ros__parameters: {smc3: {omega: 30.0}}}.
 /**:
   ros__parameters:
-    cylinder: hfc               # hfc | lfc (read-only)
+    cylinder: hfc               # hfc | lfc | a cylinder file path (read-only)
     trajectory: multistep       # the trajectory node plays it; the plant starts at its start
     trajectory_params: ''       # YAML mapping, e.g. '{amplitude: 0.05}'; '' = the defaults
     safe_state: hold            # hold (all valves off) | vent (V2 and V4 open)
 
 plant:
   ros__parameters:
-    mass_kg: 2.14               # simulated moving mass (thesis nominal)
+    mass_kg: 0.0                # simulated moving mass; 0 = the cylinder file's (2.14 kg)
     seed: 0                     # sensor noise seed
     sensors: true               # encoder quantisation, pressure noise and 95 Hz filter
     lockstep: true              # the plant owns /clock and waits for each command
@@ -29,7 +29,7 @@ controller:
   ros__parameters:
     controller: smc3            # smc3 | smc7 | smci3 | smci7 | dvmpc, switchable at runtime
     zoh_ms: 0                   # zero-order hold, 0 = none
-    model_mass_kg: 2.14         # mass in the model-based controllers' model
+    model_mass_kg: 0.0          # model-based controllers' mass; 0 = the cylinder file's
     estimator: filtered         # filtered | ideal (simulation diagnosis, needs the truth topic)
     warmup_ms: 100              # history a newly selected controller observes (bumpless)
 

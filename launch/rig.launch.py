@@ -51,7 +51,7 @@ def _graph(context):
     bag = c['bag'].strip()
     if bag and Path(bag).exists():
         raise RuntimeError(f'bag {bag} exists; choose a new path (nothing was started)')
-    common = {'cylinder': rig.cylinder.name, 'trajectory': c['trajectory']}
+    common = {'cylinder': rig.cylinder_ref, 'trajectory': c['trajectory']}
 
     def node(executable, overrides):
         return Node(package='pneumatic_servo', executable=executable, name=executable,

@@ -34,10 +34,10 @@ from launch_ros.actions import Node
 from pneumatic_servo.graph.launch_support import bag_topics, override_file, parse_bool
 
 ARGS = (
-    ('cylinder', 'hfc', 'cylinder preset: hfc or lfc'),
+    ('cylinder', 'hfc', 'cylinder preset (hfc or lfc) or the path of a cylinder file'),
     ('controller', 'smc3', 'smc3, smc7, smci3, smci7 or dvmpc (switchable at runtime)'),
     ('zoh_ms', '0', 'zero-order hold of the controller in ms, 0 = none'),
-    ('mass_kg', '2.14', 'simulated payload mass in kg'),
+    ('mass_kg', '0', "simulated payload mass in kg; 0 = the cylinder file's mass"),
     ('seed', '0', 'seed of the simulated sensor noise'),
     ('trajectory', 'multistep', 'multistep, sine, square, multisine or scurve'),
     ('lockstep', 'true', 'true: the plant owns /clock and waits for each command; '

@@ -34,11 +34,12 @@ from pneumatic_servo.experiment.metrics import RunMetrics
 from pneumatic_servo.experiment.runner import (
     CYLINDERS,
     ESTIMATORS,
-    NOMINAL_MASS,
+    resolved,
     RunConfig,
     simulate,
 )
 from pneumatic_servo.experiment.trajectories import TRAJECTORIES
+from pneumatic_servo.model.params import load_cylinder
 from pneumatic_servo.record import RunError
 from pneumatic_servo.wire.bag import BagError, read_run, write_run
 
@@ -151,7 +152,12 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 def cmd_compare(args: argparse.Namespace) -> int:
     """Run every available controller on one setting; one table, bags and PNGs under --out."""
     from pneumatic_servo.experiment.plotting import plot_comparison, plot_run
-    label = f'{args.cylinder}_zoh{args.zoh_ms}ms_{args.mass_kg:g}kg'
+    names = args.controllers.split(',') if args.controllers else list(available_controllers())
+    configs = [_config(args, name) for name in names]
+    setting = resolved(configs[0], load_cylinder(configs[0].cylinder))
+    cyl_label = Path(setting.cylinder).stem if setting.cylinder not in CYLINDERS \
+        else setting.cylinder
+    label = f'{cyl_label}_zoh{args.zoh_ms}ms_{setting.mass:g}kg'
     if args.out is None:
         out = Path(f'compare_{label}')
         k = 1
@@ -159,8 +165,6 @@ def cmd_compare(args: argparse.Namespace) -> int:
             out, k = Path(f'compare_{label}_{k}'), k + 1
     else:
         out = _new_path(Path(args.out), 'output directory')
-    names = args.controllers.split(',') if args.controllers else list(available_controllers())
-    configs = [_config(args, name) for name in names]
     results, skipped = [], []
     for cfg in configs:
         try:
@@ -173,13 +177,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
     for r in results:
         write_run(out / r.config.controller, r.run)
         plot_run(r.run, out / f'{r.config.controller}.png',
-                 f'{r.config.controller.upper()} on the {args.cylinder.upper()}, '
-                 f'ZOH {args.zoh_ms} ms, payload {args.mass_kg:g} kg')
+                 f'{r.config.controller.upper()} on the {cyl_label.upper()}, '
+                 f'ZOH {args.zoh_ms} ms, payload {setting.mass:g} kg')
     plot_comparison([(r.config.controller, r.run) for r in results], out / 'compare.png',
-                    f'{args.cylinder.upper()} multistep, ZOH {args.zoh_ms} ms, '
-                    f'payload {args.mass_kg:g} kg (model {args.model_mass_kg:g} kg)')
-    print(f'{args.cylinder.upper()}, ZOH {args.zoh_ms} ms, payload {args.mass_kg:g} kg, '
-          f'controller model {args.model_mass_kg:g} kg, seed {args.seed}, '
+                    f'{cyl_label.upper()} multistep, ZOH {args.zoh_ms} ms, '
+                    f'payload {setting.mass:g} kg (model {setting.model_mass:g} kg)')
+    print(f'{cyl_label.upper()}, ZOH {args.zoh_ms} ms, payload {setting.mass:g} kg, '
+          f'controller model {setting.model_mass:g} kg, seed {args.seed}, '
           f'estimator {args.estimator}')
     print(format_table([(r.config.controller, r.metrics) for r in results]))
     for line in skipped:
@@ -213,14 +217,16 @@ def _gain(text: str) -> tuple[str, float]:
 
 
 def _add_setting(p: argparse.ArgumentParser) -> None:
-    p.add_argument('--cylinder', default='hfc', choices=CYLINDERS,
-                   help='cylinder preset (default: hfc)')
+    p.add_argument('--cylinder', default='hfc',
+                   help=f'cylinder preset ({", ".join(CYLINDERS)}) or the path of a cylinder '
+                        f'file (default: hfc)')
     p.add_argument('--zoh-ms', type=_non_negative_int, default=0,
                    help='zero-order hold period of the controller in ms; 0 = none (default 0)')
-    p.add_argument('--mass-kg', type=float, default=NOMINAL_MASS,
-                   help=f'simulated payload mass in kg (default {NOMINAL_MASS})')
-    p.add_argument('--model-mass-kg', type=float, default=NOMINAL_MASS,
-                   help=f"mass in the model-based controllers' model (default {NOMINAL_MASS})")
+    p.add_argument('--mass-kg', type=float, default=None,
+                   help="simulated payload mass in kg (default: the cylinder file's mass)")
+    p.add_argument('--model-mass-kg', type=float, default=None,
+                   help="mass in the model-based controllers' model (default: the cylinder "
+                        "file's mass, whatever --mass-kg says)")
     p.add_argument('--seed', type=_non_negative_int, default=0,
                    help='seed of the sensor noise (default 0)')
     p.add_argument('--estimator', default='filtered', choices=ESTIMATORS,

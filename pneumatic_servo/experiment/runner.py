@@ -23,8 +23,9 @@ lockstep mode follows the same protocol, so both give the same run.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 import math
+from pathlib import Path
 import time
 from typing import Any
 
@@ -37,21 +38,25 @@ from pneumatic_servo.model.plant import Plant
 from pneumatic_servo.record import Run
 from pneumatic_servo.signals import Reference
 
+#: The cylinder presets (config/<name>.yaml); a path to a cylinder file is accepted beside them.
 CYLINDERS = ('hfc', 'lfc')
-#: The nominal payload of the thesis (5.2.1), the default of the controllers' model.
-NOMINAL_MASS = 2.14
 ESTIMATORS = ('filtered', 'ideal')
 
 
 @dataclass(frozen=True)
 class RunConfig:
-    """Everything that defines a simulated run (SI units; mass in kg, hold in ms)."""
+    """
+    Everything that defines a simulated run (SI units; mass in kg, hold in ms).
+
+    `cylinder` is a preset or a cylinder file's path; `mass` (the payload) and `model_mass`
+    (the model-based controllers' mass) default, when None, to the cylinder file's mass.
+    """
 
     cylinder: str = 'hfc'
     controller: str = 'smc3'
     zoh_ms: int = 0
-    mass: float = NOMINAL_MASS
-    model_mass: float = NOMINAL_MASS
+    mass: float | None = None
+    model_mass: float | None = None
     trajectory: str = 'multistep'
     trajectory_params: dict[str, Any] = field(default_factory=dict)
     seed: int = 0
@@ -62,9 +67,14 @@ class RunConfig:
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field, its value and the allowed values."""
+        if not isinstance(self.cylinder, str) or not self.cylinder:
+            raise ValueError(f'cylinder = {self.cylinder!r} must be one of '
+                             f'{", ".join(CYLINDERS)} or the path of a cylinder file')
         if self.cylinder not in CYLINDERS:
-            raise ValueError(f'cylinder = {self.cylinder!r} is unknown; choose one of '
-                             f'{", ".join(CYLINDERS)}')
+            if not Path(self.cylinder).is_file():
+                raise ValueError(f'cylinder = {self.cylinder!r} is neither a preset '
+                                 f'({", ".join(CYLINDERS)}) nor an existing cylinder file')
+            load_cylinder(self.cylinder)  # ConfigError naming the file, field, value and range
         names = available_controllers()
         if self.controller not in names:
             raise ValueError(f'controller = {self.controller!r} is unknown; choose one of '
@@ -74,8 +84,10 @@ class RunConfig:
             raise ValueError(f'zoh_ms = {self.zoh_ms!r} must be an integer in [0, 1000] ms')
         for name in ('mass', 'model_mass'):
             value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or \
-                    not 0.0 < value <= 100.0:
+            if value is None:
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    not math.isfinite(value) or not 0.0 < value <= 100.0:
                 raise ValueError(f'{name} = {value!r} kg is out of range (0, 100]')
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f'seed = {self.seed!r} must be an integer >= 0')
@@ -103,6 +115,12 @@ class RunResult:
         return self.run.metrics
 
 
+def resolved(config: RunConfig, cylinder: CylinderParams) -> RunConfig:
+    """Return the configuration with the masses it leaves to the cylinder file filled in."""
+    return replace(config, mass=cylinder.mass if config.mass is None else config.mass,
+                   model_mass=cylinder.mass if config.model_mass is None else config.model_mass)
+
+
 def build(config: RunConfig, cylinder: CylinderParams | None = None,
           ) -> tuple[CylinderParams, Plant, Trajectory, Any]:
     """
@@ -116,7 +134,8 @@ def build(config: RunConfig, cylinder: CylinderParams | None = None,
     plant = Plant(cylinder, mass=config.mass, seed=config.seed, sensors=config.sensors)
     trajectory = make_trajectory(config.trajectory, cylinder, **config.trajectory_params)
     controller = make_controller(config.controller, cylinder, hold_ms=config.zoh_ms,
-                                 model_mass=config.model_mass, estimator=config.estimator,
+                                 model_mass=resolved(config, cylinder).model_mass,
+                                 estimator=config.estimator,
                                  overrides=dict(config.gains) or None)
     return cylinder, plant, trajectory, controller
 
@@ -125,7 +144,7 @@ def simulate(config: RunConfig, cylinder: CylinderParams | None = None) -> RunRe
     """Run one closed-loop simulation over the trajectory's duration (see `build`)."""
     cylinder, plant, trajectory, controller = build(config, cylinder)
     _, y_ref, v_ref, a_ref = trajectory.sample_arrays(cylinder.dt)
-    run = Run(controller=controller.name, metadata=config.describe())
+    run = Run(controller=controller.name, metadata=resolved(config, cylinder).describe())
     samples, commands, refs = run.samples, run.commands, run.references
     truths, internals = run.truths, run.internals
     wants_truth = controller.needs_truth

@@ -437,9 +437,8 @@ _KINDS: Mapping[str, type[Trajectory]] = {
 }
 
 
-def _defaults(name: str, cylinder: str) -> dict[str, Any]:
+def _defaults(name: str, preset: MultiStep) -> dict[str, Any]:
     """Return the default parameters of a kind for a cylinder, spanning its multistep's range."""
-    preset = multistep_for(cylinder)
     low, high = preset.position_bounds()
     center, half = (low + high) / 2.0, (high - low) / 2.0
     if name == 'multistep':
@@ -454,12 +453,30 @@ def _defaults(name: str, cylinder: str) -> dict[str, Any]:
     return {'waypoints': (low, high, low, center), 'move_time': 0.5, 'dwell': 0.5}
 
 
-def _cylinder_name(cylinder: Any) -> str:
+def _preset_for(cylinder: Any) -> MultiStep:
+    """
+    Return the multistep of a cylinder: its preset by name, else one fitted to its stroke.
+
+    A cylinder of another name (a user's file) gets the HFC multistep with every position at the
+    same fraction of the stroke above y_a0, so that steps keep their share of the stroke.
+    """
     name = cylinder if isinstance(cylinder, str) else getattr(cylinder, 'name', None)
-    if not isinstance(name, str) or name.lower() not in MULTISTEP_PRESETS:
-        raise ValueError(f'unknown cylinder {cylinder!r}; known: '
-                         f'{", ".join(sorted(MULTISTEP_PRESETS))}')
-    return name.lower()
+    if isinstance(name, str) and name.lower() in MULTISTEP_PRESETS:
+        return MULTISTEP_PRESETS[name.lower()]
+    geometry = getattr(cylinder, 'geometry', None)
+    if geometry is None:
+        shown = name if isinstance(name, str) else cylinder
+        raise ValueError(f'unknown cylinder {shown!r}; known: '
+                         f'{", ".join(sorted(MULTISTEP_PRESETS))} (or a loaded cylinder file, '
+                         f'a CylinderParams)')
+    from pneumatic_servo.model.params import load_cylinder
+    hfc = load_cylinder('hfc').geometry
+    base = MULTISTEP_PRESETS['hfc']
+
+    def scale(y: float) -> float:
+        return geometry.y_a0 + (y - hfc.y_a0) * geometry.stroke / hfc.stroke
+
+    return MultiStep(scale(base.initial), tuple(scale(y) for y in base.targets), base.hold)
 
 
 def _stroke_limits(cylinder: Any, y_min: float | None,
@@ -478,7 +495,7 @@ def make_trajectory(name: str, cylinder: Any = 'hfc', *, y_min: float | None = N
     """
     Build a trajectory by kind name with cylinder-specific defaults, validated.
 
-    `cylinder` is 'hfc', 'lfc' or an object with such a `name` (e.g. CylinderParams). `params`
+    `cylinder` is 'hfc', 'lfc' or a CylinderParams (of any name: see `_preset_for`). `params`
     override the defaults (SI: m, s, Hz); see the classes for their meaning. Stroke limits
     `y_min`, `y_max` (m) default to `cylinder.geometry.y_a0` / `y_b0` when the cylinder object
     has them; a trajectory whose positions (initial one included) leave [y_min, y_max] is refused.
@@ -488,8 +505,7 @@ def make_trajectory(name: str, cylinder: Any = 'hfc', *, y_min: float | None = N
         raise ValueError(f'unknown trajectory {name!r}; known: {", ".join(TRAJECTORIES)} '
                          f'(random mode excitation: use random_modes())')
     kind = _KINDS[name]
-    cylinder_name = _cylinder_name(cylinder)
-    values = _defaults(name, cylinder_name)
+    values = _defaults(name, _preset_for(cylinder))
     unknown = sorted(set(params) - set(values))
     if unknown:
         raise ValueError(f'trajectory {name!r}: unknown parameter(s) {", ".join(unknown)}; '

@@ -36,7 +36,7 @@ import yaml
 
 from pneumatic_servo.control.registry import available_controllers, make_controller
 from pneumatic_servo.errors import ConfigError
-from pneumatic_servo.experiment.runner import CYLINDERS, ESTIMATORS, RunConfig
+from pneumatic_servo.experiment.runner import CYLINDERS, ESTIMATORS, resolved, RunConfig
 from pneumatic_servo.experiment.trajectories import make_trajectory, TRAJECTORIES, Trajectory
 from pneumatic_servo.hardware.config import SAFE_STATES
 from pneumatic_servo.model.params import load_cylinder, load_yaml
@@ -215,8 +215,19 @@ SAFE_STATE_NAMES = tuple(SAFE_STATES)
 
 
 def _cylinder_spec() -> ParamSpec:
-    return ParamSpec('cylinder', DEFAULTS.cylinder, 'Cylinder preset (config/<name>.yaml)',
-                     read_only=True, choices=CYLINDERS)
+    return ParamSpec('cylinder', DEFAULTS.cylinder,
+                     'Cylinder: a preset (config/<name>.yaml) or the path of a cylinder file',
+                     read_only=True,
+                     range_note=f'one of {", ".join(CYLINDERS)} or a cylinder file path')
+
+
+#: What a mass parameter of 0 means; any other value in (0, 100] kg is used as given.
+_FILE_MASS_NOTE = "0 = the cylinder file's cylinder.mass, else (0, 100] kg"
+
+
+def _mass_or_file(value: Any) -> float | None:
+    """Return a mass parameter [kg] as the RunConfig field: None (the file's mass) for 0."""
+    return None if float(value) == 0.0 else float(value)
 
 
 def _safe_state_spec(default: str = 'hold') -> ParamSpec:
@@ -284,6 +295,7 @@ def _dvmpc_gains(cylinder: str, hold_ms: int) -> dict[str, tuple[Any, str]]:
     """
     from pneumatic_servo.control.dvmpc import controller as dvmpc
     doc = load_yaml(_gain_file('dvmpc'))
+    cylinder = dvmpc.weights_for(load_cylinder(cylinder))
     holds = sorted(doc['weights'][cylinder], key=int)
     key = str(max(int(hold_ms), 1))
     if key not in holds:
@@ -365,9 +377,9 @@ def controller_specs(cylinder: str = DEFAULTS.cylinder,
         ParamSpec('zoh_ms', DEFAULTS.zoh_ms,
                   'Zero-order hold of the command, 0 = recompute every sample', unit='ms',
                   low=0, high=1000),
-        ParamSpec('model_mass_kg', DEFAULTS.model_mass,
+        ParamSpec('model_mass_kg', 0.0,
                   "Moving mass in the model-based controllers' model", unit='kg',
-                  low=1e-3, high=100.0),
+                  low=0.0, high=100.0, range_note=_FILE_MASS_NOTE),
         ParamSpec('estimator', DEFAULTS.estimator,
                   "Velocity/acceleration estimator: filtered encoder, or ideal (the plant's "
                   'truth topic, simulation diagnosis only)', read_only=True, choices=ESTIMATORS),
@@ -404,12 +416,15 @@ def build_controller_config(values: Mapping[str, Any],
             name, gain = key.split('.', 1)
             gains.setdefault(name, {})[gain] = value
     explicit = frozenset(k for k in values if '.' in k and values[k] != defaults.get(k))
+    cylinder = load_cylinder(values['cylinder'])
+    model_mass = _mass_or_file(values['model_mass_kg'])
     config = ControllerConfig(
         cylinder=values['cylinder'], controller=values['controller'],
-        zoh_ms=int(values['zoh_ms']), model_mass=float(values['model_mass_kg']),
+        zoh_ms=int(values['zoh_ms']),
+        model_mass=cylinder.mass if model_mass is None else model_mass,
         estimator=values['estimator'], warmup_ms=int(values['warmup_ms']),
         safe_state=values['safe_state'], gains=gains, explicit=explicit)
-    make_controller(config.controller, load_cylinder(config.cylinder), hold_ms=config.zoh_ms,
+    make_controller(config.controller, cylinder, hold_ms=config.zoh_ms,
                     model_mass=config.model_mass, estimator=config.estimator,
                     overrides=config.overrides())
     from pneumatic_servo.control import smc
@@ -439,8 +454,8 @@ def plant_specs() -> list[ParamSpec]:
     """Parameters of the `plant` node (the simulated rig)."""
     return [
         _cylinder_spec(),
-        ParamSpec('mass_kg', DEFAULTS.mass, 'Simulated moving mass (payload)', unit='kg',
-                  read_only=True, low=1e-3, high=100.0),
+        ParamSpec('mass_kg', 0.0, 'Simulated moving mass (payload)', unit='kg',
+                  read_only=True, low=0.0, high=100.0, range_note=_FILE_MASS_NOTE),
         ParamSpec('seed', DEFAULTS.seed, 'Seed of the simulated sensor noise', read_only=True,
                   low=0, high=2 ** 31 - 1),
         ParamSpec('sensors', DEFAULTS.sensors,
@@ -466,11 +481,12 @@ def plant_specs() -> list[ParamSpec]:
 
 def build_plant_config(values: Mapping[str, Any]) -> PlantConfig:
     """Validate the plant node's values; the run part exactly as the runner validates it."""
-    run = replace(DEFAULTS, cylinder=values['cylinder'], mass=float(values['mass_kg']),
+    run = replace(DEFAULTS, cylinder=values['cylinder'], mass=_mass_or_file(values['mass_kg']),
                   seed=int(values['seed']), sensors=bool(values['sensors']),
                   trajectory=values['trajectory'],
                   trajectory_params=parse_trajectory_params(values['trajectory_params']))
     run.validate()
+    run = resolved(run, load_cylinder(run.cylinder))
     build_trajectory(run)
     return PlantConfig(run=run, lockstep=bool(values['lockstep']),
                        command_timeout_ms=int(values['command_timeout_ms']),
@@ -715,6 +731,8 @@ def run_config_from_params(node_values: Mapping[str, Mapping[str, Any]]) -> RunC
                 value = values[name]
                 if name == 'trajectory_params':
                     value = parse_trajectory_params(value)
+                elif name in ('mass_kg', 'model_mass_kg'):
+                    value = _mass_or_file(value)
                 changes[RUN_FIELDS[name]] = value
     cylinders = {v['cylinder'] for v in node_values.values() if 'cylinder' in v}
     if len(cylinders) > 1:

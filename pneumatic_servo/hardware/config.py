@@ -119,6 +119,8 @@ class RigConfig:
     file: Path
     backend: str
     cylinder: CylinderParams
+    #: The cylinder as the nodes' `cylinder` parameter takes it: a preset or an absolute path.
+    cylinder_ref: str
     rate: float
     device: str
     timing: str
@@ -246,13 +248,14 @@ def _resolve(name_or_path: str | Path) -> Path:
     return config_path(text)
 
 
-def _resolve_cylinder(value: Any, file: Path) -> CylinderParams:
+def _resolve_cylinder(value: Any, file: Path) -> tuple[CylinderParams, str]:
+    """Return the rig's cylinder and its reference for the nodes (a path beside the rig file)."""
     if not isinstance(value, str) or not value:
         raise ConfigError(f'{file}: cylinder = {value!r} must name a cylinder config '
                           f'(hfc, lfc or a path)')
     if value.endswith(('.yaml', '.yml')) and not Path(value).is_absolute():
-        return load_cylinder(file.parent / value)
-    return load_cylinder(value)
+        value = str((file.parent / value).resolve())
+    return load_cylinder(value), value
 
 
 def load_rig(name_or_path: str | Path) -> RigConfig:
@@ -264,7 +267,7 @@ def load_rig(name_or_path: str | Path) -> RigConfig:
     if not isinstance(name, str) or not name.strip():
         raise ConfigError(f'{file}: name = {name!r} must be a non-empty string')
     backend = read_choice(doc, 'backend', BACKENDS, file)
-    cyl = _resolve_cylinder(_lookup(doc, 'cylinder', file), file)
+    cyl, cylinder_ref = _resolve_cylinder(_lookup(doc, 'cylinder', file), file)
     rate = read_quantity(doc, 'rate', 'Hz', 1.0, 10000.0, file)
     if abs(rate * cyl.dt - 1.0) > 1e-9:
         raise ConfigError(f'{file}: rate = {rate:g} Hz is inconsistent with the cylinder '
@@ -286,7 +289,8 @@ def load_rig(name_or_path: str | Path) -> RigConfig:
                                            cyl.geometry.y_a0, cyl.geometry.y_b0, file),
             seed=read_int(doc, 'sim.seed', 0, 2**31 - 1, file))
     return RigConfig(
-        name=name, file=file, backend=backend, cylinder=cyl, rate=rate, device=device,
+        name=name, file=file, backend=backend, cylinder=cyl, cylinder_ref=cylinder_ref,
+        rate=rate, device=device,
         timing=read_choice(doc, 'daq.timing', TIMINGS, file), encoder=encoder,
         pressure=pressure, valve_lines=lines,  # type: ignore[arg-type]
         safety=_read_safety(doc, cyl, pressure.calibrations[2], rate, file), sim=sim)

@@ -27,6 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 from pathlib import Path
+import re
 from typing import Any, Iterable, Mapping, Union
 
 import yaml
@@ -36,6 +37,10 @@ from pneumatic_servo.model import friction as _friction
 from pneumatic_servo.resources import config_path
 
 LEAF_KEYS = ('value', 'unit', 'source')
+#: Optional leaf key: the standard error of an identified value, in the leaf's unit.
+STD_ERROR_KEY = 'std_error'
+#: Plausible gas temperatures [K], -50 C to 100 C: a value below is most likely in Celsius.
+GAS_T_RANGE = (223.15, 373.15)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -206,6 +211,33 @@ def _fmt_range(low: float, high: float, low_open: bool, high_open: bool) -> str:
     return f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
 
 
+class _StrictLoader(yaml.SafeLoader):
+    """
+    A safe loader that refuses duplicate mapping keys and reads `1e3`, `1.0e3` as numbers.
+
+    YAML 1.1 (PyYAML) resolves a float only with a dot and a signed exponent, so `1.0e3` would
+    be the string '1.0e3'; YAML 1.2 and every user mean the number.
+    """
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
+        seen: dict[Any, Any] = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f'duplicate key {key!r} (first at line '
+                    f'{seen[key].start_mark.line + 1}); each key may appear once',
+                    key_node.start_mark)
+            seen[key] = key_node
+        return super().construct_mapping(node, deep=deep)
+
+
+_StrictLoader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r'^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$'),
+    list('-+0123456789.'))
+
+
 def load_yaml(path: str | Path) -> dict[str, Any]:
     """Read a YAML file whose top level is a mapping; any failure is a ConfigError."""
     path = Path(path)
@@ -214,9 +246,9 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     except OSError as exc:
         raise ConfigError(f'{path}: cannot read config file ({exc.strerror})') from exc
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as exc:
-        raise ConfigError(f'{path}: invalid YAML ({exc})') from exc
+        raise ConfigError(f'{path}: invalid YAML ({" ".join(str(exc).split())})') from exc
     if not isinstance(data, dict):
         raise ConfigError(f'{path}: top level must be a mapping, got {type(data).__name__}')
     return data
@@ -257,10 +289,10 @@ def _read_leaf(mapping: Mapping[str, Any], field_path: str, unit: str,
     if not isinstance(leaf, Mapping):
         raise ConfigError(f'{file}: {field_path} = {leaf!r} must be a mapping '
                           f'{{value, unit, source}} (unit {unit!r})')
-    unknown = sorted(str(k) for k in leaf if k not in LEAF_KEYS)
+    unknown = sorted(str(k) for k in leaf if k not in LEAF_KEYS + (STD_ERROR_KEY,))
     if unknown:
         raise ConfigError(f'{file}: unknown key(s) {", ".join(unknown)} in {field_path}; '
-                          f'allowed: {", ".join(LEAF_KEYS)}')
+                          f'allowed: {", ".join(LEAF_KEYS)} (and {STD_ERROR_KEY})')
     for key in LEAF_KEYS:
         if key not in leaf:
             raise ConfigError(f'{file}: missing field {field_path}.{key}')
@@ -347,7 +379,7 @@ def _read_gas(doc: Mapping[str, Any], file: Path) -> GasParams:
     return GasParams(
         R=read_quantity(doc, 'gas.R', 'J/(kg K)', 0.0, 1e4, file, low_open=True),
         K=read_quantity(doc, 'gas.K', '1', 1.0, 2.0, file, low_open=True),
-        T=read_quantity(doc, 'gas.T', 'K', 0.0, 1000.0, file, low_open=True),
+        T=read_quantity(doc, 'gas.T', 'K', *GAS_T_RANGE, file),
         p0=read_quantity(doc, 'gas.p0', 'Pa', 5e4, 1.5e5, file))
 
 
@@ -392,13 +424,45 @@ def _read_friction(doc: Mapping[str, Any], file: Path) -> FrictionModel:
                 for k in ('cv_p', 'cv_n')}
         strib = {k: read_quantity(doc, f'friction.{k}', 'm/s', 0.0, 10.0, file, low_open=True)
                  for k in ('vs_p', 'vs_n')}
+        for side in ('p', 'n'):
+            _kinetic_below_static(force[f'fc0_{side}'], force[f'fs0_{side}'], f'fc0_{side}',
+                                  f'fs0_{side}', file)
         return HfcFriction(**force, **slope, **visc, **strib)
     check_keys(doc, 'friction', ('model',) + _CLASSICAL_KEYS, file)
-    return ClassicalFriction(
+    law = ClassicalFriction(
         fs=read_quantity(doc, 'friction.fs', 'N', 0.0, 1e4, file),
         fc=read_quantity(doc, 'friction.fc', 'N', 0.0, 1e4, file),
         cv=read_quantity(doc, 'friction.cv', 'N s/m', 0.0, 1e5, file),
         vs=read_quantity(doc, 'friction.vs', 'm/s', 0.0, 10.0, file, low_open=True))
+    _kinetic_below_static(law.fc, law.fs, 'fc', 'fs', file)
+    return law
+
+
+def _kinetic_below_static(fc: float, fs: float, fc_name: str, fs_name: str,
+                          file: Path) -> None:
+    """Refuse a Coulomb (kinetic) force above the static one: no breakaway peak would exist."""
+    if fc > fs:
+        raise ConfigError(f'{file}: friction.{fc_name} = {fc!r} N is out of range [0, {fs:g}]: '
+                          f'kinetic friction may not exceed static friction.{fs_name} = {fs:g} N')
+
+
+def _read_dt(doc: Mapping[str, Any], file: Path) -> float:
+    """
+    Return simulation.dt, refused unless the velocity estimator's low-pass can run at it.
+
+    The estimator's cut-off (config/controllers.yaml estimator.cutoff) must lie below the
+    Nyquist frequency 1/(2 dt); a longer period would fail later inside a controller.
+    """
+    controllers = config_path('controllers')
+    cutoff = read_quantity(load_yaml(controllers), 'estimator.cutoff', 'Hz', 0.0, 1e4,
+                           controllers, low_open=True)
+    dt = read_quantity(doc, 'simulation.dt', 's', 0.0, 0.1, file, low_open=True)
+    if dt >= 0.5 / cutoff:
+        raise ConfigError(f'{file}: simulation.dt = {dt!r} s is out of range '
+                          f'(0, {0.5 / cutoff:g}) s: '
+                          f"the velocity estimator's {cutoff:g} Hz low-pass "
+                          f'({controllers.name} estimator.cutoff) needs 1/(2 dt) above it')
+    return dt
 
 
 def _read_sensors(doc: Mapping[str, Any], file: Path) -> SensorParams:
@@ -434,5 +498,5 @@ def load_cylinder(name_or_path: str | Path) -> CylinderParams:
         friction=_read_friction(doc, file), sensors=_read_sensors(doc, file),
         mass=read_quantity(doc, 'cylinder.mass', 'kg', 0.0, 1000.0, file, low_open=True),
         ps=ps,
-        dt=read_quantity(doc, 'simulation.dt', 's', 0.0, 0.1, file, low_open=True),
+        dt=_read_dt(doc, file),
         substeps=read_int(doc, 'simulation.substeps', 1, 1000, file))

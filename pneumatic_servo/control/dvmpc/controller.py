@@ -53,6 +53,7 @@ from pneumatic_servo.control.modes import DVMPC_ALLOWED, mode_of
 from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.model.params import (
     check_keys,
+    ClassicalFriction,
     CylinderParams,
     load_yaml,
     read_bool,
@@ -315,6 +316,18 @@ class Dvmpc(Controller):
         return dict(self._last)
 
 
+def weights_for(cylinder: CylinderParams) -> str:
+    """
+    Return the weights table of dvmpc.yaml for a cylinder: its own name if published.
+
+    Another cylinder (a user's file) takes the table of the preset with its kind of friction:
+    'lfc' for the classical law, 'hfc' for the pressure-dependent one; `--gain` tunes it.
+    """
+    if cylinder.name in ('hfc', 'lfc'):
+        return cylinder.name
+    return 'lfc' if isinstance(cylinder.friction, ClassicalFriction) else 'hfc'
+
+
 def build(cylinder: CylinderParams, *, model_mass: float = 2.14, estimator: str = 'filtered',
           overrides: Mapping[str, Any] | None = None, hold_steps: int = 1) -> Dvmpc:
     """
@@ -324,7 +337,7 @@ def build(cylinder: CylinderParams, *, model_mass: float = 2.14, estimator: str 
     backward difference (thesis step 3) whatever it is. The prediction step is the hold.
     """
     hold_ms = round(max(1, hold_steps) * cylinder.dt * 1e3)
-    settings = load_settings(cylinder.name, hold_ms, overrides=overrides)
+    settings = load_settings(weights_for(cylinder), hold_ms, overrides=overrides)
     return Dvmpc(cylinder, settings, model_mass=model_mass, hold_steps=hold_steps)
 
 
