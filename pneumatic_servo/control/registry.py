@@ -43,6 +43,15 @@ _BUILDERS: dict[str, str] = {
 #: Every registered controller name (some may not be importable yet: see available_controllers).
 CONTROLLERS: tuple[str, ...] = tuple(_BUILDERS)
 
+#: The open-loop excitation experiments (control/excitation.py), built like controllers but
+#: left out of `available_controllers()` so that comparisons and gain tables skip them.
+EXPERIMENTS: tuple[str, ...] = ('excite_random', 'excite_push', 'excite_endstop')
+_BUILDERS.update({
+    'excite_random': 'pneumatic_servo.control.excitation:build_random',
+    'excite_push': 'pneumatic_servo.control.excitation:build_push',
+    'excite_endstop': 'pneumatic_servo.control.excitation:build_endstop',
+})
+
 
 def _builder(name: str) -> Callable[..., Controller] | None:
     """Import the builder of `name`; None if its module does not exist (not yet written)."""
@@ -58,7 +67,12 @@ def _builder(name: str) -> Callable[..., Controller] | None:
 
 def available_controllers() -> tuple[str, ...]:
     """Return the registered controller names whose builder can be imported, in registry order."""
-    return tuple(name for name in _BUILDERS if _builder(name) is not None)
+    return tuple(name for name in CONTROLLERS if _builder(name) is not None)
+
+
+def runnable() -> tuple[str, ...]:
+    """Return every name `make_controller` builds: the available controllers and experiments."""
+    return available_controllers() + EXPERIMENTS
 
 
 def hold_steps(hold_ms: Any, dt: float) -> int:
@@ -99,7 +113,8 @@ def make_controller(name: str, cylinder: Any, *, hold_ms: int = 0, model_mass: f
     builder = _builder(name) if name in _BUILDERS else None
     if builder is None:
         raise ValueError(f'controller = {name!r} is unknown: valid controllers are '
-                         f'{", ".join(available_controllers())}')
+                         f'{", ".join(available_controllers())} (experiments: '
+                         f'{", ".join(EXPERIMENTS)})')
     if estimator not in ESTIMATORS:
         raise ValueError(f'estimator = {estimator!r} is unknown: valid estimators are '
                          f'{", ".join(ESTIMATORS)}')

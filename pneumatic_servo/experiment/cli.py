@@ -22,6 +22,7 @@ bad input is one line on stderr naming what is wrong, exit code 2, and nothing i
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 import json
 from pathlib import Path
 import sys
@@ -195,6 +196,44 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_excite(args: argparse.Namespace) -> int:
+    """Run one open-loop excitation experiment on the simulated plant and write its bag."""
+    from pneumatic_servo.control.excitation import make_excitation
+    bag = _new_path(Path(args.bag), 'bag')
+    kind = f'excite_{args.kind}'
+    settings = dict(args.set)
+    if kind == 'excite_random':
+        settings.setdefault('seed', float(args.seed))
+    base = RunConfig(cylinder=args.cylinder, mass=args.mass_kg, seed=args.seed,
+                     sensors=not args.no_sensors)
+    try:
+        base.validate()
+        cylinder = load_cylinder(base.cylinder)
+        experiment = make_excitation(kind, cylinder, settings)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    geo = cylinder.geometry
+    if kind == 'excite_endstop':
+        if args.duration_s is not None:
+            raise UsageError('--duration-s does not apply to endstop: its settings fix its '
+                             f'length ({experiment.duration:g} s)')
+        duration, start = experiment.duration, geo.y_a0 + 0.5 * geo.stroke
+    else:
+        duration = 4.0 if args.duration_s is None else args.duration_s
+        if not 0.0 < duration <= 600.0:
+            raise UsageError(f'--duration-s = {duration:g} is out of range (0, 600] s')
+        start = 0.5 * (experiment.low + experiment.high)
+    cfg = replace(base, controller=kind, gains=settings, trajectory='multistep',
+                  trajectory_params={'initial': start, 'targets': (start,), 'hold': duration})
+    result = simulate(cfg)
+    write_run(bag, result.run)
+    ys = [s.y for s in result.run.samples]
+    print(f'{kind} on {cylinder.name}: {duration:g} s, piston {min(ys) * 1e3:.1f} to '
+          f'{max(ys) * 1e3:.1f} mm (stroke {geo.y_a0 * 1e3:.1f} to {geo.y_b0 * 1e3:.1f} mm)')
+    print(f'bag: {bag}')
+    return 0
+
+
 def _non_negative_int(text: str) -> int:
     try:
         value = int(text)
@@ -261,6 +300,25 @@ def parser() -> argparse.ArgumentParser:
     c.add_argument('--out', default=None,
                    help='output directory (must not exist; default compare_<setting>)')
     c.set_defaults(func=cmd_compare)
+    x = sub.add_parser('excite', help='run an open-loop identification experiment, write a bag')
+    x.add_argument('kind', choices=('random', 'push', 'endstop'),
+                   help='random modes (3.5), slow pushes (static friction), or filling and '
+                        'venting at the end stops (3.6)')
+    x.add_argument('--cylinder', default='hfc',
+                   help=f'cylinder preset ({", ".join(CYLINDERS)}) or a cylinder file path')
+    x.add_argument('--mass-kg', type=float, default=None,
+                   help="simulated payload mass in kg (default: the cylinder file's mass)")
+    x.add_argument('--duration-s', type=float, default=None,
+                   help='length of a random or push experiment in s (default 4)')
+    x.add_argument('--seed', type=_non_negative_int, default=0,
+                   help='seed of the sensor noise and of the random draws (default 0)')
+    x.add_argument('--no-sensors', action='store_true',
+                   help='ideal sensors: no quantization, noise or filter')
+    x.add_argument('--set', type=_gain, action='append', default=[], metavar='NAME=VALUE',
+                   help='override a setting of config/excitation.yaml in SI units, e.g. '
+                        'hold=0.05 (repeatable)')
+    x.add_argument('--bag', required=True, help='output bag directory (must not exist)')
+    x.set_defaults(func=cmd_excite)
     return p
 
 

@@ -29,7 +29,7 @@ from pathlib import Path
 import time
 from typing import Any
 
-from pneumatic_servo.control.registry import available_controllers, make_controller
+from pneumatic_servo.control.registry import make_controller, runnable
 from pneumatic_servo.experiment.evaluation import score_run
 from pneumatic_servo.experiment.metrics import RunMetrics
 from pneumatic_servo.experiment.trajectories import make_trajectory, Trajectory
@@ -75,7 +75,7 @@ class RunConfig:
                 raise ValueError(f'cylinder = {self.cylinder!r} is neither a preset '
                                  f'({", ".join(CYLINDERS)}) nor an existing cylinder file')
             load_cylinder(self.cylinder)  # ConfigError naming the file, field, value and range
-        names = available_controllers()
+        names = runnable()
         if self.controller not in names:
             raise ValueError(f'controller = {self.controller!r} is unknown; choose one of '
                              f'{", ".join(names)}')

@@ -34,7 +34,7 @@ from typing import Any, Callable, Generic, Iterable, Mapping, Sequence, TypeVar
 
 import yaml
 
-from pneumatic_servo.control.registry import available_controllers, make_controller
+from pneumatic_servo.control.registry import EXPERIMENTS, make_controller, runnable
 from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.experiment.runner import CYLINDERS, ESTIMATORS, resolved, RunConfig
 from pneumatic_servo.experiment.trajectories import make_trajectory, TRAJECTORIES, Trajectory
@@ -274,7 +274,17 @@ def _trajectory_specs(read_only: bool) -> list[ParamSpec]:
 # --------------------------------------------------------------------------------------------
 
 def _gain_file(name: str) -> Path:
+    if name in EXPERIMENTS:
+        return config_path('excitation')
     return config_path('dvmpc' if name == 'dvmpc' else 'controllers')
+
+
+def _excitation_settings(name: str) -> dict[str, tuple[Any, str]]:
+    """Return an experiment's settings from excitation.yaml: name -> (value, unit)."""
+    from pneumatic_servo.control import excitation
+    doc = load_yaml(_gain_file(name))
+    return {k: (v, str(doc[name][k]['unit']))
+            for k, v in excitation.load_settings(name).items()}
 
 
 def _smc_gains(name: str) -> dict[str, tuple[float, str]]:
@@ -323,8 +333,11 @@ def gain_specs(cylinder: str = DEFAULTS.cylinder,
     when a change is proposed. A gain left at its default follows the gain file.
     """
     specs = []
-    for name in available_controllers():
-        gains = _dvmpc_gains(cylinder, hold_ms) if name == 'dvmpc' else _smc_gains(name)
+    for name in runnable():
+        if name in EXPERIMENTS:
+            gains = _excitation_settings(name)
+        else:
+            gains = _dvmpc_gains(cylinder, hold_ms) if name == 'dvmpc' else _smc_gains(name)
         for gain, (value, unit) in gains.items():
             choices = ()
             if name == 'dvmpc' and gain == 'solver':
@@ -372,8 +385,8 @@ def controller_specs(cylinder: str = DEFAULTS.cylinder,
     return [
         _cylinder_spec(),
         ParamSpec('controller', DEFAULTS.controller,
-                  'Control law; a change takes effect at the next sample, bumplessly',
-                  choices=available_controllers()),
+                  'Control law, or an open-loop identification experiment (excite_*); a change '
+                  'takes effect at the next sample, bumplessly', choices=runnable()),
         ParamSpec('zoh_ms', DEFAULTS.zoh_ms,
                   'Zero-order hold of the command, 0 = recompute every sample', unit='ms',
                   low=0, high=1000),
