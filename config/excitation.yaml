@@ -8,10 +8,10 @@ excite_random:
   band_high: {value: 0.75, unit: '1', source: 'assumption: as band_low'}
   seed: {value: 0, unit: '1', source: 'assumption: seeded draws make the experiment repeatable'}
 excite_push:
-  pulse_on: {value: 0.008, unit: s, source: 'assumption: longer than the 4 ms opening delay (thesis 3.6), so each pulse lets air flow for about 4 ms'}
+  pulse_on: {value: 0.005, unit: s, source: 'assumption: 1 ms longer than the 4 ms opening delay (thesis 3.6), so each pulse lets air flow for about 2 ms'}
   pulse_period: {value: 0.04, unit: s, source: 'assumption: the pressure difference rises by a few kPa per pulse, slowly against the piston breakaway'}
-  push_distance: {value: 0.01, unit: m, source: 'assumption: 10 mm of sliding per push, then both chambers vent and the next push goes the other way'}
-  rest: {value: 0.3, unit: s, source: 'assumption: both chambers vent for about half their time constant between pushes'}
+  push_distance: {value: 0.005, unit: m, source: 'assumption: 5 mm of sliding per push, then both chambers vent and the next push goes the other way'}
+  rest: {value: 0.2, unit: s, source: 'assumption: both chambers vent for about a third of their time constant between pushes'}
   band_low: {value: 0.25, unit: '1', source: 'assumption: as excite_random'}
   band_high: {value: 0.75, unit: '1', source: 'assumption: as excite_random'}
 excite_endstop:

@@ -40,7 +40,7 @@ from pneumatic_servo.experiment.runner import (
     simulate,
 )
 from pneumatic_servo.experiment.trajectories import TRAJECTORIES
-from pneumatic_servo.model.params import load_cylinder
+from pneumatic_servo.model.params import cylinder_file, load_cylinder
 from pneumatic_servo.record import RunError
 from pneumatic_servo.wire.bag import BagError, read_run, write_run
 
@@ -234,6 +234,88 @@ def cmd_excite(args: argparse.Namespace) -> int:
     return 0
 
 
+def _read_bags(names: Sequence[str]) -> list:
+    """Read every bag before anything is computed; a bad one is a UsageError naming it."""
+    from pneumatic_servo.experiment.identification import IdentificationError, read_bags
+    try:
+        return read_bags(names)
+    except (BagError, IdentificationError) as exc:
+        raise UsageError(str(exc)) from None
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    """Identify a cylinder from bags and write the complete cylinder file."""
+    import os
+    import tempfile
+    import yaml
+    from pneumatic_servo.experiment import identification as idf
+    out = _new_path(Path(args.out), 'cylinder file')
+    if out.suffix not in ('.yaml', '.yml'):
+        raise UsageError(f'--out {out}: a cylinder file must end in .yaml or .yml')
+    base_file = cylinder_file(args.base)
+    base = load_cylinder(base_file)
+    bags = _read_bags(args.bags)
+    groups = ['friction', 'valves'] if args.only is None else [args.only]
+    if args.mass:
+        groups.append('mass')
+    try:
+        result = idf.identify(bags, base, groups=groups, friction_model=args.friction,
+                              cutoff_hz=args.cutoff_hz)
+    except idf.IdentificationError as exc:
+        raise UsageError(str(exc)) from None
+    doc = idf.cylinder_document(base_file, base, result, args.name or out.stem)
+    fd, tmp = tempfile.mkstemp(suffix='.yaml', dir=out.parent)
+    try:
+        with os.fdopen(fd, 'w', encoding='utf-8') as f:
+            f.write(f'# Cylinder identified by `{PROG} identify` from '
+                    f'{", ".join(Path(b).name for b in result.bags)}; base {base_file}.\n')
+            yaml.safe_dump(doc, f, sort_keys=False, width=10_000)
+        try:
+            load_cylinder(tmp)
+        except ConfigError as exc:
+            raise UsageError('the identified values do not make a valid cylinder file (nothing '
+                             f'was written): {str(exc).split(": ", 1)[1]}') from None
+        os.replace(tmp, out)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    print(f'{"parameter":<28} {"value":>12} {"std error":>10}  unit')
+    for e in result.estimates:
+        print(f'{e.field:<28} {e.value:>12.5g} {e.std_error:>10.3g}  {e.unit}')
+    r2 = ', '.join(f'{k} {v:.3f}' for k, v in result.r2.items())
+    if r2:
+        print(f'friction fit R^2: {r2}')
+    print(f'cylinder file: {out}')
+    return 0
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    """Replay bags with a cylinder file; print the fits and write the comparison figures."""
+    from pneumatic_servo.experiment.validation import plot_replay, validate
+    figures = _new_path(Path(args.figures), 'figure directory') if args.figures else None
+    cylinder = load_cylinder(cylinder_file(args.cylinder))
+    bags = _read_bags(args.bags)
+    results = [validate(cylinder, bag) for bag in bags]
+    if figures is not None:
+        figures.mkdir()
+        for k, (report, rep) in enumerate(results):
+            plot_replay(rep, figures / f'{k:02d}_{Path(report["bag"]).name}.png',
+                        f'{Path(report["bag"]).name}: measured and {cylinder.name} replay')
+    if args.json:
+        for report, _ in results:
+            print(json.dumps(report))
+        return 0
+    print(f'{"bag":<30} {"fit y":>7} {"fit Pa":>7} {"fit Pb":>7} {"R2 +":>6} {"R2 -":>6}')
+    print(f'{"":<30} {"[%]":>7} {"[%]":>7} {"[%]":>7} {"":>6} {"":>6}')
+    for report, _ in results:
+        r2 = [_fmt(report[k], 1.0, 3) for k in ('friction_r2_positive', 'friction_r2_negative')]
+        print(f'{Path(report["bag"]).name:<30} {report["fit_y_pct"]:>7.1f} '
+              f'{report["fit_pa_pct"]:>7.1f} {report["fit_pb_pct"]:>7.1f} {r2[0]:>6} {r2[1]:>6}')
+    if figures is not None:
+        print(f'figures: {figures}/')
+    return 0
+
+
 def _non_negative_int(text: str) -> int:
     try:
         value = int(text)
@@ -319,6 +401,28 @@ def parser() -> argparse.ArgumentParser:
                         'hold=0.05 (repeatable)')
     x.add_argument('--bag', required=True, help='output bag directory (must not exist)')
     x.set_defaults(func=cmd_excite)
+    i = sub.add_parser('identify', help='estimate a cylinder file from excitation bags')
+    i.add_argument('bags', nargs='+', metavar='BAG', help='bag directories (excite or any run)')
+    i.add_argument('--base', required=True,
+                   help='cylinder preset or file giving every value not identified')
+    i.add_argument('--out', required=True, help='cylinder file to write (must not exist)')
+    i.add_argument('--friction', default='hfc', choices=('hfc', 'classical'),
+                   help='friction model: dP-dependent (3.5.3, default) or classical (3.5.2)')
+    i.add_argument('--only', default=None, choices=('friction', 'valves'),
+                   help='identify only the friction or only the valves and dead volumes')
+    i.add_argument('--mass', action='store_true', help='identify the moving mass as well')
+    i.add_argument('--cutoff-hz', type=float, default=50.0,
+                   help='zero-phase low-pass of position and pressures for the friction fit '
+                        '(default 50 Hz)')
+    i.add_argument('--name', default=None, help="the file's cylinder name (default: its stem)")
+    i.set_defaults(func=cmd_identify)
+    v = sub.add_parser('validate', help='replay bags with a cylinder file: fits and figures')
+    v.add_argument('cylinder', help='cylinder preset or file')
+    v.add_argument('bags', nargs='+', metavar='BAG', help='bag directories')
+    v.add_argument('--json', action='store_true', help='one JSON object per bag, per line')
+    v.add_argument('--figures', default=None,
+                   help='directory (must not exist) for one measured-vs-simulated PNG per bag')
+    v.set_defaults(func=cmd_validate)
     return p
 
 

@@ -367,7 +367,8 @@ _HFC_KEYS = ('fs0_p', 'fs0_n', 'alpha_p', 'alpha_n', 'fc0_p', 'fc0_n', 'beta_p',
 _CLASSICAL_KEYS = ('fs', 'fc', 'cv', 'vs')
 
 
-def _resolve(name_or_path: str | Path) -> Path:
+def cylinder_file(name_or_path: str | Path) -> Path:
+    """Return the file of a cylinder: config/<name>.yaml for a preset name, else the path."""
     text = str(name_or_path)
     if isinstance(name_or_path, Path) or text.endswith(('.yaml', '.yml')) or '/' in text:
         return Path(name_or_path)
@@ -480,7 +481,7 @@ def _read_sensors(doc: Mapping[str, Any], file: Path) -> SensorParams:
 
 def load_cylinder(name_or_path: str | Path) -> CylinderParams:
     """Load and validate a cylinder config: 'hfc', 'lfc' (config/<name>.yaml) or a file path."""
-    file = _resolve(name_or_path)
+    file = cylinder_file(name_or_path)
     doc = load_yaml(file)
     check_keys(doc, '', _TOP_KEYS, file)
     name = _lookup(doc, 'name', file)
