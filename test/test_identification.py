@@ -1,0 +1,243 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Identification from bags simulated from a known cylinder file, with the realistic sensors.
+
+The bags come from the excitation experiments on a "true" file that differs from the base
+file in every identified value; identification starts from the base file. Tolerances, stated
+per parameter below, are what the method gives at the default settings (5 experiments,
+encoder quantisation, 690 Pa pressure noise behind the 95 Hz filter); a regression of the
+method beyond them fails the test.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+import yaml
+
+from pneumatic_servo.control.excitation import make_excitation
+from pneumatic_servo.experiment import identification as idf
+from pneumatic_servo.experiment.cli import main
+from pneumatic_servo.experiment.runner import RunConfig, simulate
+from pneumatic_servo.experiment.validation import validate
+from pneumatic_servo.model.params import load_cylinder
+from pneumatic_servo.resources import config_path
+from pneumatic_servo.wire.bag import write_run
+
+#: Relative tolerances [-] of the identified values (delays: the truth inside the interval).
+TOLERANCE = {'c_fill': 0.02, 'c_choked_fill': 0.02, 'c_dis': 0.02, 'dead_volume': 0.02,
+             'fc0': 0.03, 'beta': 0.03, 'cv': 0.03, 'fs0': 0.08,
+             'fc': 0.03, 'fs': 0.08, 'mass': 0.03}
+#: The identified file's replay fit may fall short of the true file's by at most [% points].
+FIT_MARGIN = {'fit_y_pct': 10.0, 'fit_pa_pct': 3.0, 'fit_pb_pct': 3.0}
+
+
+def _true_file(tmp: Path, base: str, values: dict[str, float]) -> Path:
+    doc = yaml.safe_load(config_path(base).read_text(encoding='utf-8'))
+    doc['name'] = f'true_{base}'
+    for path, value in values.items():
+        *parents, key = path.split('.')
+        node = doc
+        for part in parents:
+            node = node[part]
+        node[key]['value'] = value
+    out = tmp / f'true_{base}.yaml'
+    out.write_text(yaml.safe_dump(doc, sort_keys=False), encoding='utf-8')
+    return out
+
+
+def _experiment(cylinder: str, kind: str, seed: int = 0):
+    c = load_cylinder(cylinder)
+    gains = {'seed': float(seed)} if kind == 'excite_random' else {}
+    e = make_excitation(kind, c, gains)
+    geo = c.geometry
+    if kind == 'excite_endstop':
+        duration, start = e.duration, geo.y_a0 + 0.5 * geo.stroke
+    else:
+        duration, start = 4.0, 0.5 * (e.low + e.high)
+    return simulate(RunConfig(cylinder=cylinder, controller=kind, seed=seed, gains=gains,
+                              trajectory='multistep',
+                              trajectory_params={'initial': start, 'targets': (start,),
+                                                 'hold': duration})).run
+
+
+def _experiments(cylinder: str) -> list[tuple[str, object]]:
+    runs = [(f'random{s}', _experiment(cylinder, 'excite_random', s)) for s in (0, 1, 2)]
+    runs.append(('push', _experiment(cylinder, 'excite_push')))
+    runs.append(('endstop', _experiment(cylinder, 'excite_endstop')))
+    return runs
+
+
+HFC_TRUTH = {'cylinder.dead_volume_a': 1.5e-5, 'cylinder.dead_volume_b': 0.8e-5,
+             'valves.a.c_fill': 3.2e-6, 'valves.a.c_choked_fill': 2.1e-8,
+             'valves.b.c_dis': 5.5e-9, 'valves.a.tau_open': 0.005, 'valves.b.tau_close': 0.003,
+             'friction.fc0_p': 30.0, 'friction.cv_n': 50.0, 'friction.fs0_p': 50.0,
+             'friction.beta_p': 1.7e-4}
+LFC_TRUTH = {'cylinder.dead_volume_a': 1.3e-5, 'valves.b.c_fill': 4.0e-6,
+             'valves.a.tau_close': 0.0025, 'friction.fs': 22.0, 'friction.fc': 11.0,
+             'friction.cv': 60.0, 'cylinder.mass': 3.0}
+
+
+@pytest.fixture(scope='module')
+def hfc_case(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp('hfc')
+    truth = _true_file(tmp, 'hfc', HFC_TRUTH)
+    bags = [idf.bag_data(n, r) for n, r in _experiments(str(truth))]
+    result = idf.identify(bags, load_cylinder('hfc'), groups=('valves', 'friction'))
+    return tmp, truth, bags, result
+
+
+@pytest.fixture(scope='module')
+def lfc_case(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp('lfc')
+    truth = _true_file(tmp, 'lfc', LFC_TRUTH)
+    bags = [idf.bag_data(n, r) for n, r in _experiments(str(truth))]
+    result = idf.identify(bags, load_cylinder('lfc'), groups=('valves', 'friction', 'mass'),
+                          friction_model='classical')
+    return tmp, truth, bags, result
+
+
+def _true_value(cyl, name: str) -> float:
+    section, *rest = name.split('.')
+    if section == 'cylinder':
+        return cyl.mass if rest[0] == 'mass' else getattr(cyl.geometry, rest[0])
+    if section == 'valves':
+        return getattr(getattr(cyl.valves, rest[0]), rest[1])
+    return getattr(cyl.friction, rest[0])
+
+
+def _check_estimates(result, truth: Path) -> set[str]:
+    cyl = load_cylinder(truth)
+    checked = set()
+    for e in result.estimates:
+        true = _true_value(cyl, e.field)
+        key = e.field.rsplit('.', 1)[1]
+        if key.startswith('tau_'):
+            half_width = math.sqrt(3.0) * e.std_error    # uniform interval of equal fits
+            assert abs(e.value - true) <= half_width + 1e-12, (e.field, e.value, true)
+        else:
+            tol = TOLERANCE[key.rsplit('_', 1)[0] if key[-2:] in ('_a', '_b', '_p', '_n')
+                            else key]
+            assert abs(e.value - true) <= tol * abs(true), (e.field, e.value, true)
+            # a stated standard error is small against the value it qualifies
+            assert 0.0 < e.std_error < 0.1 * abs(e.value), (e.field, e.std_error)
+        checked.add(e.field)
+    return checked
+
+
+def test_hfc_every_identified_value_is_within_its_tolerance(hfc_case):
+    _, truth, _, result = hfc_case
+    checked = _check_estimates(result, truth)
+    expected = {f'valves.{s}.{k}' for s in 'ab' for k in
+                ('c_fill', 'c_choked_fill', 'c_dis', 'tau_open', 'tau_close')}
+    expected |= {'cylinder.dead_volume_a', 'cylinder.dead_volume_b'}
+    expected |= {f'friction.{k}_{d}' for k in ('fs0', 'fc0', 'beta', 'cv') for d in 'pn'}
+    assert checked == expected
+    assert min(result.r2.values()) > 0.9
+
+
+def test_lfc_classical_friction_and_mass_are_within_tolerance(lfc_case):
+    _, truth, _, result = lfc_case
+    checked = _check_estimates(result, truth)
+    assert {'friction.fs', 'friction.fc', 'friction.cv', 'cylinder.mass'} <= checked
+    assert min(result.r2.values()) > 0.9
+
+
+@pytest.mark.parametrize('case', ['hfc_case', 'lfc_case'])
+def test_identified_file_replays_a_fresh_bag_nearly_as_well_as_the_truth(case, request):
+    tmp, truth, _, result = request.getfixturevalue(case)
+    base = 'hfc' if case == 'hfc_case' else 'lfc'
+    doc = idf.cylinder_document(config_path(base), load_cylinder(base), result, 'identified')
+    mine = tmp / 'identified.yaml'
+    mine.write_text(yaml.safe_dump(doc, sort_keys=False), encoding='utf-8')
+    fresh = idf.bag_data('fresh', _experiment(str(truth), 'excite_random', seed=7))
+    ours, _ = validate(load_cylinder(mine), fresh)
+    best, _ = validate(load_cylinder(truth), fresh)
+    for key, margin in FIT_MARGIN.items():
+        assert ours[key] >= best[key] - margin, (key, ours[key], best[key])
+    # the base file, which the bags do not come from, replays clearly worse
+    theirs, _ = validate(load_cylinder(base), fresh)
+    assert theirs['fit_pa_pct'] < best['fit_pa_pct'] - 5.0
+
+
+def test_the_written_file_names_its_bags_and_keeps_unidentified_values(hfc_case):
+    _, _, _, result = hfc_case
+    doc = idf.cylinder_document(config_path('hfc'), load_cylinder('hfc'), result, 'x')
+    leaf = doc['valves']['a']['c_fill']
+    assert leaf['source'].startswith('identified from random0, random1, random2, push, endstop')
+    assert leaf['std_error'] > 0.0
+    assert doc['friction']['alpha_p']['value'] == load_cylinder('hfc').friction.alpha_p
+    assert doc['valves']['a']['zeta_choked']['source'].startswith('thesis')
+
+
+def test_too_little_excitation_is_a_clear_error_not_a_wrong_answer(hfc_case):
+    _, _, bags, _ = hfc_case
+    base = load_cylinder('hfc')
+    push_only = [b for b in bags if b.controller == 'excite_push']
+    with pytest.raises(idf.IdentificationError, match='excite random'):
+        idf.identify(push_only, base, groups=('friction',))
+    random_only = [b for b in bags if b.controller == 'excite_random']
+    short = [idf.BagData(name=b.name, t=b.t[:400], y=b.y[:400], pa=b.pa[:400], pb=b.pb[:400],
+                         ps=b.ps[:400], u=b.u[:400], controller=b.controller)
+             for b in random_only[:1]]
+    with pytest.raises(idf.IdentificationError, match=r'only|at least \d+ needed'):
+        idf.identify(short, base, groups=('friction',))
+    held = [idf.BagData(name='closed', t=b.t, y=b.y, pa=b.pa, pb=b.pb, ps=b.ps, u=b.u & False,
+                        controller='smc3') for b in bags[:1]]
+    with pytest.raises(idf.IdentificationError, match='chamber A has 0 filling'):
+        idf.identify(held, base, groups=('valves',))
+    with pytest.raises(idf.IdentificationError, match='mass cannot be identified'):
+        idf.identify(bags, base, groups=('friction', 'mass'))
+
+
+def test_identify_validate_simulate_from_the_cli(tmp_path, capsys, hfc_case):
+    _, truth, _, _ = hfc_case
+    names = []
+    for kind, extra in (('random', ['--seed', '1']), ('random', ['--seed', '2']),
+                        ('random', ['--seed', '3']), ('push', []), ('endstop', [])):
+        bag = str(tmp_path / f'{kind}{len(names)}')
+        assert main(['excite', kind, '--cylinder', str(truth), '--bag', bag, *extra]) == 0
+        names.append(bag)
+    out = tmp_path / 'mine.yaml'
+    assert main(['identify', *names, '--base', 'hfc', '--out', str(out)]) == 0
+    assert load_cylinder(out).name == 'mine'
+    capsys.readouterr()
+    assert main(['validate', str(out), names[0], '--json', '--figures',
+                 str(tmp_path / 'figs')]) == 0
+    report = yaml.safe_load(capsys.readouterr().out)
+    assert report['fit_pa_pct'] > 90.0
+    assert (tmp_path / 'figs' / '00_random0.png').read_bytes()[:4] == b'\x89PNG'
+    assert main(['simulate', '--cylinder', str(out), '--controller', 'smc3',
+                 '--bag', str(tmp_path / 'closed')]) == 0
+    # bad input: one line, exit 2, the existing file untouched
+    before = out.read_bytes()
+    capsys.readouterr()
+    assert main(['identify', *names, '--base', 'hfc', '--out', str(out)]) == 2
+    assert main(['identify', str(tmp_path / 'nobag'), '--base', 'hfc',
+                 '--out', str(tmp_path / 'other.yaml')]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and 'exists' in err[0] and 'nobag' in err[1]
+    assert out.read_bytes() == before and not (tmp_path / 'other.yaml').exists()
+
+
+def test_a_closed_loop_bag_validates_too(tmp_path):
+    run = simulate(RunConfig(controller='smc3', trajectory='sine')).run
+    write_run(tmp_path / 'b', run)
+    bag = idf.read_bags([tmp_path / 'b'])[0]
+    report, _ = validate(load_cylinder('hfc'), bag)
+    assert report['fit_pa_pct'] > 95.0 and report['fit_y_pct'] > 80.0
