@@ -6,6 +6,7 @@ excite_random:
   hold: {value: 0.03, unit: s, source: 'thesis 3.5: each random mode is held for the ZOH period, long enough to move the payload and short enough not to reach the stroke end (assumption: 30 ms moves the HFC a few mm)'}
   band_low: {value: 0.25, unit: '1', source: 'assumption: soft limits keep the piston in the middle half of the stroke, away from the end caps'}
   band_high: {value: 0.75, unit: '1', source: 'assumption: as band_low'}
+  lookahead: {value: 0.03, unit: s, source: 'assumption: the edge is checked 30 ms ahead, about the time the opposite mode needs (4 ms valve delay plus braking) to stop a 1 m/s piston'}
   seed: {value: 0, unit: '1', source: 'assumption: seeded draws make the experiment repeatable'}
 excite_push:
   pulse_on: {value: 0.005, unit: s, source: 'assumption: 1 ms longer than the 4 ms opening delay (thesis 3.6), so each pulse lets air flow for about 2 ms'}
@@ -15,7 +16,7 @@ excite_push:
   band_low: {value: 0.25, unit: '1', source: 'assumption: as excite_random'}
   band_high: {value: 0.75, unit: '1', source: 'assumption: as excite_random'}
 excite_endstop:
-  approach: {value: 1.0, unit: s, source: 'assumption: pulsed filling creeps the piston onto the end stop (about 0.3 m in 1 s on the HFC) instead of striking it'}
+  approach: {value: 2.0, unit: s, source: 'assumption: pulsed filling creeps the piston onto the end stop (the 0.3 m from mid-stroke of the HFC in under 2 s) instead of striking it'}
   pulse_on: {value: 0.008, unit: s, source: 'assumption: as excite_push'}
   pulse_period: {value: 0.02, unit: s, source: 'assumption: twice the rate of excite_push, to reach the end stop within the approach'}
   fill: {value: 0.6, unit: s, source: 'thesis 3.6: filling curves to near the supply pressure (the largest chamber takes about 1 s to reach it fully)'}

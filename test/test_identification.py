@@ -148,14 +148,14 @@ def test_hfc_every_identified_value_is_within_its_tolerance(hfc_case):
     expected |= {'cylinder.dead_volume_a', 'cylinder.dead_volume_b'}
     expected |= {f'friction.{k}_{d}' for k in ('fs0', 'fc0', 'beta', 'cv') for d in 'pn'}
     assert checked == expected
-    assert min(result.r2.values()) > 0.9
+    assert min(result.r2.values()) > 0.85     # the thesis fit gave 0.87 and 0.88 (3.5)
 
 
 def test_lfc_classical_friction_and_mass_are_within_tolerance(lfc_case):
     _, truth, _, result = lfc_case
     checked = _check_estimates(result, truth)
     assert {'friction.fs', 'friction.fc', 'friction.cv', 'cylinder.mass'} <= checked
-    assert min(result.r2.values()) > 0.9
+    assert min(result.r2.values()) > 0.85     # the thesis fit gave 0.87 and 0.88 (3.5)
 
 
 @pytest.mark.parametrize('case', ['hfc_case', 'lfc_case'])

@@ -21,7 +21,8 @@ controller, and record them as bags of the interface. The reference is ignored. 
 config/excitation.yaml; overrides are checked against the same ranges.
 
 - `excite_random` (thesis 3.5): SMC3 modes 1-3 (closed, push, pull) drawn uniformly with a
-  seeded generator, each held for `hold`. Soft limits: at or beyond a band edge the draw is
+  seeded generator, each held for `hold`. Soft limits: when the position `lookahead` seconds
+  ahead (at the velocity of the last 10 samples) is at or beyond a band edge, the draw is
   replaced by the mode that drives back (pull above `band_high`, push below `band_low`).
 - `excite_push`: slow pushes against static friction for the static friction against dP. One
   chamber vents while the other is filled in short pulses (`pulse_on` every `pulse_period`), so
@@ -53,6 +54,7 @@ from pneumatic_servo.signals import ALL_CLOSED, Reference, Sample, ValveCommand
 #: Setting -> (unit, low, high, low_open) for every setting of config/excitation.yaml.
 _RANGES: dict[str, tuple[str, float, float, bool]] = {
     'hold': ('s', 0.0, 1.0, True),
+    'lookahead': ('s', 0.0, 1.0, False),
     'band_low': ('1', 0.0, 1.0, False),
     'band_high': ('1', 0.0, 1.0, False),
     'pulse_on': ('s', 0.0, 1.0, True),
@@ -67,7 +69,7 @@ _RANGES: dict[str, tuple[str, float, float, bool]] = {
 }
 _INTS: dict[str, tuple[int, int]] = {'seed': (0, 2 ** 31 - 1), 'gaps': (0, 1000)}
 SETTINGS: dict[str, tuple[str, ...]] = {
-    'excite_random': ('hold', 'band_low', 'band_high', 'seed'),
+    'excite_random': ('hold', 'band_low', 'band_high', 'lookahead', 'seed'),
     'excite_push': ('pulse_on', 'pulse_period', 'push_distance', 'rest', 'band_low',
                     'band_high'),
     'excite_endstop': ('approach', 'pulse_on', 'pulse_period', 'fill', 'vent', 'gap', 'gaps',
@@ -158,12 +160,16 @@ class _Excitation(Controller):
 class RandomModeExcitation(_Excitation):
     """Thesis 3.5: uniformly drawn SMC3 modes, each held for `hold`, kept inside the band."""
 
-    __slots__ = ('hold_steps', 'seed', '_rng', '_drawn')
+    __slots__ = ('hold_steps', 'seed', 'lookahead', '_rng', '_drawn', '_history')
+
+    #: Samples of the backward difference that estimates the velocity for the lookahead.
+    VELOCITY_SAMPLES = 10
 
     def __init__(self, cylinder: CylinderParams, *, hold: float, band_low: float,
-                 band_high: float, seed: int):
+                 band_high: float, lookahead: float, seed: int):
         self.hold_steps = _steps(hold, cylinder.dt)
         self.seed = int(seed)
+        self.lookahead = lookahead
         super().__init__('excite_random', cylinder, (band_low, band_high))
 
     def reset(self) -> None:
@@ -171,15 +177,22 @@ class RandomModeExcitation(_Excitation):
         super().reset()
         self._rng = np.random.default_rng(self.seed)
         self._drawn = 1
+        self._history: list[float] = []
 
     def step(self, sample: Sample, ref: Reference) -> ValveCommand:
         """Draw a new mode every hold; override it with the driving-back mode outside the band."""
         if self._k % self.hold_steps == 0:
             self._drawn = int(self._rng.integers(1, 4))
+        history = self._history
+        history.append(sample.y)
+        if len(history) > self.VELOCITY_SAMPLES + 1:
+            del history[0]
+        velocity = (history[-1] - history[0]) / (self.dt * max(1, len(history) - 1))
+        ahead = sample.y + velocity * self.lookahead
         mode = self._drawn
-        if sample.y >= self.high:
+        if ahead >= self.high:
             mode = 3
-        elif sample.y <= self.low:
+        elif ahead <= self.low:
             mode = 2
         self._mode = mode
         return self._emit(command(SMC3_MODES, mode))
