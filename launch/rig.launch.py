@@ -32,7 +32,8 @@ from pneumatic_servo.graph.launch_support import bag_topics, override_file, pars
 
 ARGS = (
     ('rig', 'rig_sim', 'rig config: rig_sim (simulated DAQ), rig_ni_pcie6365, or a path'),
-    ('controller', 'smc3', 'smc3, smc7, smci3, smci7 or dvmpc (switchable at runtime)'),
+    ('controller', 'smc3', 'smc3, smc7, smci3, smci7, dvmpc (switchable at runtime), or an '
+                           'experiment: excite_random, excite_push, excite_endstop'),
     ('zoh_ms', '0', 'zero-order hold of the controller in ms, 0 = none'),
     ('trajectory', 'multistep', 'multistep, sine, square, multisine or scurve'),
     ('bag', '', 'record the interface topics to this new bag directory; empty = no bag'),
