@@ -143,3 +143,74 @@ def test_cli_excite_writes_a_bag_and_refuses_bad_input(tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and word in err, err
     assert not (tmp_path / 'x').exists()
+
+
+class _Clock:
+    """A steady clock the test advances by hand (the DAQ loop runs unpaced)."""
+
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def _through_daq(rig_file, kind: str, cycles: int):
+    """Run an experiment through the DAQ loop of a sim rig; return (trip, positions)."""
+    from pneumatic_servo.hardware.config import load_rig
+    from pneumatic_servo.hardware.loop import DaqLoop
+    from pneumatic_servo.hardware.sim import SimBackend
+    from pneumatic_servo.signals import Reference
+    cfg = load_rig(rig_file)
+    clock = _Clock()
+    loop = DaqLoop(cfg, SimBackend(cfg, clock=clock), clock=clock, pace=False)
+    loop.start()
+    experiment = make_controller(kind, cfg.cylinder)
+    ys = []
+    try:
+        for _ in range(cycles):
+            s = loop.read()
+            ys.append(s.y)
+            loop.apply(experiment.step(s, Reference(s.t, s.y)), clock())
+            if loop.trip is not None:
+                break
+            clock.t += cfg.dt
+        trip = loop.trip
+    finally:
+        loop.shutdown()
+    return trip, np.array(ys)
+
+
+def test_on_the_rig_the_safety_supervisor_guards_the_experiments(tmp_path):
+    from pneumatic_servo.resources import config_path
+    trip, ys = _through_daq('rig_sim', 'excite_random', 2000)
+    assert trip is None and ys.max() - ys.min() > 0.01
+    # the end-stop experiment drives onto the end caps: the 25 mm soft limit stops it ...
+    trip, _ = _through_daq('rig_sim', 'excite_endstop', 12_000)
+    assert trip is not None and trip.fault.value == 'soft_limit'
+    # ... and runs to the end with a rig config whose soft limit is 0, as the README says
+    text = config_path('rig_sim').read_text(encoding='utf-8')
+    text = text.replace('soft_limit: {value: 0.025', 'soft_limit: {value: 0.0')
+    text = text.replace('cylinder: hfc', f'cylinder: {config_path("hfc")}')
+    rig = tmp_path / 'rig_endstop.yaml'
+    rig.write_text(text, encoding='utf-8')
+    e = make_excitation('excite_endstop', load_cylinder('hfc'))
+    trip, ys = _through_daq(rig, 'excite_endstop', round(e.duration / 1e-3))
+    geo = load_cylinder('hfc').geometry
+    assert trip is None
+    assert ys.max() > geo.y_b0 - 1e-4 and ys.min() < geo.y_a0 + 1e-4
+
+
+def test_the_controller_node_takes_an_experiment_and_its_settings():
+    from pneumatic_servo.graph import params as npar
+    specs = npar.controller_specs()
+    defaults = {s.name: s.default for s in specs}
+    assert 'excite_random' in next(s for s in specs if s.name == 'controller').choices
+    assert defaults['excite_random.hold'] == 0.03
+    values = dict(defaults, controller='excite_random', **{'excite_random.hold': 0.05})
+    config = npar.build_controller_config(values, defaults)
+    assert config.overrides() == {'hold': 0.05}
+    built = make_controller('excite_random', load_cylinder('hfc'), overrides=config.overrides())
+    assert built.inner.hold_steps == 50
+    with pytest.raises(ConfigError, match='hold = -1.0 s is out of range'):
+        npar.build_controller_config(dict(values, **{'excite_random.hold': -1.0}), defaults)

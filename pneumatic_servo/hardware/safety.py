@@ -150,6 +150,8 @@ class SafetySupervisor:
         return None
 
     def _check_soft_limit(self, y: float, u: ValveCommand, now: float) -> Optional[Trip]:
+        if self._cfg.soft_limit == 0.0:
+            return None     # 0 = no soft limit: the end-stop experiment presses on the end caps
         direction = command_direction(u)
         low = self._cfg.y_min + self._cfg.soft_limit
         high = self._cfg.y_max - self._cfg.soft_limit
