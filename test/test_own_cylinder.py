@@ -160,3 +160,17 @@ def test_rig_config_names_a_cylinder_file_beside_it(tmp_path):
     assert rig.cylinder.mass == 4.0
     assert rig.cylinder_ref == str((tmp_path / 'mine.yaml').resolve())
     assert load_cylinder(rig.cylinder_ref) == replace(rig.cylinder)
+
+
+def test_the_python_api_takes_a_loaded_file_of_any_name(tmp_path):
+    mine = load_cylinder(_own(tmp_path, name='my_rig', cylinder__stroke=0.4))
+    result = simulate(RunConfig(controller='smc3'), cylinder=mine)
+    ys = [t.y for t in result.run.truths]
+    geo = mine.geometry
+    # the default multistep fits the file's 400 mm stroke (HFC steps as fractions of it)
+    assert geo.y_a0 < min(ys) and max(ys) < geo.y_b0
+    assert max(r.y for r in result.run.references) < geo.y_a0 + 0.75 * geo.stroke
+    from pneumatic_servo.experiment.trajectories import make_trajectory
+    with pytest.raises(ValueError) as info:
+        make_trajectory('sine', 'xfc')
+    assert len(str(info.value)) < 120

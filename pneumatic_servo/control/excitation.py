@@ -75,7 +75,6 @@ SETTINGS: dict[str, tuple[str, ...]] = {
     'excite_endstop': ('approach', 'pulse_on', 'pulse_period', 'fill', 'vent', 'gap', 'gaps',
                        'gap_period'),
 }
-EXPERIMENTS = tuple(SETTINGS)
 _INTERNALS = ('mode', 'phase', 'v1', 'v2', 'v3', 'v4')
 
 
@@ -96,7 +95,7 @@ def load_settings(kind: str, path: str | Path | None = None,
     """
     if kind not in SETTINGS:
         raise ConfigError(f'excitation = {kind!r} is unknown; choose one of '
-                          f'{", ".join(EXPERIMENTS)}')
+                          f'{", ".join(SETTINGS)}')
     file = Path(path) if path is not None else config_path('excitation')
     doc = load_yaml(file)
     values = {key: _read(doc, f'{kind}.{key}', key, file) for key in SETTINGS[kind]}

@@ -45,12 +45,13 @@ CONTROLLERS: tuple[str, ...] = tuple(_BUILDERS)
 
 #: The open-loop excitation experiments (control/excitation.py), built like controllers but
 #: left out of `available_controllers()` so that comparisons and gain tables skip them.
-EXPERIMENTS: tuple[str, ...] = ('excite_random', 'excite_push', 'excite_endstop')
-_BUILDERS.update({
+_EXPERIMENT_BUILDERS: dict[str, str] = {
     'excite_random': 'pneumatic_servo.control.excitation:build_random',
     'excite_push': 'pneumatic_servo.control.excitation:build_push',
     'excite_endstop': 'pneumatic_servo.control.excitation:build_endstop',
-})
+}
+EXPERIMENTS: tuple[str, ...] = tuple(_EXPERIMENT_BUILDERS)
+_BUILDERS.update(_EXPERIMENT_BUILDERS)
 
 
 def _builder(name: str) -> Callable[..., Controller] | None:

@@ -105,10 +105,6 @@ class Identification:
     bags: tuple[str, ...] = ()
     friction_model: str = 'hfc'
 
-    def value(self, name: str) -> float:
-        """Return the estimate of config field `name`, e.g. 'valves.a.c_fill'."""
-        return next(e.value for e in self.estimates if e.field == name)
-
 
 # ---------------------------------------------------------------------------------------------
 # Recorded data
