@@ -97,7 +97,10 @@ LFC_TRUTH = {'cylinder.dead_volume_a': 1.3e-5, 'valves.b.c_fill': 4.0e-6,
 def hfc_case(tmp_path_factory):
     tmp = tmp_path_factory.mktemp('hfc')
     truth = _true_file(tmp, 'hfc', HFC_TRUTH)
-    bags = [idf.bag_data(n, r) for n, r in _experiments(str(truth))]
+    runs = _experiments(str(truth))
+    for name, run in runs:
+        write_run(tmp / name, run)
+    bags = [idf.bag_data(n, r) for n, r in runs]
     result = idf.identify(bags, load_cylinder('hfc'), groups=('valves', 'friction'))
     return tmp, truth, bags, result
 
@@ -206,13 +209,9 @@ def test_too_little_excitation_is_a_clear_error_not_a_wrong_answer(hfc_case):
 
 
 def test_identify_validate_simulate_from_the_cli(tmp_path, capsys, hfc_case):
-    _, truth, _, _ = hfc_case
-    names = []
-    for kind, extra in (('random', ['--seed', '1']), ('random', ['--seed', '2']),
-                        ('random', ['--seed', '3']), ('push', []), ('endstop', [])):
-        bag = str(tmp_path / f'{kind}{len(names)}')
-        assert main(['excite', kind, '--cylinder', str(truth), '--bag', bag, *extra]) == 0
-        names.append(bag)
+    bag_dir, _, bags, _ = hfc_case
+    # the fixture's bags, written by the same writer as `pneumatic-servo excite` (tested there)
+    names = [str(bag_dir / b.name) for b in bags]
     out = tmp_path / 'mine.yaml'
     assert main(['identify', *names, '--base', 'hfc', '--out', str(out)]) == 0
     assert load_cylinder(out).name == 'mine'
