@@ -174,3 +174,13 @@ def test_the_python_api_takes_a_loaded_file_of_any_name(tmp_path):
     with pytest.raises(ValueError) as info:
         make_trajectory('sine', 'xfc')
     assert len(str(info.value)) < 120
+
+
+def test_dvmpc_takes_the_weights_of_the_preset_with_the_same_friction(tmp_path):
+    from pneumatic_servo.control.dvmpc.controller import load_settings, weights_for
+    from pneumatic_servo.control.registry import make_controller
+    rod = load_cylinder(_own(tmp_path, 'lfc', name='my_rod'))
+    rodless = load_cylinder(_own(tmp_path, 'hfc', name='my_rodless'))
+    assert weights_for(rod) == 'lfc' and weights_for(rodless) == 'hfc'
+    dvmpc = make_controller('dvmpc', rod, hold_ms=5)
+    assert dvmpc.inner.settings == load_settings('lfc', 5)
