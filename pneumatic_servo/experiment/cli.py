@@ -269,7 +269,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         with os.fdopen(fd, 'w', encoding='utf-8') as f:
             f.write(f'# Cylinder identified by `{PROG} identify` from '
                     f'{", ".join(Path(b).name for b in result.bags)}; base {base_file}.\n')
-            yaml.safe_dump(doc, f, sort_keys=False, width=10_000)
+            yaml.safe_dump(doc, f, sort_keys=False, width=10_000, default_flow_style=None)
         try:
             load_cylinder(tmp)
         except ConfigError as exc:
