@@ -229,8 +229,10 @@ def test_identify_validate_simulate_from_the_cli(tmp_path, capsys, hfc_case):
     assert main(['identify', *names, '--base', 'hfc', '--out', str(out)]) == 2
     assert main(['identify', str(tmp_path / 'nobag'), '--base', 'hfc',
                  '--out', str(tmp_path / 'other.yaml')]) == 2
+    assert main(['identify', *names, '--base', 'hfc', '--only', 'valves', '--mass',
+                 '--out', str(tmp_path / 'other.yaml')]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 2 and 'exists' in err[0] and 'nobag' in err[1]
+    assert len(err) == 3 and 'exists' in err[0] and 'nobag' in err[1] and '--mass' in err[2]
     assert out.read_bytes() == before and not (tmp_path / 'other.yaml').exists()
 
 

@@ -257,6 +257,9 @@ def cmd_identify(args: argparse.Namespace) -> int:
     bags = _read_bags(args.bags)
     groups = ['friction', 'valves'] if args.only is None else [args.only]
     if args.mass:
+        if args.only == 'valves':
+            raise UsageError('--mass comes from the friction fit: it cannot go with '
+                             '--only valves')
         groups.append('mass')
     try:
         result = idf.identify(bags, base, groups=groups, friction_model=args.friction,
