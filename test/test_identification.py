@@ -232,7 +232,10 @@ def test_identify_validate_simulate_from_the_cli(tmp_path, capsys, hfc_case):
     assert main(['identify', *names, '--base', 'hfc', '--only', 'valves', '--mass',
                  '--out', str(tmp_path / 'other.yaml')]) == 2
     err = capsys.readouterr().err.strip().splitlines()
+    assert main(['identify', *names, '--base', 'hfc', '--cutoff-hz', '600',
+                 '--out', str(tmp_path / 'other.yaml')]) == 2
     assert len(err) == 3 and 'exists' in err[0] and 'nobag' in err[1] and '--mass' in err[2]
+    assert '--cutoff-hz = 600' in capsys.readouterr().err
     assert out.read_bytes() == before and not (tmp_path / 'other.yaml').exists()
 
 

@@ -254,6 +254,10 @@ def cmd_identify(args: argparse.Namespace) -> int:
         raise UsageError(f'--out {out}: a cylinder file must end in .yaml or .yml')
     base_file = cylinder_file(args.base)
     base = load_cylinder(base_file)
+    nyquist = 0.5 / base.dt
+    if not 0.0 < args.cutoff_hz < nyquist:
+        raise UsageError(f'--cutoff-hz = {args.cutoff_hz:g} is out of range (0, {nyquist:g}) Hz '
+                         f"(below the Nyquist frequency of the base file's dt)")
     bags = _read_bags(args.bags)
     groups = ['friction', 'valves'] if args.only is None else [args.only]
     if args.mass:
