@@ -137,8 +137,9 @@ def _check_estimates(result, truth: Path) -> set[str]:
             tol = TOLERANCE[key.rsplit('_', 1)[0] if key[-2:] in ('_a', '_b', '_p', '_n')
                             else key]
             assert abs(e.value - true) <= tol * abs(true), (e.field, e.value, true)
-            # a stated standard error is small against the value it qualifies
-            assert 0.0 < e.std_error < 0.1 * abs(e.value), (e.field, e.std_error)
+            # the stated standard error covers the actual error, and is small against the value
+            assert abs(e.value - true) <= 3.0 * e.std_error, (e.field, e.value, true, e.std_error)
+            assert 0.0 < e.std_error < 0.2 * abs(e.value), (e.field, e.std_error)
         checked.add(e.field)
     return checked
 

@@ -41,8 +41,11 @@ Each fit uses scipy.optimize.least_squares and gives each parameter a standard e
 
 Standard errors come from the Jacobian at the optimum, s^2 (J^T J)^-1, inflated by the
 number of samples per independent sample of the filtered signals (fs / (2 f_c) for friction,
-fs / (2 f_RC) for the pressures), since neighbouring residuals are correlated; the static
-level's is the standard error of the mean over the breakaways. A parameter whose relative
+fs / (2 f_RC) for the pressures), since neighbouring residuals are correlated. The kinetic
+friction's add in quadrature the change of each value when the low-pass is FILTER_CHECK times
+lower (the filtering's bias, which the noise does not show); the static level's is the
+standard error of the mean over the breakaways with the bracketing pulse's width in
+quadrature (`_static_error`). A parameter whose relative
 standard error exceeds `MAX_RELATIVE_SE` is refused (IdentificationError), not written; too
 little excitation for a fit is refused before it, naming the experiment to record.
 """
@@ -434,11 +437,16 @@ def friction_r2(data: SlidingData, law: Any, mass: float) -> dict[str, float | N
 
 @dataclass(frozen=True)
 class Breakaways:
-    """Breakaways from rest: direction (+1/-1), dP [Pa] and F_p [N] just before each."""
+    """
+    Breakaways from rest: direction (+1/-1), dP [Pa] and F_p [N] just before each.
+
+    `half_rise` [N] is half the last rise of F_p: the static friction lies within it of `fp`.
+    """
 
     direction: np.ndarray
     dp: np.ndarray
     fp: np.ndarray
+    half_rise: np.ndarray
 
 
 #: A breakaway counts if the piston rested this many samples and then slid this many counts.
@@ -479,13 +487,56 @@ def breakaways(bags: Sequence[BagData], base: CylinderParams) -> Breakaways:
                 continue
             # the piston broke away during the last rise: take the middle of it
             out.append((float(direction), float(pa[k - 1] - pb[k - 1]),
-                        float(fp[k - 1] - 0.5 * rise)))
-    arr = np.array(out, dtype=float).reshape(-1, 3)
-    return Breakaways(arr[:, 0], arr[:, 1], arr[:, 2])
+                        float(fp[k - 1] - 0.5 * rise), 0.5 * abs(float(rise))))
+    arr = np.array(out, dtype=float).reshape(-1, 4)
+    return Breakaways(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3])
+
+
+def _static_error(levels: np.ndarray, half_rise: np.ndarray) -> float:
+    """
+    Return the standard error of a static level: the mean's, and the bracket's in quadrature.
+
+    Each breakaway places F_s within +-half_rise of its estimate; that bracket, as a uniform
+    spread, may be common to all of them (the same pulses), so it does not average out.
+    """
+    sem = float(levels.std(ddof=1) / math.sqrt(levels.size))
+    return math.hypot(sem, float(half_rise.mean()) / math.sqrt(3.0))
 
 
 #: Fewest slow breakaways per direction for the static friction.
 MIN_BREAKAWAYS = 3
+
+
+#: The low-pass ratio of the second kinetic fit that measures the filtering's bias.
+FILTER_CHECK = 0.7
+
+
+def _kinetic_fit(data: SlidingData, v_fast: float, model: str, with_mass: bool, mass: float,
+                 inflation: float) -> tuple[list[tuple[str, str]], np.ndarray, np.ndarray]:
+    """
+    Fit (M,) the Coulomb level, dP slope and viscous coefficient to the fast sliding samples.
+
+    Returns the (field, unit) keys, the values and their standard errors; linear least squares.
+    """
+    fast = np.abs(data.v) > v_fast
+    sign = np.sign(data.v)
+    cols: list[np.ndarray] = []
+    keys: list[tuple[str, str]] = []
+    if with_mass:
+        cols.append(data.a)
+        keys.append(('cylinder.mass', 'kg'))
+    if model == 'hfc':
+        for d, sel in (('p', data.v > 0), ('n', data.v < 0)):
+            cols += [sign * sel, data.dp * sel, data.v * sel]
+            keys += [(f'friction.fc0_{d}', 'N'), (f'friction.beta_{d}', 'N/Pa'),
+                     (f'friction.cv_{d}', 'N s/m')]
+    else:
+        cols += [sign, data.v]
+        keys += [('friction.fc', 'N'), ('friction.cv', 'N s/m')]
+    design = np.column_stack(cols)
+    target = data.fp if with_mass else data.fp - mass * data.a
+    values, errors = _linear_fit(design[fast], target[fast], inflation)
+    return keys, values, errors
 
 
 def identify_friction(bags: Sequence[BagData], base: CylinderParams, names: str, *,
@@ -521,27 +572,13 @@ def identify_friction(bags: Sequence[BagData], base: CylinderParams, names: str,
                 f'{label} direction (at least {MIN_SLIDING} needed) to identify the friction; '
                 f'record `pneumatic-servo excite random`')
     inflation = max(1.0, 1.0 / (base.dt * 2.0 * cutoff_hz))
-    fast = np.abs(data.v) > v_fast
-    sign = np.sign(data.v)
-    # stage 1: linear in (M), Coulomb level(s), dP slope(s), viscous coefficient(s)
-    cols: list[np.ndarray] = []
-    keys: list[tuple[str, str]] = []
-    if with_mass:
-        cols.append(data.a)
-        keys.append(('cylinder.mass', 'kg'))
-    if model == 'hfc':
-        for d, sel in (('p', data.v > 0), ('n', data.v < 0)):
-            cols += [sign * sel, data.dp * sel, data.v * sel]
-            keys += [(f'friction.fc0_{d}', 'N'), (f'friction.beta_{d}', 'N/Pa'),
-                     (f'friction.cv_{d}', 'N s/m')]
-    else:
-        cols += [sign, data.v]
-        keys += [('friction.fc', 'N'), ('friction.cv', 'N s/m')]
-    design = np.column_stack(cols)
-    target = data.fp if with_mass else data.fp - base.mass * data.a
-    lin, lin_se = _linear_fit(design[fast], target[fast], inflation)
+    # stage 1, linear; its standard errors add in quadrature the change of each value when the
+    # low-pass is FILTER_CHECK times lower, the filtering's bias that the noise does not show
+    keys, lin, lin_se = _kinetic_fit(data, v_fast, model, with_mass, base.mass, inflation)
+    _, lin_low, _ = _kinetic_fit(sliding_data(bags, base, FILTER_CHECK * cutoff_hz, v_min),
+                                 v_fast, model, with_mass, base.mass, inflation)
     values = dict(zip((k for k, _ in keys), lin))
-    errors = dict(zip((k for k, _ in keys), lin_se))
+    errors = dict(zip((k for k, _ in keys), np.hypot(lin_se, lin - lin_low)))
     units = dict(keys)
     mass = values.get('cylinder.mass', base.mass)
     # stage 2: the static level from the slow breakaways; its dP slope stays the base file's
@@ -561,14 +598,14 @@ def identify_friction(bags: Sequence[BagData], base: CylinderParams, names: str,
             sel_e = events.direction == s_
             fs0 = s_ * (events.fp[sel_e] - getattr(law, f'alpha_{d}') * events.dp[sel_e])
             values[f'friction.fs0_{d}'] = float(fs0.mean())
-            errors[f'friction.fs0_{d}'] = float(fs0.std(ddof=1) / math.sqrt(fs0.size))
+            errors[f'friction.fs0_{d}'] = _static_error(fs0, events.half_rise[sel_e])
             units[f'friction.fs0_{d}'] = 'N'
             values[f'friction.alpha_{d}'] = getattr(law, f'alpha_{d}')
             values[f'friction.vs_{d}'] = getattr(law, f'vs_{d}')
     else:
         fs = np.abs(events.fp)
         values['friction.fs'] = float(fs.mean())
-        errors['friction.fs'] = float(fs.std(ddof=1) / math.sqrt(fs.size))
+        errors['friction.fs'] = _static_error(fs, events.half_rise)
         units['friction.fs'] = 'N'
         values['friction.vs'] = law.vs_p
     fitted = _law_from(model, {k.split('.', 1)[1]: v for k, v in values.items()
