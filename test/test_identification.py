@@ -205,6 +205,9 @@ def test_too_little_excitation_is_a_clear_error_not_a_wrong_answer(hfc_case):
                         controller='smc3') for b in bags[:1]]
     with pytest.raises(idf.IdentificationError, match='chamber A has 0 filling'):
         idf.identify(held, base, groups=('valves',))
+    with pytest.raises(idf.IdentificationError,
+                       match=r'valves\.a\.tau_close = .* not identified .* excite endstop'):
+        idf.identify(random_only, base, groups=('valves',))
     with pytest.raises(idf.IdentificationError, match='mass cannot be identified'):
         idf.identify(bags, base, groups=('friction', 'mass'))
 

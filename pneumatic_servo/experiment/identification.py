@@ -631,6 +631,15 @@ def _law_from(model: str, values: dict[str, float]) -> Any:
 # The whole identification and the cylinder file it writes
 # ---------------------------------------------------------------------------------------------
 
+def _experiment_for(field_path: str) -> str:
+    """Return the excitation experiment that excites a parameter best."""
+    if field_path.startswith('friction.fs'):
+        return 'push'
+    if field_path.startswith(('friction.', 'cylinder.mass')):
+        return 'random'
+    return 'endstop'
+
+
 def identify(bags: Sequence[BagData], base: CylinderParams, *,
              groups: Sequence[str] = ('friction', 'valves'), friction_model: str = 'hfc',
              cutoff_hz: float = 50.0, v_min: float = 0.005) -> Identification:
@@ -660,7 +669,8 @@ def identify(bags: Sequence[BagData], base: CylinderParams, *,
             raise IdentificationError(
                 f'{names}: {e.field} = {e.value:.4g} {e.unit} is not identified (standard '
                 f'error {e.std_error:.3g} {e.unit}, more than {MAX_RELATIVE_SE:.0%} of it): '
-                f'the bags do not excite it enough')
+                f'the bags do not excite it enough; record `pneumatic-servo excite '
+                f'{_experiment_for(e.field)}`')
     return out
 
 
