@@ -43,7 +43,8 @@ from pneumatic_servo.graph.launch_support import (
 
 ARGS = (
     ('rig', 'rig config: rig_sim (simulated DAQ), rig_ni_pcie6365, or a path'),
-    ('controller', 'smc3, smc7, smci3, smci7 or dvmpc (switchable at runtime)'),
+    ('controller', 'smc3, smc7, smci3, smci7, dvmpc (switchable at runtime), or an '
+                   'experiment: excite_random, excite_push, excite_endstop'),
     ('zoh_ms', 'zero-order hold of the controller in ms, 0 = none'),
     ('trajectory', 'multistep, sine, square, multisine or scurve'),
     ('trajectory_params', "the trajectory's parameters as a YAML mapping (SI units)"),
@@ -66,7 +67,7 @@ def _graph(context):
     bag = c['bag'].strip()
     if bag and Path(bag).exists():
         raise RuntimeError(f'bag {bag} exists; choose a new path (nothing was started)')
-    common = {'cylinder': rig.cylinder.name}
+    common = {'cylinder': rig.cylinder_ref}
     common.update({k: args[k] for k in ('trajectory', 'trajectory_params') if k in args})
     distributed = args.get('distributed', False)
     watchers = (3 if distributed else 0) + (1 if bag else 0)   # trajectory, controller, metrics

@@ -46,10 +46,10 @@ from pneumatic_servo.graph.launch_support import (
 )
 
 ARGS = (
-    ('cylinder', 'cylinder preset: hfc or lfc'),
+    ('cylinder', 'cylinder preset (hfc or lfc) or the path of a cylinder file'),
     ('controller', 'smc3, smc7, smci3, smci7 or dvmpc (switchable at runtime)'),
     ('zoh_ms', 'zero-order hold of the controller in ms, 0 = none'),
-    ('mass_kg', 'simulated payload mass in kg'),
+    ('mass_kg', "simulated payload mass in kg; 0 = the cylinder file's mass"),
     ('seed', 'seed of the simulated sensor noise'),
     ('trajectory', 'multistep, sine, square, multisine or scurve'),
     ('trajectory_params', "the trajectory's parameters as a YAML mapping (SI units)"),

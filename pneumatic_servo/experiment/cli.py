@@ -22,6 +22,7 @@ bad input is one line on stderr naming what is wrong, exit code 2, and nothing i
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 import errno
 import json
 import os
@@ -41,13 +42,13 @@ from pneumatic_servo.experiment.metrics import RunMetrics
 from pneumatic_servo.experiment.runner import (
     CYLINDERS,
     ESTIMATORS,
-    NOMINAL_MASS,
+    resolved,
     RunConfig,
     simulate,
 )
-from pneumatic_servo.experiment.table import format_table
+from pneumatic_servo.experiment.table import format_table, format_value
 from pneumatic_servo.experiment.trajectories import make_trajectory, TRAJECTORIES
-from pneumatic_servo.model.params import load_cylinder
+from pneumatic_servo.model.params import cylinder_file, load_cylinder
 from pneumatic_servo.record import RunError
 from pneumatic_servo.wire.bag import (
     BagError,
@@ -189,15 +190,18 @@ def _move_into_place(tmp: Path, requested: Path | None, label: str) -> Path:
 def cmd_compare(args: argparse.Namespace) -> int:
     """Run every available controller on one setting; one table, bags and PNGs under --out."""
     from pneumatic_servo.experiment.plotting import plot_comparison, plot_run
-    label = f'{args.cylinder}_zoh{args.zoh_ms}ms_{args.mass_kg:g}kg'
+    names = args.controllers.split(',') if args.controllers else list(available_controllers())
+    configs = [_config(args, name) for name in names]
+    setting = resolved(configs[0], load_cylinder(configs[0].cylinder))
+    cyl_label = Path(setting.cylinder).stem if setting.cylinder not in CYLINDERS \
+        else setting.cylinder
+    label = f'{cyl_label}_zoh{args.zoh_ms}ms_{setting.mass:g}kg'
     requested = None
     if args.out is not None:
         try:
             requested = check_destination(args.out)
         except BagError as exc:
             raise UsageError(f'output directory {exc}') from None
-    names = args.controllers.split(',') if args.controllers else list(available_controllers())
-    configs = [_config(args, name) for name in names]
     parent = Path('.') if requested is None else requested.parent
     try:
         tmp = Path(tempfile.mkdtemp(prefix=f'.compare_{label}.', suffix='.partial', dir=parent))
@@ -214,14 +218,14 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 skipped.append(f'{cfg.controller}: skipped ({exc})')
         if not results:
             raise UsageError('no controller could run: ' + '; '.join(skipped))
-        setting = (f'{args.cylinder.upper()} {args.trajectory}, ZOH {args.zoh_ms} ms, '
-                   f'payload {args.mass_kg:g} kg')
+        title = (f'{cyl_label.upper()} {args.trajectory}, ZOH {args.zoh_ms} ms, '
+                 f'payload {setting.mass:g} kg')
         for r in results:
             write_run(tmp / r.config.controller, r.run, args.storage)
             plot_run(r.run, tmp / f'{r.config.controller}.png',
-                     f'{r.config.controller.upper()} on the {setting}')
+                     f'{r.config.controller.upper()} on the {title}')
         plot_comparison([(r.config.controller, r.run) for r in results], tmp / 'compare.png',
-                        f'{setting} (model {args.model_mass_kg:g} kg)')
+                        f'{title} (model {setting.model_mass:g} kg)')
         keep = True  # from here on the results are complete: never remove them
         out = _move_into_place(tmp, requested, label)
     except _WRITE_ERRORS as exc:
@@ -229,8 +233,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     finally:
         if not keep:
             shutil.rmtree(tmp, ignore_errors=True)
-    print(f'{args.cylinder.upper()}, ZOH {args.zoh_ms} ms, payload {args.mass_kg:g} kg, '
-          f'controller model {args.model_mass_kg:g} kg, seed {args.seed}, '
+    print(f'{cyl_label.upper()}, ZOH {args.zoh_ms} ms, payload {setting.mass:g} kg, '
+          f'controller model {setting.model_mass:g} kg, seed {args.seed}, '
           f'estimator {args.estimator}, trajectory {args.trajectory}')
     print(format_table([(r.config.controller, r.metrics) for r in results]))
     for r in results:
@@ -242,6 +246,142 @@ def cmd_compare(args: argparse.Namespace) -> int:
                     for r in results)
     print(f'real-time factor: {rtf}')
     print(f'bags and figures: {out}/ (compare.png, <controller>.png, <controller>/ bags)')
+    return 0
+
+
+def _new_path(path: Path, what: str) -> Path:
+    """Return a path where a new `what` can go, or raise UsageError saying why not."""
+    try:
+        return check_destination(path)
+    except BagError as exc:
+        raise UsageError(f'{what} {exc}') from None
+
+
+def cmd_excite(args: argparse.Namespace) -> int:
+    """Run one open-loop excitation experiment on the simulated plant and write its bag."""
+    from pneumatic_servo.control.excitation import make_excitation
+    bag = _new_path(Path(args.bag), 'bag')
+    kind = f'excite_{args.kind}'
+    settings = dict(args.set)
+    if kind == 'excite_random':
+        settings.setdefault('seed', float(args.seed))
+    base = RunConfig(cylinder=args.cylinder, mass=args.mass_kg, seed=args.seed,
+                     sensors=not args.no_sensors)
+    try:
+        base.validate()
+        cylinder = load_cylinder(base.cylinder)
+        experiment = make_excitation(kind, cylinder, settings)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    geo = cylinder.geometry
+    if kind == 'excite_endstop':
+        if args.duration_s is not None:
+            raise UsageError('--duration-s does not apply to endstop: its settings fix its '
+                             f'length ({experiment.duration:g} s)')
+        duration, start = experiment.duration, geo.y_a0 + 0.5 * geo.stroke
+    else:
+        duration = 4.0 if args.duration_s is None else args.duration_s
+        if not 0.0 < duration <= 600.0:
+            raise UsageError(f'--duration-s = {duration:g} is out of range (0, 600] s')
+        start = 0.5 * (experiment.low + experiment.high)
+    cfg = replace(base, controller=kind, gains=settings, trajectory='multistep',
+                  trajectory_params={'initial': start, 'targets': (start,), 'hold': duration})
+    result = simulate(cfg)
+    write_run(bag, result.run)
+    ys = [s.y for s in result.run.samples]
+    print(f'{kind} on {cylinder.name}: {duration:g} s, piston {min(ys) * 1e3:.1f} to '
+          f'{max(ys) * 1e3:.1f} mm (stroke {geo.y_a0 * 1e3:.1f} to {geo.y_b0 * 1e3:.1f} mm)')
+    print(f'bag: {bag}')
+    return 0
+
+
+def _read_bags(names: Sequence[str]) -> list:
+    """Read every bag before anything is computed; a bad one is a UsageError naming it."""
+    from pneumatic_servo.experiment.identification import IdentificationError, read_bags
+    try:
+        return read_bags(names)
+    except (BagError, IdentificationError) as exc:
+        raise UsageError(str(exc)) from None
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    """Identify a cylinder from bags and write the complete cylinder file."""
+    import os
+    import tempfile
+    import yaml
+    from pneumatic_servo.experiment import identification as idf
+    out = _new_path(Path(args.out), 'cylinder file')
+    if out.suffix not in ('.yaml', '.yml'):
+        raise UsageError(f'--out {out}: a cylinder file must end in .yaml or .yml')
+    base_file = cylinder_file(args.base)
+    base = load_cylinder(base_file)
+    nyquist = 0.5 / base.dt
+    if not 0.0 < args.cutoff_hz < nyquist:
+        raise UsageError(f'--cutoff-hz = {args.cutoff_hz:g} is out of range (0, {nyquist:g}) Hz '
+                         f"(below the Nyquist frequency of the base file's dt)")
+    bags = _read_bags(args.bags)
+    groups = ['friction', 'valves'] if args.only is None else [args.only]
+    if args.mass:
+        if args.only == 'valves':
+            raise UsageError('--mass comes from the friction fit: it cannot go with '
+                             '--only valves')
+        groups.append('mass')
+    try:
+        result = idf.identify(bags, base, groups=groups, friction_model=args.friction,
+                              cutoff_hz=args.cutoff_hz)
+    except idf.IdentificationError as exc:
+        raise UsageError(str(exc)) from None
+    doc = idf.cylinder_document(base_file, base, result, args.name or out.stem)
+    fd, tmp = tempfile.mkstemp(suffix='.yaml', dir=out.parent)
+    try:
+        with os.fdopen(fd, 'w', encoding='utf-8') as f:
+            f.write(f'# Cylinder identified by `{PROG} identify` from '
+                    f'{", ".join(Path(b).name for b in result.bags)}; base {base_file}.\n')
+            yaml.safe_dump(doc, f, sort_keys=False, width=10_000, default_flow_style=None)
+        try:
+            load_cylinder(tmp)
+        except ConfigError as exc:
+            raise UsageError('the identified values do not make a valid cylinder file (nothing '
+                             f'was written): {str(exc).split(": ", 1)[1]}') from None
+        os.replace(tmp, out)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    print(f'{"parameter":<28} {"value":>12} {"std error":>10}  unit')
+    for e in result.estimates:
+        print(f'{e.field:<28} {e.value:>12.5g} {e.std_error:>10.3g}  {e.unit}')
+    r2 = ', '.join(f'{k} {v:.3f}' for k, v in result.r2.items())
+    if r2:
+        print(f'friction fit R^2: {r2}')
+    print(f'cylinder file: {out}')
+    return 0
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    """Replay bags with a cylinder file; print the fits and write the comparison figures."""
+    from pneumatic_servo.experiment.validation import plot_replay, validate
+    figures = _new_path(Path(args.figures), 'figure directory') if args.figures else None
+    cylinder = load_cylinder(cylinder_file(args.cylinder))
+    bags = _read_bags(args.bags)
+    results = [validate(cylinder, bag) for bag in bags]
+    if figures is not None:
+        figures.mkdir()
+        for k, (report, rep) in enumerate(results):
+            plot_replay(rep, figures / f'{k:02d}_{Path(report["bag"]).name}.png',
+                        f'{Path(report["bag"]).name}: measured and {cylinder.name} replay')
+    if args.json:
+        for report, _ in results:
+            print(json.dumps(report))
+        return 0
+    print(f'{"bag":<30} {"fit y":>7} {"fit Pa":>7} {"fit Pb":>7} {"R2 +":>6} {"R2 -":>6}')
+    print(f'{"":<30} {"[%]":>7} {"[%]":>7} {"[%]":>7} {"":>6} {"":>6}')
+    for report, _ in results:
+        r2 = [format_value(report[k], 1.0, 3)
+              for k in ('friction_r2_positive', 'friction_r2_negative')]
+        print(f'{Path(report["bag"]).name:<30} {report["fit_y_pct"]:>7.1f} '
+              f'{report["fit_pa_pct"]:>7.1f} {report["fit_pb_pct"]:>7.1f} {r2[0]:>6} {r2[1]:>6}')
+    if figures is not None:
+        print(f'figures: {figures}/')
     return 0
 
 
@@ -279,14 +419,16 @@ def _trajectory_param(text: str) -> tuple[str, Any]:
 
 
 def _add_setting(p: argparse.ArgumentParser) -> None:
-    p.add_argument('--cylinder', default='hfc', choices=CYLINDERS,
-                   help='cylinder preset (default: hfc)')
+    p.add_argument('--cylinder', default='hfc',
+                   help=f'cylinder preset ({", ".join(CYLINDERS)}) or the path of a cylinder '
+                        f'file (default: hfc)')
     p.add_argument('--zoh-ms', type=_non_negative_int, default=0,
                    help='zero-order hold period of the controller in ms; 0 = none (default 0)')
-    p.add_argument('--mass-kg', type=float, default=NOMINAL_MASS,
-                   help=f'simulated payload mass in kg (default {NOMINAL_MASS})')
-    p.add_argument('--model-mass-kg', type=float, default=NOMINAL_MASS,
-                   help=f"mass in the model-based controllers' model (default {NOMINAL_MASS})")
+    p.add_argument('--mass-kg', type=float, default=None,
+                   help="simulated payload mass in kg (default: the cylinder file's mass)")
+    p.add_argument('--model-mass-kg', type=float, default=None,
+                   help="mass in the model-based controllers' model (default: the cylinder "
+                        "file's mass, whatever --mass-kg says)")
     p.add_argument('--seed', type=_non_negative_int, default=0,
                    help='seed of the sensor noise (default 0)')
     p.add_argument('--estimator', default='filtered', choices=ESTIMATORS,
@@ -330,6 +472,47 @@ def parser() -> argparse.ArgumentParser:
     c.add_argument('--out', default=None,
                    help='output directory (must not exist; default compare_<setting>)')
     c.set_defaults(func=cmd_compare)
+    x = sub.add_parser('excite', help='run an open-loop identification experiment, write a bag')
+    x.add_argument('kind', choices=('random', 'push', 'endstop'),
+                   help='random modes (3.5), slow pushes (static friction), or filling and '
+                        'venting at the end stops (3.6)')
+    x.add_argument('--cylinder', default='hfc',
+                   help=f'cylinder preset ({", ".join(CYLINDERS)}) or a cylinder file path')
+    x.add_argument('--mass-kg', type=float, default=None,
+                   help="simulated payload mass in kg (default: the cylinder file's mass)")
+    x.add_argument('--duration-s', type=float, default=None,
+                   help='length of a random or push experiment in s (default 4)')
+    x.add_argument('--seed', type=_non_negative_int, default=0,
+                   help='seed of the sensor noise and of the random draws (default 0)')
+    x.add_argument('--no-sensors', action='store_true',
+                   help='ideal sensors: no quantization, noise or filter')
+    x.add_argument('--set', type=_gain, action='append', default=[], metavar='NAME=VALUE',
+                   help='override a setting of config/excitation.yaml in SI units, e.g. '
+                        'hold=0.05 (repeatable)')
+    x.add_argument('--bag', required=True, help='output bag directory (must not exist)')
+    x.set_defaults(func=cmd_excite)
+    i = sub.add_parser('identify', help='estimate a cylinder file from excitation bags')
+    i.add_argument('bags', nargs='+', metavar='BAG', help='bag directories (excite or any run)')
+    i.add_argument('--base', required=True,
+                   help='cylinder preset or file giving every value not identified')
+    i.add_argument('--out', required=True, help='cylinder file to write (must not exist)')
+    i.add_argument('--friction', default='hfc', choices=('hfc', 'classical'),
+                   help='friction model: dP-dependent (3.5.3, default) or classical (3.5.2)')
+    i.add_argument('--only', default=None, choices=('friction', 'valves'),
+                   help='identify only the friction or only the valves and dead volumes')
+    i.add_argument('--mass', action='store_true', help='identify the moving mass as well')
+    i.add_argument('--cutoff-hz', type=float, default=50.0,
+                   help='zero-phase low-pass of position and pressures for the friction fit '
+                        '(default 50 Hz)')
+    i.add_argument('--name', default=None, help="the file's cylinder name (default: its stem)")
+    i.set_defaults(func=cmd_identify)
+    v = sub.add_parser('validate', help='replay bags with a cylinder file: fits and figures')
+    v.add_argument('cylinder', help='cylinder preset or file')
+    v.add_argument('bags', nargs='+', metavar='BAG', help='bag directories')
+    v.add_argument('--json', action='store_true', help='one JSON object per bag, per line')
+    v.add_argument('--figures', default=None,
+                   help='directory (must not exist) for one measured-vs-simulated PNG per bag')
+    v.set_defaults(func=cmd_validate)
     return p
 
 

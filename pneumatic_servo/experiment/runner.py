@@ -23,12 +23,13 @@ lockstep mode follows the same protocol, so both give the same run.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 import math
+from pathlib import Path
 import time
 from typing import Any, Sequence
 
-from pneumatic_servo.control.registry import available_controllers, make_controller
+from pneumatic_servo.control.registry import make_controller, runnable
 from pneumatic_servo.experiment.evaluation import score_run, StreamingScorer
 from pneumatic_servo.experiment.metrics import RunMetrics
 from pneumatic_servo.experiment.trajectories import make_trajectory, Trajectory
@@ -39,21 +40,25 @@ from pneumatic_servo.model.params import CylinderParams, load_cylinder
 from pneumatic_servo.model.plant import Plant
 from pneumatic_servo.record import Recorder, Run
 
+#: The cylinder presets (config/<name>.yaml); a path to a cylinder file is accepted beside them.
 CYLINDERS = ('hfc', 'lfc')
-#: The nominal payload of the thesis (5.2.1), the default of the controllers' model.
-NOMINAL_MASS = 2.14
 ESTIMATORS = ('filtered', 'ideal')
 
 
 @dataclass(frozen=True)
 class RunConfig:
-    """Everything that defines a simulated run (SI units; mass in kg, hold in ms)."""
+    """
+    Everything that defines a simulated run (SI units; mass in kg, hold in ms).
+
+    `cylinder` is a preset or a cylinder file's path; `mass` (the payload) and `model_mass`
+    (the model-based controllers' mass) default, when None, to the cylinder file's mass.
+    """
 
     cylinder: str = 'hfc'
     controller: str = 'smc3'
     zoh_ms: int = 0
-    mass: float = NOMINAL_MASS
-    model_mass: float = NOMINAL_MASS
+    mass: float | None = None
+    model_mass: float | None = None
     trajectory: str = 'multistep'
     trajectory_params: dict[str, Any] = field(default_factory=dict)
     seed: int = 0
@@ -64,10 +69,15 @@ class RunConfig:
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field, its value and the allowed values."""
+        if not isinstance(self.cylinder, str) or not self.cylinder:
+            raise ValueError(f'cylinder = {self.cylinder!r} must be one of '
+                             f'{", ".join(CYLINDERS)} or the path of a cylinder file')
         if self.cylinder not in CYLINDERS:
-            raise ValueError(f'cylinder = {self.cylinder!r} is unknown; choose one of '
-                             f'{", ".join(CYLINDERS)}')
-        names = available_controllers()
+            if not Path(self.cylinder).is_file():
+                raise ValueError(f'cylinder = {self.cylinder!r} is neither a preset '
+                                 f'({", ".join(CYLINDERS)}) nor an existing cylinder file')
+            load_cylinder(self.cylinder)  # ConfigError naming the file, field, value and range
+        names = runnable()
         if self.controller not in names:
             raise ValueError(f'controller = {self.controller!r} is unknown; choose one of '
                              f'{", ".join(names)}')
@@ -76,8 +86,10 @@ class RunConfig:
             raise ValueError(f'zoh_ms = {self.zoh_ms!r} must be an integer in [0, 1000] ms')
         for name in ('mass', 'model_mass'):
             value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or \
-                    not 0.0 < value <= 100.0:
+            if value is None:
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    not math.isfinite(value) or not 0.0 < value <= 100.0:
                 raise ValueError(f'{name} = {value!r} kg is out of range (0, 100]')
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f'seed = {self.seed!r} must be an integer >= 0')
@@ -115,6 +127,12 @@ def build_plant(config: RunConfig, cylinder: CylinderParams | None = None,
     return cylinder, plant, trajectory
 
 
+def resolved(config: RunConfig, cylinder: CylinderParams) -> RunConfig:
+    """Return the configuration with the masses it leaves to the cylinder file filled in."""
+    return replace(config, mass=cylinder.mass if config.mass is None else config.mass,
+                   model_mass=cylinder.mass if config.model_mass is None else config.model_mass)
+
+
 def build(config: RunConfig, cylinder: CylinderParams | None = None,
           ) -> tuple[CylinderParams, Plant, Trajectory, Any]:
     """
@@ -125,7 +143,8 @@ def build(config: RunConfig, cylinder: CylinderParams | None = None,
     """
     cylinder, plant, trajectory = build_plant(config, cylinder)
     controller = make_controller(config.controller, cylinder, hold_ms=config.zoh_ms,
-                                 model_mass=config.model_mass, estimator=config.estimator,
+                                 model_mass=resolved(config, cylinder).model_mass,
+                                 estimator=config.estimator,
                                  overrides=dict(config.gains) or None)
     return cylinder, plant, trajectory, controller
 
@@ -142,7 +161,8 @@ def simulate(config: RunConfig, cylinder: CylinderParams | None = None,
     cylinder, plant, trajectory, controller = build(config, cylinder)
     reference = ArrayReference(trajectory.sample_arrays(cylinder.dt))
     if recorders is None:  # in memory: scored at the end, vectorised, outside the wall time
-        run: Run | None = Run(controller=controller.name, metadata=config.describe())
+        run: Run | None = Run(controller=controller.name,
+                              metadata=resolved(config, cylinder).describe())
         scorer = None
         sinks: list[Recorder] = [run]
     else:  # scored on the way, by a StreamingScorer among the recorders if there is one

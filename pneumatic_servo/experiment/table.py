@@ -21,13 +21,14 @@ from typing import Sequence
 from pneumatic_servo.experiment.metrics import RunMetrics
 
 
-def _fmt(value: float | None, scale: float = 1.0, digits: int = 2) -> str:
+def format_value(value: float | None, scale: float = 1.0, digits: int = 2) -> str:
+    """Return a value scaled to its display unit with `digits` decimals, or 'N/A' for None."""
     return 'N/A' if value is None else f'{value * scale:.{digits}f}'
 
 
 def _cells(m: RunMetrics, n_steps: int, field: str, scale: float) -> str:
     vals = [getattr(s, field) for s in m.steps] + [None] * (n_steps - len(m.steps))
-    return ' '.join(f'{_fmt(v, scale):>5}' for v in vals)
+    return ' '.join(f'{format_value(v, scale):>5}' for v in vals)
 
 
 def format_table(rows: Sequence[tuple[str, RunMetrics]]) -> str:
@@ -46,8 +47,9 @@ def format_table(rows: Sequence[tuple[str, RunMetrics]]) -> str:
                  f' | OS_1..{n} [mm]')
     lines = [head, unit]
     for label, m in rows:
-        line = (f'{label:<{width}}  {_fmt(m.rmse, 1e3):>6} {_fmt(m.sps, 1, 1):>5} '
-                f'{_fmt(m.sse, 1e3):>5} {_fmt(m.ts):>5} {_fmt(m.os, 1e3):>5}')
+        v = format_value
+        line = (f'{label:<{width}}  {v(m.rmse, 1e3):>6} {v(m.sps, 1, 1):>5} '
+                f'{v(m.sse, 1e3):>5} {v(m.ts):>5} {v(m.os, 1e3):>5}')
         if n:
             line += (f' | {_cells(m, n, "sse", 1e3)} | {_cells(m, n, "ts", 1.0)}'
                      f' | {_cells(m, n, "os", 1e3)}')
