@@ -22,7 +22,8 @@ import pytest
 from pneumatic_servo.control.registry import make_controller
 from pneumatic_servo.experiment.evaluation import score_run
 from pneumatic_servo.experiment.runner import build, RunConfig, simulate
-from pneumatic_servo.graph import params as npar
+from pneumatic_servo.graph import node_params as npar
+from pneumatic_servo.graph import params as gparams
 from pneumatic_servo.graph.scorer import RunScorer
 from pneumatic_servo.hardware.mock import PlantHardware
 from pneumatic_servo.loop.control_loop import ArrayReference, ControlLoop, Pacer, SPIN_S
@@ -347,7 +348,7 @@ def _distributed_run(config: RunConfig, controller_config):
 def test_the_distributed_protocol_equals_the_headless_runner(controller):
     config = replace(RunConfig(), controller=controller, zoh_ms=5, seed=3)
     specs = npar.controller_specs()
-    params = npar.ParamSet(specs, npar.controller_builder(specs))
+    params = gparams.ParamSet(specs, npar.controller_builder(specs))
     ccfg = params.commit(params.propose({'controller': controller, 'zoh_ms': 5}))
     samples, refs, cmds = _distributed_run(config, ccfg)
     run = simulate(config).run

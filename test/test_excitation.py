@@ -204,7 +204,7 @@ def test_on_the_rig_the_safety_supervisor_guards_the_experiments(tmp_path):
 
 
 def test_the_controller_node_takes_an_experiment_and_its_settings():
-    from pneumatic_servo.graph import params as npar
+    from pneumatic_servo.graph import node_params as npar
     specs = npar.controller_specs()
     defaults = {s.name: s.default for s in specs}
     assert 'excite_random' in next(s for s in specs if s.name == 'controller').choices

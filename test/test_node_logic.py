@@ -20,7 +20,9 @@ import pytest
 
 from pneumatic_servo.control.registry import make_controller
 from pneumatic_servo.experiment.runner import RunConfig
-from pneumatic_servo.graph import params as npar
+from pneumatic_servo.graph import node_params as npar
+from pneumatic_servo.graph import params as gparams
+from pneumatic_servo.graph import params_file as pfile
 from pneumatic_servo.graph.lockstep import StampMatcher, StartGate
 from pneumatic_servo.loop.switching import ControllerCore
 from pneumatic_servo.model.params import load_cylinder
@@ -36,22 +38,23 @@ MS = 1_000_000  # ns
 
 def controller_params(values=None):
     specs = npar.controller_specs()
-    return npar.ParamSet(specs, npar.controller_builder(specs), values)
+    return gparams.ParamSet(specs, npar.controller_builder(specs), values)
 
 
 def test_spec_rejections_name_parameter_value_and_range():
     zoh = next(s for s in npar.controller_specs() if s.name == 'zoh_ms')
-    with pytest.raises(npar.ParamError, match=r'zoh_ms = 1001 is out of range \[0, 1000\] ms'):
+    with pytest.raises(gparams.ParamError, match=r'zoh_ms = 1001 is out of range \[0, 1000\] ms'):
         zoh.check(1001)
-    with pytest.raises(npar.ParamError, match=r'zoh_ms = 2\.5 must be an integer'):
+    with pytest.raises(gparams.ParamError, match=r'zoh_ms = 2\.5 must be an integer'):
         zoh.check(2.5)
     ctrl = next(s for s in npar.controller_specs() if s.name == 'controller')
-    with pytest.raises(npar.ParamError, match=r"controller = 'pid' is not allowed: one of smc3"):
+    with pytest.raises(gparams.ParamError,
+                       match=r"controller = 'pid' is not allowed: one of smc3"):
         ctrl.check('pid')
     mass = next(s for s in npar.plant_specs() if s.name == 'mass_kg')
-    with pytest.raises(npar.ParamError, match='mass_kg = nan must be finite'):
+    with pytest.raises(gparams.ParamError, match='mass_kg = nan must be finite'):
         mass.check(math.nan)
-    with pytest.raises(npar.ParamError, match='must be true or false'):
+    with pytest.raises(gparams.ParamError, match='must be true or false'):
         next(s for s in npar.plant_specs() if s.name == 'lockstep').check(1)
 
 
@@ -115,7 +118,7 @@ def test_unknown_parameter_is_refused():
 
 
 def test_trajectory_params_string_is_validated_by_the_trajectory_factory():
-    params = npar.ParamSet(npar.trajectory_specs(), npar.build_trajectory_config)
+    params = gparams.ParamSet(npar.trajectory_specs(), npar.build_trajectory_config)
     p = params.propose({'trajectory': 'sine', 'trajectory_params': '{amplitude: 0.9}'})
     assert not p.ok and 'leaves the stroke limits' in p.reason
     p = params.propose({'trajectory': 'sine', 'trajectory_params': '{amplitude: -1.0}'})
@@ -141,14 +144,14 @@ def test_trajectory_params_round_trip():
 def test_sim_params_file_loads_into_the_cli_defaults():
     from pneumatic_servo.experiment.cli import _config, parser
     path = npar.config_path('sim_params')
-    values = npar.check_params_file(path)
-    run = npar.run_config_from_params(values)
+    values = pfile.check_params_file(path)
+    run = pfile.run_config_from_params(values)
     args = parser().parse_args(['simulate', '--controller', run.controller, '--bag', 'unused'])
     assert run == _config(args, 'smc3') == RunConfig()
     # every node accepts its section at start
-    for node, specs in npar.SIM_NODES.items():
+    for node, specs in pfile.SIM_NODES.items():
         builder = _BUILDERS[node] or npar.controller_builder(specs())
-        assert npar.ParamSet(specs(), builder, values[node]).config is not None
+        assert gparams.ParamSet(specs(), builder, values[node]).config is not None
 
 
 _BUILDERS = {'plant': npar.build_plant_config, 'trajectory': npar.build_trajectory_config,
@@ -158,7 +161,7 @@ _BUILDERS = {'plant': npar.build_plant_config, 'trajectory': npar.build_trajecto
 def test_a_gain_in_a_params_file_reaches_the_controller(tmp_path):
     f = tmp_path / 'p.yaml'
     f.write_text('controller:\n  ros__parameters: {controller: smc7, smc7: {beta: 0.003}}\n')
-    values = npar.check_params_file(f, ['controller'])
+    values = pfile.check_params_file(f, ['controller'])
     cfg = controller_params(values['controller']).config
     assert cfg.overrides() == {'beta': 0.003}
     # the others stay at the gain file's values, as the runner's controllers have them
@@ -173,33 +176,33 @@ def test_params_file_precedence_and_errors(tmp_path):
     f.write_text('/**:\n  ros__parameters: {cylinder: lfc, zoh_ms: 5}\n'
                  'controller:\n  ros__parameters: {zoh_ms: 10, smc3: {omega: 30.0}}\n'
                  '/ns/plant:\n  ros__parameters: {mass_kg: 3.24}\n')
-    assert npar.read_params_file(f, 'controller') == {'cylinder': 'lfc', 'zoh_ms': 10,
-                                                      'smc3.omega': 30.0}
-    assert npar.read_params_file(f, 'plant') == {'cylinder': 'lfc', 'zoh_ms': 5, 'mass_kg': 3.24}
+    assert pfile.read_params_file(f, 'controller') == {'cylinder': 'lfc', 'zoh_ms': 10,
+                                                       'smc3.omega': 30.0}
+    assert pfile.read_params_file(f, 'plant') == {'cylinder': 'lfc', 'zoh_ms': 5, 'mass_kg': 3.24}
     # a node's own entry wins over a wildcard even when the wildcard comes later (as rcl does:
     # checked with ros2 run on Jazzy), so launch overrides must name the node too
     f.write_text('plant:\n  ros__parameters: {seed: 1}\n'
                  '/**:\n  ros__parameters: {seed: 2, sensors: false}\n'
                  '/plant:\n  ros__parameters: {seed: 3}\n')
-    assert npar.read_params_file(f, 'plant') == {'seed': 3, 'sensors': False}
+    assert pfile.read_params_file(f, 'plant') == {'seed': 3, 'sensors': False}
     # zoh_ms in the wildcard entry is the controller's: the plant ignores it, as ROS does
     f.write_text('/**:\n  ros__parameters: {cylinder: lfc, zoh_ms: 5}\n'
                  '/ns/plant:\n  ros__parameters: {mass_kg: 3.24}\n')
-    assert npar.check_params_file(f, ['plant'])['plant'] == {'cylinder': 'lfc', 'mass_kg': 3.24}
+    assert pfile.check_params_file(f, ['plant'])['plant'] == {'cylinder': 'lfc', 'mass_kg': 3.24}
     f.write_text('plant:\n  ros__parameters: {mass: 3.24}\n')
-    with pytest.raises(npar.ParamError, match="node plant has no parameter 'mass'"):
-        npar.check_params_file(f, ['plant'])
+    with pytest.raises(gparams.ParamError, match="node plant has no parameter 'mass'"):
+        pfile.check_params_file(f, ['plant'])
     f.write_text('plant:\n  ros__parameters: {mass_kg: -3.0}\n')
-    with pytest.raises(npar.ParamError, match=r'node plant: mass_kg = -3.0 is out of range'):
-        npar.check_params_file(f, ['plant'])
+    with pytest.raises(gparams.ParamError, match=r'node plant: mass_kg = -3.0 is out of range'):
+        pfile.check_params_file(f, ['plant'])
     f.write_text('controller: {zoh_ms: 5}\n')
-    with pytest.raises(npar.ParamError, match='ros__parameters'):
-        npar.read_params_file(f, 'controller')
+    with pytest.raises(gparams.ParamError, match='ros__parameters'):
+        pfile.read_params_file(f, 'controller')
 
 
 def test_nodes_disagreeing_on_the_cylinder_are_refused():
-    with pytest.raises(npar.ParamError, match='disagree on the cylinder'):
-        npar.run_config_from_params({'plant': {'cylinder': 'hfc'},
+    with pytest.raises(gparams.ParamError, match='disagree on the cylinder'):
+        pfile.run_config_from_params({'plant': {'cylinder': 'hfc'},
                                      'controller': {'cylinder': 'lfc'}})
 
 
@@ -307,11 +310,11 @@ def test_stamp_matcher_pairs_by_stamp_and_drops_what_can_no_longer_pair():
 
 
 def test_rig_params_file_loads_for_every_rig_node():
-    values = npar.check_params_file(npar.config_path('rig_params'), npar.RIG_NODES)
+    values = pfile.check_params_file(npar.config_path('rig_params'), pfile.RIG_NODES)
     builders = {'daq': npar.build_daq_config, 'trajectory': npar.build_trajectory_config,
                 'metrics': npar.build_metrics_config}
-    for node, specs in npar.RIG_NODES.items():
+    for node, specs in pfile.RIG_NODES.items():
         builder = builders.get(node) or npar.controller_builder(specs())
-        assert npar.ParamSet(specs(), builder, values[node]).config is not None
+        assert gparams.ParamSet(specs(), builder, values[node]).config is not None
     from pneumatic_servo.hardware.config import load_rig
     assert values['controller']['cylinder'] == load_rig(values['daq']['rig']).cylinder.name

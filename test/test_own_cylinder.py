@@ -26,7 +26,8 @@ import yaml
 from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.experiment.cli import main
 from pneumatic_servo.experiment.runner import RunConfig, simulate
-from pneumatic_servo.graph import params as npar
+from pneumatic_servo.graph import node_params as npar
+from pneumatic_servo.graph import params_file as pfile
 from pneumatic_servo.hardware.config import load_rig
 from pneumatic_servo.model.params import load_cylinder
 from pneumatic_servo.resources import config_path
@@ -146,7 +147,7 @@ def test_graph_params_take_a_file_and_its_mass(tmp_path):
     ctrl = {s.name: s.default for s in specs}
     ctrl['cylinder'] = str(mine)
     assert npar.build_controller_config(ctrl, ctrl).model_mass == 5.0
-    run = npar.run_config_from_params({'plant': {'cylinder': str(mine), 'mass_kg': 0.0}})
+    run = pfile.run_config_from_params({'plant': {'cylinder': str(mine), 'mass_kg': 0.0}})
     assert run.mass is None
 
 

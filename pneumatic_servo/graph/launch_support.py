@@ -28,7 +28,7 @@ from typing import Any, Callable, Mapping
 
 import yaml
 
-from pneumatic_servo.graph.params import read_params_file
+from pneumatic_servo.graph.params_file import read_params_file
 from pneumatic_servo.wire import interface as itf
 from pneumatic_servo.wire.bag import bag_topic
 

@@ -42,7 +42,7 @@ from rclpy.clock import Clock, ClockType
 
 from pneumatic_servo.control.registry import make_controller
 from pneumatic_servo.experiment.trajectories import make_trajectory
-from pneumatic_servo.graph.params import (
+from pneumatic_servo.graph.node_params import (
     controller_builder,
     controller_specs,
     ControllerConfig,

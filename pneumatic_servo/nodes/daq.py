@@ -43,7 +43,7 @@ from typing import Any, Optional
 from rclpy.clock import Clock, ClockType
 from std_srvs.srv import Trigger
 
-from pneumatic_servo.graph.params import build_daq_config, daq_specs, DaqConfig
+from pneumatic_servo.graph.node_params import build_daq_config, daq_specs, DaqConfig
 from pneumatic_servo.hardware.config import load_rig
 from pneumatic_servo.hardware.rig import (
     hardware_status_to_fields,

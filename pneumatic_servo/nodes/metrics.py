@@ -31,7 +31,7 @@ from typing import Any
 
 from pneumatic_servo.experiment.table import format_table
 from pneumatic_servo.graph.lockstep import StampMatcher
-from pneumatic_servo.graph.params import build_metrics_config, metrics_specs, MetricsConfig
+from pneumatic_servo.graph.node_params import build_metrics_config, metrics_specs, MetricsConfig
 from pneumatic_servo.graph.scorer import Report, RunScorer
 from pneumatic_servo.loop.recording import Period
 from pneumatic_servo.loop.reference import decode_status

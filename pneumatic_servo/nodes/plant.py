@@ -44,7 +44,7 @@ from rclpy.clock import Clock, ClockType
 
 from pneumatic_servo.experiment.runner import build_plant
 from pneumatic_servo.graph.lockstep import StartGate
-from pneumatic_servo.graph.params import build_plant_config, plant_specs, PlantConfig
+from pneumatic_servo.graph.node_params import build_plant_config, plant_specs, PlantConfig
 from pneumatic_servo.hardware.config import SAFE_STATES
 from pneumatic_servo.hardware.mock import PlantHardware
 from pneumatic_servo.loop.control_loop import ArrayReference, ControlLoop, Pacer

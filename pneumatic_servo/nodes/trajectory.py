@@ -37,7 +37,7 @@ from typing import Any, Optional
 from rclpy.clock import Clock, ClockType
 from std_srvs.srv import Trigger
 
-from pneumatic_servo.graph.params import (
+from pneumatic_servo.graph.node_params import (
     build_trajectory,
     build_trajectory_config,
     format_trajectory_params,
