@@ -89,8 +89,8 @@ def hold_steps(hold_ms: Any, dt: float) -> int:
     return steps
 
 
-def make_controller(name: str, cylinder: Any, *, hold_ms: int = 0, model_mass: float = 2.14,
-                    estimator: str = 'filtered',
+def make_controller(name: str, cylinder: Any, *, hold_ms: int = 0,
+                    model_mass: float | None = None, estimator: str = 'filtered',
                     overrides: Mapping[str, float] | None = None) -> Controller:
     """
     Build controller `name` for `cylinder` (a CylinderParams), wrapped in a ZeroOrderHold.
@@ -104,7 +104,8 @@ def make_controller(name: str, cylinder: Any, *, hold_ms: int = 0, model_mass: f
             model-based, its geometry and valves).
         hold_ms: zero-order hold period in ms, a non-negative multiple of the sample period.
         model_mass: the moving mass (kg) a model-based controller assumes (the plant's may
-            differ to test robustness); model-free controllers ignore it.
+            differ to test robustness; None: the cylinder's `mass`); model-free controllers
+            ignore it.
         estimator: 'filtered' (encoder only) or 'ideal' (plant truth, simulation diagnosis).
         overrides: gain name -> SI value, validated against the config's ranges.
 
@@ -119,6 +120,8 @@ def make_controller(name: str, cylinder: Any, *, hold_ms: int = 0, model_mass: f
     if estimator not in ESTIMATORS:
         raise ValueError(f'estimator = {estimator!r} is unknown: valid estimators are '
                          f'{", ".join(ESTIMATORS)}')
+    if model_mass is None:
+        model_mass = cylinder.mass
     if isinstance(model_mass, bool) or not isinstance(model_mass, (int, float)) \
             or not (math.isfinite(model_mass) and model_mass > 0.0):
         raise ValueError(f'model_mass = {model_mass!r} kg must be a finite number > 0')

@@ -42,6 +42,10 @@ from pneumatic_servo.record import Recorder, Run
 
 #: The cylinder presets (config/<name>.yaml); a path to a cylinder file is accepted beside them.
 CYLINDERS = ('hfc', 'lfc')
+#: The zero-order hold's range [ms] (0 = none): the one home of it (CLI, nodes, runner).
+ZOH_MS_RANGE = (0, 1000)
+#: The masses' range [kg], open at 0: the payload and the controllers' model mass.
+MASS_KG_RANGE = (0.0, 100.0)
 ESTIMATORS = ('filtered', 'ideal')
 
 
@@ -81,16 +85,18 @@ class RunConfig:
         if self.controller not in names:
             raise ValueError(f'controller = {self.controller!r} is unknown; choose one of '
                              f'{", ".join(names)}')
+        low, high = ZOH_MS_RANGE
         if isinstance(self.zoh_ms, bool) or not isinstance(self.zoh_ms, int) or \
-                not 0 <= self.zoh_ms <= 1000:
-            raise ValueError(f'zoh_ms = {self.zoh_ms!r} must be an integer in [0, 1000] ms')
+                not low <= self.zoh_ms <= high:
+            raise ValueError(f'zoh_ms = {self.zoh_ms!r} must be an integer in [{low}, {high}] ms')
         for name in ('mass', 'model_mass'):
             value = getattr(self, name)
             if value is None:
                 continue
+            low, high = MASS_KG_RANGE
             if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                    not math.isfinite(value) or not 0.0 < value <= 100.0:
-                raise ValueError(f'{name} = {value!r} kg is out of range (0, 100]')
+                    not math.isfinite(value) or not low < value <= high:
+                raise ValueError(f'{name} = {value!r} kg is out of range ({low:g}, {high:g}]')
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f'seed = {self.seed!r} must be an integer >= 0')
         if self.estimator not in ESTIMATORS:

@@ -30,7 +30,14 @@ from typing import Any, Callable, Mapping, Sequence
 import yaml
 
 from pneumatic_servo.control.registry import EXPERIMENTS, make_controller, runnable
-from pneumatic_servo.experiment.runner import CYLINDERS, ESTIMATORS, resolved, RunConfig
+from pneumatic_servo.experiment.runner import (
+    CYLINDERS,
+    ESTIMATORS,
+    MASS_KG_RANGE,
+    resolved,
+    RunConfig,
+    ZOH_MS_RANGE,
+)
 from pneumatic_servo.experiment.trajectories import make_trajectory, TRAJECTORIES, Trajectory
 from pneumatic_servo.graph.params import _one_line, ParamError, ParamSpec
 from pneumatic_servo.hardware.config import SAFE_STATES
@@ -67,8 +74,9 @@ def _cylinder_spec() -> ParamSpec:
                      range_note=f'one of {", ".join(CYLINDERS)} or a cylinder file path')
 
 
-#: What a mass parameter of 0 means; any other value in (0, 100] kg is used as given.
-_FILE_MASS_NOTE = "0 = the cylinder file's cylinder.mass, else (0, 100] kg"
+#: What a mass parameter of 0 means; any other value in MASS_KG_RANGE is used as given.
+_FILE_MASS_NOTE = (f"0 = the cylinder file's cylinder.mass, else ({MASS_KG_RANGE[0]:g}, "
+                   f'{MASS_KG_RANGE[1]:g}] kg')
 
 
 def mass_or_file(value: Any) -> float | None:
@@ -251,10 +259,10 @@ def controller_specs(cylinder: str = DEFAULTS.cylinder,
                   'takes effect at the next sample, bumplessly', choices=runnable()),
         ParamSpec('zoh_ms', DEFAULTS.zoh_ms,
                   'Zero-order hold of the command, 0 = recompute every sample', unit='ms',
-                  low=0, high=1000),
+                  low=ZOH_MS_RANGE[0], high=ZOH_MS_RANGE[1]),
         ParamSpec('model_mass_kg', 0.0,
                   "Moving mass in the model-based controllers' model", unit='kg',
-                  low=0.0, high=100.0, range_note=_FILE_MASS_NOTE),
+                  low=0.0, high=MASS_KG_RANGE[1], range_note=_FILE_MASS_NOTE),
         ParamSpec('estimator', DEFAULTS.estimator,
                   "Velocity/acceleration estimator: filtered encoder, or ideal (the plant's "
                   'truth topic, simulation diagnosis only)', read_only=True, choices=ESTIMATORS),
@@ -332,7 +340,7 @@ def plant_specs() -> list[ParamSpec]:
     return [
         _cylinder_spec(),
         ParamSpec('mass_kg', 0.0, 'Simulated moving mass (payload)', unit='kg',
-                  read_only=True, low=0.0, high=100.0, range_note=_FILE_MASS_NOTE),
+                  read_only=True, low=0.0, high=MASS_KG_RANGE[1], range_note=_FILE_MASS_NOTE),
         ParamSpec('seed', DEFAULTS.seed, 'Seed of the simulated sensor noise', read_only=True,
                   low=0, high=2 ** 31 - 1),
         ParamSpec('sensors', DEFAULTS.sensors,

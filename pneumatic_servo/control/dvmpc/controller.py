@@ -218,13 +218,15 @@ class Dvmpc(Controller):
                  'warm_up_time', '_window', '_ys', '_valves', '_inc', '_cmd', '_plan', '_last')
 
     def __init__(self, cylinder: CylinderParams, settings: DvmpcSettings, *,
-                 model_mass: float = 2.14, hold_steps: int = 1, solver: Solver | None = None):
+                 model_mass: float | None = None, hold_steps: int = 1,
+                 solver: Solver | None = None):
         super().__init__('dvmpc', self.INTERNALS)
         self.cylinder = cylinder
         self.settings = settings
         self.hold_steps = max(1, int(hold_steps))
         self.h = self.hold_steps * cylinder.dt
-        self.model = NominalModel.from_cylinder(cylinder, model_mass)
+        self.model = NominalModel.from_cylinder(
+            cylinder, cylinder.mass if model_mass is None else model_mass)
         self.tables = ValveTables(self.model, self.hold_steps, settings.substeps,
                                   settings.valve_delays)
         self.solver = solver if solver is not None else make_solver(settings)
@@ -328,7 +330,8 @@ def weights_for(cylinder: CylinderParams) -> str:
     return 'lfc' if isinstance(cylinder.friction, ClassicalFriction) else 'hfc'
 
 
-def build(cylinder: CylinderParams, *, model_mass: float = 2.14, estimator: str = 'filtered',
+def build(cylinder: CylinderParams, *, model_mass: float | None = None,
+          estimator: str = 'filtered',
           overrides: Mapping[str, Any] | None = None, hold_steps: int = 1) -> Dvmpc:
     """
     Registry builder: DVMPC for `cylinder` with its published weights at this hold.
