@@ -26,6 +26,7 @@ from pneumatic_servo.graph import params_file as pfile
 from pneumatic_servo.graph.lockstep import StampMatcher, StartGate
 from pneumatic_servo.loop.switching import ControllerCore
 from pneumatic_servo.model.params import load_cylinder
+from pneumatic_servo.resources import config_path
 from pneumatic_servo.signals import Reference, Sample
 
 HFC = load_cylinder('hfc')
@@ -58,11 +59,15 @@ def test_spec_rejections_name_parameter_value_and_range():
         next(s for s in npar.plant_specs() if s.name == 'lockstep').check(1)
 
 
-def test_gain_rejection_comes_from_the_controllers_loader():
+def test_gain_ranges_come_from_the_controllers_table_and_rules_from_its_loader():
     params = controller_params()
     p = params.propose({'smc3.omega': -1.0})
     assert not p.ok
-    assert 'omega = -1.0 rad/s is out of range (0, 10000]' in p.reason
+    assert 'smc3.omega = -1.0 is out of range (0, 10000] rad/s' in p.reason
+    p = params.propose({'smc3.omega': 0.0})     # the table's open bound
+    assert not p.ok and 'out of range (0, 10000] rad/s' in p.reason
+    spec = {s.name: s for s in npar.controller_specs()}['smc3.omega']
+    assert (spec.low, spec.high, spec.unit) == (0.0, 1e4, 'rad/s')
     p = params.propose({'smc7.beta': 0.0001})   # below eps = 0.5 mm: beta must enclose eps
     assert not p.ok and 'smc7.beta = 0.0001 m must exceed smc7.eps' in p.reason
 
@@ -143,7 +148,7 @@ def test_trajectory_params_round_trip():
 
 def test_sim_params_file_loads_into_the_cli_defaults():
     from pneumatic_servo.experiment.cli import _config, parser
-    path = npar.config_path('sim_params')
+    path = config_path('sim_params')
     values = pfile.check_params_file(path)
     run = pfile.run_config_from_params(values)
     args = parser().parse_args(['simulate', '--controller', run.controller, '--bag', 'unused'])
@@ -310,7 +315,7 @@ def test_stamp_matcher_pairs_by_stamp_and_drops_what_can_no_longer_pair():
 
 
 def test_rig_params_file_loads_for_every_rig_node():
-    values = pfile.check_params_file(npar.config_path('rig_params'), pfile.RIG_NODES)
+    values = pfile.check_params_file(config_path('rig_params'), pfile.RIG_NODES)
     builders = {'daq': npar.build_daq_config, 'trajectory': npar.build_trajectory_config,
                 'metrics': npar.build_metrics_config}
     for node, specs in pfile.RIG_NODES.items():

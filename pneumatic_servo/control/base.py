@@ -24,8 +24,31 @@ the sampling rate.
 from __future__ import annotations
 
 import abc
+from dataclasses import dataclass
+from typing import Optional
 
 from pneumatic_servo.signals import Reference, Sample, Truth, ValveCommand
+
+
+@dataclass(frozen=True)
+class Gain:
+    """
+    One setting a controller's loader accepts: its name, default, SI unit and range.
+
+    The controller's own table (`gain_table` of its module) is the one home of these facts;
+    the nodes' `<controller>.<gain>` parameters and the tuner derive from it. `low`/`high`
+    are the loader's bounds (open where `low_open`/`high_open`), None where unbounded;
+    `choices` the allowed strings of a string setting.
+    """
+
+    name: str
+    default: bool | int | float | str
+    unit: str = ''
+    low: Optional[float] = None
+    high: Optional[float] = None
+    low_open: bool = False
+    high_open: bool = False
+    choices: tuple[str, ...] = ()
 
 
 class Controller(abc.ABC):

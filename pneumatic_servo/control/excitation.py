@@ -44,7 +44,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from pneumatic_servo.control.base import Controller
+from pneumatic_servo.control.base import Controller, Gain
 from pneumatic_servo.control.modes import command, SMC3_MODES
 from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.model.params import CylinderParams, load_yaml, read_int, read_quantity
@@ -83,6 +83,19 @@ def _read(doc: Mapping[str, Any], where: str, key: str, file: str | Path) -> flo
         return read_int(doc, where, *_INTS[key], file)
     unit, low, high, low_open = _RANGES[key]
     return read_quantity(doc, where, unit, low, high, file, low_open=low_open)
+
+
+def gain_table(kind: str) -> tuple[Gain, ...]:
+    """Return experiment `kind`'s settings: the file's defaults with their units and ranges."""
+    defaults = load_settings(kind)
+    out = []
+    for key in SETTINGS[kind]:
+        if key in _INTS:
+            out.append(Gain(key, defaults[key], '', *_INTS[key]))
+        else:
+            unit, low, high, low_open = _RANGES[key]
+            out.append(Gain(key, defaults[key], '' if unit == '1' else unit, low, high, low_open))
+    return tuple(out)
 
 
 def load_settings(kind: str, path: str | Path | None = None,

@@ -28,7 +28,7 @@ import importlib
 import math
 from typing import Any, Callable, Mapping
 
-from pneumatic_servo.control.base import Controller
+from pneumatic_servo.control.base import Controller, Gain
 from pneumatic_servo.control.estimator import ESTIMATORS
 from pneumatic_servo.control.hold import ZeroOrderHold
 
@@ -87,6 +87,27 @@ def hold_steps(hold_ms: Any, dt: float) -> int:
                          f'non-negative integer multiple of the sample period {period_ms:g} ms '
                          f'(0 = no hold)')
     return steps
+
+
+def gain_table(name: str, cylinder: Any, hold_ms: int = 0) -> tuple[Gain, ...]:
+    """
+    Return the settings controller (or experiment) `name` takes, from its own module's table.
+
+    `cylinder` (CylinderParams) picks DVMPC's weights (by its kind of friction) and `hold_ms`
+    their table; the sliding-mode gains and the experiments' settings depend on neither.
+    """
+    if name == 'dvmpc':
+        from pneumatic_servo.control.dvmpc import controller as dvmpc
+        return dvmpc.gain_table(dvmpc.weights_for(cylinder), hold_ms)
+    if name in EXPERIMENTS:
+        from pneumatic_servo.control import excitation
+        return excitation.gain_table(name)
+    if name in _BUILDERS:
+        from pneumatic_servo.control import smc
+        return smc.gain_table(name)
+    raise ValueError(f'controller = {name!r} is unknown: valid controllers are '
+                     f'{", ".join(available_controllers())} (experiments: '
+                     f'{", ".join(EXPERIMENTS)})')
 
 
 def make_controller(name: str, cylinder: Any, *, hold_ms: int = 0,

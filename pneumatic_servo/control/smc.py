@@ -42,7 +42,7 @@ import math
 from pathlib import Path
 from typing import Any, Mapping
 
-from pneumatic_servo.control.base import Controller
+from pneumatic_servo.control.base import Controller, Gain
 from pneumatic_servo.control.estimator import make_estimator
 from pneumatic_servo.control.modes import SMC3_MODES, SMC7_MODES
 from pneumatic_servo.errors import ConfigError
@@ -82,6 +82,16 @@ def _spec(name: str, gain: str) -> tuple[str, float, float, bool, bool]:
     if not unit:
         unit = 'm s' if name.startswith('smci') else 'm'
     return unit, low, high, low_open, high_open
+
+
+def gain_table(name: str) -> tuple[Gain, ...]:
+    """Return the gains of SMC `name`: the published defaults with their units and ranges."""
+    defaults = load_gains(name)
+    out = []
+    for gain in gain_names(name):
+        unit, low, high, low_open, high_open = _spec(name, gain)
+        out.append(Gain(gain, defaults[gain], unit, low, high, low_open, high_open))
+    return tuple(out)
 
 
 def load_gains(name: str, path: str | Path | None = None,

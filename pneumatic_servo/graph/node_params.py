@@ -24,12 +24,11 @@ refuses is refused by a node with the same words.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 import yaml
 
-from pneumatic_servo.control.registry import EXPERIMENTS, make_controller, runnable
+from pneumatic_servo.control.registry import gain_table, make_controller, runnable
 from pneumatic_servo.experiment.runner import (
     CYLINDERS,
     ESTIMATORS,
@@ -41,8 +40,7 @@ from pneumatic_servo.experiment.runner import (
 from pneumatic_servo.experiment.trajectories import make_trajectory, TRAJECTORIES, Trajectory
 from pneumatic_servo.graph.params import _one_line, ParamError, ParamSpec
 from pneumatic_servo.hardware.config import SAFE_STATES
-from pneumatic_servo.model.params import load_cylinder, load_yaml
-from pneumatic_servo.resources import config_path
+from pneumatic_servo.model.params import load_cylinder
 
 # --------------------------------------------------------------------------------------------
 # Defaults shared with the runner and CLI
@@ -143,84 +141,28 @@ def _trajectory_specs(read_only: bool) -> list[ParamSpec]:
 # controller node
 # --------------------------------------------------------------------------------------------
 
-def _gain_file(name: str) -> Path:
-    if name in EXPERIMENTS:
-        return config_path('excitation')
-    return config_path('dvmpc' if name == 'dvmpc' else 'controllers')
-
-
-def _excitation_settings(name: str) -> dict[str, tuple[Any, str]]:
-    """Return an experiment's settings from excitation.yaml: name -> (value, unit)."""
-    from pneumatic_servo.control import excitation
-    doc = load_yaml(_gain_file(name))
-    return {k: (v, str(doc[name][k]['unit']))
-            for k, v in excitation.load_settings(name).items()}
-
-
-def _smc_gains(name: str) -> dict[str, tuple[float, str]]:
-    """SMC gains from controllers.yaml: name -> (value, unit), as the registry builds them."""
-    from pneumatic_servo.control import smc
-    doc = load_yaml(_gain_file(name))
-    values = smc.load_gains(name)
-    units = {g: str(doc['estimator' if g == 'cutoff' else name][g]['unit']) for g in values}
-    return {g: (v, units[g]) for g, v in values.items()}
-
-
-def _dvmpc_gains(cylinder: str, hold_ms: int) -> dict[str, tuple[Any, str]]:
-    """
-    DVMPC settings for (cylinder, hold) from dvmpc.yaml: name -> (value, unit).
-
-    If dvmpc.yaml publishes no table for this hold, the smallest published hold's table gives
-    the displayed defaults (DVMPC itself refuses that hold when selected).
-    """
-    from pneumatic_servo.control.dvmpc import controller as dvmpc
-    doc = load_yaml(_gain_file('dvmpc'))
-    cylinder = dvmpc.weights_for(load_cylinder(cylinder))
-    holds = sorted(doc['weights'][cylinder], key=int)
-    key = str(max(int(hold_ms), 1))
-    if key not in holds:
-        key = holds[0]
-    settings = dvmpc.load_settings(cylinder, int(key))
-    table = {**doc['common'], **doc['weights'][cylinder][key]}
-    out = {}
-    for name in dvmpc.DvmpcSettings.__slots__:
-        value = getattr(settings, name)
-        if value is None or isinstance(value, tuple):   # 'blocks': not a scalar parameter
-            continue
-        leaf = table.get(name)
-        unit = str(leaf['unit']) if isinstance(leaf, dict) else ''
-        out[name] = (value, unit)
-    return out
-
-
 def gain_specs(cylinder: str = DEFAULTS.cylinder,
                hold_ms: int = DEFAULTS.zoh_ms) -> list[ParamSpec]:
     """
-    Return a `<controller>.<gain>` parameter for every gain of every available controller.
+    Return a `<controller>.<gain>` parameter for every setting of every runnable controller.
 
-    Defaults come from the gain files, as the runner builds controllers (DVMPC: the published
-    table of this cylinder and hold). Ranges are checked by the controllers' own loaders
-    when a change is proposed. A gain left at its default follows the gain file.
+    Each derives from the controller's own table (`control.registry.gain_table`): default (the
+    gain file's; DVMPC: the published table of this cylinder and hold), unit and range. The
+    controller's loader checks the exact (open) bounds and cross-gain rules when a change is
+    proposed. A gain left at its default follows the gain file.
     """
+    cyl = load_cylinder(cylinder)
     specs = []
     for name in runnable():
-        if name in EXPERIMENTS:
-            gains = _excitation_settings(name)
-        else:
-            gains = _dvmpc_gains(cylinder, hold_ms) if name == 'dvmpc' else _smc_gains(name)
-        for gain, (value, unit) in gains.items():
-            choices = ()
-            if name == 'dvmpc' and gain == 'solver':
-                from pneumatic_servo.control.dvmpc.controller import SOLVERS
-                choices = SOLVERS
-            elif isinstance(value, float) or (isinstance(value, int)
-                                              and not isinstance(value, bool)):
+        for g in gain_table(name, cyl, hold_ms):
+            value = g.default
+            if isinstance(value, float) or (isinstance(value, int)
+                                            and not isinstance(value, bool)):
                 value = value if isinstance(value, int) else float(value)
             specs.append(ParamSpec(
-                f'{name}.{gain}', value, f'{name.upper()} gain {gain}',
-                unit=unit if unit != '1' else '', choices=choices,
-                range_note=f'the range {_gain_file(name).name} allows (checked by the '
-                           "controller's loader)"))
+                f'{name}.{g.name}', value, f'{name.upper()} gain {g.name}',
+                unit=g.unit if g.unit != '1' else '', choices=g.choices,
+                low=g.low, high=g.high, low_open=g.low_open, high_open=g.high_open))
     return specs
 
 

@@ -54,6 +54,8 @@ class ParamSpec:
     choices: tuple[str, ...] = ()
     low: float | None = None
     high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
     range_note: str = ''
 
     @property
@@ -74,7 +76,8 @@ class ParamSpec:
         unit = f' {self.unit}' if self.unit else ''
         low = '-inf' if self.low is None else f'{self.low:g}'
         high = 'inf' if self.high is None else f'{self.high:g}'
-        return f'[{low}, {high}]{unit}'
+        left, right = '(' if self.low_open else '[', ')' if self.high_open else ']'
+        return f'{left}{low}, {high}{right}{unit}'
 
     def check(self, value: Any) -> Any:
         """Return value as this parameter's type; ParamError naming name, value and range."""
@@ -100,8 +103,9 @@ class ParamSpec:
             value = float(value)
             if not math.isfinite(value):
                 raise ParamError(f'{self.name} = {value!r} must be finite')
-        if (self.low is not None and value < self.low) or \
-                (self.high is not None and value > self.high):
+        if (self.low is not None and (value < self.low or self.low_open and value == self.low)) \
+                or (self.high is not None and (value > self.high
+                                               or self.high_open and value == self.high)):
             raise ParamError(f'{self.name} = {value!r} is out of range {self.range_text()}')
         return value
 

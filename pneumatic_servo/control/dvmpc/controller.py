@@ -39,7 +39,7 @@ import math
 import time
 from typing import Any, Mapping
 
-from pneumatic_servo.control.base import Controller
+from pneumatic_servo.control.base import Controller, Gain
 from pneumatic_servo.control.dvmpc.prediction import NominalModel, ValveTables
 from pneumatic_servo.control.dvmpc.solvers import (
     ExhaustiveSolver,
@@ -124,6 +124,29 @@ def load_settings(cylinder: str, hold_ms: int, path: str | None = None,
         settings = _read_settings(_with_overrides(doc, cylinder, hold_ms, overrides),
                                   cylinder, hold_ms, 'dvmpc overrides')
     return settings
+
+
+def gain_table(cylinder: str, hold_ms: int) -> tuple[Gain, ...]:
+    """
+    Return DVMPC's scalar settings for (cylinder weights, hold) with their units and ranges.
+
+    If dvmpc.yaml publishes no table for this hold, the smallest published hold's table gives
+    the defaults (DVMPC itself refuses that hold when selected); `blocks` is not a scalar.
+    """
+    doc = load_yaml(config_path('dvmpc'))
+    holds = sorted(doc['weights'][cylinder], key=int)
+    key = _hold_key(hold_ms)
+    settings = load_settings(cylinder, int(key if key in holds else holds[0]))
+    out = [Gain('n_p', settings.n_p, '', 1, 200)]
+    out += [Gain(w, getattr(settings, w), unit, 0.0, 1.0) for w, unit in _WEIGHTS.items()]
+    out += [Gain(k, getattr(settings, k), unit, low, high,
+                 low_open=k not in ('time_budget', 'v_threshold'))
+            for k, (unit, low, high) in _COMMON_NUM.items()]
+    out += [Gain(k, getattr(settings, k), '', low, high) for k, (low, high) in _COMMON_INT.items()]
+    out += [Gain('valve_delays', settings.valve_delays),
+            Gain('local_search', settings.local_search),
+            Gain('solver', settings.solver, choices=SOLVERS)]
+    return tuple(out)
 
 
 def _hold_key(hold_ms: int) -> str:
