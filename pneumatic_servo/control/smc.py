@@ -77,6 +77,11 @@ def gain_names(name: str) -> tuple[str, ...]:
     return _GAINS[name] + ('cutoff',)
 
 
+def gain_unit(name: str, gain: str) -> str:
+    """Return the SI unit of gain `gain` of SMC `name` (eps and beta depend on the surface)."""
+    return _spec(name, gain)[0]
+
+
 def _spec(name: str, gain: str) -> tuple[str, float, float, bool, bool]:
     unit, low, high, low_open, high_open = _RANGES[gain]
     if not unit:

@@ -75,6 +75,15 @@ _COMMON_INT = {'beam_width': (1, 1 << 16), 'per_first_mode': (0, 64),
 _WEIGHTS = {'w_v': 's^3/m', 'w_du': 's m', 'w_p': 's^5 m^3 kg^-2', 'w_ps': 's^5 m^3 kg^-2'}
 
 
+def setting_unit(name: str) -> str | None:
+    """Return the SI unit of numeric setting `name` ('1' for integers), None if not numeric."""
+    if name in _WEIGHTS:
+        return _WEIGHTS[name]
+    if name in _COMMON_NUM:
+        return _COMMON_NUM[name][0]
+    return '1' if name in _COMMON_INT or name == 'n_p' else None
+
+
 @dataclass(frozen=True, slots=True)
 class DvmpcSettings:
     """Validated DVMPC parameters for one (cylinder, hold) pair, SI units."""
