@@ -28,6 +28,8 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/config/studies', glob('config/studies/*.yaml')),
+        ('share/' + package_name + '/config/tuned', glob('config/tuned/*.yaml')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     python_requires='>=3.10',
@@ -46,7 +48,11 @@ setup(
                  'flake8-builtins', 'flake8-comprehensions', 'flake8-docstrings',
                  'flake8-import-order', 'flake8-quotes',
                  # as ament_pep257 on Jazzy (6.2.3); 6.3 exempts properties from D401
-                 'pydocstyle>=6.1,<6.3'],
+                 'pydocstyle>=6.1,<6.3',
+                 # the studies extra, so that CI runs the study and tuning tests
+                 'dask[distributed]>=2024.1', 'optuna>=3.6', 'cmaes>=0.10'],
+        # studies, Monte Carlo and tuning on a workstation or a cluster; the rig PC needs none
+        'studies': ['dask[distributed]>=2024.1', 'optuna>=3.6', 'cmaes>=0.10'],
         'nomad': ['PyNomadBBO>=4.4'],
         'nidaqmx': ['nidaqmx>=0.9'],
     },

@@ -118,7 +118,7 @@ def write_gains_file(path: str | Path, gains: GainsFile, source: str,
                   for g, v in gains.gains.items()},
     }
     comment = ''.join(f'# {line}\n' for line in header.splitlines())
-    Path(path).write_text(comment + yaml.safe_dump(doc, sort_keys=False))
+    Path(path).write_text(comment + yaml.safe_dump(doc, sort_keys=False, width=10_000))
 
 
 def params_document(gains: GainsFile) -> dict[str, Any]:
@@ -127,7 +127,7 @@ def params_document(gains: GainsFile) -> dict[str, Any]:
         '/**': {'ros__parameters': {'cylinder': gains.cylinder}},
         'controller': {'ros__parameters': {
             'controller': gains.controller, 'zoh_ms': gains.zoh_ms,
-            gains.controller: {g: v for g, v in gains.gains.items()}}},
+            gains.controller: dict(gains.gains)}},
     }
 
 

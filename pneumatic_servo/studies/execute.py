@@ -177,4 +177,3 @@ def run_study(tasks: Sequence[RunTask], table: Table, client: Any, *,
         client.cancel(futures)
     return Outcome(len(tasks), len(tasks) - len(todo), len(todo), failed,
                    time.perf_counter() - start)
-

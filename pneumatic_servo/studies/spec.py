@@ -66,7 +66,7 @@ class RunTask:
     config: RunConfig
     grid: str
     mc_sample: int = -1                     # -1 = the published plant, no perturbation
-    factors: dict[str, float] = field(default_factory=lambda: {g: 1.0 for g in GROUPS})
+    factors: dict[str, float] = field(default_factory=lambda: dict.fromkeys(GROUPS, 1.0))
 
     @property
     def run_id(self) -> str:
