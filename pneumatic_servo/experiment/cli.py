@@ -325,7 +325,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
     header = (f'{base.controller.upper()} gains tuned for the {base.cylinder.upper()}, ZOH '
               f'{base.zoh_ms} ms ({base.trajectory}), by:\n  {command}\n'
               f'{n_done} trials ({args.sampler}); best tuning objective '
-              f'{study.best_value:.3f}. Held-out scenarios ({tuning.held_out}):\n{table}')
+              f'{study.best_value:.3f}. Held-out scenarios ({tuning.held_out.describe()}):\n'
+              f'{table}')
     write_gains_file(out, gains, f'tuned: {command}', header)
     params = out.with_name(out.stem + '.params.yaml')
     write_params_file(params, gains)

@@ -164,7 +164,7 @@ def run_study(tasks: Sequence[RunTask], table: Table, client: Any, *,
     done = table.done()
     todo = [t for t in tasks if t.run_id not in done]
     bar = Progress(len(todo), stream)
-    futures = [client.submit(run_task, t, bag_dir, key=f'run-{t.run_id}', pure=False)
+    futures = [client.submit(run_task, t, bag_dir, pure=False)
                for t in todo]
     failed = 0
     try:

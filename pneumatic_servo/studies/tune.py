@@ -104,6 +104,12 @@ class Scenarios:
     mc_samples: int
     mc_seed: int
 
+    def describe(self) -> str:
+        """Return the set in words, for reports."""
+        return (f'payloads {", ".join(f"{m:g}" for m in self.mass_kg)} kg x seeds '
+                f'{", ".join(map(str, self.seeds))} x the published plant and '
+                f'{self.mc_samples} perturbed (Monte Carlo seed {self.mc_seed})')
+
 
 @dataclass(frozen=True)
 class TuningConfig:
@@ -209,10 +215,12 @@ def make_sampler(name: str, seed: int) -> Any:
     raise ConfigError(f'sampler = {name!r} is unknown; choose one of {", ".join(SAMPLERS)}')
 
 
-def open_study(storage: str, name: str, sampler: Any, setting: Mapping[str, Any]) -> Any:
+def open_study(storage: str | None, name: str, sampler: Any,
+               setting: Mapping[str, Any]) -> Any:
     """
     Create or resume the Optuna study `name` in `storage` (an RDB URL, e.g. sqlite:///x.db).
 
+    None keeps the study in memory (not resumable), for tests and one-off tunings.
     A resumed study must have been made for the same `setting` (controller, scenarios, ...);
     its trials left running by an interrupted session are marked failed.
     """
