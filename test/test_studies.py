@@ -251,3 +251,32 @@ def test_the_chapter5_spec_holds_the_70_settings_of_the_thesis():
         {(z, m) for z in (5, 10, 20) for m in (0.95, 2.14, 3.24)}
     assert all(t.config.model_mass == 2.14 and t.mc_sample == -1 for t in tasks)
     assert COLUMNS[0] == 'run_id'
+
+
+def test_bags_are_written_only_on_request_and_hold_the_tabled_run(tmp_path, client):
+    from pneumatic_servo.experiment.evaluation import score_run
+    from pneumatic_servo.studies.execute import run_study
+    from pneumatic_servo.studies.table import metric_cells
+    from pneumatic_servo.wire.bag import read_run
+    spec = load_spec(_spec(tmp_path, 'grids: [{controllers: smc3}]\n', 'one.yaml'))
+    run_study(spec.tasks, Table(tmp_path / 'a.csv'), client)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['a.csv', 'one.yaml']
+    run_study(spec.tasks, Table(tmp_path / 'b.csv'), client, bag_dir=str(tmp_path / 'bags'))
+    row, = Table(tmp_path / 'b.csv').rows()
+    cells = metric_cells(score_run(read_run(tmp_path / 'bags' / row['run_id'])))
+    assert all(cells[k] == row[k] for k in cells)
+
+
+def test_study_on_an_existing_scheduler_and_report_from_its_table(tmp_path, capsys):
+    spec = _spec(tmp_path, 'grids: [{controllers: [smc3, smci3], zoh_ms: 10}]\n', 'two.yaml')
+    table = tmp_path / 'two.csv'
+    with distributed.LocalCluster(processes=False, n_workers=1, protocol='tcp',
+                                  dashboard_address=None) as cluster:
+        assert main(['study', str(spec), '--table', str(table), '--no-report',
+                     '--scheduler', cluster.scheduler_address]) == 0
+    assert len(Table(table).rows()) == 2 and not (tmp_path / 'two.md').exists()
+    assert main(['report', str(table)]) == 0
+    assert '| SMCI3 | ' in (tmp_path / 'two.md').read_text()
+    capsys.readouterr()
+    assert main(['report', str(tmp_path / 'none.csv')]) == 2
+    assert 'none.csv does not exist' in capsys.readouterr().err

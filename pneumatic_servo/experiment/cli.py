@@ -245,7 +245,6 @@ def cmd_study(args: argparse.Namespace) -> int:
         bags = Path(args.bags)
         if not bags.parent.is_dir():
             raise UsageError(f'--bags {bags}: directory {bags.parent} does not exist')
-        bags.mkdir(exist_ok=True)
     with _client(args) as client:
         outcome = run_study(spec.tasks, table, client,
                             bag_dir=None if bags is None else str(bags.resolve()))

@@ -84,7 +84,8 @@ def run_task(task: RunTask, bag_dir: str | None = None) -> dict[str, Any]:
 
     Any exception of the run (a setting the controller refuses, a numerical failure) becomes
     a row with status 'error' and the message, so that one bad run never stops a study and a
-    resumed study does not retry it. With `bag_dir` the run's bag is written there.
+    resumed study does not retry it. With `bag_dir` (a directory the worker can reach; made
+    if missing) the run's bag is written there as `<run_id>`.
     """
     row = setting_cells(task)
     row['version'] = package_version()
@@ -97,6 +98,7 @@ def run_task(task: RunTask, bag_dir: str | None = None) -> dict[str, Any]:
                **metric_cells(result.metrics))
     if bag_dir is not None:
         from pneumatic_servo.wire.bag import write_run
+        Path(bag_dir).mkdir(parents=True, exist_ok=True)
         write_run(Path(bag_dir) / task.run_id, result.run)
     return row
 
