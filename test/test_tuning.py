@@ -82,8 +82,8 @@ def test_a_tuning_resumes_from_its_storage_and_refuses_another_setting(tmp_path,
     again = open_study(url, 's', make_sampler('tpe', 1), {'toy': 1})
     states = [t.state for t in again.trials]
     assert states.count(optuna.trial.TrialState.FAIL) == 1
-    assert optimize(again, SPACE, client, 9, 2, lambda g: [g], toy, lambda r: r[0]) == 3
-    assert len(again.trials) == 9
+    assert optimize(again, SPACE, client, 9, 2, lambda g: [g], toy, lambda r: r[0]) == 4
+    assert [t.state for t in again.trials].count(optuna.trial.TrialState.COMPLETE) == 9
     with pytest.raises(ConfigError, match='toy differ'):
         open_study(url, 's', make_sampler('tpe', 1), {'toy': 2})
 

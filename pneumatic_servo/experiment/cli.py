@@ -286,6 +286,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
     """Tune a controller's gains with Optuna on Dask; write the gains file and its report."""
     _studies()
     from pneumatic_servo.experiment.gains import write_gains_file, write_params_file
+    from optuna.trial import TrialState
+
     from pneumatic_servo.studies.execute import run_task
     from pneumatic_servo.studies.tune import (
         load_tuning, make_sampler, open_study, optimize, scenario_tasks, search_space)
@@ -320,7 +322,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     table = _held_out_table(held, objective)
     command = f'{PROG} ' + ' '.join(args.argv)
     gains = GainsFile(base.controller, base.cylinder, base.zoh_ms, best, command)
-    n_done = len(study.trials)
+    n_done = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
     header = (f'{base.controller.upper()} gains tuned for the {base.cylinder.upper()}, ZOH '
               f'{base.zoh_ms} ms ({base.trajectory}), by:\n  {command}\n'
               f'{n_done} trials ({args.sampler}); best tuning objective '
@@ -330,7 +332,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     params = out.with_name(out.stem + '.params.yaml')
     write_params_file(params, gains)
     print(f'tuned {base.controller} on {base.cylinder} ZOH {base.zoh_ms} ms: {ran} trials run '
-          f'now, {n_done} in {storage}; best objective {study.best_value:.3f}')
+          f'now, {n_done} complete in {storage}; best objective {study.best_value:.3f}')
     print('best gains (SI): ' + ', '.join(f'{k}={v:.6g}' for k, v in best.items()))
     print('held-out scenarios:')
     print(table)
@@ -435,7 +437,7 @@ def parser() -> argparse.ArgumentParser:
                    help="reference trajectory (default: the cylinder's multistep)")
     t.add_argument('--out', required=True, help='gains file to write (must not exist)')
     t.add_argument('--trials', type=_positive_int, default=40,
-                   help='finished trials the study should hold (default 40)')
+                   help='complete trials the study should hold (default 40)')
     t.add_argument('--sampler', default='tpe', choices=('tpe', 'cmaes'),
                    help='Optuna sampler (default tpe)')
     t.add_argument('--storage', default=None,

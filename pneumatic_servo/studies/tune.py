@@ -246,7 +246,7 @@ def optimize(study: Any, space: Sequence[Range], client: Any, n_trials: int, par
              tasks: Callable[[dict[str, float]], list[Any]], evaluate: Callable[[Any], Any],
              score: Callable[[list[Any]], float], stream: TextIO | None = None) -> int:
     """
-    Run trials until the study holds `n_trials` finished ones; return how many ran now.
+    Run trials until the study holds `n_trials` complete ones; return how many ran now.
 
     `tasks(gains)` gives a trial's scenario tasks, `evaluate(task)` runs one on a worker,
     `score(results)` gives the trial's objective. Up to `parallel` trials are in flight.
@@ -254,8 +254,8 @@ def optimize(study: Any, space: Sequence[Range], client: Any, n_trials: int, par
     optuna = import_optuna()
     from pneumatic_servo.studies.execute import import_distributed
     distributed = import_distributed()
-    finished = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.FAIL)
-    todo = max(0, n_trials - len(study.get_trials(deepcopy=False, states=finished)))
+    complete = (optuna.trial.TrialState.COMPLETE,)
+    todo = max(0, n_trials - len(study.get_trials(deepcopy=False, states=complete)))
     bar = Progress(todo, stream, 'trials')
     pending = distributed.as_completed()
     trials: dict[int, tuple[Any, list[Any]]] = {}
