@@ -16,7 +16,7 @@ common:
   valve_delays: true
   local_search: true
   solver: search
-# Published weights (thesis ch. 5 via notes.md), per cylinder and ZOH in ms. hold 1 is ours.
+# Published weights (thesis ch. 5 via notes.md), per cylinder and ZOH in ms. hold 1 is ours (both cylinders).
 weights:
   hfc:
     '5':
@@ -39,6 +39,13 @@ weights:
       w_ps: {value: 1.5e-16, unit: s^5 m^3 kg^-2, source: 'assumption: HFC ZOH 5 ms value'}
       blocks: [1, 1, 1, 2, 2, 4, 4]
   lfc:
+    '1':
+      n_p: {value: 15, unit: '1', source: 'assumption (not published): 1 kHz DVMPC as on the HFC; 15 ms horizon in 7 decision blocks'}
+      w_v: {value: 2.0e-9, unit: s^3/m, source: 'assumption: LFC ZOH 5 ms value (as the HFC 1 ms entry takes its 5 ms value)'}
+      w_du: {value: 7.0e-5, unit: s m, source: 'assumption: LFC ZOH 5 ms value x 5, as on the HFC'}
+      w_p: {value: 3.0e-17, unit: s^5 m^3 kg^-2, source: 'assumption: LFC ZOH 5 ms value'}
+      w_ps: {value: 1.5e-16, unit: s^5 m^3 kg^-2, source: 'assumption: LFC ZOH 5 ms value'}
+      blocks: [1, 1, 1, 2, 2, 4, 4]
     '5':
       n_p: {value: 20, unit: '1', source: 'notes.md published DVMPC table, LFC ZOH 5 ms'}
       w_v: {value: 2.0e-9, unit: s^3/m, source: 'notes.md published DVMPC table, LFC ZOH 5 ms'}

@@ -129,12 +129,12 @@ def test_an_interrupted_study_resumes_without_repeating_finished_runs(tmp_path, 
 
 def test_a_failing_run_is_recorded_and_not_retried(tmp_path, client):
     from pneumatic_servo.studies.execute import run_study
-    spec = load_spec(_spec(tmp_path, 'grids: [{controllers: dvmpc, cylinders: lfc, '
-                                     'zoh_ms: 0}]\n', 'lfc.yaml'))
-    table = Table(tmp_path / 'lfc.csv')
+    spec = load_spec(_spec(tmp_path, 'grids: [{controllers: dvmpc, zoh_ms: 20}]\n',
+                           'dv20.yaml'))
+    table = Table(tmp_path / 'dv20.csv')
     assert run_study(spec.tasks, table, client).failed == 1
     row, = table.rows()
-    assert row['status'] == 'error' and 'has no entry for a' in row['error']
+    assert row['status'] == 'error' and 'no entry for a 20 ms hold' in row['error']
     assert row['rmse_mm'] is None
     assert run_study(spec.tasks, table, client).ran == 0
 

@@ -285,9 +285,9 @@ def _held_out_table(rows: Sequence[tuple[str, list[dict[str, Any]]]], objective:
 def cmd_tune(args: argparse.Namespace) -> int:
     """Tune a controller's gains with Optuna on Dask; write the gains file and its report."""
     _studies()
-    from pneumatic_servo.experiment.gains import write_gains_file, write_params_file
     from optuna.trial import TrialState
 
+    from pneumatic_servo.experiment.gains import write_gains_file, write_params_file
     from pneumatic_servo.studies.execute import run_task
     from pneumatic_servo.studies.tune import (
         load_tuning, make_sampler, open_study, optimize, scenario_tasks, search_space)
