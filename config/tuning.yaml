@@ -43,7 +43,7 @@ space:
     eps: {low: 5.0e-4, high: 8.0e-3, unit: m s, scale: log, source: 'assumption: as smci3, below the smallest beta'}
     beta: {low: 1.0e-2, high: 6.0e-2, unit: m s, scale: log, source: 'assumption: x0.5 to x3 around the published 20 mm s, above the largest eps and e_limit + eps'}
   dvmpc:
-    w_v: {low: 1.0e-10, high: 1.0e-4, unit: s^3/m, scale: log, source: 'assumption: the published tables span 2e-9 (LFC) to 2e-6 (HFC); over a decade beyond both'}
+    w_v: {low: 1.0e-8, high: 1.0e-4, unit: s^3/m, scale: log, source: 'assumption: the published tables span 2e-9 to 2e-6; two decades either side of the HFC 5 ms value'}
     w_du: {low: 1.0e-6, high: 1.0e-2, unit: s m, scale: log, source: 'assumption: the published 3e-6 to 5.6e-5 and our 1 ms guess 2.8e-4, widened'}
     w_p: {low: 1.0e-19, high: 1.0e-15, unit: s^5 m^3 kg^-2, scale: log, source: 'assumption: two decades around the published 3e-17'}
     w_ps: {low: 1.0e-18, high: 1.0e-14, unit: s^5 m^3 kg^-2, scale: log, source: 'assumption: two decades around the published 1.5e-16'}
