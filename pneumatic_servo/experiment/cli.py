@@ -245,9 +245,14 @@ def cmd_study(args: argparse.Namespace) -> int:
         bags = Path(args.bags)
         if not bags.parent.is_dir():
             raise UsageError(f'--bags {bags}: directory {bags.parent} does not exist')
-    with _client(args) as client:
-        outcome = run_study(spec.tasks, table, client,
-                            bag_dir=None if bags is None else str(bags.resolve()))
+    try:
+        with _client(args) as client:
+            outcome = run_study(spec.tasks, table, client,
+                                bag_dir=None if bags is None else str(bags.resolve()))
+    except KeyboardInterrupt:
+        print(f'\ninterrupted: {len(table.done())} of {len(spec.tasks)} runs are in '
+              f'{table_path}; the same command resumes', file=sys.stderr)
+        return 130
     print(f'study {spec.name}: {outcome.total} runs, {outcome.skipped} already in '
           f'{table_path}, {outcome.ran} run now ({outcome.failed} failed) in '
           f'{outcome.wall_time:.1f} s')
