@@ -206,8 +206,8 @@ def test_tune_writes_a_gains_file_and_its_held_out_comparison(tmp_path, capsys):
                  '--tuning-config', str(config), '--storage', f'sqlite:///{tmp_path}/t.db',
                  '--out', str(out)]) == 0
     printed = capsys.readouterr().out
-    assert '| published |' in printed and '| tuned |' in printed
-    assert 'published' in out.read_text()        # the held-out table heads the file
+    assert '| default |' in printed and '| tuned |' in printed
+    assert '| default |' in out.read_text()        # the held-out table heads the file
     g = load_gains_file(out)
     assert set(g.gains) == {'omega', 'zeta', 'eps'} and g.command.startswith('pneumatic-servo')
     assert Path(str(out).replace('.yaml', '.params.yaml')).is_file()

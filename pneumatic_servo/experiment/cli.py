@@ -323,7 +323,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         held = [(label, client.gather([client.submit(run_task, t, pure=False) for t in
                                        scenario_tasks(base, tuning.held_out,
                                                       tuning.perturbations, g, 'held out')]))
-                for label, g in (('published', dict(base.gains)), ('tuned', best))]
+                for label, g in (('default', dict(base.gains)), ('tuned', best))]
     table = _held_out_table(held, objective)
     command = f'{PROG} ' + ' '.join(args.argv)
     gains = GainsFile(base.controller, base.cylinder, base.zoh_ms, best, command)
