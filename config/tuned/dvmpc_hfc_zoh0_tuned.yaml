@@ -1,9 +1,9 @@
 # DVMPC gains tuned for the HFC, ZOH 0 ms (multistep), by:
 #   pneumatic-servo tune --controller dvmpc --cylinder hfc --zoh-ms 0 --trials 40 --workers 2 --storage sqlite:////tmp/tune14/dvmpc_hfc_zoh0.db --out config/tuned/dvmpc_hfc_zoh0_tuned.yaml
-# 40 trials (tpe); best tuning objective 12.486. Held-out scenarios (Scenarios(mass_kg=(1.5, 2.8), seeds=(7,), mc_samples=1, mc_seed=2)):
+# 40 trials (tpe); best tuning objective 12.486. Held-out scenarios (payloads 1.5, 2.8 kg x seeds 7 x the published plant and 1 perturbed (Monte Carlo seed 2)):
 # | gains | objective | RMSE [mm] | SPS [1/s] | SSE [mm] | ts N/A steps | failed |
 # |---|---|---|---|---|---|---|
-# | published | 14.198 | 64.05 | 6.38 | 6.72 | 12 | 0 |
+# | default | 14.198 | 64.05 | 6.38 | 6.72 | 12 | 0 |
 # | tuned | 12.107 | 65.72 | 9.00 | 4.65 | 7 | 0 |
 controller: dvmpc
 tuned_for:
