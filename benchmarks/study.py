@@ -22,11 +22,13 @@ Run: `python benchmarks/study.py [--memory-runs 1000]`. Prints:
 - `pneumatic-servo study`'s path (`run_study` on an embedded local cluster, no bags) with 1
   and 2 worker processes: wall time end to end (cluster start included; target < 20 s with
   every core), runs per second once the cluster is up, and the ratio to the baseline;
+- the load average, because this machine's cores are shared;
 - the resident memory of each worker after every tenth of a study of `--memory-runs` SMC3 runs
   on perturbed plants (Monte Carlo), which should stay flat.
 """
 
 import argparse
+import os
 from pathlib import Path
 import tempfile
 import time
@@ -59,15 +61,22 @@ def baseline(tasks) -> float:
     return time.perf_counter() - start
 
 
-def on_dask(tasks, workers: int, folder: Path) -> tuple[float, float]:
-    """Return (wall time end to end, runs per second once the cluster is up) on `workers`."""
+def on_dask(tasks, workers: int, folder: Path) -> tuple[float, float, float]:
+    """
+    Run the study on `workers` local worker processes.
+
+    Returns the wall time end to end, the runs per second once the cluster is up, and the
+    workers' busy share: the runs' own loop times summed over (running time x workers).
+    """
     start = time.perf_counter()
+    table = Table(folder / f'w{workers}.csv')
     with dask_client(None, workers) as client:
         up = time.perf_counter()
-        outcome = run_study(tasks, Table(folder / f'w{workers}.csv'), client, stream=_Quiet())
-    end = time.perf_counter()
+        outcome = run_study(tasks, table, client, stream=_Quiet())
+        end = time.perf_counter()
     assert outcome.ran == len(tasks)
-    return end - start, len(tasks) / (end - up)
+    busy = sum(r['wall_time_s'] or 0.0 for r in table.rows()) / ((end - up) * workers)
+    return time.perf_counter() - start, len(tasks) / (end - up), busy
 
 
 def memory(runs: int, folder: Path) -> None:
@@ -109,10 +118,12 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         for workers in (1, 2):
-            wall, rate = on_dask(tasks, workers, folder)
+            wall, rate, busy = on_dask(tasks, workers, folder)
             print(f'study on Dask, {workers} worker(s): {wall:.1f} s end to end '
                   f'(target < 20 s), {rate:.2f} runs/s after the cluster start, '
-                  f'{base / wall:.2f}x the baseline')
+                  f'{base / wall:.2f}x the baseline; workers busy in run loops '
+                  f'{100 * busy:.0f} % of the time')
+        print(f'load average after: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores')
         if args.memory_runs:
             memory(args.memory_runs, folder)
 

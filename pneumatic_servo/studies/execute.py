@@ -158,6 +158,18 @@ class Progress:
             print(('\r' if self._tty else '') + line, end=end, file=self.stream, flush=True)
 
 
+def _priority(task: RunTask) -> int:
+    """
+    Return a task's Dask priority: DVMPC first, the shorter its period the earlier.
+
+    A DVMPC run takes 10-100 times as long as a sliding-mode run (1 ms without a hold: about
+    5 s); started first, the long runs do not end a study with one busy worker.
+    """
+    if task.config.controller != 'dvmpc':
+        return 0
+    return 2000 - min(task.config.zoh_ms, 1000)
+
+
 def run_study(tasks: Sequence[RunTask], table: Table, client: Any, *,
               bag_dir: str | None = None, stream: TextIO | None = None) -> Outcome:
     """Run the tasks not yet in `table` on `client`, appending each row as its run ends."""
@@ -166,7 +178,7 @@ def run_study(tasks: Sequence[RunTask], table: Table, client: Any, *,
     done = table.done()
     todo = [t for t in tasks if t.run_id not in done]
     bar = Progress(len(todo), stream)
-    futures = [client.submit(run_task, t, bag_dir, pure=False)
+    futures = [client.submit(run_task, t, bag_dir, pure=False, priority=_priority(t))
                for t in todo]
     failed = 0
     try:
