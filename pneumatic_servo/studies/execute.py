@@ -178,16 +178,21 @@ def run_study(tasks: Sequence[RunTask], table: Table, client: Any, *,
     done = table.done()
     todo = [t for t in tasks if t.run_id not in done]
     bar = Progress(len(todo), stream)
-    futures = [client.submit(run_task, t, bag_dir, pure=False, priority=_priority(t))
-               for t in todo]
+    # the futures of finished runs are dropped at once, so that workers free their rows
+    pending = {}
+    for t in todo:
+        future = client.submit(run_task, t, bag_dir, pure=False, priority=_priority(t))
+        pending[future.key] = future
     failed = 0
     try:
-        for future in distributed.as_completed(futures):
+        for future in distributed.as_completed(list(pending.values())):
             row = future.result()
+            del pending[future.key]
+            future.release()
             table.append([row])
             failed += row['status'] != 'ok'
             bar.update(row['status'] != 'ok')
     finally:
-        client.cancel(futures)
+        client.cancel(list(pending.values()))
     return Outcome(len(tasks), len(tasks) - len(todo), len(todo), failed,
                    time.perf_counter() - start)
