@@ -120,16 +120,20 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     Yield a Dask client: to `scheduler` if given, else an embedded local cluster.
 
     The local cluster has `workers` single-threaded worker processes (default: every core),
-    because the runs are pure-Python loops that hold the GIL.
+    because the runs are pure-Python loops that hold the GIL, and no dashboard.
     """
     distributed = import_distributed()
     if scheduler:
         with distributed.Client(scheduler) as client:
             yield client
         return
+    import dask
     n = workers or os.cpu_count() or 1
-    with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster, \
+    # No dashboard, hence no use for the workers' statistical profiler, whose hour of call
+    # trees (one per second) made a worker grow by about 1 MiB per 100 runs.
+    with dask.config.set({'distributed.worker.profile.enabled': False}), \
+            distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                     dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
         yield client
 
