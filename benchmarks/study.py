@@ -22,7 +22,8 @@ Run: `python benchmarks/study.py [--memory-runs 1000]`. Prints:
 - `pneumatic-servo study`'s path (`run_study` on an embedded local cluster, no bags) with 1
   and 2 worker processes: wall time end to end (cluster start included; target < 20 s with
   every core), runs per second once the cluster is up, and the ratio to the baseline;
-- the load average, because this machine's cores are shared;
+- the workers' share of time in run loops and on a CPU, and the load average, because this
+  machine's cores are shared;
 - the resident memory of each worker after every tenth of a study of `--memory-runs` SMC3 runs
   on perturbed plants (Monte Carlo), which should stay flat.
 """
@@ -65,18 +66,25 @@ def on_dask(tasks, workers: int, folder: Path) -> tuple[float, float, float]:
     """
     Run the study on `workers` local worker processes.
 
-    Returns the wall time end to end, the runs per second once the cluster is up, and the
-    workers' busy share: the runs' own loop times summed over (running time x workers).
+    Returns the wall time end to end, the runs per second once the cluster is up, the
+    workers' busy share (the runs' own loop times summed over running time x workers) and
+    their CPU share (the CPU time the workers got over running time x workers: below 100 %
+    when other processes take the cores).
     """
     start = time.perf_counter()
     table = Table(folder / f'w{workers}.csv')
     with dask_client(None, workers) as client:
-        up = time.perf_counter()
+        def cpu() -> float:
+            import psutil
+            return sum(sum(t) for t in client.run(
+                lambda: tuple(psutil.Process().cpu_times())[:2]).values())
+        up, cpu0 = time.perf_counter(), cpu()
         outcome = run_study(tasks, table, client, stream=_Quiet())
-        end = time.perf_counter()
+        end, cpu1 = time.perf_counter(), cpu()
     assert outcome.ran == len(tasks)
-    busy = sum(r['wall_time_s'] or 0.0 for r in table.rows()) / ((end - up) * workers)
-    return time.perf_counter() - start, len(tasks) / (end - up), busy
+    span = (end - up) * workers
+    busy = sum(r['wall_time_s'] or 0.0 for r in table.rows()) / span
+    return time.perf_counter() - start, len(tasks) / (end - up), busy, (cpu1 - cpu0) / span
 
 
 def memory(runs: int, folder: Path) -> None:
@@ -118,11 +126,11 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         for workers in (1, 2):
-            wall, rate, busy = on_dask(tasks, workers, folder)
+            wall, rate, busy, share = on_dask(tasks, workers, folder)
             print(f'study on Dask, {workers} worker(s): {wall:.1f} s end to end '
                   f'(target < 20 s), {rate:.2f} runs/s after the cluster start, '
-                  f'{base / wall:.2f}x the baseline; workers busy in run loops '
-                  f'{100 * busy:.0f} % of the time')
+                  f'{base / wall:.2f}x the baseline; workers in run loops {100 * busy:.0f} %, '
+                  f'on a CPU {100 * share:.0f} % of the time')
         print(f'load average after: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores')
         if args.memory_runs:
             memory(args.memory_runs, folder)
