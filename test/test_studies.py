@@ -280,3 +280,15 @@ def test_study_on_an_existing_scheduler_and_report_from_its_table(tmp_path, caps
     capsys.readouterr()
     assert main(['report', str(tmp_path / 'none.csv')]) == 2
     assert 'none.csv does not exist' in capsys.readouterr().err
+
+
+def test_the_shipped_monte_carlo_spec_compares_controllers_on_the_same_plants():
+    from pneumatic_servo.resources import config_path
+    tasks = load_spec(config_path('studies/monte_carlo')).tasks
+    assert len(tasks) == 250
+    plants = {}
+    for t in tasks:
+        plants.setdefault(t.config.controller, []).append(t.factors)
+    assert len(plants) == 5 and all(len(p) == 50 for p in plants.values())
+    assert all(p == plants['smc3'] for p in plants.values())
+    assert len({f['dead_volumes'] for f in plants['smc3']}) == 50
