@@ -24,7 +24,7 @@ into a ROS 2 params file for the controller node.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -46,7 +46,6 @@ class GainsFile:
     zoh_ms: int
     gains: dict[str, float]
     command: str = ''
-    units: dict[str, str] = field(default_factory=dict)
 
 
 def _unit(controller: str, gain: str) -> str | None:
@@ -94,16 +93,15 @@ def load_gains_file(path: str | Path) -> GainsFile:
     if not isinstance(raw, dict) or not raw:
         raise ConfigError(f'{file}: gains = {raw!r} must be a non-empty mapping of gain -> '
                           f'{{value, unit, source}}')
-    gains, units = {}, {}
+    gains = {}
     for gain in raw:
         unit = _unit(controller, gain)
         if unit is None:
             raise ConfigError(f'{file}: gains.{gain} is not a numeric gain of {controller}')
         value = read_quantity(doc, f'gains.{gain}', unit, float('-inf'), float('inf'), file)
         gains[gain] = int(value) if unit == '1' and value.is_integer() else value
-        units[gain] = unit
     check_gains(controller, cylinder, zoh_ms, gains, str(file))
-    return GainsFile(controller, cylinder, zoh_ms, gains, str(doc.get('command', '')), units)
+    return GainsFile(controller, cylinder, zoh_ms, gains, str(doc.get('command', '')))
 
 
 def write_gains_file(path: str | Path, gains: GainsFile, source: str,
