@@ -140,14 +140,18 @@ def resolved(config: RunConfig, cylinder: CylinderParams) -> RunConfig:
 
 
 def build(config: RunConfig, cylinder: CylinderParams | None = None,
+          plant_cylinder: CylinderParams | None = None,
           ) -> tuple[CylinderParams, Plant, Trajectory, Any]:
     """
     Construct the plant, trajectory and controller of a validated configuration.
 
     `cylinder` replaces the preset's parameters (a study of an unpublished value, say); the
-    plant and a model-based controller's nominal model then both use it.
+    plant and a model-based controller's nominal model then both use it. `plant_cylinder`
+    replaces the plant's alone (a Monte Carlo plant the controller's model does not know).
     """
     cylinder, plant, trajectory = build_plant(config, cylinder)
+    if plant_cylinder is not None:
+        _, plant, _ = build_plant(config, plant_cylinder)
     controller = make_controller(config.controller, cylinder, hold_ms=config.zoh_ms,
                                  model_mass=resolved(config, cylinder).model_mass,
                                  estimator=config.estimator,
@@ -156,7 +160,8 @@ def build(config: RunConfig, cylinder: CylinderParams | None = None,
 
 
 def simulate(config: RunConfig, cylinder: CylinderParams | None = None,
-             recorders: Sequence[Recorder] | None = None) -> RunResult:
+             recorders: Sequence[Recorder] | None = None,
+             plant_cylinder: CylinderParams | None = None) -> RunResult:
     """
     Run one closed-loop simulation over the trajectory's duration (see `build`).
 
@@ -164,7 +169,7 @@ def simulate(config: RunConfig, cylinder: CylinderParams | None = None,
     the way; without recorders the run is kept in memory as `RunResult.run` and scored at the
     end. Raises RunError (after closing the recorders) when the run cannot be scored.
     """
-    cylinder, plant, trajectory, controller = build(config, cylinder)
+    cylinder, plant, trajectory, controller = build(config, cylinder, plant_cylinder)
     reference = ArrayReference(trajectory.sample_arrays(cylinder.dt))
     if recorders is None:  # in memory: scored at the end, vectorised, outside the wall time
         run: Run | None = Run(controller=controller.name,

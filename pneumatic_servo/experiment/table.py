@@ -16,7 +16,7 @@
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Any, Sequence
 
 from pneumatic_servo.experiment.metrics import RunMetrics
 
@@ -55,3 +55,12 @@ def format_table(rows: Sequence[tuple[str, RunMetrics]]) -> str:
                      f' | {_cells(m, n, "os", 1e3)}')
         lines.append(line)
     return '\n'.join(lines)
+
+
+def metrics_record(m: RunMetrics) -> dict[str, Any]:
+    """Return a run's metrics as the CLI's --json and a study's table hold them (mm, s, 1/s)."""
+    d = m.to_mm_dict()
+    return {'rmse_mm': d['rmse_mm'], 'sps': d['sps'], 'sse_mm': d['sse_mm'], 'ts_s': d['ts_s'],
+            'os_mm': d['os_mm'],
+            'steps': [{k: s[k] for k in ('sse_mm', 'ts_s', 'os_mm', 'incomplete')}
+                      for s in d['steps']]}
