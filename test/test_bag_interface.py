@@ -118,3 +118,23 @@ def test_metrics_report_serialises_with_na_as_nan():
     assert status.level == 1
     assert [(kv.key, float(kv.value)) for kv in status.values][0] == ('rmse_m', 0.0125)
     assert status.values[1].value == 'nan'
+
+
+def test_messages_refilled_in_place_serialise_as_freshly_built_ones():
+    from pneumatic_servo.signals import Reference, Sample, Truth
+    tpl = itf.Templates(MESSAGES)
+    ser = TYPESTORE.serialize_cdr
+    for k in range(2):   # the second fill overwrites every value of the first
+        s = Sample(0.5 + k, 0.3 + k, 3e5, 2e5 + k, 6e5)
+        r = Reference(s.t, 0.4 - k, 0.1 * k, -k)
+        tr = Truth(s.t, 0.3, 0.1 * k, 2.0, 3e5, 2e5, (0.0, 1.0, 0.5 * k, 1.0))
+        u = (True, False, k == 1, True)
+        pairs = [(tpl.encode_sample(s), itf.encode_sample(MESSAGES, s)),
+                 (tpl.encode_reference(r), itf.encode_reference(MESSAGES, r)),
+                 (tpl.encode_truth(tr), itf.encode_truth(MESSAGES, tr)),
+                 (tpl.encode_command(s.t, u), itf.encode_command(MESSAGES, s.t, u)),
+                 (tpl.encode_controller_state(s.t, 'smc3' if k else 'smc7', {'s': k, 'e': 1.0}),
+                  itf.encode_controller_state(MESSAGES, s.t, 'smc3' if k else 'smc7',
+                                              {'s': k, 'e': 1.0}))]
+        for got, want in pairs:
+            assert ser(got, itf.DYNAMIC_JOINT_STATE) == ser(want, itf.DYNAMIC_JOINT_STATE)

@@ -105,7 +105,14 @@ class RunScorer:
         if ns >= self._end_ns:   # past the play (the trajectory holds its last position)
             return self._finish('ended')
         out = []
-        for step in self.tracker.add(sample.t, sample.y, ref.y, u):
+        try:
+            steps = self.tracker.add(sample.t, sample.y, ref.y, u)
+        except ValueError as exc:   # periods were lost (a recording queue overflowed, say)
+            self._finished = True
+            label = self.status.trajectory if self.status is not None else 'run'
+            return [Report(sample.t, {}, trajectory=label, samples=self.tracker.n,
+                           why='not scored', error=str(exc))]
+        for step in steps:
             i = len(self.tracker.completed_steps) - 1
             out.append(Report(sample.t, itf.step_report(i, step)))
         if self.tracker.n % self.report_every == 0:

@@ -50,8 +50,10 @@ from pneumatic_servo.signals import Reference, Sample, Truth, ValveCommand
 
 #: A period longer than this many nominal periods counts as an overrun.
 OVERRUN_FACTOR = 1.5
-#: The pacer sleeps until this long before the deadline, then spins on the clock [s].
-SPIN_S = 2e-4
+#: The pacer sleeps until this long before the deadline, then spins on the clock [s]: a
+#: spin holds the GIL that the recording thread needs, and at SCHED_FIFO a sleep wakes
+#: within tens of microseconds.
+SPIN_S = 5e-5
 
 
 class Hardware(Protocol):

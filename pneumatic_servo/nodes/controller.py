@@ -78,6 +78,8 @@ class ControllerNode(SafeNode):
         self._prepare_others(config)
         self._switches = 0
         m = MESSAGES
+        #: Messages refilled in place: by the recording thread (hosted) or the executor's.
+        self.msgs = itf.Templates(m)
         self.pub_cmd = self.create_publisher(m.DynamicJointState, itf.TOPIC_VALVE_COMMAND,
                                              QOS_DATA)
         self.pub_state = self.create_publisher(m.DynamicJointState, itf.TOPIC_CONTROLLER_STATE,
@@ -122,10 +124,9 @@ class ControllerNode(SafeNode):
         sample, ref, u, internals, _ = period
         if ref is None:
             return
-        m = MESSAGES
-        self.pub_cmd.publish(itf.encode_command(m, sample.t, u))
-        self.pub_state.publish(itf.encode_controller_state(
-            m, sample.t, self.core.controller.name, internals))
+        self.pub_cmd.publish(self.msgs.encode_command(sample.t, u))
+        self.pub_state.publish(self.msgs.encode_controller_state(
+            sample.t, self.core.controller.name, internals))
         self._log_switch()
 
     def _log_switch(self) -> None:
@@ -190,13 +191,12 @@ class ControllerNode(SafeNode):
         truth = self._truth if self._truth is not None and \
             itf.to_nanoseconds(self._truth.t) == ns else None
         u = self.core.step(sample, ref, truth)
-        m = MESSAGES
-        self.pub_cmd.publish(itf.encode_command(m, sample.t, u))
+        self.pub_cmd.publish(self.msgs.encode_command(sample.t, u))
         self._answered = ns
         self.compute.add(time.monotonic() - start)
-        self.pub_state.publish(itf.encode_controller_state(
-            m, sample.t, self.core.controller.name, self.core.internals()))
-        self.pub_ref.publish(itf.encode_reference(m, ref))
+        self.pub_state.publish(self.msgs.encode_controller_state(
+            sample.t, self.core.controller.name, self.core.internals()))
+        self.pub_ref.publish(self.msgs.encode_reference(ref))
         self._log_switch()
 
     def _on_status(self) -> None:

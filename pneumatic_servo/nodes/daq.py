@@ -76,6 +76,8 @@ class DaqNode(SafeNode):
         self.rig = RigHardware(rig, make_backend(rig, cfg.backend or None))
         dt = rig.dt
         m = MESSAGES
+        #: Messages refilled in place: by the recording thread (hosted) or the loop's.
+        self.msgs = itf.Templates(m)
         self.pub_sample = self.create_publisher(m.DynamicJointState, itf.TOPIC_SAMPLE, QOS_DATA)
         self.pub_status = self.create_publisher(m.DiagnosticArray, itf.TOPIC_DIAGNOSTICS,
                                                 QOS_LATCHED)
@@ -143,13 +145,13 @@ class DaqNode(SafeNode):
 
     def _send(self, sample, _truth) -> None:
         if sample.y == sample.y:   # a failed read (NaN) is not published
-            self.pub_sample.publish(itf.encode_sample(MESSAGES, sample))
+            self.pub_sample.publish(self.msgs.encode_sample(sample))
 
     def publish_period(self, period: Period) -> None:
         """Hosted: publish one period's sample (recording thread)."""
         sample = period[0]
         if sample.y == sample.y:
-            self.pub_sample.publish(itf.encode_sample(MESSAGES, sample))
+            self.pub_sample.publish(self.msgs.encode_sample(sample))
 
     def _on_command(self, msg) -> None:
         self.remote.offer(stamp_ns(msg), itf.decode_command(msg)[1])

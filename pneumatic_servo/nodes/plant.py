@@ -87,6 +87,8 @@ class PlantNode(SafeNode):
         self.dt = cylinder.dt
         self.hardware = PlantHardware(plant, trajectory.initial_position)
         m = MESSAGES
+        #: Messages refilled in place: by the recording thread (hosted) or the loop's.
+        self.msgs = itf.Templates(m)
         self.pub_sample = self.create_publisher(m.DynamicJointState, itf.TOPIC_SAMPLE, QOS_DATA)
         self.pub_truth = self.create_publisher(m.DynamicJointState, itf.TOPIC_TRUTH, QOS_DATA)
         self.pub_status = self.create_publisher(m.DiagnosticArray, itf.TOPIC_DIAGNOSTICS,
@@ -141,8 +143,8 @@ class PlantNode(SafeNode):
         """Publish a sample for the remote controller (the loop's thread)."""
         m = MESSAGES
         self.pub_clock.publish(itf.encode_clock(m, sample.t))
-        self.pub_truth.publish(itf.encode_truth(m, self.hardware.truth))
-        self.pub_sample.publish(itf.encode_sample(m, sample))
+        self.pub_truth.publish(self.msgs.encode_truth(self.hardware.truth))
+        self.pub_sample.publish(self.msgs.encode_sample(sample))
 
     def _on_command(self, msg) -> None:
         self.remote.offer(stamp_ns(msg), itf.decode_command(msg)[1])
@@ -161,10 +163,9 @@ class PlantNode(SafeNode):
     def publish_period(self, period: Period) -> None:
         """Publish one period's sample and truth (recording thread)."""
         sample, _, _, _, truth = period
-        m = MESSAGES
-        self.pub_sample.publish(itf.encode_sample(m, sample))
+        self.pub_sample.publish(self.msgs.encode_sample(sample))
         if truth is not None:
-            self.pub_truth.publish(itf.encode_truth(m, truth))
+            self.pub_truth.publish(self.msgs.encode_truth(truth))
 
     def start_loop(self, helpers=()) -> None:
         """Hosted: start the loop once the graph is connected; helpers run just below it."""

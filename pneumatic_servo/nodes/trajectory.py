@@ -74,6 +74,7 @@ class TrajectoryNode(SafeNode):
         self._announced: Optional[tuple[State, int]] = None
         self._ended_at: Optional[float] = None
         m = MESSAGES
+        self.msgs = itf.Templates(m)   # refilled in place by the recording thread
         self.pub_status = self.create_publisher(m.DiagnosticArray, itf.TOPIC_TRAJECTORY,
                                                 QOS_LATCHED)
         if self.hosted:
@@ -133,7 +134,7 @@ class TrajectoryNode(SafeNode):
         """Hosted: publish the period's reference (recording thread)."""
         ref = period[1]
         if ref is not None:
-            self.pub_ref.publish(itf.encode_reference(MESSAGES, ref))
+            self.pub_ref.publish(self.msgs.encode_reference(ref))
 
     def _on_tick(self) -> None:
         if self._pending_start and self.count_publishers(itf.TOPIC_VALVE_COMMAND) > 0:

@@ -354,3 +354,64 @@ def decode_trajectory(msg: Any) -> dict[str, Any] | None:
                 'generation': int(v['generation']), 'start_ns': int(v['start_ns']),
                 'duration': float(v['duration_s']), 'steps': steps}
     return None
+
+
+class Templates:
+    """
+    One message per 1 kHz topic, refilled in place for each period (the recording thread).
+
+    Building a DynamicJointState through rclpy's checked constructors costs tens of
+    microseconds a message; a publisher serialises the message before `publish` returns, so
+    one message per topic can be reused. The fields are those of the encode_* functions.
+    """
+
+    def __init__(self, m: MessageSet):
+        self._m = m
+        self.sample = _Template(m, SAMPLE_LAYOUT)
+        self.command = _Template(m, COMMAND_LAYOUT)
+        self.reference = _Template(m, REFERENCE_LAYOUT)
+        self.truth = _Template(m, TRUTH_LAYOUT)
+        self._state: tuple[tuple[str, tuple[str, ...]], _Template] | None = None
+
+    def encode_sample(self, s: Sample) -> Any:
+        """Return the `sample` message of s."""
+        return self.sample.fill(s.t, ((s.y,), (s.pa,), (s.pb,), (s.ps,)))
+
+    def encode_command(self, t: float, u: ValveCommand) -> Any:
+        """Return the `valve_command` message answering the sample taken at t."""
+        return self.command.fill(t, tuple((1.0 if x else 0.0,) for x in u))
+
+    def encode_reference(self, r: Reference) -> Any:
+        """Return the `reference` message of r."""
+        return self.reference.fill(r.t, ((r.y, r.v, r.a),))
+
+    def encode_truth(self, tr: Truth) -> Any:
+        """Return the `truth` message of tr."""
+        return self.truth.fill(tr.t, ((tr.y, tr.v, tr.a), (tr.pa,), (tr.pb,))
+                               + tuple((x,) for x in tr.valve_state))
+
+    def encode_controller_state(self, t: float, controller: str,
+                                internals: Mapping[str, float]) -> Any:
+        """Return the `controller_state` message (rebuilt when the controller changes)."""
+        layout = ((controller, tuple(internals)),)
+        if self._state is None or self._state[0] != layout[0]:
+            self._state = (layout[0], _Template(self._m, layout))
+        return self._state[1].fill(t, (tuple(internals.values()),))
+
+
+class _Template:
+    """A DynamicJointState of one layout whose stamp and values are overwritten in place."""
+
+    def __init__(self, m: MessageSet, layout: Sequence[tuple[str, Sequence[str]]]):
+        self.msg = _djs(m, 0.0, layout, [[0.0] * len(ifaces) for _, ifaces in layout])
+        self._stamp = self.msg.header.stamp
+        self._values = [iv.values for iv in self.msg.interface_values]
+
+    def fill(self, t: float, values: Sequence[Sequence[float]]) -> Any:
+        sec, nanosec = stamp_parts(t)
+        self._stamp.sec = sec
+        self._stamp.nanosec = nanosec
+        for array, vals in zip(self._values, values, strict=True):
+            for i, v in enumerate(vals):
+                array[i] = v
+        return self.msg
