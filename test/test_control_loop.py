@@ -289,6 +289,8 @@ def test_player_plays_the_runners_arrays_from_its_start_then_holds_at_rest():
     assert [r.y for r in refs] == list(y) and [r.v for r in refs] == list(v)
     assert [r.a for r in refs] == list(a)
     assert player.state_at(start + (len(t) - 1) * MS) is State.ENDED
+    assert player.in_play(start + (len(t) - 1) * MS) and not player.in_play(start + len(t) * MS)
+    assert not player.in_play(start - MS)
     ref = player.answer(start + len(t) * MS, 99.0)
     assert (ref.t, ref.y, ref.v, ref.a) == (99.0, y[-1], 0.0, 0.0)
 

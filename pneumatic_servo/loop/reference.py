@@ -128,6 +128,11 @@ class TrajectoryPlayer:
             return State.WAITING
         return State.ENDED if k >= len(play.y) - 1 else State.RUNNING
 
+    def in_play(self, stamp_ns: int) -> bool:
+        """Return True if the sample stamped stamp_ns is one of the current play's samples."""
+        play = self._play
+        return play is not None and 0 <= self._index(play, stamp_ns) < len(play.y)
+
     def status(self) -> Status:
         """Return the current play's status at the newest sample answered."""
         with self._lock:

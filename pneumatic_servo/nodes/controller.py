@@ -196,7 +196,8 @@ class ControllerNode(SafeNode):
         self.compute.add(time.monotonic() - start)
         self.pub_state.publish(self.msgs.encode_controller_state(
             sample.t, self.core.controller.name, self.core.internals()))
-        self.pub_ref.publish(self.msgs.encode_reference(ref))
+        if self.player.in_play(ns):   # the recorded run is the play's samples
+            self.pub_ref.publish(self.msgs.encode_reference(ref))
         self._log_switch()
 
     def _on_status(self) -> None:

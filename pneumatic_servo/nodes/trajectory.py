@@ -131,9 +131,14 @@ class TrajectoryNode(SafeNode):
         self.player.answer(stamp_ns(msg), 0.0)
 
     def publish_period(self, period: Period) -> None:
-        """Hosted: publish the period's reference (recording thread)."""
+        """
+        Hosted: publish the period's reference while it is part of a play (recording thread).
+
+        Before a play and after its last sample the loop still holds the piston at a reference,
+        but the recorded run, which `evaluate` scores, is the play's samples only.
+        """
         ref = period[1]
-        if ref is not None:
+        if ref is not None and self.player.in_play(itf.to_nanoseconds(ref.t)):
             self.pub_ref.publish(self.msgs.encode_reference(ref))
 
     def _on_tick(self) -> None:
