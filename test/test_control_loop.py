@@ -381,3 +381,21 @@ def test_the_scorer_of_the_periods_equals_evaluate():
     assert final[0].result == score_run(run)
     steps = [r for r in reports if r.result is None and 'step_0_sse_m' in r.values]
     assert len(steps) == 1 and steps[0].values['step_0_sse_m'] == score_run(run).steps[0].sse
+
+
+def test_the_scorer_finishes_a_play_whose_last_periods_never_came_when_it_ends():
+    result = simulate(replace(RunConfig(), controller='smc3'))
+    run, traj = result.run, result.trajectory
+    player = TrajectoryPlayer(HFC.dt)
+    player.schedule(traj, 0)
+    scorer = RunScorer()
+    scorer.on_status(player.status())
+    reports = []
+    for s, r, u in zip(run.samples[:3990], run.references, run.commands):   # 10 lost
+        reports += scorer.add(itf.to_nanoseconds(s.t), s, r, u)
+    assert not [x for x in reports if x.result is not None]
+    player.answer(itf.to_nanoseconds(run.samples[-1].t), run.samples[-1].t)
+    ended = player.status()
+    assert ended.state is State.ENDED
+    final, = scorer.on_status(ended)
+    assert final.why == 'ended' and final.samples == 3990

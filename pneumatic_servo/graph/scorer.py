@@ -75,6 +75,11 @@ class RunScorer:
             status.generation != self.status.generation
         self.status = status
         if not new:
+            # the play has ended (the trajectory node saw its last sample): whatever was paired
+            # is the play, even if its last periods were never answered (distributed form)
+            if status.state is State.ENDED and self.tracker is not None and not self._finished \
+                    and self.tracker.n >= 2:
+                return self._finish('ended')
             return []
         out = []
         if self.tracker is not None and not self._finished and self.tracker.n >= 2:
