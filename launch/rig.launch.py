@@ -38,6 +38,7 @@ from pneumatic_servo.graph.launch_support import (
     override_file,
     param_value,
     parse_bool,
+    processes,
     record_command,
 )
 
@@ -80,15 +81,10 @@ def _graph(context):
         'metrics': {},
     }
     parameters = [params_file, override_file(overrides)]
-    if distributed:
-        actions = [Node(package='pneumatic_servo', executable=name, name=name, output='screen',
-                        emulate_tty=True, parameters=parameters,
-                        on_exit=Shutdown(reason=f'{name} exited'))
-                   for name in ('daq', 'trajectory', 'controller', 'metrics')]
-    else:
-        actions = [Node(package='pneumatic_servo', executable='realtime', arguments=['daq'],
-                        output='screen', emulate_tty=True, parameters=parameters,
-                        on_exit=Shutdown(reason='realtime exited'))]
+    actions = [Node(package='pneumatic_servo', executable=exe, arguments=argv, output='screen',
+                    emulate_tty=True, parameters=parameters,
+                    on_exit=Shutdown(reason=f'{exe} exited'), **({'name': name} if name else {}))
+               for exe, argv, name in processes('daq', distributed)]
     if bag:
         actions.append(ExecuteProcess(cmd=record_command(bag, simulated=False),
                                       output='screen', name='bag_record'))

@@ -42,6 +42,7 @@ from pneumatic_servo.graph.launch_support import (
     override_file,
     param_value,
     parse_bool,
+    processes,
     record_command,
 )
 
@@ -95,15 +96,10 @@ def _graph(context):
         'metrics': dict(sim_time),
     }
     parameters = [params_file, override_file(overrides)]
-    if distributed:
-        actions = [Node(package='pneumatic_servo', executable=name, name=name, output='screen',
-                        emulate_tty=True, parameters=parameters,
-                        on_exit=Shutdown(reason=f'{name} exited'))
-                   for name in ('plant', 'trajectory', 'controller', 'metrics')]
-    else:
-        actions = [Node(package='pneumatic_servo', executable='realtime', arguments=['plant'],
-                        output='screen', emulate_tty=True, parameters=parameters,
-                        on_exit=Shutdown(reason='realtime exited'))]
+    actions = [Node(package='pneumatic_servo', executable=exe, arguments=argv, output='screen',
+                    emulate_tty=True, parameters=parameters,
+                    on_exit=Shutdown(reason=f'{exe} exited'), **({'name': name} if name else {}))
+               for exe, argv, name in processes('plant', distributed)]
     if bag:
         actions.append(ExecuteProcess(cmd=record_command(bag, simulated=True),
                                       output='screen', name='bag_record'))

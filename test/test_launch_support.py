@@ -23,6 +23,7 @@ from pneumatic_servo.graph.launch_support import (
     override_file,
     param_value,
     parse_bool,
+    processes,
     record_command,
 )
 
@@ -70,3 +71,9 @@ def test_the_recorder_keeps_a_second_of_every_1_khz_topic():
                         '/pneumatic_servo/truth'}
     assert {q['depth'] for q in qos.values()} == {1000}
     assert cmd[-len(bag_topics(True)):] == bag_topics(True)
+
+
+def test_a_launch_starts_one_host_process_or_one_process_per_node():
+    assert processes('daq', distributed=False) == [('realtime', ['daq'], None)]
+    assert [name for _, _, name in processes('plant', distributed=True)] == \
+        ['plant', 'trajectory', 'controller', 'metrics']

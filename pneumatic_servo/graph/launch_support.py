@@ -63,6 +63,18 @@ def given(arguments: Mapping[str, str], names: Mapping[str, Callable[[str], Any]
     return out
 
 
+def processes(hardware: str, distributed: bool) -> list[tuple[str, list[str], str | None]]:
+    """
+    Return the (executable, arguments, node name) of each process a launch starts.
+
+    Distributed: one process per node, named after it. Otherwise the `realtime` host with its
+    four nodes (no name: a remapped name would apply to every node of the process).
+    """
+    if distributed:
+        return [(name, [], name) for name in (hardware, 'trajectory', 'controller', 'metrics')]
+    return [('realtime', [hardware], None)]
+
+
 def param_value(params_file: str | Path, node: str, name: str, default: Any) -> Any:
     """Return what the params file gives node `node` for `name` (default if it is silent)."""
     return read_params_file(params_file, node).get(name, default)

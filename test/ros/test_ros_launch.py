@@ -38,21 +38,27 @@ def _installed() -> bool:
     return done.returncode == 0
 
 
-@pytest.mark.skipif(not _installed(), reason='needs ros2 and an installed pneumatic_servo')
-def test_launched_graph_records_the_runners_run(tmp_path):
-    bag = tmp_path / 'graph'
-    cmd = ['ros2', 'launch', 'pneumatic_servo', 'sim.launch.py', 'controller:=smci7',
-           'zoh_ms:=10', 'seed:=1', f'bag:={bag}', 'end_with_trajectory:=true']
+def _launch(cmd: list[str], timeout: float) -> str:
+    """Run a launch that ends by itself; return its log (fail on a timeout or an error)."""
     # a session of its own, so that a timeout can stop the nodes too, not only ros2 launch
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             env={**os.environ, 'PYTHONUNBUFFERED': '1'}, start_new_session=True)
     try:
-        log, _ = proc.communicate(timeout=600)
+        log, _ = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGINT)
         log, _ = proc.communicate(timeout=30)
         pytest.fail('the launch did not end with the trajectory:\n' + log[-4000:])
     assert proc.returncode == 0, log[-4000:]
+    return log
+
+
+@pytest.mark.skipif(not _installed(), reason='needs ros2 and an installed pneumatic_servo')
+def test_launched_graph_records_the_runners_run(tmp_path):
+    bag = tmp_path / 'graph'
+    cmd = ['ros2', 'launch', 'pneumatic_servo', 'sim.launch.py', 'controller:=smci7',
+           'zoh_ms:=10', 'seed:=1', f'bag:={bag}', 'end_with_trajectory:=true']
+    log = _launch(cmd, timeout=600)
     assert 'run complete: 4000 samples; 4000 answered in time, 0 missed, 0 stale' in log, \
         log[-4000:]
     got = read_run(bag)
@@ -73,15 +79,7 @@ def test_a_params_file_value_takes_effect_when_no_argument_overrides_it(tmp_path
         'controller:\n  ros__parameters: {controller: smc7, zoh_ms: 5}\n')
     cmd = ['ros2', 'launch', 'pneumatic_servo', 'sim.launch.py', f'params_file:={params}',
            'end_with_trajectory:=true', 'zoh_ms:=10']   # the argument beats the file's 5
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env={**os.environ, 'PYTHONUNBUFFERED': '1'}, start_new_session=True)
-    try:
-        log, _ = proc.communicate(timeout=300)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGINT)
-        log, _ = proc.communicate(timeout=30)
-        pytest.fail('the launch did not end with the trajectory:\n' + log[-4000:])
-    assert proc.returncode == 0, log[-4000:]
+    log = _launch(cmd, timeout=300)
     assert 'smc7 on hfc, zoh 10 ms' in log, log[-4000:]
     assert 'run complete: 300 samples' in log, log[-4000:]
 
