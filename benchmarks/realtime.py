@@ -26,7 +26,8 @@ times (8: 32 s), records a bag, and prints what the hardware node's loop measure
 share of periods under 1.5 ms, the share of samples answered within their own period, the
 sample-to-command latency in the loop (hosted: read to command; distributed: sample sent to
 command received), watchdog trips; and the play's metrics (the metrics node's final report in
-the bag) beside the headless runner's for the same scenario, with the targets' verdicts.
+the bag; `*`: none, the bag scored as `evaluate` scores it) beside the headless runner's for
+the same scenario, with the targets' verdicts.
 """
 
 from __future__ import annotations
@@ -99,7 +100,7 @@ def _bag_figures(bag: Path) -> tuple[dict[str, str], dict[str, str], int]:
 
 
 def _row(form: str, controller: str, zoh: int, loop: dict, final: dict, trips: int,
-         want) -> str:
+         want, bag: Path | None = None) -> str:
     f = {k: float(v) for k, v in loop.items() if _is_number(v)}
     periods = f.get('loop_periods', 0.0)
     overruns = f.get('overruns', 0.0)
@@ -112,13 +113,19 @@ def _row(form: str, controller: str, zoh: int, loop: dict, final: dict, trips: i
         lat = (f.get('update_p50_ms'), f.get('update_p99_ms'), f.get('update_max_ms'))
     rmse = float(final.get('rmse_m', 'nan'))
     sse = float(final.get('sse_m', 'nan'))
+    mark = ' '
+    if not rmse == rmse and bag is not None:   # no final report: score the bag as evaluate does
+        from pneumatic_servo.experiment.evaluation import score_arrays
+        from pneumatic_servo.wire.bag import read_arrays
+        m = score_arrays(*read_arrays(bag))
+        rmse, sse, mark = m.rmse, m.sse if m.sse is not None else float('nan'), '*'
     ok_rmse = abs(rmse - want.rmse) <= 0.05 * want.rmse
     ok_sse = abs(sse - want.sse) <= 3e-4
     return (f'{form:<16} {controller:<6} {zoh:>3} | {f.get("loop_rate_hz", 0):7.1f} '
             f'{f.get("period_p50_ms", 0):5.2f} {f.get("period_p99_ms", 0):5.2f} '
             f'{f.get("period_max_ms", 0):6.2f} {overruns:6.0f} {under * 100:7.2f}% | '
             f'{answered * 100:7.2f}% {_ms(lat[0])} {_ms(lat[1])} {_ms(lat[2])} | {trips:5d} | '
-            f'{rmse * 1e3:6.2f} {want.rmse * 1e3:6.2f} {"ok" if ok_rmse else "NO":>2} '
+            f'{rmse * 1e3:6.2f}{mark}{want.rmse * 1e3:6.2f} {"ok" if ok_rmse else "NO":>2} '
             f'{sse * 1e3:5.2f} {want.sse * 1e3:5.2f} {"ok" if ok_sse else "NO":>2} | '
             f'{loop.get("scheduling", "?")}')
 
@@ -175,7 +182,7 @@ def main() -> int:
                       f'{bag.name}.log')
                 continue
             loop, final, trips = _bag_figures(bag)
-            print(_row(form, controller, zoh, loop, final, trips, want), flush=True)
+            print(_row(form, controller, zoh, loop, final, trips, want, bag), flush=True)
             time.sleep(1.0)
     return 0
 
