@@ -86,7 +86,8 @@ def test_set_parameters_service_reports_the_reason(controller):
         executor.spin_until_future_complete(future, timeout_sec=10.0)
         ok, bad = future.result().results
         assert ok.successful and not bad.successful
-        assert 'eps = -0.001 m is out of range' in bad.reason
+        # the descriptor's range, from SMC3's gain table, answers first, naming the value
+        assert 'smc3.eps out of range' in bad.reason and '-0.001' in bad.reason
         assert controller.get_parameter('zoh_ms').value == 7
         assert controller.get_parameter('smc3.eps').value == 0.0005
     finally:
