@@ -33,7 +33,7 @@ import time
 
 import yaml
 
-from pneumatic_servo.control.excitation import make_excitation
+from pneumatic_servo.control.excitation import make_excitation, run_trajectory
 from pneumatic_servo.experiment import identification as idf
 from pneumatic_servo.experiment.runner import RunConfig, simulate
 from pneumatic_servo.experiment.validation import replay
@@ -65,16 +65,9 @@ def experiment(cylinder: str, kind: str, seed: int) -> idf.BagData:
     """Simulate one excitation experiment and return its arrays."""
     c = load_cylinder(cylinder)
     gains = {'seed': float(seed)} if kind == 'excite_random' else {}
-    e = make_excitation(kind, c, gains)
-    geo = c.geometry
-    if kind == 'excite_endstop':
-        duration, start = e.duration, geo.y_a0 + 0.5 * geo.stroke
-    else:
-        duration, start = 4.0, 0.5 * (e.low + e.high)
+    params, _ = run_trajectory(make_excitation(kind, c, gains), c)
     run = simulate(RunConfig(cylinder=cylinder, controller=kind, seed=seed, gains=gains,
-                             trajectory='multistep',
-                             trajectory_params={'initial': start, 'targets': (start,),
-                                                'hold': duration})).run
+                             trajectory='multistep', trajectory_params=params)).run
     return idf.bag_data(f'{kind}_{seed}', run)
 
 

@@ -30,7 +30,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from pneumatic_servo.control.excitation import make_excitation
+from pneumatic_servo.control.excitation import make_excitation, run_trajectory
 from pneumatic_servo.experiment import identification as idf
 from pneumatic_servo.experiment.cli import main
 from pneumatic_servo.experiment.runner import RunConfig, simulate
@@ -64,16 +64,9 @@ def _true_file(tmp: Path, base: str, values: dict[str, float]) -> Path:
 def _experiment(cylinder: str, kind: str, seed: int = 0):
     c = load_cylinder(cylinder)
     gains = {'seed': float(seed)} if kind == 'excite_random' else {}
-    e = make_excitation(kind, c, gains)
-    geo = c.geometry
-    if kind == 'excite_endstop':
-        duration, start = e.duration, geo.y_a0 + 0.5 * geo.stroke
-    else:
-        duration, start = 4.0, 0.5 * (e.low + e.high)
+    params, _ = run_trajectory(make_excitation(kind, c, gains), c)
     return simulate(RunConfig(cylinder=cylinder, controller=kind, seed=seed, gains=gains,
-                              trajectory='multistep',
-                              trajectory_params={'initial': start, 'targets': (start,),
-                                                 'hold': duration})).run
+                              trajectory='multistep', trajectory_params=params)).run
 
 
 def _experiments(cylinder: str) -> list[tuple[str, object]]:

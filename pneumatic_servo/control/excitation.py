@@ -331,6 +331,28 @@ _CLASSES = {'excite_random': RandomModeExcitation, 'excite_push': PushExcitation
             'excite_endstop': EndStopExcitation}
 
 
+#: The length of a random-mode or push experiment when none is asked for [s].
+DEFAULT_DURATION = 4.0
+
+
+def run_trajectory(experiment: Controller, cylinder: CylinderParams,
+                   duration: float | None = None) -> tuple[dict[str, Any], float]:
+    """
+    Return the trajectory parameters of a run of `experiment` on `cylinder`, and its length [s].
+
+    The piston rests (a one-step multistep) where the experiment starts: mid-stroke for the
+    end-stop experiment, whose schedule fixes its length; mid-band for the others, which last
+    `duration` (default DEFAULT_DURATION).
+    """
+    if isinstance(experiment, EndStopExcitation):
+        geo = cylinder.geometry
+        start, length = geo.y_a0 + 0.5 * geo.stroke, experiment.duration
+    else:
+        start = 0.5 * (experiment.low + experiment.high)
+        length = DEFAULT_DURATION if duration is None else duration
+    return {'initial': start, 'targets': (start,), 'hold': length}, length
+
+
 def make_excitation(kind: str, cylinder: CylinderParams,
                     overrides: Mapping[str, float] | None = None) -> _Excitation:
     """Build experiment `kind` for `cylinder` with the settings of excitation.yaml + overrides."""

@@ -270,7 +270,7 @@ def _new_path(path: Path, what: str) -> Path:
 
 def cmd_excite(args: argparse.Namespace) -> int:
     """Run one open-loop excitation experiment on the simulated plant and write its bag."""
-    from pneumatic_servo.control.excitation import make_excitation
+    from pneumatic_servo.control.excitation import make_excitation, run_trajectory
     bag = _new_path(Path(args.bag), 'bag')
     kind = f'excite_{args.kind}'
     settings = dict(args.set)
@@ -285,18 +285,14 @@ def cmd_excite(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     geo = cylinder.geometry
-    if kind == 'excite_endstop':
-        if args.duration_s is not None:
-            raise UsageError('--duration-s does not apply to endstop: its settings fix its '
-                             f'length ({experiment.duration:g} s)')
-        duration, start = experiment.duration, geo.y_a0 + 0.5 * geo.stroke
-    else:
-        duration = 4.0 if args.duration_s is None else args.duration_s
-        if not 0.0 < duration <= 600.0:
-            raise UsageError(f'--duration-s = {duration:g} is out of range (0, 600] s')
-        start = 0.5 * (experiment.low + experiment.high)
+    if kind == 'excite_endstop' and args.duration_s is not None:
+        raise UsageError('--duration-s does not apply to endstop: its settings fix its '
+                         f'length ({experiment.duration:g} s)')
+    params, duration = run_trajectory(experiment, cylinder, args.duration_s)
+    if kind != 'excite_endstop' and not 0.0 < duration <= 600.0:
+        raise UsageError(f'--duration-s = {duration:g} is out of range (0, 600] s')
     cfg = replace(base, controller=kind, gains=settings, trajectory='multistep',
-                  trajectory_params={'initial': start, 'targets': (start,), 'hold': duration})
+                  trajectory_params=params)
     result = simulate(cfg)
     write_run(bag, result.run)
     ys = [s.y for s in result.run.samples]
