@@ -49,6 +49,7 @@ from pneumatic_servo.hardware.homing import Homing
 from pneumatic_servo.hardware.safety import Fault, SafetySupervisor, Trip
 from pneumatic_servo.loop.control_loop import OVERRUN_FACTOR
 from pneumatic_servo.signals import Sample, Truth, ValveCommand
+from pneumatic_servo.wire.interface import diagnostic_value
 
 #: Diagnostic status name of the DAQ loop.
 STATUS_NAME = 'pneumatic_servo/daq'
@@ -76,14 +77,6 @@ class HardwareStatus:
     name: str = STATUS_NAME
 
 
-def _fmt(value: Any) -> str:
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
-
-
 def hardware_status_to_fields(status: HardwareStatus) -> dict[str, Any]:
     """
     Map a status to the fields of one diagnostic_msgs/DiagnosticStatus, as plain data.
@@ -97,7 +90,7 @@ def hardware_status_to_fields(status: HardwareStatus) -> dict[str, Any]:
         'name': status.name,
         'message': status.message,
         'hardware_id': status.hardware_id,
-        'values': [(k, _fmt(v)) for k, v in status.values.items()],
+        'values': [(k, diagnostic_value(v)) for k, v in status.values.items()],
     }
 
 

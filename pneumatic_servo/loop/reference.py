@@ -169,11 +169,6 @@ class TrajectoryPlayer:
         return Reference(t, play.y[k], play.v[k], play.a[k])
 
 
-def encode_status(m: itf.MessageSet, t: float, status: Status) -> Any:
-    """Build the `trajectory` message of a status."""
-    return itf.encode_trajectory(m, t, status)
-
-
 def decode_status(msg: Any) -> Optional[Status]:
     """Read a `trajectory` message as a Status (None if it holds none)."""
     fields = itf.decode_trajectory(msg)

@@ -206,7 +206,7 @@ class ControllerNode(SafeNode):
                   **self.compute.summary('compute_ms', 1e3)}
         fields = {'level': 0, 'name': STATUS_NAME, 'hardware_id': '',
                   'message': f'{self.core.controller.name}: {self.received} samples answered',
-                  'values': [(k, repr(v) if isinstance(v, float) else str(v))
+                  'values': [(k, itf.diagnostic_value(v))
                              for k, v in values.items()]}
         self.pub_status.publish(itf.encode_diagnostics(MESSAGES, time.time(), [fields]))
 

@@ -176,7 +176,7 @@ class DaqNode(SafeNode):
         values = {'scheduling': self.thread.scheduling or 'normal', **self.loop.report()}
         if self.remote is not None:
             values.update(self.remote.report())
-        fields['values'].extend((k, repr(v) if isinstance(v, float) else str(v))
+        fields['values'].extend((k, itf.diagnostic_value(v))
                                 for k, v in values.items())
         self.pub_status.publish(itf.encode_diagnostics(MESSAGES, time.time(), [fields]))
 

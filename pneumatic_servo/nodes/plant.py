@@ -197,7 +197,7 @@ class PlantNode(SafeNode):
             values.update(self.remote.report())
         fields = {'level': 0, 'name': STATUS_NAME, 'hardware_id': f'plant:{self.cfg.run.cylinder}',
                   'message': self._counts(),
-                  'values': [(k, repr(v) if isinstance(v, float) else str(v))
+                  'values': [(k, itf.diagnostic_value(v))
                              for k, v in values.items()]}
         self.pub_status.publish(itf.encode_diagnostics(MESSAGES, time.time(), [fields]))
 

@@ -304,6 +304,15 @@ def encode_metrics(m: MessageSet, t: float, values: Mapping[str, float | None],
 
 # -- hardware diagnostics (DAQ helper; a separate block on purpose) ----------------------------
 
+def diagnostic_value(value: Any) -> str:
+    """Return a status value as its DiagnosticStatus text: floats exactly, bools in lower case."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
 def encode_diagnostics(m: MessageSet, t: float, statuses: Sequence[Mapping[str, Any]]) -> Any:
     """
     Build a /diagnostics DiagnosticArray from plain status fields.
