@@ -43,9 +43,11 @@ setup(
         'numba>=0.57',
     ],
     extras_require={
+        # pytest-timeout: a test that hangs (a wedged child process, a lost message) fails
+        # with its traceback after `timeout` in setup.cfg instead of eating CI's whole budget;
         # the linters mirror ament_flake8 (with its plugins) and ament_pep257, for CI without ROS
-        'test': ['pytest>=7', 'hypothesis>=6', 'catkin_pkg>=0.5', 'flake8>=5',
-                 'flake8-builtins', 'flake8-comprehensions', 'flake8-docstrings',
+        'test': ['pytest>=7', 'pytest-timeout>=2.1', 'hypothesis>=6', 'catkin_pkg>=0.5',
+                 'flake8>=5', 'flake8-builtins', 'flake8-comprehensions', 'flake8-docstrings',
                  'flake8-import-order', 'flake8-quotes',
                  # as ament_pep257 on Jazzy (6.2.3); 6.3 exempts properties from D401
                  'pydocstyle>=6.1,<6.3',

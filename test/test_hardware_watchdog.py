@@ -178,6 +178,60 @@ def test_killed_process_ends_in_the_safe_state_through_the_card() -> None:
             child.kill()
 
 
+class _ChildStallingClock:
+    """time.monotonic, but in a child process it hangs for good once `stall` is set."""
+
+    def __init__(self) -> None:
+        self.owner = os.getpid()
+        self.stall = multiprocessing.get_context('fork').Event()
+        self.stalled = multiprocessing.get_context('fork').Event()
+
+    def __call__(self) -> float:
+        if os.getpid() != self.owner and self.stall.is_set():
+            self.stalled.set()
+            threading.Event().wait()   # killed here, in the middle of a feed
+        return time.monotonic()
+
+
+def _child_feeds(card: SimCard) -> None:
+    while True:
+        card.feed()
+        time.sleep(1e-4)
+
+
+def test_a_process_killed_in_the_middle_of_a_feed_does_not_wedge_the_card() -> None:
+    """Check the card expires and answers after its feeder died inside a feed (no lock held)."""
+    clock = _ChildStallingClock()
+    card = SimCard(clock)
+    card.arm(0.05, HOLD)
+    child = multiprocessing.get_context('fork').Process(target=_child_feeds, args=(card,),
+                                                        daemon=True)
+    child.start()
+    try:
+        _wait_for(lambda: card.feeds > 10, 'the child to feed')
+        clock.stall.set()
+        assert clock.stalled.wait(WAIT_S), 'the child never entered the stalling feed'
+        os.kill(child.pid, signal.SIGKILL)
+        child.join(WAIT_S)
+        assert child.exitcode == -signal.SIGKILL
+        result: list[bool] = []
+        reader = threading.Thread(target=lambda: result.append(card.expired or _expires(card)),
+                                  daemon=True)
+        reader.start()
+        reader.join(WAIT_S)
+        assert result == [True], 'reading the card hung or it never expired'
+        assert card.lines == HOLD
+    finally:
+        card.disarm()
+        if child.is_alive():
+            child.kill()
+
+
+def _expires(card: SimCard) -> bool:
+    _wait_for(lambda: card.expired, 'the card to expire')
+    return True
+
+
 class _RefusingBackend(SimBackend):
     """A sim backend whose DO writes fail while the card's watchdog has expired (as DAQmx)."""
 

@@ -54,55 +54,58 @@ class SimCard:
     `clock` must be a steady clock common to every process using the card (time.monotonic is
     system-wide) or a test's fake clock; `timer_period` [s] starts a daemon thread on arming
     that checks the timer that often (None: it expires when its lines are next read).
+
+    The shared state takes no lock: a process killed while it feeds or writes must not wedge
+    the card (a lock it held would stay held, and every later reader would wait forever, where
+    a real card's counter runs on regardless). Each slot is one aligned double, written whole;
+    every writer orders its slots so that a reader never acts on half an update: the expiry
+    time is written before the expiry flag, the lines read the flag first. A feed that races
+    the expiry is settled by whichever lands first, as at a real card's timeout edge: a late
+    feed may report success once, the next read then finds the expiry.
     """
 
     def __init__(self, clock: Callable[[], float] = time.monotonic,
                  timer_period: Optional[float] = None) -> None:
         self._clock = clock
-        self._state = multiprocessing.Array('d', 14)
+        self._state = multiprocessing.RawArray('d', 14)
         self._timer_period = timer_period
         self._stop = threading.Event()
 
     def _get(self, slot: int) -> float:
         return self._state[slot]
 
-    def _poll(self) -> None:
-        """Expire the timer if armed and not fed for longer than its timeout (lock held)."""
+    def poll(self) -> None:
+        """Check the timer now (what the card's own counter does continuously)."""
         st = self._state
         if st[_ARMED] and not st[_EXPIRED]:
             now = self._clock()
             if now - st[_FED] > st[_TIMEOUT]:
-                st[_EXPIRED], st[_EXPIRED_AT] = 1.0, now
-
-    def poll(self) -> None:
-        """Check the timer now (what the card's own counter does continuously)."""
-        with self._state.get_lock():
-            self._poll()
+                st[_EXPIRED_AT] = now
+                st[_EXPIRED] = 1.0
 
     @property
     def lines(self) -> ValveCommand:
         """Return the lines as driven: the safe state once the timer expired."""
-        with self._state.get_lock():
-            self._poll()
-            st = self._state
-            base = _SAFE if st[_EXPIRED] else _LINES
-            return tuple(bool(st[base + i]) for i in range(4))  # type: ignore[return-value]
+        self.poll()
+        st = self._state
+        base = _SAFE if st[_EXPIRED] else _LINES
+        return tuple(bool(st[base + i]) for i in range(4))  # type: ignore[return-value]
 
     def write(self, lines: ValveCommand) -> None:
         """Drive the lines (ignored while expired: the card holds its safe state)."""
-        with self._state.get_lock():
-            self._poll()
-            if not self._state[_EXPIRED]:
-                for i, x in enumerate(lines):
-                    self._state[_LINES + i] = float(bool(x))
+        self.poll()
+        if not self._state[_EXPIRED]:
+            for i, x in enumerate(lines):
+                self._state[_LINES + i] = float(bool(x))
 
     def arm(self, timeout: float, safe_state: ValveCommand) -> None:
         """Start the timer; the first expiry is `timeout` [s] after now unless fed."""
-        with self._state.get_lock():
-            st = self._state
-            st[_TIMEOUT], st[_FED], st[_EXPIRED], st[_ARMED] = timeout, self._clock(), 0.0, 1.0
-            for i, x in enumerate(safe_state):
-                st[_SAFE + i] = float(bool(x))
+        st = self._state
+        st[_ARMED] = 0.0
+        for i, x in enumerate(safe_state):
+            st[_SAFE + i] = float(bool(x))
+        st[_TIMEOUT], st[_FED], st[_EXPIRED] = timeout, self._clock(), 0.0
+        st[_ARMED] = 1.0
         if self._timer_period is not None:
             self.start_timer(self._timer_period)
 
@@ -118,36 +121,33 @@ class SimCard:
 
     def feed(self) -> bool:
         """Restart the timer; return False (and do nothing) if it has expired."""
-        with self._state.get_lock():
-            self._poll()
-            st = self._state
-            if st[_EXPIRED]:
-                return False
-            st[_FED] = self._clock()
-            st[_FEEDS] += 1.0
-            return True
+        self.poll()
+        st = self._state
+        if st[_EXPIRED]:
+            return False
+        st[_FED] = self._clock()
+        st[_FEEDS] += 1.0
+        return True
 
     def clear(self) -> None:
         """Clear an expiry: the lines stay in the safe state until written; timer restarts."""
-        with self._state.get_lock():
-            st = self._state
-            for i in range(4):
-                st[_LINES + i] = st[_SAFE + i]
-            st[_EXPIRED], st[_FED] = 0.0, self._clock()
+        st = self._state
+        for i in range(4):
+            st[_LINES + i] = st[_SAFE + i]
+        st[_FED] = self._clock()
+        st[_EXPIRED] = 0.0
 
     def disarm(self) -> None:
         """Stop the timer (a closed watchdog task); the lines keep their level."""
         self._stop.set()
-        with self._state.get_lock():
-            self._poll()
-            self._state[_ARMED] = 0.0
+        self.poll()
+        self._state[_ARMED] = 0.0
 
     @property
     def expired(self) -> bool:
         """Return True from the expiry of the timer until it is cleared."""
-        with self._state.get_lock():
-            self._poll()
-            return bool(self._state[_EXPIRED])
+        self.poll()
+        return bool(self._state[_EXPIRED])
 
     @property
     def last_feed(self) -> float:
