@@ -71,16 +71,6 @@ def experiment(cylinder: str, kind: str, seed: int) -> idf.BagData:
     return idf.bag_data(f'{kind}_{seed}', run)
 
 
-def true_value(cyl, name: str) -> float:
-    """Return the true file's value of a config field."""
-    section, *rest = name.split('.')
-    if section == 'cylinder':
-        return cyl.mass if rest[0] == 'mass' else getattr(cyl.geometry, rest[0])
-    if section == 'valves':
-        return getattr(getattr(cyl.valves, rest[0]), rest[1])
-    return getattr(cyl.friction, rest[0])
-
-
 def main() -> None:
     """Simulate the bags, time the identification twice and the baseline replay, print."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -105,7 +95,7 @@ def main() -> None:
           f'CPU {time.process_time() - cpu:.2f} s')
     print(f'{"parameter":<26} {"identified":>12} {"true":>12} {"error":>8} {"error/se":>9}')
     for e in result.estimates:
-        true = true_value(true_cyl, e.field)
+        true = idf.field_value(true_cyl, e.field)
         err = (e.value - true) / true
         z = (e.value - true) / e.std_error if e.std_error > 0 else math.inf
         print(f'{e.field:<26} {e.value:>12.5g} {true:>12.5g} {err:>+8.2%} {z:>+9.1f}')

@@ -354,9 +354,11 @@ def cmd_identify(args: argparse.Namespace) -> int:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
-    print(f'{"parameter":<28} {"value":>12} {"std error":>10}  unit')
+    print(f'{"parameter":<28} {"base":>12} {"identified":>12} {"std error":>10}  unit')
     for e in result.estimates:
-        print(f'{e.field:<28} {e.value:>12.5g} {e.std_error:>10.3g}  {e.unit}')
+        was = idf.field_value(base, e.field)
+        was_text = '-' if was is None else f'{was:.5g}'
+        print(f'{e.field:<28} {was_text:>12} {e.value:>12.5g} {e.std_error:>10.3g}  {e.unit}')
     r2 = ', '.join(f'{k} {v:.3f}' for k, v in result.r2.items())
     if r2:
         print(f'friction fit R^2: {r2}')

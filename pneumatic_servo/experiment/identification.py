@@ -631,6 +631,22 @@ def _law_from(model: str, values: dict[str, float]) -> Any:
 # The whole identification and the cylinder file it writes
 # ---------------------------------------------------------------------------------------------
 
+def field_value(cylinder: CylinderParams, field_path: str) -> float | None:
+    """
+    Return the value `cylinder` holds for an estimate's field, in SI units.
+
+    None where its friction law has no such parameter (an HFC file asked for a classical
+    friction's `fc`, say); what `identify` prints beside each estimate and what its tests
+    compare with.
+    """
+    section, *rest = field_path.split('.')
+    if section == 'cylinder':
+        return cylinder.mass if rest[0] == 'mass' else getattr(cylinder.geometry, rest[0])
+    if section == 'valves':
+        return getattr(getattr(cylinder.valves, rest[0]), rest[1])
+    return getattr(cylinder.friction, rest[0], None)
+
+
 def _experiment_for(field_path: str) -> str:
     """Return the excitation experiment that excites a parameter best."""
     if field_path.startswith('friction.fs'):
