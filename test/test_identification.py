@@ -30,6 +30,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from cylinder_files import write_cylinder
+
 from pneumatic_servo.control.excitation import make_excitation, run_trajectory
 from pneumatic_servo.experiment import identification as idf
 from pneumatic_servo.experiment.cli import main
@@ -45,20 +47,6 @@ TOLERANCE = {'c_fill': 0.02, 'c_choked_fill': 0.02, 'c_dis': 0.02, 'dead_volume'
              'fc': 0.03, 'fs': 0.08, 'mass': 0.03}
 #: The identified file's replay fit may fall short of the true file's by at most [% points].
 FIT_MARGIN = {'fit_y_pct': 10.0, 'fit_pa_pct': 3.0, 'fit_pb_pct': 3.0}
-
-
-def _true_file(tmp: Path, base: str, values: dict[str, float]) -> Path:
-    doc = yaml.safe_load(config_path(base).read_text(encoding='utf-8'))
-    doc['name'] = f'true_{base}'
-    for path, value in values.items():
-        *parents, key = path.split('.')
-        node = doc
-        for part in parents:
-            node = node[part]
-        node[key]['value'] = value
-    out = tmp / f'true_{base}.yaml'
-    out.write_text(yaml.safe_dump(doc, sort_keys=False), encoding='utf-8')
-    return out
 
 
 def _experiment(cylinder: str, kind: str, seed: int = 0):
@@ -89,7 +77,7 @@ LFC_TRUTH = {'cylinder.dead_volume_a': 1.3e-5, 'valves.b.c_fill': 4.0e-6,
 @pytest.fixture(scope='module')
 def hfc_case(tmp_path_factory):
     tmp = tmp_path_factory.mktemp('hfc')
-    truth = _true_file(tmp, 'hfc', HFC_TRUTH)
+    truth = write_cylinder(tmp, 'hfc', 'true_hfc', HFC_TRUTH)
     runs = _experiments(str(truth))
     for name, run in runs:
         write_run(tmp / name, run)
@@ -101,27 +89,18 @@ def hfc_case(tmp_path_factory):
 @pytest.fixture(scope='module')
 def lfc_case(tmp_path_factory):
     tmp = tmp_path_factory.mktemp('lfc')
-    truth = _true_file(tmp, 'lfc', LFC_TRUTH)
+    truth = write_cylinder(tmp, 'lfc', 'true_lfc', LFC_TRUTH)
     bags = [idf.bag_data(n, r) for n, r in _experiments(str(truth))]
     result = idf.identify(bags, load_cylinder('lfc'), groups=('valves', 'friction', 'mass'),
                           friction_model='classical')
     return tmp, truth, bags, result
 
 
-def _true_value(cyl, name: str) -> float:
-    section, *rest = name.split('.')
-    if section == 'cylinder':
-        return cyl.mass if rest[0] == 'mass' else getattr(cyl.geometry, rest[0])
-    if section == 'valves':
-        return getattr(getattr(cyl.valves, rest[0]), rest[1])
-    return getattr(cyl.friction, rest[0])
-
-
 def _check_estimates(result, truth: Path) -> set[str]:
     cyl = load_cylinder(truth)
     checked = set()
     for e in result.estimates:
-        true = _true_value(cyl, e.field)
+        true = idf.field_value(cyl, e.field)
         key = e.field.rsplit('.', 1)[1]
         if key.startswith('tau_'):
             half_width = math.sqrt(3.0) * e.std_error    # uniform interval of equal fits
@@ -212,7 +191,17 @@ def test_identify_validate_simulate_from_the_cli(tmp_path, capsys, hfc_case):
     out = tmp_path / 'mine.yaml'
     assert main(['identify', *names, '--base', 'hfc', '--out', str(out)]) == 0
     assert load_cylinder(out).name == 'mine'
-    capsys.readouterr()
+    # each estimate is printed beside the base file's value (where the truth differs from it)
+    rows = [line.split() for line in capsys.readouterr().out.splitlines()
+            if line.startswith('valves.')]
+    assert rows
+    for field_path, base_text, identified_text, *_ in rows:
+        base, mine = (idf.field_value(load_cylinder(f), field_path) for f in ('hfc', out))
+        assert float(base_text) == pytest.approx(base, rel=1e-4)
+        assert float(identified_text) == pytest.approx(mine, rel=1e-4)
+        if field_path in HFC_TRUTH:
+            assert not math.isclose(base, mine, rel_tol=1e-3)
+    assert any(r[0] in HFC_TRUTH for r in rows)
     assert main(['validate', str(out), names[0], '--json', '--figures',
                  str(tmp_path / 'figs')]) == 0
     report = yaml.safe_load(capsys.readouterr().out)

@@ -21,7 +21,8 @@ from pathlib import Path
 import re
 
 import pytest
-import yaml
+
+from cylinder_files import write_cylinder
 
 from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.experiment.cli import main
@@ -37,18 +38,9 @@ _SHORT = {'trajectory': 'sine', 'trajectory_params': {'duration': 0.6}}
 
 
 def _own(tmp_path: Path, base: str = 'hfc', name: str = 'mine', **values) -> Path:
-    """Write a copy of config/<base>.yaml named `name` with {'a.b': value} leaf values set."""
-    doc = yaml.safe_load(config_path(base).read_text(encoding='utf-8'))
-    doc['name'] = name
-    for path, value in values.items():
-        *parents, key = path.split('__')
-        node = doc
-        for part in parents:
-            node = node[part]
-        node[key]['value'] = value
-    out = tmp_path / f'{name}.yaml'
-    out.write_text(yaml.safe_dump(doc, sort_keys=False), encoding='utf-8')
-    return out
+    """Write a copy of config/<base>.yaml named `name` with {'a__b': value} leaf values set."""
+    return write_cylinder(tmp_path, base, name,
+                          {k.replace('__', '.'): v for k, v in values.items()})
 
 
 def test_the_files_mass_is_the_payload_and_the_model_mass_unless_overridden(tmp_path):
