@@ -55,6 +55,16 @@ class _FakeClock:
         return self.t
 
 
+def _started_rig(backend_type: type = SimBackend):
+    """Return the sim rig config, a fake clock, its backend and a started rig on that clock."""
+    cfg = load_rig('rig_sim')
+    clock = _FakeClock()
+    backend = backend_type(cfg, clock=clock)
+    rig = RigHardware(cfg, backend, clock=clock)
+    rig.start()
+    return cfg, clock, backend, rig
+
+
 class _Constant:
     """Reference and controller of a loop that holds FILL_BOTH (the piston stays put)."""
 
@@ -69,11 +79,7 @@ class _Constant:
 
 
 def test_card_expires_one_timeout_after_the_last_feed_and_locks_the_lines() -> None:
-    cfg = load_rig('rig_sim')
-    clock = _FakeClock()
-    backend = SimBackend(cfg, clock=clock)
-    rig = RigHardware(cfg, backend, clock=clock)
-    rig.start()
+    cfg, clock, backend, rig = _started_rig()
     for _ in range(5):   # the loop runs: every read feeds the card
         rig.read()
         rig.apply(FILL_BOTH)
@@ -107,11 +113,7 @@ def test_card_expires_one_timeout_after_the_last_feed_and_locks_the_lines() -> N
 
 def test_the_software_trips_first_while_the_process_runs() -> None:
     """Check a stalled controller trips the 20 ms watchdog; the loop keeps feeding the card."""
-    cfg = load_rig('rig_sim')
-    clock = _FakeClock()
-    backend = SimBackend(cfg, clock=clock)
-    rig = RigHardware(cfg, backend, clock=clock)
-    rig.start()
+    cfg, clock, backend, rig = _started_rig()
     rig.read()
     rig.apply(FILL_BOTH)
     for _ in range(200):   # 0.2 s without a command, four hardware timeouts
@@ -242,11 +244,7 @@ class _RefusingBackend(SimBackend):
 
 
 def test_shutdown_after_an_unnoticed_expiry_reports_the_card_safe() -> None:
-    cfg = load_rig('rig_sim')
-    clock = _FakeClock()
-    backend = _RefusingBackend(cfg, clock=clock)
-    rig = RigHardware(cfg, backend, clock=clock)
-    rig.start()
+    cfg, clock, backend, rig = _started_rig(_RefusingBackend)
     rig.read()
     rig.apply(FILL_BOTH)
     clock.t += 1.0   # the loop stalled for a second; nobody read the card since

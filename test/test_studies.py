@@ -51,14 +51,6 @@ def _spec(tmp_path, text=TINY, name='tiny.yaml'):
     return path
 
 
-@pytest.fixture()
-def client():
-    with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=2,
-                                  dashboard_address=None) as cluster, \
-            distributed.Client(cluster) as c:
-        yield c
-
-
 def test_tiny_study_table_holds_one_row_per_run_with_the_cli_metrics(tmp_path, capsys):
     spec = _spec(tmp_path)
     table = tmp_path / 'tiny.csv'

@@ -40,7 +40,7 @@ from pneumatic_servo.resources import share_dir
 from pneumatic_servo.studies.spec import load_spec
 from pneumatic_servo.studies.tune import load_tuning, Objective, Range
 
-distributed = pytest.importorskip('distributed')
+pytest.importorskip('distributed')
 optuna = pytest.importorskip('optuna')
 
 TUNED = sorted((share_dir() / 'config' / 'tuned').glob('*_tuned.yaml'))
@@ -49,14 +49,6 @@ TUNED = sorted((share_dir() / 'config' / 'tuned').glob('*_tuned.yaml'))
 def toy(gains):
     """Return a bowl with its minimum 0 at a = 1e-2 (log scale) and b = 0.3."""
     return (math.log10(gains['a']) + 2.0) ** 2 + (gains['b'] - 0.3) ** 2
-
-
-@pytest.fixture()
-def client():
-    with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=2,
-                                  dashboard_address=None) as cluster, \
-            distributed.Client(cluster) as c:
-        yield c
 
 
 SPACE = [Range('a', 1e-4, 1.0, True), Range('b', -1.0, 1.0, False)]
