@@ -154,7 +154,7 @@ def test_no_reference_means_the_idle_command_and_no_controller_call():
 def test_a_swap_lands_at_a_sample_boundary():
     clock = FakeClock()
     hw = LogHardware(clock)
-    scripts = {'a': Scripted(clock, [PUSH] * 4), 'b': Scripted(clock, [BRAKE] * 4)}
+    scripts = {'a': Scripted(clock, [PUSH] * 5), 'b': Scripted(clock, [BRAKE] * 5)}
     core = ControllerCore('a', lambda name: _Wrap(scripts[name], name), lambda _: 0)
     loop = ControlLoop(hw, Always(), core, dt=1e-3, clock=clock)
     loop.run(2)
@@ -162,6 +162,12 @@ def test_a_swap_lands_at_a_sample_boundary():
     loop.run(2)
     assert [e[1] for e in hw.log if e[0] == 'write'] == [PUSH, PUSH, BRAKE, BRAKE]
     assert core.switches[-1].t == pytest.approx(2e-3)
+    # a recorder that lags the loop names each period's controller, not the active one
+    assert core.controller.name == 'b'
+    assert [core.controller_at(t) for t in (0.0, 1e-3, 2e-3, 3e-3)] == ['a', 'a', 'b', 'b']
+    core.request('a')
+    loop.run(1)
+    assert [core.controller_at(t) for t in (1e-3, 2e-3, 3e-3, 4e-3)] == ['a', 'b', 'b', 'a']
 
 
 class _Wrap:

@@ -40,6 +40,7 @@ Bumpless transfer (the swap must not kick the piston):
 
 from __future__ import annotations
 
+import bisect
 from collections import deque
 from dataclasses import dataclass
 from typing import Callable, Generic, TypeVar
@@ -78,6 +79,9 @@ class ControllerCore(Generic[C]):
         self._pending: tuple[C, Controller] | None = None
         self._history: deque[tuple[Sample, Reference, Truth | None]] = deque(maxlen=history)
         self.switches: list[Switch[C]] = []
+        #: Sample time of each swap and the name of the controller that took over there.
+        self._swap_times: list[float] = []
+        self._names: list[str] = [self.controller.name]
 
     @property
     def pending(self) -> C | None:
@@ -103,6 +107,15 @@ class ControllerCore(Generic[C]):
         """Return the active controller's internals of its last step."""
         return self.controller.internals()
 
+    def controller_at(self, t: float) -> str:
+        """
+        Return the name of the controller that answered the sample at time `t`.
+
+        For a recorder that lags the loop (the hosted recording thread): the active controller
+        may already be the next one when an earlier period is published.
+        """
+        return self._names[bisect.bisect_right(self._swap_times, t)]
+
     def reset(self) -> None:
         """Start a new run: the active controller forgets everything, the history too."""
         self.controller.reset()
@@ -122,5 +135,7 @@ class ControllerCore(Generic[C]):
                 controller.observe_truth(truth)
             controller.observe(sample, ref)
         self.switches.append(Switch(t, self.config, config, n))
+        self._names.append(controller.name)   # before its time: a reader finds it complete
+        self._swap_times.append(t)
         self.config = config
         self.controller = controller

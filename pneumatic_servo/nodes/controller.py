@@ -126,7 +126,7 @@ class ControllerNode(SafeNode):
             return
         self.pub_cmd.publish(self.msgs.encode_command(sample.t, u))
         self.pub_state.publish(self.msgs.encode_controller_state(
-            sample.t, self.core.controller.name, internals))
+            sample.t, self.core.controller_at(sample.t), internals))
         self._log_switch()
 
     def _log_switch(self) -> None:
