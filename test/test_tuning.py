@@ -22,6 +22,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from cylinder_files import write_cylinder
+
 from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.experiment.cli import main
 from pneumatic_servo.experiment.gains import (
@@ -204,3 +206,54 @@ def test_tune_writes_a_gains_file_and_its_held_out_comparison(tmp_path, capsys):
     assert set(g.gains) == {'omega', 'zeta', 'eps'} and g.command.startswith('pneumatic-servo')
     assert Path(str(out).replace('.yaml', '.params.yaml')).is_file()
     assert main(['tune', '--controller', 'smc3', '--trials', '3', '--out', str(out)]) == 2
+
+
+def test_tune_on_a_cylinder_file_names_it_so_that_its_gains_load_from_anywhere(
+        tmp_path, capsys, monkeypatch):
+    """Check a tuning of a file cylinder: default storage, tuned_for by path, used elsewhere."""
+    doc = yaml.safe_load((share_dir() / 'config' / 'tuning.yaml').read_text())
+    one = {'mass_kg': [2.14], 'seeds': [0], 'mc_samples': 0, 'mc_seed': 0}
+    doc['scenarios'] = {'tuning': one, 'held_out': {**one, 'seeds': [1]}}
+    rig = tmp_path / 'rig'
+    rig.mkdir()
+    (rig / 'tuning.yaml').write_text(yaml.safe_dump(doc))
+    write_cylinder(rig, 'hfc', 'mine', {'cylinder.mass': 3.0})
+    monkeypatch.chdir(rig)
+    assert main(['tune', '--controller', 'smc3', '--cylinder', './mine.yaml', '--trials', '2',
+                 '--workers', '1', '--tuning-config', 'tuning.yaml',
+                 '--out', 'g.yaml']) == 0
+    assert (rig / 'tune_smc3_mine_zoh0.db').is_file()   # the default storage, by the stem
+    assert 'SMC3 gains tuned for the MINE' in (rig / 'g.yaml').read_text()
+    monkeypatch.chdir(tmp_path)
+    g = load_gains_file(rig / 'g.yaml')
+    assert g.cylinder == str(rig / 'mine.yaml')
+    capsys.readouterr()
+    assert main(['simulate', '--controller', 'smc3', '--cylinder', 'rig/mine.yaml',
+                 '--gains', 'rig/g.yaml', '--bag', 'a']) == 0
+    assert 'warning' not in capsys.readouterr().err
+    # made for the file: applied to a preset or another hold, it says so (and still runs)
+    assert main(['simulate', '--controller', 'smc3', '--gains', 'rig/g.yaml', '--zoh-ms', '5',
+                 '--bag', 'b']) == 0
+    assert capsys.readouterr().err.strip().splitlines() == [
+        'warning: --gains rig/g.yaml: smc3 gains tuned for mine ZOH 0 ms, used on hfc ZOH 5 ms']
+    spec = tmp_path / 's.yaml'
+    spec.write_text('grids: [{controllers: smc3, cylinders: [rig/mine.yaml, hfc], '
+                    'gains: [rig/g.yaml]}]\n')
+    assert load_spec(spec).warnings == (
+        f'{spec}: grids[0]: smc3 gains tuned for mine ZOH 0 ms, used on hfc ZOH 0 ms',)
+    params = check_params_file(rig / 'g.params.yaml', ['controller'])['controller']
+    assert params['cylinder'] == str(rig / 'mine.yaml')   # the node's check loads the file
+
+
+def test_a_gains_file_names_its_cylinder_file_relative_to_itself_and_checks_it(tmp_path):
+    write_cylinder(tmp_path, 'lfc', 'mine', {})
+    path = _gains(tmp_path)
+    doc = yaml.safe_load(path.read_text())
+    doc['tuned_for']['cylinder'] = 'mine.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    assert load_gains_file(path).cylinder == str(tmp_path / 'mine.yaml')
+    doc['tuned_for']['cylinder'] = 'gone.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ConfigError, match=r"tuned_for.cylinder = 'gone.yaml' is neither a "
+                                          r'preset \(hfc, lfc\) nor an existing cylinder file'):
+        load_gains_file(path)

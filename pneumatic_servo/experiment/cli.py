@@ -38,7 +38,12 @@ import yaml
 from pneumatic_servo.control.registry import available_controllers
 from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.experiment.evaluation import score_arrays, StreamingScorer
-from pneumatic_servo.experiment.gains import GainsFile, load_gains_file
+from pneumatic_servo.experiment.gains import (
+    cylinder_label,
+    GainsFile,
+    load_gains_file,
+    mismatch,
+)
 from pneumatic_servo.experiment.metrics import RunMetrics
 from pneumatic_servo.experiment.runner import (
     CYLINDERS,
@@ -103,6 +108,9 @@ def _config(args: argparse.Namespace, controller: str) -> RunConfig:
         make_trajectory(cfg.trajectory, load_cylinder(cfg.cylinder), **cfg.trajectory_params)
     except (TypeError, ValueError) as exc:
         raise UsageError(str(exc)) from None
+    why = mismatch(file, cfg.cylinder, cfg.zoh_ms) if gains else None
+    if why:
+        print(f'warning: --gains {args.gains_path}: {why}', file=sys.stderr)
     return cfg
 
 
@@ -426,6 +434,8 @@ def cmd_study(args: argparse.Namespace) -> int:
     from pneumatic_servo.studies.spec import load_spec
     from pneumatic_servo.studies.table import Table
     spec = load_spec(args.spec, [load_gains_file(g) for g in args.gains])
+    for warning in spec.warnings:
+        print(f'warning: {warning}', file=sys.stderr)
     table_path = Path(args.table or f'{Path(args.spec).stem}.csv')
     table = Table(table_path)
     bags = None
@@ -488,7 +498,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
     base = _config(args, args.controller)
     tuning = load_tuning(args.tuning_config)
     space = search_space(tuning, base)
-    stem = f'tune_{base.controller}_{base.cylinder}_zoh{base.zoh_ms}'
+    label = cylinder_label(base.cylinder)
+    if label != base.cylinder:   # a file by its absolute path: loads and resumes from anywhere
+        base = replace(base, cylinder=str(Path(base.cylinder).resolve()))
+    stem = f'tune_{base.controller}_{label}_zoh{base.zoh_ms}'
     storage = args.optuna_storage or f'sqlite:///{stem}.db'
     setting = {'controller': base.controller, 'cylinder': base.cylinder, 'zoh_ms': base.zoh_ms,
                'trajectory': base.trajectory, 'estimator': base.estimator,
@@ -516,7 +529,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     command = f'{PROG} ' + ' '.join(args.argv)
     gains = GainsFile(base.controller, base.cylinder, base.zoh_ms, best, command)
     n_done = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
-    header = (f'{base.controller.upper()} gains tuned for the {base.cylinder.upper()}, ZOH '
+    header = (f'{base.controller.upper()} gains tuned for the {label.upper()}, ZOH '
               f'{base.zoh_ms} ms ({base.trajectory}), by:\n  {command}\n'
               f'{n_done} trials ({args.sampler}); best tuning objective '
               f'{study.best_value:.3f}. Held-out scenarios ({tuning.held_out.describe()}):\n'
@@ -524,7 +537,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     write_gains_file(out, gains, f'tuned: {command}', header)
     params = out.with_name(out.stem + '.params.yaml')
     write_params_file(params, gains)
-    print(f'tuned {base.controller} on {base.cylinder} ZOH {base.zoh_ms} ms: {ran} trials run '
+    print(f'tuned {base.controller} on {label} ZOH {base.zoh_ms} ms: {ran} trials run '
           f'now, {n_done} complete in {storage}; best objective {study.best_value:.3f}')
     print('best gains (SI): ' + ', '.join(f'{k}={v:.6g}' for k, v in best.items()))
     print('held-out scenarios:')

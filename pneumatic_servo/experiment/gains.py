@@ -32,9 +32,11 @@ import yaml
 
 from pneumatic_servo.control.registry import available_controllers
 from pneumatic_servo.errors import ConfigError
-from pneumatic_servo.model.params import check_keys, load_yaml, read_quantity
+from pneumatic_servo.model.params import check_keys, load_cylinder, load_yaml, read_quantity
 
 _KEYS = ('controller', 'tuned_for', 'command', 'gains')
+#: The cylinders a gains file may name by name; any other is the path of a cylinder file.
+PRESETS = ('hfc', 'lfc')
 
 
 @dataclass(frozen=True)
@@ -42,6 +44,7 @@ class GainsFile:
     """A controller's gains (SI) and the setting (cylinder, hold) they were made for."""
 
     controller: str
+    #: A preset's name or a cylinder file's absolute path.
     cylinder: str
     zoh_ms: int
     gains: dict[str, float]
@@ -56,13 +59,33 @@ def _unit(controller: str, gain: str) -> str | None:
     return smc.gain_unit(controller, gain) if gain in smc.gain_names(controller) else None
 
 
+def cylinder_label(cylinder: str) -> str:
+    """Return a preset's name, or a cylinder file's stem: what reports and file names show."""
+    return cylinder if cylinder in PRESETS else Path(cylinder).stem
+
+
+def _same_cylinder(a: str, b: str) -> bool:
+    if a in PRESETS or b in PRESETS:
+        return a == b
+    return Path(a).resolve() == Path(b).resolve()
+
+
+def mismatch(gains: GainsFile, cylinder: str, zoh_ms: int) -> str | None:
+    """Return why `gains` were not made for a run on (cylinder, ZOH), or None if they were."""
+    if _same_cylinder(gains.cylinder, cylinder) and gains.zoh_ms == zoh_ms:
+        return None
+    return (f'{gains.controller} gains tuned for {cylinder_label(gains.cylinder)} ZOH '
+            f'{gains.zoh_ms} ms, used on {cylinder_label(cylinder)} ZOH {zoh_ms} ms')
+
+
 def check_gains(controller: str, cylinder: str, zoh_ms: int, gains: Mapping[str, float],
                 where: str) -> None:
     """Check `gains` with the controller's own loader; ConfigError prefixed with `where`."""
     try:
         if controller == 'dvmpc':
-            from pneumatic_servo.control.dvmpc.controller import load_settings
-            load_settings(cylinder, zoh_ms, overrides=dict(gains))
+            from pneumatic_servo.control.dvmpc.controller import load_settings, weights_for
+            table = cylinder if cylinder in PRESETS else weights_for(load_cylinder(cylinder))
+            load_settings(table, zoh_ms, overrides=dict(gains))
         else:
             from pneumatic_servo.control.smc import load_gains
             load_gains(controller, overrides=dict(gains))
@@ -82,9 +105,16 @@ def load_gains_file(path: str | Path) -> GainsFile:
                           f'{", ".join(names)}')
     tuned = check_keys(doc, 'tuned_for', ('cylinder', 'zoh_ms'), file)
     cylinder = tuned.get('cylinder')
-    if cylinder not in ('hfc', 'lfc'):
-        raise ConfigError(f'{file}: tuned_for.cylinder = {cylinder!r} is unknown; choose one '
-                          f'of hfc, lfc')
+    if not isinstance(cylinder, str) or not cylinder:
+        raise ConfigError(f'{file}: tuned_for.cylinder = {cylinder!r} must be a preset '
+                          f'({", ".join(PRESETS)}) or the path of a cylinder file')
+    if cylinder not in PRESETS:   # a path, relative to the gains file's folder
+        path = Path(cylinder) if Path(cylinder).is_absolute() else file.parent / cylinder
+        if not path.is_file():
+            raise ConfigError(f'{file}: tuned_for.cylinder = {cylinder!r} is neither a preset '
+                              f'({", ".join(PRESETS)}) nor an existing cylinder file')
+        load_cylinder(path)   # ConfigError naming that file, its field, value and range
+        cylinder = str(path.resolve())
     zoh_ms = tuned.get('zoh_ms')
     if isinstance(zoh_ms, bool) or not isinstance(zoh_ms, int) or not 0 <= zoh_ms <= 1000:
         raise ConfigError(f'{file}: tuned_for.zoh_ms = {zoh_ms!r} must be an integer in '
@@ -132,5 +162,6 @@ def params_document(gains: GainsFile) -> dict[str, Any]:
 def write_params_file(path: str | Path, gains: GainsFile) -> None:
     """Write the params file of `params_document` (for `--params-file` or `params_file:=`)."""
     header = (f'# ROS 2 params file: the controller node runs {gains.controller} with the gains '
-              f'of a gains file\n# (made for {gains.cylinder}, ZOH {gains.zoh_ms} ms).\n')
+              f'of a gains file\n# (made for {cylinder_label(gains.cylinder)}, ZOH '
+              f'{gains.zoh_ms} ms).\n')
     Path(path).write_text(header + yaml.safe_dump(params_document(gains), sort_keys=False))
