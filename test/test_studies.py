@@ -19,6 +19,8 @@ import json
 
 import pytest
 
+from cylinder_files import write_cylinder
+
 from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.experiment.cli import main
 from pneumatic_servo.model.params import load_cylinder
@@ -212,7 +214,8 @@ def test_a_table_of_another_layout_is_refused(tmp_path):
 def test_the_report_holds_the_thesis_cells_and_the_figures(tmp_path, client):
     from pneumatic_servo.studies.execute import run_study
     from pneumatic_servo.studies.report import write_report
-    spec = load_spec(_spec(tmp_path))
+    payload = '  - {name: payload, controllers: smc3, zoh_ms: 5, mass_kg: [0.95, 3.24]}\n'
+    spec = load_spec(_spec(tmp_path, TINY + payload))
     table = Table(tmp_path / 't.csv')
     run_study(spec.tasks, table, client)
     rows = table.rows()
@@ -223,8 +226,13 @@ def test_the_report_holds_the_thesis_cells_and_the_figures(tmp_path, client):
     assert '| SMC3 | ' in text and f'{r["rmse_mm"]:.2f} / {r["sps"]:.1f} / ' in text
     assert '| controller | no hold | ZOH 5 ms |' in text
     assert '## Monte Carlo (mc)' in text and '| SMC3 | 2 |' in text
+    # the payload mismatch: the nominal 2.14 kg run beside the grid's two others
+    assert '## Payload mismatch: HFC, ZOH 5 ms, model 2.14 kg, multistep' in text
+    assert '| controller | 0.95 kg | 2.14 kg | 3.24 kg |' in text
     figures = sorted(p.name for p in (tmp_path / 'r_figures').iterdir())
-    assert len(figures) == 2 and all(f in text for f in figures)
+    assert sum(f.startswith('mismatch') for f in figures) == 1
+    assert sum(f.startswith('bars') for f in figures) == 3   # one per payload
+    assert len(figures) == 5 and all(f in text for f in figures)
 
 
 def test_the_chapter5_spec_holds_the_70_settings_of_the_thesis():
@@ -284,3 +292,18 @@ def test_the_shipped_monte_carlo_spec_compares_controllers_on_the_same_plants():
     assert len(plants) == 5 and all(len(p) == 50 for p in plants.values())
     assert all(p == plants['smc3'] for p in plants.values())
     assert len({f['dead_volumes'] for f in plants['smc3']}) == 50
+
+
+def test_a_cylinder_file_in_a_spec_is_found_beside_the_spec_from_any_directory(
+        tmp_path, monkeypatch):
+    folder = tmp_path / 'study'
+    folder.mkdir()
+    write_cylinder(folder, 'hfc', 'mine', {'cylinder.mass': 3.0})
+    spec = _spec(folder, 'grids: [{controllers: smc3, cylinders: [mine.yaml, hfc]}]\n')
+    monkeypatch.chdir(tmp_path)
+    tasks = load_spec(spec).tasks
+    assert [t.config.cylinder for t in tasks] == [str(folder / 'mine.yaml'), 'hfc']
+    assert tasks[0].config.mass == 3.0   # the file's mass, resolved at load
+    monkeypatch.chdir(folder)
+    assert [t.run_id for t in load_spec(spec.name).tasks] == \
+        [t.run_id for t in tasks]

@@ -34,6 +34,7 @@ from matplotlib.figure import Figure
 import numpy as np
 
 from pneumatic_servo.control.registry import CONTROLLERS
+from pneumatic_servo.experiment.gains import cylinder_label
 
 _METRICS = ('rmse_mm', 'sps', 'sse_mm', 'ts_s', 'os_mm')
 _DIGITS = {'rmse_mm': 2, 'sps': 1, 'sse_mm': 2, 'ts_s': 2, 'os_mm': 2}
@@ -87,6 +88,11 @@ def _bars(groups: dict[int, dict[str, list[dict]]], title: str, path: Path) -> s
     fig.axes[0].legend(fontsize='small')
     fig.suptitle(title)
     return _save(fig, path)
+
+
+def _cylinder(cylinder: str) -> str:
+    """Return how a table names a cylinder: the preset, or a file's stem, in capitals."""
+    return cylinder_label(cylinder).upper()
 
 
 def _mismatch(series: dict[str, dict[float, list[dict]]], title: str, path: Path) -> str:
@@ -150,7 +156,7 @@ def write_report(rows: Sequence[dict[str, Any]], path: str | Path, title: str) -
         cylinder, mass, model, trajectory, gains = key
         groups = tables[key]
         holds = sorted(groups)
-        head = (f'## {cylinder.upper()}, {trajectory}, payload {mass:g} kg, model '
+        head = (f'## {_cylinder(cylinder)}, {trajectory}, payload {mass:g} kg, model '
                 f'{model:g} kg' + (f', gains {gains}' if gains else ''))
         lines += [head, '',
                   '| controller | ' + ' | '.join(f'ZOH {h} ms' if h else 'no hold'
@@ -165,7 +171,7 @@ def write_report(rows: Sequence[dict[str, Any]], path: str | Path, title: str) -
     lines += _monte_carlo_section([r for r in ok if r['mc_sample'] >= 0], fig_dir)
     if failed:
         lines += ['## Failed runs', '']
-        lines += [f'- {r["grid"]}: {r["controller"]} on the {r["cylinder"].upper()}, ZOH '
+        lines += [f'- {r["grid"]}: {r["controller"]} on the {_cylinder(r["cylinder"])}, ZOH '
                   f'{r["zoh_ms"]} ms, {r["mass_kg"]:g} kg: {r["error"]}' for r in failed]
         lines.append('')
     out.write_text('\n'.join(lines))
@@ -189,7 +195,7 @@ def _mismatch_section(nominal: Sequence[dict], fig_dir: Path) -> list[str]:
         if len(masses) < 2:
             continue
         cylinder, hold, model, trajectory = key
-        title = (f'Payload mismatch: {cylinder.upper()}, ZOH {hold} ms, model {model:g} kg, '
+        title = (f'Payload mismatch: {_cylinder(cylinder)}, ZOH {hold} ms, model {model:g} kg, '
                  f'{trajectory}')
         lines += [f'## {title}', '', '| controller | ' + ' | '.join(
             f'{m:g} kg' for m in masses) + ' |', '|---|' + '---|' * len(masses)]
@@ -209,7 +215,7 @@ def _monte_carlo_section(perturbed: Sequence[dict], fig_dir: Path) -> list[str]:
     lines: list[str] = []
     for key in sorted(groups, key=str):
         grid, cylinder, hold, mass, trajectory = key
-        title = (f'Monte Carlo ({grid}): {cylinder.upper()}, ZOH {hold} ms, payload '
+        title = (f'Monte Carlo ({grid}): {_cylinder(cylinder)}, ZOH {hold} ms, payload '
                  f'{mass:g} kg, {trajectory}')
         lines += [f'## {title}', '',
                   '| controller | plants | SSE p10 | p50 | p90 [mm] | SPS p10 | p50 | '

@@ -34,8 +34,8 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from pneumatic_servo.errors import ConfigError
-from pneumatic_servo.experiment.gains import GainsFile, load_gains_file
-from pneumatic_servo.experiment.runner import resolved, RunConfig
+from pneumatic_servo.experiment.gains import GainsFile, load_gains_file, mismatch
+from pneumatic_servo.experiment.runner import CYLINDERS, resolved, RunConfig
 from pneumatic_servo.model.params import load_cylinder
 from pneumatic_servo.model.params import load_yaml
 from pneumatic_servo.studies.perturb import (
@@ -83,6 +83,8 @@ class StudySpec:
 
     name: str
     tasks: tuple[RunTask, ...]
+    #: Gains files applied to a setting they were not made for (each said once).
+    warnings: tuple[str, ...] = ()
 
 
 def _as_list(value: Any, where: str) -> list[Any]:
@@ -106,6 +108,14 @@ def _gains_files(value: Any, base: Path, where: str,
     return files
 
 
+def _cylinder_path(value: Any, base: Path) -> Any:
+    """Return a cylinder file's absolute path (relative ones from `base`); presets as given."""
+    if not isinstance(value, str) or value in CYLINDERS:
+        return value   # RunConfig.validate names a bad value
+    path = Path(value)
+    return str((path if path.is_absolute() else base / path).resolve())
+
+
 def _monte_carlo(doc: Any, where: str) -> tuple[int, int, dict[str, Distribution]]:
     if doc is None:
         return 0, 0, {}
@@ -127,8 +137,8 @@ def _monte_carlo(doc: Any, where: str) -> tuple[int, int, dict[str, Distribution
     return doc['samples'], doc['seed'], dists
 
 
-def _grid_tasks(doc: Any, index: int, file: Path,
-                extra_gains: Sequence[GainsFile]) -> list[RunTask]:
+def _grid_tasks(doc: Any, index: int, file: Path, extra_gains: Sequence[GainsFile],
+                warnings: dict[str, None]) -> list[RunTask]:
     where = f'{file}: grids[{index}]'
     if not isinstance(doc, Mapping):
         raise ConfigError(f'{where} = {doc!r} must be a mapping')
@@ -143,6 +153,8 @@ def _grid_tasks(doc: Any, index: int, file: Path,
         raise ConfigError(f'{where}.name = {name!r} must be a non-empty string')
     axes = {key: _as_list(doc.get(key, default), f'{where}.{key}')
             for key, (_, default) in AXES.items()}
+    # a cylinder file's path, like a gains file's, is relative to the spec's folder
+    axes['cylinders'] = [_cylinder_path(c, file.parent) for c in axes['cylinders']]
     gains = _gains_files(doc.get('gains'), file.parent, f'{where}.gains', extra_gains)
     samples, seed, dists = _monte_carlo(doc.get('monte_carlo'), f'{where}.monte_carlo')
     configs = []
@@ -155,7 +167,11 @@ def _grid_tasks(doc: Any, index: int, file: Path,
         except ValueError as exc:
             raise ConfigError(f'{where}: {exc}') from None
         if cfg.controller in gains:
-            cfg = replace(cfg, gains=dict(gains[cfg.controller].gains))
+            g = gains[cfg.controller]
+            cfg = replace(cfg, gains=dict(g.gains))
+            why = mismatch(g, cfg.cylinder, cfg.zoh_ms)
+            if why:
+                warnings[f'{where}: {why}'] = None
         configs.append(cfg)
     if not dists:
         return [RunTask(cfg, name) for cfg in configs]
@@ -181,7 +197,9 @@ def load_spec(path: str | Path, extra_gains: Sequence[GainsFile] = ()) -> StudyS
     grids = doc.get('grids')
     if not isinstance(grids, list) or not grids:
         raise ConfigError(f'{file}: grids = {grids!r} must be a non-empty list of grids')
-    tasks = [t for i, g in enumerate(grids) for t in _grid_tasks(g, i, file, extra_gains)]
+    warnings: dict[str, None] = {}   # ordered, each once
+    tasks = [t for i, g in enumerate(grids)
+             for t in _grid_tasks(g, i, file, extra_gains, warnings)]
     seen: dict[str, int] = {}
     for i, task in enumerate(tasks):
         if task.run_id in seen:
@@ -189,4 +207,4 @@ def load_spec(path: str | Path, extra_gains: Sequence[GainsFile] = ()) -> StudyS
                               f'{task.config.cylinder}, ZOH {task.config.zoh_ms} ms) repeats '
                               f'run {seen[task.run_id]}; each setting may appear once')
         seen[task.run_id] = i
-    return StudySpec(name, tuple(tasks))
+    return StudySpec(name, tuple(tasks), tuple(warnings))
