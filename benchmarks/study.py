@@ -56,7 +56,7 @@ def baseline(tasks) -> float:
     start = time.perf_counter()
     for task in tasks:
         try:
-            simulate(task.config, cylinder=plant_of(task))
+            simulate(task.config, plant_cylinder=plant_of(task))
         except ValueError:
             pass
     return time.perf_counter() - start

@@ -222,7 +222,9 @@ def open_study(storage: str | None, name: str, sampler: Any,
 
     None keeps the study in memory (not resumable), for tests and one-off tunings.
     A resumed study must have been made for the same `setting` (controller, scenarios, ...);
-    its trials left running by an interrupted session are marked failed.
+    its trials left running by an interrupted session are marked failed. Hence one session
+    per study at a time: a second session on a shared RDB would fail the first one's running
+    trials; to spread one tuning over machines, give one session a cluster (`--scheduler`).
     """
     optuna = import_optuna()
     optuna.logging.set_verbosity(optuna.logging.WARNING)
