@@ -78,6 +78,10 @@ def test_compare_writes_bags_figures_and_one_table(tmp_path, capsys):
     assert {p.name for p in out.iterdir()} == {'smc3', 'smci7', 'smc3.png', 'smci7.png',
                                                'compare.png'}
     assert (out / 'compare.png').read_bytes()[:4] == b'\x89PNG'
+    # written under a hidden sibling and renamed, yet with the modes of any new directory
+    (tmp_path / 'plain').mkdir()
+    assert out.stat().st_mode == (tmp_path / 'plain').stat().st_mode
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith('.')]
 
 
 def _fails(argv, capsys, *words):

@@ -143,6 +143,8 @@ def test_a_failing_run_is_recorded_and_not_retried(tmp_path, client):
     ('grids: [{controllers: smc3}, {controllers: smc3}]', 'repeats run 0'),
     ('grids: [{controllers: smc3, monte_carlo: {samples: 0, seed: 1, friction: '
      '{distribution: uniform, low: 0.9, high: 1.1}}}]', 'monte_carlo.samples = 0'),
+    ('grids: [{controllers: smc3, monte_carlo: {samples: 2, friction: '
+     '{distribution: uniform, low: 0.9, high: 1.1}}}]', 'monte_carlo: missing field seed'),
     ('grids: [{controllers: smc3, monte_carlo: {samples: 2, seed: 1, friction: '
      '{distribution: uniform, low: 1.2, high: 0.9}}}]', 'friction: low = 1.2, high = 0.9'),
     ('grids: [{controllers: smc3, monte_carlo: {samples: 2, seed: 1, friction: '
@@ -276,7 +278,8 @@ def test_study_on_an_existing_scheduler_and_report_from_its_table(tmp_path, caps
                      '--scheduler', cluster.scheduler_address]) == 0
     assert len(Table(table).rows()) == 2 and not (tmp_path / 'two.md').exists()
     assert main(['report', str(table)]) == 0
-    assert '| SMCI3 | ' in (tmp_path / 'two.md').read_text()
+    text = (tmp_path / 'two.md').read_text()
+    assert '| SMCI3 | ' in text and text.startswith('# Study two\n')   # as the study's own
     capsys.readouterr()
     assert main(['report', str(tmp_path / 'none.csv')]) == 2
     assert 'none.csv does not exist' in capsys.readouterr().err
@@ -307,3 +310,20 @@ def test_a_cylinder_file_in_a_spec_is_found_beside_the_spec_from_any_directory(
     monkeypatch.chdir(folder)
     assert [t.run_id for t in load_spec(spec.name).tasks] == \
         [t.run_id for t in tasks]
+
+
+def test_the_embedded_cluster_needs_no_fixed_port():
+    """Check a study beside another cluster (port 8787 taken) starts without a warning."""
+    import socket
+    import warnings
+    from pneumatic_servo.studies.execute import dask_client
+    with socket.socket() as other, warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter('always')
+        try:
+            other.bind(('127.0.0.1', 8787))
+            other.listen()
+        except OSError:
+            pass   # taken already: the case itself
+        with dask_client(None, 1) as c:
+            assert c.submit(abs, -3).result() == 3
+    assert not [w for w in caught if 'already in use' in str(w.message)]

@@ -27,10 +27,10 @@ import errno
 import json
 import os
 from pathlib import Path
+import secrets
 import shutil
 import sqlite3
 import sys
-import tempfile
 from typing import Any, NoReturn, Sequence
 
 import yaml
@@ -223,7 +223,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
             raise UsageError(f'output directory {exc}') from None
     parent = Path('.') if requested is None else requested.parent
     try:
-        tmp = Path(tempfile.mkdtemp(prefix=f'.compare_{label}.', suffix='.partial', dir=parent))
+        # not mkdtemp: its 0700 would stay on the renamed result; mkdir takes the umask
+        tmp = parent / f'.compare_{label}.{os.getpid()}.{secrets.token_hex(4)}.partial'
+        tmp.mkdir()
     except OSError as exc:
         raise UsageError(f'{requested or parent}: cannot write here ({exc.strerror}; nothing '
                          f'was written)') from None
@@ -466,7 +468,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     path = Path(args.table)
     if not path.is_file():
         raise UsageError(f'table {path} does not exist')
-    _report(Table(path), Path(args.out or path.with_suffix('.md')), f'Study table {path.name}')
+    _report(Table(path), Path(args.out or path.with_suffix('.md')), f'Study {path.stem}')
     return 0
 
 

@@ -127,6 +127,9 @@ def _monte_carlo(doc: Any, where: str) -> tuple[int, int, dict[str, Distribution
         raise ConfigError(f'{where}: unknown key(s) {", ".join(unknown)}; allowed: samples, '
                           f'seed, {", ".join(GROUPS)}')
     for key, low, high in (('samples', 1, MAX_SAMPLES), ('seed', 0, 2**63 - 1)):
+        if key not in doc:
+            raise ConfigError(f'{where}: missing field {key} (an integer in [{low}, {high}]; '
+                              f'the seed makes the perturbed plants repeatable)')
         value = doc.get(key)
         if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
             raise ConfigError(f'{where}.{key} = {value!r} must be an integer in '

@@ -102,7 +102,7 @@ class Table:
         header = data.split(b'\n', 1)[0].decode('utf-8', 'replace').rstrip('\r')
         if header != ','.join(COLUMNS):
             raise ConfigError(f'table {self.path}: its columns ({header[:80]}...) are not a '
-                              f'study table of this version; give a new path')
+                              f'study table of this version')
         if not data.endswith(b'\n'):
             with open(self.path, 'r+b') as f:
                 f.truncate(data.rfind(b'\n') + 1)
