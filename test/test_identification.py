@@ -191,6 +191,9 @@ def test_identify_validate_simulate_from_the_cli(tmp_path, capsys, hfc_case):
     out = tmp_path / 'mine.yaml'
     assert main(['identify', *names, '--base', 'hfc', '--out', str(out)]) == 0
     assert load_cylinder(out).name == 'mine'
+    (tmp_path / 'plain.yaml').write_text('')   # the modes of any new file (not mkstemp's 0600)
+    assert out.stat().st_mode == (tmp_path / 'plain.yaml').stat().st_mode
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['mine.yaml', 'plain.yaml']
     # each estimate is printed beside the base file's value (where the truth differs from it)
     rows = [line.split() for line in capsys.readouterr().out.splitlines()
             if line.startswith('valves.')]

@@ -227,6 +227,8 @@ def test_tune_on_a_cylinder_file_names_it_so_that_its_gains_load_from_anywhere(
     monkeypatch.chdir(tmp_path)
     g = load_gains_file(rig / 'g.yaml')
     assert g.cylinder == str(rig / 'mine.yaml')
+    # written relative to the gains file: the two may move together
+    assert yaml.safe_load((rig / 'g.yaml').read_text())['tuned_for']['cylinder'] == 'mine.yaml'
     capsys.readouterr()
     assert main(['simulate', '--controller', 'smc3', '--cylinder', 'rig/mine.yaml',
                  '--gains', 'rig/g.yaml', '--bag', 'a']) == 0

@@ -38,23 +38,17 @@ import yaml
 from pneumatic_servo.control.registry import available_controllers
 from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.experiment.evaluation import score_arrays, StreamingScorer
-from pneumatic_servo.experiment.gains import (
-    cylinder_label,
-    GainsFile,
-    load_gains_file,
-    mismatch,
-)
+from pneumatic_servo.experiment.gains import GainsFile, load_gains_file, mismatch
 from pneumatic_servo.experiment.metrics import RunMetrics
-from pneumatic_servo.experiment.runner import (
-    CYLINDERS,
-    ESTIMATORS,
-    resolved,
-    RunConfig,
-    simulate,
-)
+from pneumatic_servo.experiment.runner import ESTIMATORS, resolved, RunConfig, simulate
 from pneumatic_servo.experiment.table import format_table, format_value, metrics_record
 from pneumatic_servo.experiment.trajectories import make_trajectory, TRAJECTORIES
-from pneumatic_servo.model.params import cylinder_file, load_cylinder
+from pneumatic_servo.model.params import (
+    cylinder_file,
+    cylinder_label,
+    CYLINDERS,
+    load_cylinder,
+)
 from pneumatic_servo.record import RunError
 from pneumatic_servo.wire.bag import (
     BagError,
@@ -212,8 +206,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     names = args.controllers.split(',') if args.controllers else list(available_controllers())
     configs = [_config(args, name) for name in names]
     setting = resolved(configs[0], load_cylinder(configs[0].cylinder))
-    cyl_label = Path(setting.cylinder).stem if setting.cylinder not in CYLINDERS \
-        else setting.cylinder
+    cyl_label = cylinder_label(setting.cylinder)
     label = f'{cyl_label}_zoh{args.zoh_ms}ms_{setting.mass:g}kg'
     requested = None
     if args.out is not None:
@@ -223,8 +216,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
             raise UsageError(f'output directory {exc}') from None
     parent = Path('.') if requested is None else requested.parent
     try:
-        # not mkdtemp: its 0700 would stay on the renamed result; mkdir takes the umask
-        tmp = parent / f'.compare_{label}.{os.getpid()}.{secrets.token_hex(4)}.partial'
+        tmp = _partial(parent, f'compare_{label}')
         tmp.mkdir()
     except OSError as exc:
         raise UsageError(f'{requested or parent}: cannot write here ({exc.strerror}; nothing '
@@ -321,11 +313,18 @@ def _read_bags(names: Sequence[str]) -> list:
         raise UsageError(str(exc)) from None
 
 
+def _partial(parent: Path, name: str, suffix: str = '') -> Path:
+    """
+    Return a new hidden path beside `parent / name` to write into before renaming it there.
+
+    Created by the caller (mkdir, open 'x'), so it takes the umask's modes, which stay on the
+    renamed result: mkdtemp's 0700 and mkstemp's 0600 would.
+    """
+    return parent / f'.{name}.{os.getpid()}.{secrets.token_hex(4)}.partial{suffix}'
+
+
 def cmd_identify(args: argparse.Namespace) -> int:
     """Identify a cylinder from bags and write the complete cylinder file."""
-    import os
-    import tempfile
-    import yaml
     from pneumatic_servo.experiment import identification as idf
     out = _new_path(Path(args.out), 'cylinder file')
     if out.suffix not in ('.yaml', '.yml'):
@@ -349,9 +348,9 @@ def cmd_identify(args: argparse.Namespace) -> int:
     except idf.IdentificationError as exc:
         raise UsageError(str(exc)) from None
     doc = idf.cylinder_document(base_file, base, result, args.name or out.stem)
-    fd, tmp = tempfile.mkstemp(suffix='.yaml', dir=out.parent)
+    tmp = _partial(out.parent, out.stem, '.yaml')
     try:
-        with os.fdopen(fd, 'w', encoding='utf-8') as f:
+        with open(tmp, 'x', encoding='utf-8') as f:
             f.write(f'# Cylinder identified by `{PROG} identify` from '
                     f'{", ".join(Path(b).name for b in result.bags)}; base {base_file}.\n')
             yaml.safe_dump(doc, f, sort_keys=False, width=10_000, default_flow_style=None)
@@ -501,7 +500,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     tuning = load_tuning(args.tuning_config)
     space = search_space(tuning, base)
     label = cylinder_label(base.cylinder)
-    if label != base.cylinder:   # a file by its absolute path: loads and resumes from anywhere
+    if base.cylinder not in CYLINDERS:   # a file by its absolute path: resumes from anywhere
         base = replace(base, cylinder=str(Path(base.cylinder).resolve()))
     stem = f'tune_{base.controller}_{label}_zoh{base.zoh_ms}'
     storage = args.optuna_storage or f'sqlite:///{stem}.db'
@@ -523,10 +522,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
         ran = optimize(study, space, client, args.trials, parallel, tasks, run_task,
                        objective.score)
         best = {**base.gains, **study.best_params}
-        held = [(label, client.gather([client.submit(run_task, t, pure=False) for t in
+        held = [(which, client.gather([client.submit(run_task, t, pure=False) for t in
                                        scenario_tasks(base, tuning.held_out,
                                                       tuning.perturbations, g, 'held out')]))
-                for label, g in (('default', dict(base.gains)), ('tuned', best))]
+                for which, g in (('default', dict(base.gains)), ('tuned', best))]
     table = _held_out_table(held, objective)
     command = f'{PROG} ' + ' '.join(args.argv)
     gains = GainsFile(base.controller, base.cylinder, base.zoh_ms, best, command)

@@ -25,6 +25,7 @@ into a ROS 2 params file for the controller node.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import os
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -32,11 +33,16 @@ import yaml
 
 from pneumatic_servo.control.registry import available_controllers
 from pneumatic_servo.errors import ConfigError
-from pneumatic_servo.model.params import check_keys, load_cylinder, load_yaml, read_quantity
+from pneumatic_servo.model.params import (
+    check_keys,
+    cylinder_label,
+    CYLINDERS,
+    load_cylinder,
+    load_yaml,
+    read_quantity,
+)
 
 _KEYS = ('controller', 'tuned_for', 'command', 'gains')
-#: The cylinders a gains file may name by name; any other is the path of a cylinder file.
-PRESETS = ('hfc', 'lfc')
 
 
 @dataclass(frozen=True)
@@ -59,13 +65,8 @@ def _unit(controller: str, gain: str) -> str | None:
     return smc.gain_unit(controller, gain) if gain in smc.gain_names(controller) else None
 
 
-def cylinder_label(cylinder: str) -> str:
-    """Return a preset's name, or a cylinder file's stem: what reports and file names show."""
-    return cylinder if cylinder in PRESETS else Path(cylinder).stem
-
-
 def _same_cylinder(a: str, b: str) -> bool:
-    if a in PRESETS or b in PRESETS:
+    if a in CYLINDERS or b in CYLINDERS:
         return a == b
     return Path(a).resolve() == Path(b).resolve()
 
@@ -84,7 +85,7 @@ def check_gains(controller: str, cylinder: str, zoh_ms: int, gains: Mapping[str,
     try:
         if controller == 'dvmpc':
             from pneumatic_servo.control.dvmpc.controller import load_settings, weights_for
-            table = cylinder if cylinder in PRESETS else weights_for(load_cylinder(cylinder))
+            table = cylinder if cylinder in CYLINDERS else weights_for(load_cylinder(cylinder))
             load_settings(table, zoh_ms, overrides=dict(gains))
         else:
             from pneumatic_servo.control.smc import load_gains
@@ -107,12 +108,12 @@ def load_gains_file(path: str | Path) -> GainsFile:
     cylinder = tuned.get('cylinder')
     if not isinstance(cylinder, str) or not cylinder:
         raise ConfigError(f'{file}: tuned_for.cylinder = {cylinder!r} must be a preset '
-                          f'({", ".join(PRESETS)}) or the path of a cylinder file')
-    if cylinder not in PRESETS:   # a path, relative to the gains file's folder
+                          f'({", ".join(CYLINDERS)}) or the path of a cylinder file')
+    if cylinder not in CYLINDERS:   # a path, relative to the gains file's folder
         path = Path(cylinder) if Path(cylinder).is_absolute() else file.parent / cylinder
         if not path.is_file():
             raise ConfigError(f'{file}: tuned_for.cylinder = {cylinder!r} is neither a preset '
-                              f'({", ".join(PRESETS)}) nor an existing cylinder file')
+                              f'({", ".join(CYLINDERS)}) nor an existing cylinder file')
         load_cylinder(path)   # ConfigError naming that file, its field, value and range
         cylinder = str(path.resolve())
     zoh_ms = tuned.get('zoh_ms')
@@ -138,9 +139,12 @@ def write_gains_file(path: str | Path, gains: GainsFile, source: str,
                      header: str = '') -> None:
     """Write `gains` as a gains file (each leaf's source is `source`), after checking them."""
     check_gains(gains.controller, gains.cylinder, gains.zoh_ms, gains.gains, str(path))
+    cylinder = gains.cylinder
+    if cylinder not in CYLINDERS:   # relative: the file and its cylinder may move together
+        cylinder = os.path.relpath(Path(cylinder).resolve(), Path(path).resolve().parent)
     doc: dict[str, Any] = {
         'controller': gains.controller,
-        'tuned_for': {'cylinder': gains.cylinder, 'zoh_ms': gains.zoh_ms},
+        'tuned_for': {'cylinder': cylinder, 'zoh_ms': gains.zoh_ms},
         'command': gains.command,
         'gains': {g: {'value': v, 'unit': _unit(gains.controller, g), 'source': source}
                   for g, v in gains.gains.items()},

@@ -36,12 +36,10 @@ from pneumatic_servo.experiment.trajectories import make_trajectory, Trajectory
 from pneumatic_servo.hardware.mock import PlantHardware
 from pneumatic_servo.loop.control_loop import ArrayReference, ControlLoop
 from pneumatic_servo.loop.switching import ControllerCore
-from pneumatic_servo.model.params import CylinderParams, load_cylinder
+from pneumatic_servo.model.params import CylinderParams, CYLINDERS, load_cylinder
 from pneumatic_servo.model.plant import Plant
 from pneumatic_servo.record import Recorder, Run
 
-#: The cylinder presets (config/<name>.yaml); a path to a cylinder file is accepted beside them.
-CYLINDERS = ('hfc', 'lfc')
 #: The zero-order hold's range [ms] (0 = none): the one home of it (CLI, nodes, runner).
 ZOH_MS_RANGE = (0, 1000)
 #: The masses' range [kg], open at 0: the payload and the controllers' model mass.

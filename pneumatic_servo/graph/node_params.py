@@ -30,7 +30,6 @@ import yaml
 
 from pneumatic_servo.control.registry import gain_table, make_controller, runnable
 from pneumatic_servo.experiment.runner import (
-    CYLINDERS,
     ESTIMATORS,
     MASS_KG_RANGE,
     resolved,
@@ -40,7 +39,7 @@ from pneumatic_servo.experiment.runner import (
 from pneumatic_servo.experiment.trajectories import make_trajectory, TRAJECTORIES, Trajectory
 from pneumatic_servo.graph.params import _one_line, ParamError, ParamSpec
 from pneumatic_servo.hardware.config import SAFE_STATES
-from pneumatic_servo.model.params import load_cylinder
+from pneumatic_servo.model.params import CYLINDERS, load_cylinder
 
 # --------------------------------------------------------------------------------------------
 # Defaults shared with the runner and CLI

@@ -367,6 +367,15 @@ _HFC_KEYS = ('fs0_p', 'fs0_n', 'alpha_p', 'alpha_n', 'fc0_p', 'fc0_n', 'beta_p',
 _CLASSICAL_KEYS = ('fs', 'fc', 'cv', 'vs')
 
 
+#: The cylinder presets (config/<name>.yaml); a path to a cylinder file is accepted beside them.
+CYLINDERS = ('hfc', 'lfc')
+
+
+def cylinder_label(cylinder: str) -> str:
+    """Return a preset's name, or a cylinder file's stem: what reports and file names show."""
+    return cylinder if cylinder in CYLINDERS else Path(cylinder).stem
+
+
 def cylinder_file(name_or_path: str | Path) -> Path:
     """Return the file of a cylinder: config/<name>.yaml for a preset name, else the path."""
     text = str(name_or_path)

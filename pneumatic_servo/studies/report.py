@@ -34,7 +34,7 @@ from matplotlib.figure import Figure
 import numpy as np
 
 from pneumatic_servo.control.registry import CONTROLLERS
-from pneumatic_servo.experiment.gains import cylinder_label
+from pneumatic_servo.model.params import cylinder_label
 
 _METRICS = ('rmse_mm', 'sps', 'sse_mm', 'ts_s', 'os_mm')
 _DIGITS = {'rmse_mm': 2, 'sps': 1, 'sse_mm': 2, 'ts_s': 2, 'os_mm': 2}
