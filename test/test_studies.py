@@ -273,7 +273,9 @@ def test_study_on_an_existing_scheduler_and_report_from_its_table(tmp_path, caps
     spec = _spec(tmp_path, 'grids: [{controllers: [smc3, smci3], zoh_ms: 10}]\n', 'two.yaml')
     table = tmp_path / 'two.csv'
     with distributed.LocalCluster(processes=False, n_workers=1, protocol='tcp',
-                                  dashboard_address=None) as cluster:
+                                  dashboard_address=None,
+                                  scheduler_kwargs={'dashboard_address': '127.0.0.1:0'}
+                                  ) as cluster:
         assert main(['study', str(spec), '--table', str(table), '--no-report',
                      '--scheduler', cluster.scheduler_address]) == 0
     assert len(Table(table).rows()) == 2 and not (tmp_path / 'two.md').exists()
@@ -308,8 +310,15 @@ def test_a_cylinder_file_in_a_spec_is_found_beside_the_spec_from_any_directory(
     assert [t.config.cylinder for t in tasks] == [str(folder / 'mine.yaml'), 'hfc']
     assert tasks[0].config.mass == 3.0   # the file's mass, resolved at load
     monkeypatch.chdir(folder)
-    assert [t.run_id for t in load_spec(spec.name).tasks] == \
-        [t.run_id for t in tasks]
+    ids = [t.run_id for t in tasks]
+    assert [t.run_id for t in load_spec(spec.name).tasks] == ids
+    # the file counts by its content: a moved study folder resumes, an edited file runs again
+    moved = tmp_path / 'moved'
+    folder.rename(moved)
+    assert [t.run_id for t in load_spec(moved / spec.name).tasks] == ids
+    write_cylinder(moved, 'hfc', 'mine', {'cylinder.mass': 3.5})
+    again = [t.run_id for t in load_spec(moved / spec.name).tasks]
+    assert again[0] != ids[0] and again[1] == ids[1]
 
 
 def test_the_embedded_cluster_needs_no_fixed_port():

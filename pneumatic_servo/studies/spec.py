@@ -27,6 +27,7 @@ grid, the field, the value and the range before anything runs. Units as on the C
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, replace
+from functools import lru_cache
 import hashlib
 import itertools
 import json
@@ -35,8 +36,8 @@ from typing import Any, Mapping, Sequence
 
 from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.experiment.gains import GainsFile, load_gains_file, mismatch
-from pneumatic_servo.experiment.runner import CYLINDERS, resolved, RunConfig
-from pneumatic_servo.model.params import load_cylinder
+from pneumatic_servo.experiment.runner import resolved, RunConfig
+from pneumatic_servo.model.params import CYLINDERS, load_cylinder
 from pneumatic_servo.model.params import load_yaml
 from pneumatic_servo.studies.perturb import (
     Distribution,
@@ -71,10 +72,25 @@ class RunTask:
 
     @property
     def run_id(self) -> str:
-        """Return a stable id of the setting and the plant: the key a resumed study skips."""
-        key = json.dumps({'config': asdict(self.config), 'mc_sample': self.mc_sample,
+        """
+        Return a stable id of the setting and the plant: the key a resumed study skips.
+
+        A cylinder file counts by its content, not its path: a study folder that moved
+        resumes, and an edited file runs again.
+        """
+        config = asdict(self.config)
+        if self.config.cylinder not in CYLINDERS:
+            file = Path(self.config.cylinder)
+            config['cylinder'] = _content_id(file, file.stat().st_mtime_ns)
+        key = json.dumps({'config': config, 'mc_sample': self.mc_sample,
                           'factors': self.factors}, sort_keys=True, default=str)
         return hashlib.sha1(key.encode()).hexdigest()[:16]
+
+
+@lru_cache(maxsize=64)
+def _content_id(file: Path, _mtime_ns: int) -> str:
+    """Return a digest of a file's bytes (cached per path and modification time)."""
+    return 'sha1:' + hashlib.sha1(file.read_bytes()).hexdigest()
 
 
 @dataclass(frozen=True)
