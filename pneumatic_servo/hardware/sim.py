@@ -42,9 +42,17 @@ from pneumatic_servo.model.plant import Plant
 from pneumatic_servo.signals import ALL_CLOSED, Truth, ValveCommand
 
 
-# Slots of the card's shared state (doubles).
-_ARMED, _TIMEOUT, _FED, _EXPIRED, _EXPIRED_AT, _FEEDS = range(6)
-_SAFE, _LINES = 6, 10
+# Slots of the card's shared state (doubles); the safe state and the lines are bit masks.
+_ARMED, _TIMEOUT, _FED, _EXPIRED, _EXPIRED_AT, _FEEDS, _SAFE, _LINES = range(8)
+
+
+def _mask(lines: ValveCommand) -> float:
+    return float(sum(1 << i for i, x in enumerate(lines) if x))
+
+
+def _lines(mask: float) -> ValveCommand:
+    m = int(mask)
+    return tuple(bool(m >> i & 1) for i in range(4))  # type: ignore[return-value]
 
 
 class SimCard:
@@ -57,17 +65,19 @@ class SimCard:
 
     The shared state takes no lock: a process killed while it feeds or writes must not wedge
     the card (a lock it held would stay held, and every later reader would wait forever, where
-    a real card's counter runs on regardless). Each slot is one aligned double, written whole;
-    every writer orders its slots so that a reader never acts on half an update: the expiry
-    time is written before the expiry flag, the lines read the flag first. A feed that races
-    the expiry is settled by whichever lands first, as at a real card's timeout edge: a late
-    feed may report success once, the next read then finds the expiry.
+    a real card's counter runs on regardless). Each slot is one aligned double, written whole
+    (the four lines as one bit mask, so no reader sees half a command), and every writer
+    orders its slots for a reader that sees stores in order (x86-64; this is an emulation for
+    tests, not a rig driver): the expiry time before the expiry flag, the lines read the flag
+    first. Races end on the safe side, as at a real card's timeout edge: a feed racing the
+    expiry may report success once (the next read finds the expiry), and a check racing a
+    reset may expire the card once more.
     """
 
     def __init__(self, clock: Callable[[], float] = time.monotonic,
                  timer_period: Optional[float] = None) -> None:
         self._clock = clock
-        self._state = multiprocessing.RawArray('d', 14)
+        self._state = multiprocessing.RawArray('d', 8)
         self._timer_period = timer_period
         self._stop = threading.Event()
 
@@ -88,22 +98,19 @@ class SimCard:
         """Return the lines as driven: the safe state once the timer expired."""
         self.poll()
         st = self._state
-        base = _SAFE if st[_EXPIRED] else _LINES
-        return tuple(bool(st[base + i]) for i in range(4))  # type: ignore[return-value]
+        return _lines(st[_SAFE] if st[_EXPIRED] else st[_LINES])
 
     def write(self, lines: ValveCommand) -> None:
         """Drive the lines (ignored while expired: the card holds its safe state)."""
         self.poll()
         if not self._state[_EXPIRED]:
-            for i, x in enumerate(lines):
-                self._state[_LINES + i] = float(bool(x))
+            self._state[_LINES] = _mask(lines)
 
     def arm(self, timeout: float, safe_state: ValveCommand) -> None:
         """Start the timer; the first expiry is `timeout` [s] after now unless fed."""
         st = self._state
         st[_ARMED] = 0.0
-        for i, x in enumerate(safe_state):
-            st[_SAFE + i] = float(bool(x))
+        st[_SAFE] = _mask(safe_state)
         st[_TIMEOUT], st[_FED], st[_EXPIRED] = timeout, self._clock(), 0.0
         st[_ARMED] = 1.0
         if self._timer_period is not None:
@@ -132,8 +139,7 @@ class SimCard:
     def clear(self) -> None:
         """Clear an expiry: the lines stay in the safe state until written; timer restarts."""
         st = self._state
-        for i in range(4):
-            st[_LINES + i] = st[_SAFE + i]
+        st[_LINES] = st[_SAFE]
         st[_FED] = self._clock()
         st[_EXPIRED] = 0.0
 

@@ -112,7 +112,8 @@ class ControllerCore(Generic[C]):
         Return the name of the controller that answered the sample at time `t`.
 
         For a recorder that lags the loop (the hosted recording thread): the active controller
-        may already be the next one when an earlier period is published.
+        may already be the next one when an earlier period is published. Sample times never
+        decrease over a core's life (one clock per process), so the swap times are ordered.
         """
         return self._names[bisect.bisect_right(self._swap_times, t)]
 
