@@ -33,17 +33,12 @@ down, so the plant never runs without its controller.
 
 from pathlib import Path
 
-from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction, Shutdown
-from launch_ros.actions import Node
-
 from pneumatic_servo.graph.launch_support import (
     given,
-    override_file,
+    graph_actions,
+    launch_description,
     param_value,
     parse_bool,
-    processes,
-    record_command,
 )
 
 ARGS = (
@@ -95,20 +90,9 @@ def _graph(context):
                        **{k: args[k] for k in ('controller', 'zoh_ms') if k in args}},
         'metrics': dict(sim_time),
     }
-    parameters = [params_file, override_file(overrides)]
-    actions = [Node(package='pneumatic_servo', executable=exe, arguments=argv, output='screen',
-                    emulate_tty=True, parameters=parameters,
-                    on_exit=Shutdown(reason=f'{exe} exited'), **({'name': name} if name else {}))
-               for exe, argv, name in processes('plant', distributed)]
-    if bag:
-        actions.append(ExecuteProcess(cmd=record_command(bag, simulated=True),
-                                      output='screen', name='bag_record'))
-    return actions
+    return graph_actions('plant', distributed, params_file, overrides, bag)
 
 
 def generate_launch_description():
     """Declare the arguments (empty = the params file's value); build the graph once known."""
-    return LaunchDescription(
-        [DeclareLaunchArgument(name, default_value='', description=text)
-         for name, text in ARGS]
-        + [OpaqueFunction(function=_graph)])
+    return launch_description(ARGS, _graph)

@@ -13,18 +13,20 @@
 # limitations under the License.
 
 """
-Helpers shared by launch/sim.launch.py and launch/rig.launch.py (no ROS imports).
+Helpers shared by launch/sim.launch.py and launch/rig.launch.py (no ROS imports at load).
 
 They turn launch arguments into node parameters, read what the params file says where the
 launch itself needs a value (which executables to start), and list the topics a bag records.
-A launch argument left empty is not given: the params file's value applies.
+A launch argument left empty is not given: the params file's value applies. The two that build
+launch actions (`launch_description`, `graph_actions`) import launch when a launch file calls
+them, so the rest is tested without ROS.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 import tempfile
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 import yaml
 
@@ -117,3 +119,35 @@ def bag_topics(simulated: bool) -> list[str]:
     rig_only = () if simulated else (itf.TOPIC_TRUTH, itf.TOPIC_CLOCK)
     return [bag_topic(t.name) for t in itf.TOPICS
             if t.name not in rig_only] + [itf.TOPIC_DIAGNOSTICS]
+
+
+def launch_description(arguments: Sequence[tuple[str, str]],
+                       graph: Callable[[Any], list[Any]]) -> Any:
+    """Declare the (name, description) arguments, empty by default; build `graph` once known."""
+    from launch import LaunchDescription
+    from launch.actions import DeclareLaunchArgument, OpaqueFunction
+    return LaunchDescription(
+        [DeclareLaunchArgument(name, default_value='', description=text)
+         for name, text in arguments]
+        + [OpaqueFunction(function=graph)])
+
+
+def graph_actions(hardware: str, distributed: bool, params_file: str,
+                  overrides: Mapping[str, Mapping[str, Any]], bag: str) -> list[Any]:
+    """
+    Return the graph's processes (`processes`) with their parameters, and the bag recorder.
+
+    Each node gets the params file, then the launch arguments' `overrides`; any process that
+    exits shuts the launch down. `bag` (empty: none) records the interface topics.
+    """
+    from launch.actions import ExecuteProcess, Shutdown
+    from launch_ros.actions import Node
+    parameters = [params_file, override_file(overrides)]
+    actions = [Node(package='pneumatic_servo', executable=exe, arguments=argv, output='screen',
+                    emulate_tty=True, parameters=parameters,
+                    on_exit=Shutdown(reason=f'{exe} exited'), **({'name': name} if name else {}))
+               for exe, argv, name in processes(hardware, distributed)]
+    if bag:
+        actions.append(ExecuteProcess(cmd=record_command(bag, simulated=hardware == 'plant'),
+                                      output='screen', name='bag_record'))
+    return actions
