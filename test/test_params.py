@@ -153,9 +153,11 @@ def test_missing_and_malformed_files(tmp_path):
     bad.write_text('gas: [1, 2\n', encoding='utf-8')
     with pytest.raises(ConfigError, match='invalid YAML') as err:
         load_cylinder(bad)
-    # PyYAML's three-line message becomes one line with the file, line and column.
-    assert str(err.value) == (f"{bad}: invalid YAML at line 2, column 1 (expected ',' or ']', "
-                              f"but got '<stream end>')")
+    # PyYAML's three-line message becomes one line with the file, line and column (libyaml
+    # words the problem "did not find expected ...", pure-Python PyYAML "expected ..., but")
+    text = str(err.value)
+    assert text.startswith(f'{bad}: invalid YAML at line 2, column 1 (') and '\n' not in text
+    assert "expected ',' or ']'" in text
     listing = tmp_path / 'list.yaml'
     listing.write_text('- 1\n- 2\n', encoding='utf-8')
     with pytest.raises(ConfigError, match='top level must be a mapping'):

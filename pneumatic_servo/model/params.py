@@ -211,12 +211,13 @@ def _fmt_range(low: float, high: float, low_open: bool, high_open: bool) -> str:
     return f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
 
 
-class _StrictLoader(yaml.SafeLoader):
+class _StrictLoader(getattr(yaml, 'CSafeLoader', yaml.SafeLoader)):  # type: ignore[misc]
     """
     A safe loader that refuses duplicate mapping keys and reads `1e3`, `1.0e3` as numbers.
 
     YAML 1.1 (PyYAML) resolves a float only with a dot and a signed exponent, so `1.0e3` would
-    be the string '1.0e3'; YAML 1.2 and every user mean the number.
+    be the string '1.0e3'; YAML 1.2 and every user mean the number. It parses with libyaml
+    where PyYAML has it (a study loads a cylinder file per run: 8 ms each in pure Python).
     """
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
