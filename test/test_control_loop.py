@@ -405,3 +405,24 @@ def test_the_scorer_finishes_a_play_whose_last_periods_never_came_when_it_ends()
     assert ended.state is State.ENDED
     final, = scorer.on_status(ended)
     assert final.why == 'ended' and final.samples == 3990
+
+
+def test_a_hosted_scorer_that_lags_the_status_still_scores_the_whole_play():
+    """Check the recording thread's scorer: ENDED seen before the last periods arrive."""
+    result = simulate(replace(RunConfig(), controller='smc3'))
+    run, traj = result.run, result.trajectory
+    player = TrajectoryPlayer(HFC.dt)
+    player.schedule(traj, 0)
+    scorer = RunScorer(end_on_status=False)
+    scorer.on_status(player.status())
+    periods = list(zip(run.samples, run.references, run.commands, strict=True))
+    reports = []
+    for s, r, u in periods[:-10]:
+        reports += scorer.add(itf.to_nanoseconds(s.t), s, r, u)
+    player.answer(itf.to_nanoseconds(run.samples[-1].t), run.samples[-1].t)
+    assert player.status().state is State.ENDED
+    assert scorer.on_status(player.status()) == []   # the loop is 10 periods ahead
+    for s, r, u in periods[-10:]:
+        reports += scorer.add(itf.to_nanoseconds(s.t), s, r, u)
+    final, = [x for x in reports if x.result is not None]
+    assert final.samples == len(periods) and final.result == score_run(run)

@@ -54,11 +54,20 @@ class Report:
 
 
 class RunScorer:
-    """Scores the plays of a stream of periods, one MetricsTracker per play."""
+    """
+    Scores the plays of a stream of periods, one MetricsTracker per play.
 
-    def __init__(self, settle_band: float = SETTLE_BAND, report_every: int = 100):
+    A play ends at its last sample. `end_on_status` also ends it when the trajectory's status
+    says so, for a stream that may never bring the last periods (the distributed form, whose
+    last samples may go unanswered); a complete, ordered stream that lags the status (the
+    hosted recording thread) must not, or its last periods would be left out.
+    """
+
+    def __init__(self, settle_band: float = SETTLE_BAND, report_every: int = 100,
+                 end_on_status: bool = True):
         self.settle_band = settle_band
         self.report_every = report_every
+        self.end_on_status = end_on_status
         self.status: Optional[Status] = None
         self.tracker: Optional[MetricsTracker] = None
         self._end_ns = 0
@@ -77,8 +86,8 @@ class RunScorer:
         if not new:
             # the play has ended (the trajectory node saw its last sample): whatever was paired
             # is the play, even if its last periods were never answered (distributed form)
-            if status.state is State.ENDED and self.tracker is not None and not self._finished \
-                    and self.tracker.n >= 2:
+            if status.state is State.ENDED and self.end_on_status and \
+                    self.tracker is not None and not self._finished and self.tracker.n >= 2:
                 return self._finish('ended')
             return []
         out = []

@@ -48,7 +48,10 @@ class MetricsNode(SafeNode):
         self.params = parameter_set(self, metrics_specs(), build_metrics_config,
                                     self._on_accept)
         self.cfg: MetricsConfig = self.params.config
-        self.scorer = RunScorer(self.cfg.settle_band, self.cfg.report_every)
+        # hosted: every period comes, in order, from the recording thread, which may lag the
+        # trajectory's status; the play ends at its own last sample
+        self.scorer = RunScorer(self.cfg.settle_band, self.cfg.report_every,
+                                end_on_status=not hosted)
         self._lock = threading.Lock()   # hosted: periods and statuses come from two threads
         m = MESSAGES
         self.pub = self.create_publisher(m.DiagnosticArray, itf.TOPIC_METRICS, QOS_LATCHED)
