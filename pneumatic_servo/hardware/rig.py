@@ -114,6 +114,16 @@ def _percentile(sorted_values: list[float], q: float) -> float:
     return sorted_values[rank - 1]
 
 
+def _period_stats(periods: list[float], dt: float) -> tuple[dict[str, float], int]:
+    """Return the status's statistics of recent periods [s] and how many overran."""
+    ordered = sorted(periods)
+    late = sum(1 for p in ordered if p > OVERRUN_FACTOR * dt)
+    return {'period_p50_s': _percentile(ordered, 50.0),
+            'period_p99_s': _percentile(ordered, 99.0),
+            'period_max_s': ordered[-1] if ordered else math.nan,
+            'jitter_p99_s': _percentile(sorted(abs(x - dt) for x in ordered), 99.0)}, late
+
+
 class RigHardware:
     """The rig behind read / write / status / reset_safety / shutdown, safety in the core."""
 
@@ -450,11 +460,16 @@ class RigHardware:
         Return the current status: ERROR while tripped, WARN on timing overruns, else OK.
 
         Never raises: a backend field that raises is reported as failed and trips EXCEPTION
-        (a backend that misbehaves is not trusted with the valves).
+        (a backend that misbehaves is not trusted with the valves). The period statistics are
+        computed from a copy, outside the lock the loop's read and apply take: sorting a
+        second of periods in another thread, which shares the GIL, must not hold the loop.
         """
         with self._lock:
+            periods = list(self._periods)
+        stats, late = _period_stats(periods, self._dt)   # floats: sorting cannot raise
+        with self._lock:
             try:
-                return self._status()
+                return self._status(stats, late)
             except Exception as exc:  # noqa: BLE001 - the last resort of the promise above
                 self.report_exception(exc, 'status')
                 return HardwareStatus(Level.ERROR, f'status failed: {type(exc).__name__}: '
@@ -487,7 +502,7 @@ class RigHardware:
             self._enter_safe(self._now())
         return fields, hardware_id
 
-    def _status(self) -> HardwareStatus:
+    def _status(self, stats: dict[str, float], late: int) -> HardwareStatus:
         if self._wd_armed and self._state == 'running' and not self._wd_expired:
             try:
                 if self._backend.watchdog_expired():
@@ -497,17 +512,12 @@ class RigHardware:
         fields, hardware_id = self._backend_fields()
         trip = self._safety.tripped
         now = self._now()
-        periods = sorted(self._periods)
-        late = sum(1 for p in periods if p > OVERRUN_FACTOR * self._dt)
         values: dict[str, Any] = {
             'state': self._state,
             **fields,
             'rate_hz': self._cfg.rate,
             'samples': self._samples,
-            'period_p50_s': _percentile(periods, 50.0),
-            'period_p99_s': _percentile(periods, 99.0),
-            'period_max_s': periods[-1] if periods else math.nan,
-            'jitter_p99_s': _percentile(sorted(abs(x - self._dt) for x in periods), 99.0),
+            **stats,
             'overruns': self._overruns,
             'consecutive_overruns': self._consecutive,
             'safe_state': self._cfg.safety.safe_state_name,
@@ -555,7 +565,7 @@ class RigHardware:
             return HardwareStatus(Level.OK, 'idle: outputs in the safe state until a '
                                   'fresh valve command', hardware_id, None, values)
         if late:
-            return HardwareStatus(Level.WARN, f'{late} of the last {len(periods)} periods '
+            return HardwareStatus(Level.WARN, f'{late} of the last {len(self._periods)} periods '
                                   f'overran {OVERRUN_FACTOR:g} x {self._dt:g} s',
                                   hardware_id, None, values)
         return HardwareStatus(Level.OK, 'running', hardware_id, None, values)
