@@ -121,6 +121,16 @@ def test_existing_output_paths_are_refused_and_kept(tmp_path, capsys):
     assert [p.name for p in (tmp_path / 'taken').iterdir()] == ['keep.txt']
 
 
+def test_evaluate_says_why_a_run_without_steps_has_no_step_metrics(tmp_path, capsys):
+    assert main(['simulate', '--controller', 'smc3', '--trajectory', 'sine',
+                 '--trajectory-param', 'duration=0.5', '--bag', str(tmp_path / 's')]) == 0
+    capsys.readouterr()
+    assert main(['evaluate', str(tmp_path / 's')]) == 0
+    *table, note = capsys.readouterr().out.strip().splitlines()
+    assert table[-1].split()[-3:] == ['N/A', 'N/A', 'N/A']
+    assert note.startswith(f'{tmp_path / "s"}: its reference holds no set-point step')
+
+
 def test_evaluate_names_missing_corrupt_and_foreign_bags(tmp_path, capsys):
     _fails(['evaluate', str(tmp_path / 'nothing')], capsys, 'nothing', 'no such bag')
     (tmp_path / 'junk').mkdir()

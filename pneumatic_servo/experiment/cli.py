@@ -77,6 +77,9 @@ def _json_line(bag: str, m: RunMetrics) -> str:
 
 
 def _incomplete_notes(label: str, m: RunMetrics) -> list[str]:
+    if not m.steps:
+        return [f'{label}: its reference holds no set-point step, so SSE, ts and OS are N/A '
+                f'(they need a step trajectory, e.g. multistep or square)']
     return [f'{label}: step {i + 1} incomplete, its values N/A: {s.incomplete}'
             for i, s in enumerate(m.steps) if s.incomplete]
 
