@@ -92,6 +92,10 @@ def _gains_file(args: argparse.Namespace) -> GainsFile | None:
     return args.gains
 
 
+#: RunConfig fields whose flag is not their name (an error names both).
+_FLAGS = {'mass': '--mass-kg', 'model_mass': '--model-mass-kg', 'zoh_ms': '--zoh-ms'}
+
+
 def _config(args: argparse.Namespace, controller: str) -> RunConfig:
     file = _gains_file(args)
     gains = dict(file.gains) if file is not None and file.controller == controller else {}
@@ -104,7 +108,9 @@ def _config(args: argparse.Namespace, controller: str) -> RunConfig:
         cfg.validate()
         make_trajectory(cfg.trajectory, load_cylinder(cfg.cylinder), **cfg.trajectory_params)
     except (TypeError, ValueError) as exc:
-        raise UsageError(str(exc)) from None
+        text = str(exc)
+        flag = _FLAGS.get(text.split(' = ', 1)[0])
+        raise UsageError(f'{flag}: {text}' if flag else text) from None
     why = mismatch(file, cfg.cylinder, cfg.zoh_ms) if gains else None
     if why:
         print(f'warning: --gains {args.gains_path}: {why}', file=sys.stderr)
