@@ -36,6 +36,7 @@ from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.model.params import (
     check_keys,
     cylinder_label,
+    cylinder_ref,
     CYLINDERS,
     load_cylinder,
     load_yaml,
@@ -110,12 +111,12 @@ def load_gains_file(path: str | Path) -> GainsFile:
         raise ConfigError(f'{file}: tuned_for.cylinder = {cylinder!r} must be a preset '
                           f'({", ".join(CYLINDERS)}) or the path of a cylinder file')
     if cylinder not in CYLINDERS:   # a path, relative to the gains file's folder
-        path = Path(cylinder) if Path(cylinder).is_absolute() else file.parent / cylinder
-        if not path.is_file():
+        path = cylinder_ref(cylinder, file.parent)
+        if not Path(path).is_file():
             raise ConfigError(f'{file}: tuned_for.cylinder = {cylinder!r} is neither a preset '
                               f'({", ".join(CYLINDERS)}) nor an existing cylinder file')
         load_cylinder(path)   # ConfigError naming that file, its field, value and range
-        cylinder = str(path.resolve())
+        cylinder = path
     zoh_ms = tuned.get('zoh_ms')
     if isinstance(zoh_ms, bool) or not isinstance(zoh_ms, int) or not 0 <= zoh_ms <= 1000:
         raise ConfigError(f'{file}: tuned_for.zoh_ms = {zoh_ms!r} must be an integer in '

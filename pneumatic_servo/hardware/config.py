@@ -34,6 +34,7 @@ from pneumatic_servo.hardware.calibration import EncoderCalibration, PressureCal
 from pneumatic_servo.hardware.homing import HomingConfig
 from pneumatic_servo.model.params import (
     check_keys,
+    cylinder_ref,
     CylinderParams,
     load_cylinder,
     load_yaml,
@@ -299,8 +300,7 @@ def _resolve_cylinder(value: Any, file: Path) -> tuple[CylinderParams, str]:
     if not isinstance(value, str) or not value:
         raise ConfigError(f'{file}: cylinder = {value!r} must name a cylinder config '
                           f'(hfc, lfc or a path)')
-    if value.endswith(('.yaml', '.yml')) and not Path(value).is_absolute():
-        value = str((file.parent / value).resolve())
+    value = cylinder_ref(value, file.parent)
     return load_cylinder(value), value
 
 

@@ -377,6 +377,16 @@ def cylinder_label(cylinder: str) -> str:
     return cylinder if cylinder in CYLINDERS else Path(cylinder).stem
 
 
+def cylinder_ref(value: str, folder: Path) -> str:
+    """
+    Return how a cylinder named in a file (a rig config, a study spec, a gains file) is kept.
+
+    A preset as given; anything else is a cylinder file's path, relative to that file's
+    `folder` unless absolute, returned absolute so that it reads the same from anywhere.
+    """
+    return value if value in CYLINDERS else str((folder / value).resolve())
+
+
 def cylinder_file(name_or_path: str | Path) -> Path:
     """Return the file of a cylinder: config/<name>.yaml for a preset name, else the path."""
     text = str(name_or_path)

@@ -37,7 +37,7 @@ from typing import Any, Mapping, Sequence
 from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.experiment.gains import GainsFile, load_gains_file, mismatch
 from pneumatic_servo.experiment.runner import resolved, RunConfig
-from pneumatic_servo.model.params import CYLINDERS, load_cylinder
+from pneumatic_servo.model.params import cylinder_ref, CYLINDERS, load_cylinder
 from pneumatic_servo.model.params import load_yaml
 from pneumatic_servo.studies.perturb import (
     Distribution,
@@ -124,14 +124,6 @@ def _gains_files(value: Any, base: Path, where: str,
     return files
 
 
-def _cylinder_path(value: Any, base: Path) -> Any:
-    """Return a cylinder file's absolute path (relative ones from `base`); presets as given."""
-    if not isinstance(value, str) or value in CYLINDERS:
-        return value   # RunConfig.validate names a bad value
-    path = Path(value)
-    return str((path if path.is_absolute() else base / path).resolve())
-
-
 def _monte_carlo(doc: Any, where: str) -> tuple[int, int, dict[str, Distribution]]:
     if doc is None:
         return 0, 0, {}
@@ -173,7 +165,8 @@ def _grid_tasks(doc: Any, index: int, file: Path, extra_gains: Sequence[GainsFil
     axes = {key: _as_list(doc.get(key, default), f'{where}.{key}')
             for key, (_, default) in AXES.items()}
     # a cylinder file's path, like a gains file's, is relative to the spec's folder
-    axes['cylinders'] = [_cylinder_path(c, file.parent) for c in axes['cylinders']]
+    axes['cylinders'] = [cylinder_ref(c, file.parent) if isinstance(c, str) and c else c
+                         for c in axes['cylinders']]   # RunConfig.validate names a bad value
     gains = _gains_files(doc.get('gains'), file.parent, f'{where}.gains', extra_gains)
     samples, seed, dists = _monte_carlo(doc.get('monte_carlo'), f'{where}.monte_carlo')
     configs = []
