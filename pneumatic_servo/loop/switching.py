@@ -53,12 +53,14 @@ C = TypeVar('C')
 
 @dataclass(frozen=True)
 class Switch(Generic[C]):
-    """A swap that happened: at which sample time, from which config to which."""
+    """A swap that happened: at which sample time, from which config to which controller."""
 
     t: float
     old: C
     new: C
     warmup_samples: int
+    #: The name of the controller that took over (answers the sample at t on).
+    controller: str
 
 
 class ControllerCore(Generic[C]):
@@ -79,9 +81,7 @@ class ControllerCore(Generic[C]):
         self._pending: tuple[C, Controller] | None = None
         self._history: deque[tuple[Sample, Reference, Truth | None]] = deque(maxlen=history)
         self.switches: list[Switch[C]] = []
-        #: Sample time of each swap and the name of the controller that took over there.
-        self._swap_times: list[float] = []
-        self._names: list[str] = [self.controller.name]
+        self._first_name = self.controller.name
 
     @property
     def pending(self) -> C | None:
@@ -115,7 +115,8 @@ class ControllerCore(Generic[C]):
         may already be the next one when an earlier period is published. Sample times never
         decrease over a core's life (one clock per process), so the swap times are ordered.
         """
-        return self._names[bisect.bisect_right(self._swap_times, t)]
+        k = bisect.bisect_right(self.switches, t, key=lambda sw: sw.t)
+        return self.switches[k - 1].controller if k else self._first_name
 
     def reset(self) -> None:
         """Start a new run: the active controller forgets everything, the history too."""
@@ -135,8 +136,6 @@ class ControllerCore(Generic[C]):
                     continue
                 controller.observe_truth(truth)
             controller.observe(sample, ref)
-        self.switches.append(Switch(t, self.config, config, n))
-        self._names.append(controller.name)   # before its time: a reader finds it complete
-        self._swap_times.append(t)
+        self.switches.append(Switch(t, self.config, config, n, controller.name))
         self.config = config
         self.controller = controller
