@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from typing import Callable, Optional
 
 import pytest
@@ -537,6 +538,10 @@ def test_consecutive_overruns_trip_loop_overrun_and_isolated_ones_do_not() -> No
         rig.cycle(FILL_BOTH)
     rig.cycle(FILL_BOTH)
     assert rig.loop.trip is None and rig.backend.lines == FILL_BOTH
+    status = rig.loop.status()   # the isolated late periods warn, with their count
+    assert status.level is Level.WARN and status.fault is None
+    assert re.fullmatch(rf'{3 * (n - 1)} of the last \d+ periods overran 1.5 x 0.001 s',
+                        status.message), status.message
     for k in range(1, n + 1):
         rig.cycle(FILL_BOTH)
         rig.clock.t += rig.cfg.dt

@@ -114,14 +114,16 @@ def _percentile(sorted_values: list[float], q: float) -> float:
     return sorted_values[rank - 1]
 
 
-def _period_stats(periods: list[float], dt: float) -> tuple[dict[str, float], int]:
-    """Return the status's statistics of recent periods [s] and how many overran."""
+def _period_stats(periods: list[float], dt: float) -> tuple[dict[str, float], str]:
+    """Return the status's statistics of recent periods [s], and a warning if any overran."""
     ordered = sorted(periods)
     late = sum(1 for p in ordered if p > OVERRUN_FACTOR * dt)
     return {'period_p50_s': _percentile(ordered, 50.0),
             'period_p99_s': _percentile(ordered, 99.0),
             'period_max_s': ordered[-1] if ordered else math.nan,
-            'jitter_p99_s': _percentile(sorted(abs(x - dt) for x in ordered), 99.0)}, late
+            'jitter_p99_s': _percentile(sorted(abs(x - dt) for x in ordered), 99.0)}, (
+        f'{late} of the last {len(ordered)} periods overran {OVERRUN_FACTOR:g} x {dt:g} s'
+        if late else '')
 
 
 class RigHardware:
@@ -502,7 +504,7 @@ class RigHardware:
             self._enter_safe(self._now())
         return fields, hardware_id
 
-    def _status(self, stats: dict[str, float], late: int) -> HardwareStatus:
+    def _status(self, stats: dict[str, float], late: str) -> HardwareStatus:
         if self._wd_armed and self._state == 'running' and not self._wd_expired:
             try:
                 if self._backend.watchdog_expired():
@@ -565,9 +567,7 @@ class RigHardware:
             return HardwareStatus(Level.OK, 'idle: outputs in the safe state until a '
                                   'fresh valve command', hardware_id, None, values)
         if late:
-            return HardwareStatus(Level.WARN, f'{late} of the last {len(self._periods)} periods '
-                                  f'overran {OVERRUN_FACTOR:g} x {self._dt:g} s',
-                                  hardware_id, None, values)
+            return HardwareStatus(Level.WARN, late, hardware_id, None, values)
         return HardwareStatus(Level.OK, 'running', hardware_id, None, values)
 
     # -- internals ---------------------------------------------------------------------------
