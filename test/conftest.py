@@ -17,14 +17,12 @@
 
 import pytest
 
-#: The scheduler's HTTP server on a free loopback port, not 8787 (as the package's own cluster).
-FREE_PORT = {'dashboard_address': '127.0.0.1:0'}
-
 
 @pytest.fixture()
 def client():
     """Return a client of an in-process cluster of one two-thread worker (skipped without Dask)."""
     distributed = pytest.importorskip('distributed')
+    from pneumatic_servo.studies.execute import FREE_PORT
     with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=2,
                                   dashboard_address=None, scheduler_kwargs=FREE_PORT) as cluster, \
             distributed.Client(cluster) as c:

@@ -24,6 +24,7 @@ from cylinder_files import write_cylinder
 from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.experiment.cli import main
 from pneumatic_servo.model.params import load_cylinder
+from pneumatic_servo.studies.execute import FREE_PORT
 from pneumatic_servo.studies.perturb import draw_factors, GROUPS, perturb, read_distribution
 from pneumatic_servo.studies.spec import load_spec
 from pneumatic_servo.studies.table import COLUMNS, Table
@@ -273,8 +274,7 @@ def test_study_on_an_existing_scheduler_and_report_from_its_table(tmp_path, caps
     spec = _spec(tmp_path, 'grids: [{controllers: [smc3, smci3], zoh_ms: 10}]\n', 'two.yaml')
     table = tmp_path / 'two.csv'
     with distributed.LocalCluster(processes=False, n_workers=1, protocol='tcp',
-                                  dashboard_address=None,
-                                  scheduler_kwargs={'dashboard_address': '127.0.0.1:0'}
+                                  dashboard_address=None, scheduler_kwargs=FREE_PORT
                                   ) as cluster:
         assert main(['study', str(spec), '--table', str(table), '--no-report',
                      '--scheduler', cluster.scheduler_address]) == 0

@@ -114,6 +114,12 @@ class Outcome:
     wall_time: float
 
 
+#: An embedded cluster's scheduler still serves HTTP (health checks) without a dashboard, on
+#: port 8787 unless told: a free loopback port, so that two studies on one machine neither
+#: collide nor warn.
+FREE_PORT = {'dashboard_address': '127.0.0.1:0'}
+
+
 @contextmanager
 def dask_client(scheduler: str | None = None, workers: int | None = None) -> Iterator[Any]:
     """
@@ -130,14 +136,10 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     import dask
     n = workers or os.cpu_count() or 1
     # No dashboard, hence no use for the workers' statistical profiler, whose hour of call
-    # trees (one per second) made a worker grow by about 1 MiB per 100 runs. The scheduler
-    # still serves HTTP (health checks), on port 8787 unless told: a free port on loopback
-    # instead, so that two studies on one machine neither collide nor warn.
+    # trees (one per second) made a worker grow by about 1 MiB per 100 runs.
     with dask.config.set({'distributed.worker.profile.enabled': False}), \
             distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                     dashboard_address=None,
-                                     scheduler_kwargs={'dashboard': False,
-                                                       'dashboard_address': '127.0.0.1:0'}
+                                     dashboard_address=None, scheduler_kwargs=FREE_PORT
                                      ) as cluster, \
             distributed.Client(cluster) as client:
         yield client
