@@ -12,8 +12,17 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The one-process rig graph (rig_sim): every sample answered in its loop, no trip."""
+"""The one-process rig graph (rig_sim): every sample answered in its loop, no trip.
 
+What this checks is function (every period calls the controller, a swap lands at a sample
+boundary, every period is recorded), not timing: the rig's timing guards (the 20 ms command
+watchdog, the card's 50 ms watchdog, the overrun count) are widened here so that a loaded CI
+machine's scheduling stall does not decide the test. How the loop keeps its period is a wall-time
+figure that benchmarks/realtime.py measures; the guards themselves are tested without ROS with
+injected clocks (test/test_hardware_*.py).
+"""
+
+from pathlib import Path
 import time
 
 import pytest
@@ -27,12 +36,34 @@ import ros_harness  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.usefixtures('ros_context')]
 
+#: rig_sim with timing guards no scheduling stall of a loaded machine reaches
+WIDE_GUARDS = {'watchdog_period': 0.5, 'hardware_watchdog_timeout': 1.0, 'max_overruns': 100000}
+
+
+@pytest.fixture(scope='module')
+def ros_context(tmp_path_factory):
+    """Initialise rclpy with the daq node's rig set to rig_sim with wide timing guards."""
+    import yaml
+
+    from pneumatic_servo.hardware.config import load_rig
+    from pneumatic_servo.resources import config_path
+    doc = yaml.safe_load(config_path('rig_sim').read_text())
+    for key, value in WIDE_GUARDS.items():
+        doc['safety'][key]['value'] = value
+    rig = Path(tmp_path_factory.mktemp('rig')) / 'rig_sim_wide_guards.yaml'
+    rig.write_text(yaml.safe_dump(doc))
+    assert load_rig(rig).safety.watchdog_period == WIDE_GUARDS['watchdog_period']
+    rclpy.init(args=['--ros-args', '-p', f'daq:rig:={rig}'])
+    yield
+    rclpy.try_shutdown()
+
 
 def test_the_hosted_rig_graph_answers_every_sample_in_its_own_thread():
     from pneumatic_servo.nodes.realtime import _Host
     host = _Host('daq')
     nodes = host.build()
     daq, _, controller, _ = nodes
+    assert Path(daq.params.config.rig).name == 'rig_sim_wide_guards.yaml'
     executor = SingleThreadedExecutor()
     for n in nodes:
         executor.add_node(n)
