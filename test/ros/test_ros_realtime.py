@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The one-process rig graph (rig_sim): every sample answered in its loop, no trip.
+"""
+The one-process rig graph (rig_sim): every sample answered in its loop, no trip.
 
 What this checks is function (every period calls the controller, a swap lands at a sample
 boundary, every period is recorded), not timing: the rig's timing guards (the 20 ms command
