@@ -27,7 +27,7 @@ from pneumatic_servo.graph import params as gparams
 from pneumatic_servo.graph.scorer import RunScorer
 from pneumatic_servo.hardware.mock import PlantHardware
 from pneumatic_servo.loop.control_loop import ArrayReference, ControlLoop, Pacer, SPIN_S
-from pneumatic_servo.loop.recording import Drain, Histogram, QueueRecorder
+from pneumatic_servo.loop.recording import Drain, Forwarder, Histogram, QueueRecorder
 from pneumatic_servo.loop.reference import decode_status, State, TrajectoryPlayer
 from pneumatic_servo.loop.remote import FreeRunning, Offer, RemoteController
 from pneumatic_servo.loop.switching import ControllerCore
@@ -224,11 +224,38 @@ def test_queue_drops_the_oldest_when_full_and_the_drain_keeps_order():
         q.record(Sample(k * 1e-3, 0.0, 0.0, 0.0, 0.0), None, PUSH, {}, None)
     assert (q.recorded, q.dropped, len(q)) == (5, 2, 3)
     got, errors = [], []
-    drain = Drain(q, [lambda p: got.append(round(p[0].t * 1e3)), lambda p: 1 / 0],
+    drain = Drain(q, [lambda ps: got.extend(round(p[0].t * 1e3) for p in ps), lambda ps: 1 / 0],
                   errors.append)
     drain.start()
     drain.stop()
-    assert got == [2, 3, 4] and len(errors) == 3 and len(q) == 0
+    assert got == [2, 3, 4] and len(errors) == 1 and len(q) == 0
+
+
+def test_the_forwarder_marks_each_period_and_stops_once_the_other_process_is_gone():
+    def period(k: int, playing: bool):
+        t = k * 1e-3
+        ref = Reference(t, 0.3, 0.0, 0.0) if playing else None
+        return (Sample(t, 0.3, 2e5, 2e5, 6e5), ref, PUSH, {'s': float(k)}, None)
+
+    sent, failures, calls = [], [], []
+
+    def send(batch):
+        calls.append(len(batch))
+        if len(sent) == 2:
+            raise BrokenPipeError(32, 'Broken pipe')
+        sent.append(batch)
+
+    fwd = Forwarder(send, lambda t: 'smc3' if t < 2.5e-3 else 'smc7',
+                    lambda ref: ref.t >= 1e-3, failures.append)
+    fwd([period(0, False), period(1, True)])
+    fwd([period(2, True), period(3, True)])
+    assert [(p[0].t, p[5], p[6]) for b in sent for p in b] == [
+        (0.0, 'smc3', False), (1e-3, 'smc3', True), (2e-3, 'smc3', True), (3e-3, 'smc7', True)]
+    assert sent[0][1][:5] == period(1, True)   # the period itself, unchanged
+    fwd([period(4, True)])                      # the other process is gone: reported once
+    fwd([period(5, True), period(6, True)])     # and nothing more is tried
+    assert calls == [2, 2, 1] and len(failures) == 1 and isinstance(failures[0], BrokenPipeError)
+    assert (fwd.sent, fwd.lost) == (4, 3)
 
 
 def test_histogram_percentiles_to_the_bin_and_the_exact_max():

@@ -13,14 +13,16 @@
 # limitations under the License.
 
 """
-Recording off the critical path: the loop enqueues, another thread publishes.
+Recording off the critical path: the loop enqueues, a thread drains, a process publishes.
 
 `QueueRecorder.record` is what the control loop calls each period: it appends one tuple to a
 bounded deque (no lock: deque.append is atomic) and returns. A drain thread (`Drain`) takes the
-periods out in batches and hands each to the consumers (the node shells' publishers, the
-metrics scorer). A consumer that falls behind makes the queue overflow: the oldest periods
-are dropped and counted, the loop never waits. Histogram keeps whole-run percentiles of a
-timing signal in constant memory and O(1) per value.
+periods out in batches and hands each batch to the consumers (the metrics scorer, and a
+`Forwarder` that sends it to the process that publishes the topics: publishing in rclpy holds
+the interpreter's lock through serialisation and the DDS write, which here cost the loop a
+tenth of its periods). A consumer that falls behind makes the queue overflow: the oldest
+periods are dropped and counted, the loop never waits. Histogram keeps whole-run percentiles
+of a timing signal in constant memory and O(1) per value.
 """
 
 from __future__ import annotations
@@ -36,6 +38,10 @@ from pneumatic_servo.signals import Reference, Sample, Truth, ValveCommand
 #: One period as recorded: sample, reference (None while nothing plays), command, internals,
 #: truth (None on a rig).
 Period = tuple[Sample, Optional[Reference], ValveCommand, Mapping[str, float], Optional[Truth]]
+#: A period as forwarded: the period, the name of the controller that answered it, and whether
+#: its reference belongs to the play being recorded.
+Forwarded = tuple[Sample, Optional[Reference], ValveCommand, Mapping[str, float],
+                  Optional[Truth], str, bool]
 
 
 class QueueRecorder:
@@ -85,9 +91,10 @@ class QueueRecorder:
 
 
 class Drain:
-    """A daemon thread that hands every queued period to each consumer, in order."""
+    """A daemon thread that hands every queued period to each consumer, in order, in batches."""
 
-    def __init__(self, queue: QueueRecorder, consumers: Iterable[Callable[[Period], None]],
+    def __init__(self, queue: QueueRecorder,
+                 consumers: Iterable[Callable[[list[Period]], None]],
                  on_error: Callable[[BaseException], None], name: str = 'recording'):
         self.queue = queue
         self.consumers = list(consumers)
@@ -121,14 +128,55 @@ class Drain:
                 except (AttributeError, OSError):
                     pass   # the loop's status reports whether real-time scheduling was had
             stopping = self._stop.is_set()
-            for period in self.queue.take(0.05):
+            periods = self.queue.take(0.05)
+            if periods:
                 for consume in self.consumers:
                     try:
-                        consume(period)
+                        consume(periods)
                     except Exception as exc:  # noqa: BLE001 - a bad consumer must not stop others
                         self._on_error(exc)
             if stopping:
                 return
+
+
+class Forwarder:
+    """
+    A drain consumer that sends each batch of periods to another process, one message a batch.
+
+    Each period goes with what only this process knows: `controller_at(t)`, the name of the
+    controller that answered the sample taken at t, and `in_play(ref)`, whether its reference
+    belongs to the play being recorded. `send` may block while the other process is slow (the
+    drain waits, the loop does not: its queue keeps taking periods and drops the oldest). The
+    first failure to send (the other process is gone) is reported once through `on_fail`;
+    nothing is sent after it, and the periods not sent are counted in `lost`.
+    """
+
+    def __init__(self, send: Callable[[list[Forwarded]], None],
+                 controller_at: Callable[[float], str],
+                 in_play: Callable[[Reference], bool],
+                 on_fail: Callable[[BaseException], None]):
+        self._send = send
+        self._controller_at = controller_at
+        self._in_play = in_play
+        self._on_fail = on_fail
+        self.sent = 0
+        self.lost = 0
+        self.failed: Optional[BaseException] = None
+
+    def __call__(self, periods: list[Period]) -> None:
+        """Send one batch (the drain's thread)."""
+        if self.failed is None:
+            at, in_play = self._controller_at, self._in_play
+            batch = [(*p, at(p[0].t), p[1] is not None and in_play(p[1])) for p in periods]
+            try:
+                self._send(batch)
+            except (OSError, EOFError, ValueError) as exc:   # a closed or broken connection
+                self.failed = exc
+                self._on_fail(exc)
+            else:
+                self.sent += len(periods)
+                return
+        self.lost += len(periods)
 
 
 class Histogram:

@@ -82,14 +82,13 @@ class MetricsNode(SafeNode):
                 reports = self.scorer.on_status(status)
             self._publish(reports)
 
-    def consume(self, period: Period) -> None:
-        """Hosted: score one period of the loop (recording thread)."""
-        sample, ref, u, _, _ = period
-        if ref is None:
-            return
-        with self._lock:
-            reports = self.scorer.add(itf.to_nanoseconds(sample.t), sample, ref, u)
-        self._publish(reports)
+    def consume(self, periods: list[Period]) -> None:
+        """Hosted: score a batch of the loop's periods (recording thread)."""
+        for sample, ref, u, _, _ in periods:
+            if ref is not None:
+                with self._lock:
+                    reports = self.scorer.add(itf.to_nanoseconds(sample.t), sample, ref, u)
+                self._publish(reports)
 
     def _put(self, stream: str, ns: int, value) -> None:
         parts = self.matcher.put(stream, ns, value)
