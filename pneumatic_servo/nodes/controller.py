@@ -17,8 +17,8 @@ The `controller` node: the swappable controller, its parameters, its signals.
 
 Hosted (`realtime` executable, the rig and real-time simulation): the hardware node's loop
 thread calls this node's `ControllerCore` directly, so no sample leaves the process; the node
-declares the parameters, publishes `valve_command` and `controller_state` from the recording
-thread, and never sits on the per-sample path.
+declares the parameters and logs each swap, the host's publishing process publishes
+`valve_command` and `controller_state`, and the node never sits on the per-sample path.
 
 Distributed (`ros2 run pneumatic_servo controller`, lockstep simulation, or a controller on
 another machine): subscribes to `sample` keeping only the newest (a late sample is never
@@ -49,7 +49,7 @@ from pneumatic_servo.graph.node_params import (
     parse_trajectory_params,
 )
 from pneumatic_servo.hardware.config import SAFE_STATES
-from pneumatic_servo.loop.recording import Histogram, Period
+from pneumatic_servo.loop.recording import Histogram
 from pneumatic_servo.loop.reference import decode_status, TrajectoryPlayer
 from pneumatic_servo.loop.switching import ControllerCore
 from pneumatic_servo.model.params import load_cylinder
@@ -59,6 +59,8 @@ from pneumatic_servo.wire import interface as itf
 
 #: Diagnostic status name of the distributed controller.
 STATUS_NAME = f'{itf.PREFIX}/controller'
+#: How often a hosted controller looks for a swap to log (s).
+SWITCH_LOG_PERIOD = 0.1
 
 
 class ControllerNode(SafeNode):
@@ -77,16 +79,12 @@ class ControllerNode(SafeNode):
         self.core = ControllerCore(config, self._build, self._warmup)
         self._prepare_others(config)
         self._switches = 0
-        m = MESSAGES
-        #: Messages refilled in place: by the recording thread (hosted) or the executor's.
-        self.msgs = itf.Templates(m)
-        self.pub_cmd = self.create_publisher(m.DynamicJointState, itf.TOPIC_VALVE_COMMAND,
-                                             QOS_DATA)
-        self.pub_state = self.create_publisher(m.DynamicJointState, itf.TOPIC_CONTROLLER_STATE,
-                                               QOS_DATA)
         mode = 'hosted by the hardware loop' if hosted else 'distributed'
-        if not hosted:
-            self._setup_distributed(config)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        if hosted:
+            self.create_timer(SWITCH_LOG_PERIOD, self._log_switch, clock=steady)
+        else:
+            self._setup_distributed(config, steady)
         self.get_logger().info(
             f'{config.controller} on {cylinder}, zoh {config.zoh_ms} ms, model mass '
             f'{config.model_mass:g} kg, estimator {config.estimator}; {mode}')
@@ -118,17 +116,6 @@ class ControllerNode(SafeNode):
     def _on_accept(self, config: ControllerConfig) -> None:
         self.core.request(config)
 
-    # -- hosted: the recording thread publishes what the loop did ---------------------------
-    def publish_period(self, period: Period) -> None:
-        """Publish one period's command and controller state (recording thread)."""
-        sample, ref, u, internals, _ = period
-        if ref is None:
-            return
-        self.pub_cmd.publish(self.msgs.encode_command(sample.t, u))
-        self.pub_state.publish(self.msgs.encode_controller_state(
-            sample.t, self.core.controller_at(sample.t), internals))
-        self._log_switch()
-
     def _log_switch(self) -> None:
         if len(self.core.switches) != self._switches:
             self._switches = len(self.core.switches)
@@ -138,8 +125,14 @@ class ControllerNode(SafeNode):
                 f't = {sw.t:.3f} s; it observed {sw.warmup_samples} samples before taking over')
 
     # -- distributed: answer each newest sample --------------------------------------------
-    def _setup_distributed(self, config: ControllerConfig) -> None:
+    def _setup_distributed(self, config: ControllerConfig, steady: Clock) -> None:
         m = MESSAGES
+        #: Messages refilled in place by the executor's thread.
+        self.msgs = itf.Templates(m)
+        self.pub_cmd = self.create_publisher(m.DynamicJointState, itf.TOPIC_VALVE_COMMAND,
+                                             QOS_DATA)
+        self.pub_state = self.create_publisher(m.DynamicJointState, itf.TOPIC_CONTROLLER_STATE,
+                                               QOS_DATA)
         self.player = TrajectoryPlayer(self.cylinder.dt)
         self._truth = None
         self._last_sample: Optional[tuple[int, float]] = None
@@ -158,7 +151,7 @@ class ControllerNode(SafeNode):
         if config.estimator == 'ideal':
             self.create_subscription(m.DynamicJointState, itf.TOPIC_TRUTH, self._on_truth,
                                      QOS_LATEST)
-        self.create_timer(1.0, self._on_status, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(1.0, self._on_status, clock=steady)
 
     def _on_trajectory(self, msg) -> None:
         status = decode_status(msg)

@@ -22,7 +22,7 @@ next read, and every period feeds the supervisor's watchdog.
 
 - hosted (`realtime daq`, the rig): the loop calls the hosted controller node's core and samples
   the hosted trajectory node's player; nothing of the per-sample path leaves the thread, and the
-  samples are published from the recording thread.
+  samples are published by the host's publishing process (`pneumatic_servo.nodes.publisher`).
 - distributed (`ros2 run pneumatic_servo daq`): the loop publishes each sample and waits up to
   `REALTIME_WAIT` of the period for the command answering it, else applies the newest command
   not older than `max_command_age_ms`, else holds it (a miss); the supervisor's watchdog trips
@@ -52,7 +52,6 @@ from pneumatic_servo.hardware.rig import (
     RigHardware,
 )
 from pneumatic_servo.loop.control_loop import ControlLoop, Pacer
-from pneumatic_servo.loop.recording import Period
 from pneumatic_servo.loop.remote import FreeRunning, RemoteController
 from pneumatic_servo.nodes.messages import MESSAGES, QOS_DATA, QOS_LATCHED, QOS_LATEST, stamp_ns
 from pneumatic_servo.nodes.runtime import LoopThread, parameter_set, run, SafeNode
@@ -76,9 +75,6 @@ class DaqNode(SafeNode):
         self.rig = RigHardware(rig, make_backend(rig, cfg.backend or None))
         dt = rig.dt
         m = MESSAGES
-        #: Messages refilled in place: by the recording thread (hosted) or the loop's.
-        self.msgs = itf.Templates(m)
-        self.pub_sample = self.create_publisher(m.DynamicJointState, itf.TOPIC_SAMPLE, QOS_DATA)
         self.pub_status = self.create_publisher(m.DiagnosticArray, itf.TOPIC_DIAGNOSTICS,
                                                 QOS_LATCHED)
         self.remote: Optional[RemoteController] = None
@@ -86,6 +82,10 @@ class DaqNode(SafeNode):
             self.loop = ControlLoop(self.rig, hosted['player'], hosted['controller'],
                                     hosted['recorders'], dt=dt, budget=dt)
         else:
+            #: Messages refilled in place by the loop's thread.
+            self.msgs = itf.Templates(m)
+            self.pub_sample = self.create_publisher(m.DynamicJointState, itf.TOPIC_SAMPLE,
+                                                    QOS_DATA)
             self.remote = RemoteController(self._send, wait=REALTIME_WAIT * dt,
                                            max_age=cfg.max_command_age_ms * 1e-3,
                                            initial=rig.safety.safe_state)
@@ -145,12 +145,6 @@ class DaqNode(SafeNode):
 
     def _send(self, sample, _truth) -> None:
         if sample.y == sample.y:   # a failed read (NaN) is not published
-            self.pub_sample.publish(self.msgs.encode_sample(sample))
-
-    def publish_period(self, period: Period) -> None:
-        """Hosted: publish one period's sample (recording thread)."""
-        sample = period[0]
-        if sample.y == sample.y:
             self.pub_sample.publish(self.msgs.encode_sample(sample))
 
     def _on_command(self, msg) -> None:

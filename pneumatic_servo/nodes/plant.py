@@ -21,7 +21,7 @@ sample. Three forms:
 
 - hosted (`realtime plant`, real-time simulation): the loop thread calls the hosted controller
   node's core and samples the hosted trajectory node's player at 1 kHz on the steady clock;
-  every period is published (`sample`, `truth`) from the recording thread.
+  every period is published (`sample`, `truth`) by the host's publishing process.
 - lockstep (default, distributed): the plant owns /clock; the loop publishes sample k (and its
   truth and clock) and waits for the command stamped t_k, or `command_timeout_ms`, then holds
   the last command (a miss). Ends after the trajectory's samples (the runner's length) and
@@ -48,7 +48,6 @@ from pneumatic_servo.graph.node_params import build_plant_config, plant_specs, P
 from pneumatic_servo.hardware.config import SAFE_STATES
 from pneumatic_servo.hardware.mock import PlantHardware
 from pneumatic_servo.loop.control_loop import ArrayReference, ControlLoop, Pacer
-from pneumatic_servo.loop.recording import Period
 from pneumatic_servo.loop.remote import FreeRunning, RemoteController
 from pneumatic_servo.nodes.messages import (
     MESSAGES,
@@ -87,10 +86,6 @@ class PlantNode(SafeNode):
         self.dt = cylinder.dt
         self.hardware = PlantHardware(plant, trajectory.initial_position)
         m = MESSAGES
-        #: Messages refilled in place: by the recording thread (hosted) or the loop's.
-        self.msgs = itf.Templates(m)
-        self.pub_sample = self.create_publisher(m.DynamicJointState, itf.TOPIC_SAMPLE, QOS_DATA)
-        self.pub_truth = self.create_publisher(m.DynamicJointState, itf.TOPIC_TRUTH, QOS_DATA)
         self.pub_status = self.create_publisher(m.DiagnosticArray, itf.TOPIC_DIAGNOSTICS,
                                                 QOS_LATCHED)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -102,6 +97,12 @@ class PlantNode(SafeNode):
                                     budget=self.dt, wants_truth=True)
             mode = f'real time at {1.0 / self.dt:g} Hz, hosted'
         else:
+            #: Messages refilled in place by the loop's thread.
+            self.msgs = itf.Templates(m)
+            self.pub_sample = self.create_publisher(m.DynamicJointState, itf.TOPIC_SAMPLE,
+                                                    QOS_DATA)
+            self.pub_truth = self.create_publisher(m.DynamicJointState, itf.TOPIC_TRUTH,
+                                                   QOS_DATA)
             self.pub_clock = self.create_publisher(m.Clock, itf.TOPIC_CLOCK, QOS_CLOCK)
             wait = cfg.command_timeout_ms * 1e-3 if cfg.lockstep else REALTIME_WAIT * self.dt
             self.remote = RemoteController(self._send, wait=wait,
@@ -159,14 +160,7 @@ class PlantNode(SafeNode):
                                    'command publisher(s)')
             self.thread.start()
 
-    # -- hosted: the recording thread publishes ----------------------------------------------
-    def publish_period(self, period: Period) -> None:
-        """Publish one period's sample and truth (recording thread)."""
-        sample, _, _, _, truth = period
-        self.pub_sample.publish(self.msgs.encode_sample(sample))
-        if truth is not None:
-            self.pub_truth.publish(self.msgs.encode_truth(truth))
-
+    # -- hosted ------------------------------------------------------------------------------
     def start_loop(self, helpers=()) -> None:
         """Hosted: start the loop once the graph is connected; helpers run just below it."""
         self.thread.helpers.extend(helpers)

@@ -22,24 +22,29 @@ One process hosts four separate nodes with their own names, parameters and servi
 (`daq` or `plant`, `trajectory`, `controller`, `metrics`), as rclcpp composes nodes, and three
 threads: the control loop (the hardware node's `ControlLoop`: read -> the trajectory node's
 player -> the controller node's core -> write, never leaving the thread), the recording thread
-(draining the loop's bounded queue into every topic and the metrics node's scorer), and the
-executor (parameters, services, timers). A parameter change (`ros2 param set /controller
-controller smc7`) is built in the executor's thread and swapped in at the next sample.
+(draining the loop's bounded queue into the metrics node's scorer and, through a pipe, into the
+publishing process, `pneumatic_servo.nodes.publisher`, that publishes every period's topics in
+an interpreter of its own), and the executor (parameters, services, timers). A parameter change
+(`ros2 param set /controller controller smc7`) is built in the executor's thread and swapped in
+at the next sample. Should the publishing process die, the run ends: the nodes are made safe and
+the process exits with 1 (a run that is no longer recorded is not carried on).
 """
 
 from __future__ import annotations
 
 import sys
-from typing import Sequence
+from typing import Any, Sequence
 
 from rclpy.utilities import remove_ros_args
 
-from pneumatic_servo.loop.recording import Drain, QueueRecorder
+from pneumatic_servo.loop.recording import Drain, Forwarder, QueueRecorder
 from pneumatic_servo.loop.reference import TrajectoryPlayer
 from pneumatic_servo.nodes.controller import ControllerNode
 from pneumatic_servo.nodes.metrics import MetricsNode
+from pneumatic_servo.nodes.publisher import PublisherProcess
 from pneumatic_servo.nodes.runtime import run, SafeNode
 from pneumatic_servo.nodes.trajectory import TrajectoryNode
+from pneumatic_servo.wire import interface as itf
 
 HARDWARE = ('daq', 'plant')
 #: Periods the recording queue holds (2 s at 1 kHz) before the oldest are dropped.
@@ -49,11 +54,16 @@ QUEUE_CAPACITY = 2000
 class _Host:
     """Builds the nodes, wires the loop to them, and stops the recording after the loop."""
 
-    def __init__(self, hardware: str):
+    def __init__(self, hardware: str, args: Sequence[str]):
+        """`args`: the command line; its ROS arguments also go to the publishing process."""
         self.hardware = hardware
+        self.publisher = PublisherProcess(args)
         self.drain: Drain | None = None
+        self.forwarder: Forwarder | None = None
+        self._log: Any = None
 
     def build(self) -> Sequence[SafeNode]:
+        self.publisher.start()   # before the nodes: a host that cannot publish never runs
         controller = ControllerNode(hosted=True)
         player = TrajectoryPlayer(controller.cylinder.dt)
         trajectory = TrajectoryNode(player=player)
@@ -66,20 +76,33 @@ class _Host:
         else:
             from pneumatic_servo.nodes.plant import PlantNode
             node = PlantNode(hosted=hosted)
-        consumers = [node.publish_period, trajectory.publish_period, controller.publish_period,
-                     metrics.consume]
-        self.drain = Drain(queue, consumers, lambda exc: node.get_logger().error(
-            f'recording: {type(exc).__name__}: {exc}'))
+        log = self._log = node.get_logger()
+
+        def publisher_gone(exc: BaseException) -> None:
+            log.error(f'the publishing process is gone ({type(exc).__name__}: {exc}): the '
+                      'run is no longer recorded; ending it')
+            node.exit_code, node.done = 1, True
+
+        self.forwarder = Forwarder(
+            self.publisher.send, controller.core.controller_at,
+            lambda ref: player.in_play(itf.to_nanoseconds(ref.t)), publisher_gone)
+        self.drain = Drain(queue, [metrics.consume, self.forwarder],
+                           lambda exc: log.error(f'recording: {type(exc).__name__}: {exc}'))
         self.drain.start()
         node.start_loop([self.drain])
-        node.get_logger().info(f'{self.hardware}, trajectory, controller and metrics in one '
-                               'process; the control loop runs in its own thread')
+        log.info(f'{self.hardware}, trajectory, controller and metrics in one process, the '
+                 'control loop in its own thread; the topics are published by another process')
         return [node, trajectory, controller, metrics]
 
     def stop_recording(self) -> None:
-        """Publish what is still queued, then end the recording thread (the loop has stopped)."""
+        """Forward what is still queued, end the recording thread, then the publishing process."""
         if self.drain is not None:
             self.drain.stop()
+        self.publisher.close()
+        forwarder = self.forwarder
+        if forwarder is not None and forwarder.lost:
+            self._log.error(f'{forwarder.lost} periods were not published (the publishing '
+                            'process was gone)')
 
 
 def main(args=None) -> int:
@@ -89,5 +112,5 @@ def main(args=None) -> int:
         print(f'usage: realtime {{{",".join(HARDWARE)}}} [--ros-args ...]: got {argv!r}',
               file=sys.stderr)
         return 2
-    host = _Host(argv[0])
+    host = _Host(argv[0], sys.argv if args is None else args)
     return run(host.build, args, after_safe=host.stop_recording)

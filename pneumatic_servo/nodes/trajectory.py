@@ -18,8 +18,8 @@ The `trajectory` node: the source of references, off the per-sample path.
 It owns the `TrajectoryPlayer` that the loop samples: hosted (`realtime` executable) the
 hardware node's loop thread calls it directly; distributed, every controller keeps a copy fed
 by this node's `trajectory` topic (latched: kind, parameters, play number, start stamp, steps),
-and this node watches the samples (newest only) to know the time. Hosted, it also publishes
-the `reference` of every period from the recording thread.
+and this node watches the samples (newest only) to know the time. Hosted, the host's
+publishing process publishes the `reference` of every period of a play.
 
 Parameters `trajectory` and `trajectory_params` can be changed at runtime; the change is
 validated at once and played from the next (re)start: the service `~/restart`
@@ -44,10 +44,9 @@ from pneumatic_servo.graph.node_params import (
     trajectory_specs,
     TrajectoryConfig,
 )
-from pneumatic_servo.loop.recording import Period
 from pneumatic_servo.loop.reference import State, TrajectoryPlayer
 from pneumatic_servo.model.params import load_cylinder
-from pneumatic_servo.nodes.messages import MESSAGES, QOS_DATA, QOS_LATCHED, QOS_LATEST, stamp_ns
+from pneumatic_servo.nodes.messages import MESSAGES, QOS_LATCHED, QOS_LATEST, stamp_ns
 from pneumatic_servo.nodes.runtime import parameter_set, run, SafeNode
 from pneumatic_servo.wire import interface as itf
 
@@ -74,12 +73,9 @@ class TrajectoryNode(SafeNode):
         self._announced: Optional[tuple[State, int]] = None
         self._ended_at: Optional[float] = None
         m = MESSAGES
-        self.msgs = itf.Templates(m)   # refilled in place by the recording thread
         self.pub_status = self.create_publisher(m.DiagnosticArray, itf.TOPIC_TRAJECTORY,
                                                 QOS_LATCHED)
         if self.hosted:
-            self.pub_ref = self.create_publisher(m.DynamicJointState, itf.TOPIC_REFERENCE,
-                                                 QOS_DATA)
             self._start(0)
         else:
             self.create_subscription(m.DynamicJointState, itf.TOPIC_SAMPLE, self._on_sample,
@@ -129,17 +125,6 @@ class TrajectoryNode(SafeNode):
 
     def _on_sample(self, msg) -> None:
         self.player.answer(stamp_ns(msg), 0.0)
-
-    def publish_period(self, period: Period) -> None:
-        """
-        Hosted: publish the period's reference while it is part of a play (recording thread).
-
-        Before a play and after its last sample the loop still holds the piston at a reference,
-        but the recorded run, which `evaluate` scores, is the play's samples only.
-        """
-        ref = period[1]
-        if ref is not None and self.player.in_play(itf.to_nanoseconds(ref.t)):
-            self.pub_ref.publish(self.msgs.encode_reference(ref))
 
     def _on_tick(self) -> None:
         if self._pending_start and self.count_publishers(itf.TOPIC_VALVE_COMMAND) > 0:

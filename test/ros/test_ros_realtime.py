@@ -16,11 +16,11 @@
 The one-process rig graph (rig_sim): every sample answered in its loop, no trip.
 
 What this checks is function (every period calls the controller, a swap lands at a sample
-boundary, every period is recorded), not timing: the rig's timing guards (the 20 ms command
-watchdog, the card's 50 ms watchdog, the overrun count) are widened here so that a loaded CI
-machine's scheduling stall does not decide the test. How the loop keeps its period is a wall-time
-figure that benchmarks/realtime.py measures; the guards themselves are tested without ROS with
-injected clocks (test/test_hardware_*.py).
+boundary, every period is recorded and published by the publishing process), not timing: the
+rig's timing guards (the 20 ms command watchdog, the card's 50 ms watchdog, the overrun count)
+are widened here so that a loaded CI machine's scheduling stall does not decide the test. How
+the loop keeps its period is a wall-time figure that benchmarks/realtime.py measures; the guards
+themselves are tested without ROS with injected clocks (test/test_hardware_*.py).
 """
 
 from pathlib import Path
@@ -31,12 +31,20 @@ import pytest
 rclpy = pytest.importorskip('rclpy')
 
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.serialization import deserialize_message  # noqa: E402
+
+from pneumatic_servo.nodes.messages import MESSAGES  # noqa: E402
+from pneumatic_servo.wire import interface as itf  # noqa: E402
 
 import ros_harness  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.usefixtures('ros_context')]
 
+#: A reader history longer than the run (samples)
+HOLD_ALL = QoSProfile(depth=20000, reliability=ReliabilityPolicy.RELIABLE)
 #: rig_sim with timing guards no scheduling stall of a loaded machine reaches
 WIDE_GUARDS = {'watchdog_period': 0.5, 'hardware_watchdog_timeout': 1.0, 'max_overruns': 100000}
 
@@ -59,14 +67,49 @@ def ros_context(tmp_path_factory):
     rclpy.try_shutdown()
 
 
+class RawRecorder(Node):
+    """
+    Keeps the serialised messages of the 1 kHz topics, decoded at the end.
+
+    Its history holds the whole run: this test's executor takes one message a spin, slower
+    than four topics at 1 kHz arrive, so it catches up after the run (the hosted graph has no
+    1 kHz subscription; a bag recorder is another process).
+    """
+
+    TOPICS = (itf.TOPIC_SAMPLE, itf.TOPIC_VALVE_COMMAND, itf.TOPIC_REFERENCE,
+              itf.TOPIC_CONTROLLER_STATE)
+
+    def __init__(self):
+        super().__init__('test_raw_recorder')
+        self.raw: dict[str, list[bytes]] = {t: [] for t in self.TOPICS}
+        self._counts: list[int] = []
+        self._changed = time.monotonic()
+        for topic in self.TOPICS:
+            self.create_subscription(MESSAGES.DynamicJointState, topic, self.raw[topic].append,
+                                     HOLD_ALL, raw=True)
+
+    def caught_up(self, quiet: float = 0.5) -> bool:
+        """Return True once no message arrived for `quiet` s (of spinning)."""
+        counts = [len(v) for v in self.raw.values()]
+        if counts != self._counts:
+            self._counts, self._changed = counts, time.monotonic()
+        return time.monotonic() - self._changed > quiet
+
+    def decoded(self, topic: str, decode):
+        """Return the messages received on topic, decoded."""
+        return [decode(deserialize_message(b, MESSAGES.DynamicJointState))
+                for b in self.raw[topic]]
+
+
 def test_the_hosted_rig_graph_answers_every_sample_in_its_own_thread():
     from pneumatic_servo.nodes.realtime import _Host
-    host = _Host('daq')
+    recorder = RawRecorder()   # in this process: the topics cross processes
+    host = _Host('daq', [])
     nodes = host.build()
     daq, _, controller, _ = nodes
     assert Path(daq.params.config.rig).name == 'rig_sim_wide_guards.yaml'
     executor = SingleThreadedExecutor()
-    for n in nodes:
+    for n in (recorder, *nodes):
         executor.add_node(n)
     try:
         ros_harness.spin_until(executor, lambda: daq.loop.k >= 1500, 120.0)
@@ -79,7 +122,8 @@ def test_the_hosted_rig_graph_answers_every_sample_in_its_own_thread():
         host.stop_recording()
         time.sleep(0.2)
         ros_harness.spin_until(executor, lambda: False, 0.5)
-        for n in nodes:
+        ros_harness.spin_until(executor, recorder.caught_up, 60.0)
+        for n in (recorder, *nodes):
             executor.remove_node(n)
             n.destroy_node()
     loop = daq.loop
@@ -96,3 +140,51 @@ def test_the_hosted_rig_graph_answers_every_sample_in_its_own_thread():
     # every period reached the recording thread and none was dropped
     queue = host.drain.queue
     assert queue.recorded == loop.k and queue.dropped == 0
+    # the publishing process published them all: from the first sample the recorder was
+    # matched for (discovery takes a moment), each period's sample, command, controller state
+    # and reference, none missing, to the loop's last; the state names the controller that
+    # answered, the swap at its sample
+    assert host.forwarder.sent == loop.k and host.forwarder.lost == 0
+    ks = [round(s.t * 1e3) for s in recorder.decoded(itf.TOPIC_SAMPLE, itf.decode_sample)]
+    assert ks[0] < 1000 and ks == list(range(ks[0], loop.k))
+    commands = recorder.decoded(itf.TOPIC_VALVE_COMMAND, itf.decode_command)
+    assert [round(t * 1e3) for t, _ in commands] == ks
+    references = recorder.decoded(itf.TOPIC_REFERENCE, itf.decode_reference)
+    assert [round(r.t * 1e3) for r in references] == ks
+    states = recorder.decoded(itf.TOPIC_CONTROLLER_STATE, itf.decode_controller_state)
+    names = [(round(t * 1e3), name) for t, name, _ in states]
+    assert [k for k, _ in names] == ks
+    k_switch = round(switch.t * 1e3)
+    assert {n for k, n in names if k < k_switch} == {'smc3'}
+    assert {n for k, n in names if k >= k_switch} == {'smc7'}
+
+
+def test_a_dead_publishing_process_ends_the_run():
+    import os
+    import signal
+
+    from pneumatic_servo.nodes.realtime import _Host
+    host = _Host('daq', [])
+    nodes = host.build()
+    daq = nodes[0]
+    executor = SingleThreadedExecutor()
+    for n in nodes:
+        executor.add_node(n)
+    try:
+        assert ros_harness.spin_until(executor, lambda: daq.loop.k >= 500, 120.0)
+        assert not daq.done
+        os.kill(host.publisher._process.pid, signal.SIGKILL)
+        # the next batch finds the pipe broken: the host ends the run (runtime.run then makes
+        # every node safe and exits with the code)
+        assert ros_harness.spin_until(executor, lambda: daq.done, 30.0)
+    finally:
+        for n in nodes:
+            n.make_safe('test over')
+        host.stop_recording()
+        for n in nodes:
+            executor.remove_node(n)
+            n.destroy_node()
+    assert daq.exit_code == 1
+    assert isinstance(host.forwarder.failed, (BrokenPipeError, ConnectionResetError, EOFError))
+    assert host.forwarder.lost > 0 and host.forwarder.sent + host.forwarder.lost == daq.loop.k
+    assert daq.rig.trip.fault.value == 'shutdown'   # made safe by the run's end, not a fault

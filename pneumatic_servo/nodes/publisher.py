@@ -1,0 +1,144 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The `realtime` executable's publishing process: every period's topics, in their own interpreter.
+
+rclpy publishes with the interpreter's lock held (message conversion, serialisation and the DDS
+write, which blocks while a reliable reader lags): from a thread of the loop's process that
+delayed the loop. So the loop's process only drains its queue into a pipe
+(`loop.recording.Forwarder`), and this process, started by the host with `multiprocessing`'s
+spawn (a fresh interpreter: no fork of a process with DDS threads), publishes `sample`,
+`truth` (simulation), `valve_command`, `controller_state` and `reference` from its node
+`loop_publisher`. What it publishes is what the loop did: a sample each period, the command and
+the controller's state for each period the controller answered, the reference for each period
+of the play (the recorded run `evaluate` scores).
+
+It ignores SIGINT and SIGTERM (a terminal's Ctrl-C reaches the whole process group): it ends when
+the host closes the pipe (after the last period) or dies, once its readers have acknowledged
+what was published (up to `ACK_WAIT`).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from multiprocessing.connection import Connection
+import signal
+import time
+from typing import Any, Optional, Sequence
+
+#: Name of the publishing node.
+NODE_NAME = 'loop_publisher'
+#: Longest wait for the host's data process to start and create its publishers (s).
+START_TIMEOUT = 60.0
+#: Longest wait, at the end, for the readers to acknowledge the last messages (s, in all).
+ACK_WAIT = 2.0
+#: Longest wait for the process to end after the pipe was closed (s).
+END_TIMEOUT = 5.0
+
+
+def serve(conn: Connection, args: Sequence[str]) -> None:
+    """Child process: publish every batch received on `conn` until it is closed."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    import rclpy
+    from rclpy.duration import Duration
+    from rclpy.signals import SignalHandlerOptions
+
+    from pneumatic_servo.nodes.messages import MESSAGES, QOS_DATA
+    from pneumatic_servo.wire import interface as itf
+
+    rclpy.init(args=list(args), signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(NODE_NAME)
+    m = MESSAGES
+    topics = (itf.TOPIC_SAMPLE, itf.TOPIC_TRUTH, itf.TOPIC_VALVE_COMMAND,
+              itf.TOPIC_CONTROLLER_STATE, itf.TOPIC_REFERENCE)
+    pubs: dict[str, Any] = {}
+    sample = truth = command = state = reference = None
+    msgs = itf.Templates(m)
+    try:
+        pubs = {t: node.create_publisher(m.DynamicJointState, t, QOS_DATA) for t in topics}
+        sample, truth, command, state, reference = (pubs[t].publish for t in topics)
+        conn.send('ready')
+        while True:
+            try:
+                batch = conn.recv()
+            except (EOFError, OSError):
+                break
+            for s, ref, u, internals, tr, controller, in_play in batch:
+                if s.y == s.y:   # a failed rig read (NaN) is not published
+                    sample(msgs.encode_sample(s))
+                if tr is not None:
+                    truth(msgs.encode_truth(tr))
+                if ref is not None:
+                    command(msgs.encode_command(s.t, u))
+                    state(msgs.encode_controller_state(s.t, controller, internals))
+                    if in_play:
+                        reference(msgs.encode_reference(ref))
+    finally:
+        end = time.monotonic() + ACK_WAIT
+        for pub in pubs.values():
+            pub.wait_for_all_acked(Duration(seconds=max(0.0, end - time.monotonic())))
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+class PublisherProcess:
+    """The host's side: start the publishing process, send it batches, end it."""
+
+    def __init__(self, args: Sequence[str]):
+        """`args`: the host's command line, whose ROS arguments (remaps, domain) apply here."""
+        self._args = list(args)
+        self._conn: Optional[Connection] = None
+        self._process: Optional[multiprocessing.process.BaseProcess] = None
+
+    def start(self, timeout: float = START_TIMEOUT) -> None:
+        """Start the process and wait until its publishers exist; RuntimeError if it cannot."""
+        ctx = multiprocessing.get_context('spawn')
+        ours, theirs = ctx.Pipe()
+        self._process = ctx.Process(target=serve, args=(theirs, self._args),
+                                    name=NODE_NAME, daemon=True)
+        self._process.start()
+        theirs.close()
+        self._conn = ours
+        if not (ours.poll(timeout) and self._ready(ours)):
+            self.close(0.0)
+            raise RuntimeError(f'{NODE_NAME}: the publishing process did not start within '
+                               f'{timeout:g} s (exit code {self._process.exitcode})')
+
+    @staticmethod
+    def _ready(conn: Connection) -> bool:
+        try:
+            return conn.recv() == 'ready'
+        except (EOFError, OSError):
+            return False
+
+    def send(self, batch: list) -> None:
+        """Send one batch (blocks while the pipe is full); OSError/EOFError once it is gone."""
+        conn = self._conn
+        if conn is None:
+            raise EOFError(f'{NODE_NAME}: not running')
+        conn.send(batch)
+
+    def close(self, timeout: float = END_TIMEOUT) -> None:
+        """Close the pipe (the process publishes what it has, then ends); wait, then kill."""
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
+        process = self._process
+        if process is not None:
+            process.join(timeout)
+            if process.is_alive():
+                process.kill()
+                process.join(1.0)
