@@ -258,6 +258,21 @@ def test_the_forwarder_marks_each_period_and_stops_once_the_other_process_is_gon
     assert (fwd.sent, fwd.lost) == (4, 3)
 
 
+def test_the_forwarder_says_how_long_its_send_has_been_blocked():
+    now = [10.0]
+    seen = []
+
+    def send(batch):   # a reader that takes 3 s
+        now[0] += 3.0
+        seen.append(fwd.blocked_for())
+
+    fwd = Forwarder(send, lambda t: 'smc3', lambda ref: True, lambda exc: None,
+                    clock=lambda: now[0])
+    assert fwd.blocked_for() == 0.0
+    fwd([(Sample(0.0, 0.3, 2e5, 2e5, 6e5), None, PUSH, {}, None)])
+    assert seen == [3.0] and fwd.blocked_for() == 0.0 and fwd.sent == 1
+
+
 def test_histogram_percentiles_to_the_bin_and_the_exact_max():
     h = Histogram(resolution=1e-5)
     for v in [1e-4] * 98 + [5e-4, 3.3e-2]:

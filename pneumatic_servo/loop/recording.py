@@ -31,6 +31,7 @@ import collections
 import math
 import os
 import threading
+import time
 from typing import Callable, Iterable, Mapping, Optional
 
 from pneumatic_servo.signals import Reference, Sample, Truth, ValveCommand
@@ -68,7 +69,7 @@ class QueueRecorder:
         self._wake.set()
 
     def close(self) -> None:
-        """Do nothing: the drain publishes what is queued when it stops."""
+        """Do nothing: the drain hands on what is queued when it stops."""
 
     def take(self, timeout: float) -> list[Period]:
         """Return the queued periods in order (waiting up to timeout s for the first)."""
@@ -118,6 +119,11 @@ class Drain:
         if self._thread.is_alive():
             self._thread.join(timeout)
 
+    @property
+    def alive(self) -> bool:
+        """Return True while the thread runs (after stop: a consumer is still blocked)."""
+        return self._thread.is_alive()
+
     def _run(self) -> None:
         applied = 0
         while True:
@@ -154,11 +160,14 @@ class Forwarder:
     def __init__(self, send: Callable[[list[Forwarded]], None],
                  controller_at: Callable[[float], str],
                  in_play: Callable[[Reference], bool],
-                 on_fail: Callable[[BaseException], None]):
+                 on_fail: Callable[[BaseException], None],
+                 clock: Callable[[], float] = time.monotonic):
         self._send = send
         self._controller_at = controller_at
         self._in_play = in_play
         self._on_fail = on_fail
+        self._clock = clock
+        self._sending_since = math.nan
         self.sent = 0
         self.lost = 0
         self.failed: Optional[BaseException] = None
@@ -168,6 +177,7 @@ class Forwarder:
         if self.failed is None:
             at, in_play = self._controller_at, self._in_play
             batch = [(*p, at(p[0].t), p[1] is not None and in_play(p[1])) for p in periods]
+            self._sending_since = self._clock()
             try:
                 self._send(batch)
             except (OSError, EOFError, ValueError) as exc:   # a closed or broken connection
@@ -176,7 +186,14 @@ class Forwarder:
             else:
                 self.sent += len(periods)
                 return
+            finally:
+                self._sending_since = math.nan
         self.lost += len(periods)
+
+    def blocked_for(self) -> float:
+        """Return how long the send under way has waited (s; 0 when none is): a hung reader."""
+        since = self._sending_since
+        return 0.0 if math.isnan(since) else max(0.0, self._clock() - since)
 
 
 class Histogram:

@@ -154,7 +154,8 @@ class PlantNode(SafeNode):
         if self.thread.started or not self._armed:
             return
         n_sub = self.count_subscribers(itf.TOPIC_SAMPLE)
-        n_pub = self.count_publishers(itf.TOPIC_VALVE_COMMAND)
+        # hosted, the commands come from the controller core in this process
+        n_pub = 1 if self.remote is None else self.count_publishers(itf.TOPIC_VALVE_COMMAND)
         if self.start_gate.update(n_sub, n_pub, time.monotonic()):
             self.get_logger().info(f'starting: {n_sub} sample subscriber(s), {n_pub} '
                                    'command publisher(s)')

@@ -25,22 +25,26 @@ spawn (a fresh interpreter: no fork of a process with DDS threads), publishes `s
 the controller's state for each period the controller answered, the reference for each period
 of the play (the recorded run `evaluate` scores).
 
-It ignores SIGINT and SIGTERM (a terminal's Ctrl-C reaches the whole process group): it ends when
-the host closes the pipe (after the last period) or dies, once its readers have acknowledged
-what was published (up to `ACK_WAIT`).
+It runs at normal priority (publishing is not real-time work; it does not inherit a host
+thread's SCHED_FIFO) and ignores SIGINT (a terminal's Ctrl-C reaches the whole process group,
+and the host must first make its nodes safe and hand over the last periods): it ends when the
+host closes the pipe or dies, once its readers have acknowledged what was published (up to
+`ACK_WAIT`). A period it cannot encode is skipped, counted and the first error logged; the host
+ends the run when this process exits or takes nothing for `STALL_LIMIT` (`nodes.realtime`).
 """
 
 from __future__ import annotations
 
 import multiprocessing
-from multiprocessing.connection import Connection
+from multiprocessing.connection import Connection, wait
+import os
 import signal
 import time
 from typing import Any, Optional, Sequence
 
 #: Name of the publishing node.
 NODE_NAME = 'loop_publisher'
-#: Longest wait for the host's data process to start and create its publishers (s).
+#: Longest wait for the publishing process to start and create its publishers (s).
 START_TIMEOUT = 60.0
 #: Longest wait, at the end, for the readers to acknowledge the last messages (s, in all).
 ACK_WAIT = 2.0
@@ -51,7 +55,10 @@ END_TIMEOUT = 5.0
 def serve(conn: Connection, args: Sequence[str]) -> None:
     """Child process: publish every batch received on `conn` until it is closed."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (AttributeError, OSError):
+        pass   # not Linux, or already normal
     import rclpy
     from rclpy.duration import Duration
     from rclpy.signals import SignalHandlerOptions
@@ -67,6 +74,8 @@ def serve(conn: Connection, args: Sequence[str]) -> None:
     pubs: dict[str, Any] = {}
     sample = truth = command = state = reference = None
     msgs = itf.Templates(m)
+    log = node.get_logger()
+    bad = 0
     try:
         pubs = {t: node.create_publisher(m.DynamicJointState, t, QOS_DATA) for t in topics}
         sample, truth, command, state, reference = (pubs[t].publish for t in topics)
@@ -77,16 +86,24 @@ def serve(conn: Connection, args: Sequence[str]) -> None:
             except (EOFError, OSError):
                 break
             for s, ref, u, internals, tr, controller, in_play in batch:
-                if s.y == s.y:   # a failed rig read (NaN) is not published
-                    sample(msgs.encode_sample(s))
-                if tr is not None:
-                    truth(msgs.encode_truth(tr))
-                if ref is not None:
-                    command(msgs.encode_command(s.t, u))
-                    state(msgs.encode_controller_state(s.t, controller, internals))
-                    if in_play:
-                        reference(msgs.encode_reference(ref))
+                try:
+                    if s.y == s.y:   # a failed rig read (NaN) is not published
+                        sample(msgs.encode_sample(s))
+                    if tr is not None:
+                        truth(msgs.encode_truth(tr))
+                    if ref is not None:
+                        command(msgs.encode_command(s.t, u))
+                        state(msgs.encode_controller_state(s.t, controller, internals))
+                        if in_play:
+                            reference(msgs.encode_reference(ref))
+                except Exception as exc:  # noqa: BLE001 - one bad period must not end the run
+                    bad += 1
+                    if bad == 1:
+                        log.error(f'period t = {s.t:.3f} s not published: '
+                                  f'{type(exc).__name__}: {exc}')
     finally:
+        if bad:
+            log.error(f'{bad} periods could not be published')
         end = time.monotonic() + ACK_WAIT
         for pub in pubs.values():
             pub.wait_for_all_acked(Duration(seconds=max(0.0, end - time.monotonic())))
@@ -107,15 +124,17 @@ class PublisherProcess:
         """Start the process and wait until its publishers exist; RuntimeError if it cannot."""
         ctx = multiprocessing.get_context('spawn')
         ours, theirs = ctx.Pipe()
-        self._process = ctx.Process(target=serve, args=(theirs, self._args),
-                                    name=NODE_NAME, daemon=True)
-        self._process.start()
+        process = self._process = ctx.Process(target=serve, args=(theirs, self._args),
+                                              name=NODE_NAME, daemon=True)
+        process.start()
         theirs.close()
         self._conn = ours
-        if not (ours.poll(timeout) and self._ready(ours)):
+        wait([ours, process.sentinel], timeout)   # the first of: ready, exited, timeout
+        if not (ours.poll() and self._ready(ours)):
             self.close(0.0)
-            raise RuntimeError(f'{NODE_NAME}: the publishing process did not start within '
-                               f'{timeout:g} s (exit code {self._process.exitcode})')
+            why = (f'exited with code {process.exitcode}' if process.exitcode is not None
+                   else f'did not start within {timeout:g} s')
+            raise RuntimeError(f'{NODE_NAME}: the publishing process {why}')
 
     @staticmethod
     def _ready(conn: Connection) -> bool:
@@ -124,6 +143,16 @@ class PublisherProcess:
         except (EOFError, OSError):
             return False
 
+    @property
+    def exitcode(self) -> Optional[int]:
+        """Return the process's exit code, None while it runs (or before start)."""
+        return None if self._process is None else self._process.exitcode
+
+    def kill(self) -> None:
+        """Kill the process (a hung one: a send blocked on it then fails)."""
+        if self._process is not None and self._process.is_alive():
+            self._process.kill()
+
     def send(self, batch: list) -> None:
         """Send one batch (blocks while the pipe is full); OSError/EOFError once it is gone."""
         conn = self._conn
@@ -131,14 +160,22 @@ class PublisherProcess:
             raise EOFError(f'{NODE_NAME}: not running')
         conn.send(batch)
 
-    def close(self, timeout: float = END_TIMEOUT) -> None:
-        """Close the pipe (the process publishes what it has, then ends); wait, then kill."""
+    def close(self, timeout: float = END_TIMEOUT) -> bool:
+        """
+        Close the pipe (the process publishes what it has, then ends) and wait for it.
+
+        Call it once no thread sends any more. Returns False if the process had to be killed
+        after `timeout` s (what it had not published yet is lost).
+        """
         if self._conn is not None:
             self._conn.close()
             self._conn = None
         process = self._process
-        if process is not None:
-            process.join(timeout)
-            if process.is_alive():
-                process.kill()
-                process.join(1.0)
+        if process is None:
+            return True
+        process.join(timeout)
+        if not process.is_alive():
+            return True
+        process.kill()
+        process.join(1.0)
+        return False

@@ -26,22 +26,24 @@ player -> the controller node's core -> write, never leaving the thread), the re
 publishing process, `pneumatic_servo.nodes.publisher`, that publishes every period's topics in
 an interpreter of its own), and the executor (parameters, services, timers). A parameter change
 (`ros2 param set /controller controller smc7`) is built in the executor's thread and swapped in
-at the next sample. Should the publishing process die, the run ends: the nodes are made safe and
-the process exits with 1 (a run that is no longer recorded is not carried on).
+at the next sample. Should the publishing process exit, or take nothing for `STALL_LIMIT` (it is
+then killed), the run ends within `WATCH_PERIOD` plus the executor's slice: the nodes are made
+safe and the process exits with 1 (a run that is no longer recorded is not carried on).
 """
 
 from __future__ import annotations
 
 import sys
-from typing import Any, Sequence
+from typing import Sequence
 
+from rclpy.clock import Clock, ClockType
 from rclpy.utilities import remove_ros_args
 
 from pneumatic_servo.loop.recording import Drain, Forwarder, QueueRecorder
 from pneumatic_servo.loop.reference import TrajectoryPlayer
 from pneumatic_servo.nodes.controller import ControllerNode
 from pneumatic_servo.nodes.metrics import MetricsNode
-from pneumatic_servo.nodes.publisher import PublisherProcess
+from pneumatic_servo.nodes.publisher import END_TIMEOUT, PublisherProcess
 from pneumatic_servo.nodes.runtime import run, SafeNode
 from pneumatic_servo.nodes.trajectory import TrajectoryNode
 from pneumatic_servo.wire import interface as itf
@@ -49,6 +51,10 @@ from pneumatic_servo.wire import interface as itf
 HARDWARE = ('daq', 'plant')
 #: Periods the recording queue holds (2 s at 1 kHz) before the oldest are dropped.
 QUEUE_CAPACITY = 2000
+#: A send to the publishing process blocked this long means it hangs (s): the queue's 2 s.
+STALL_LIMIT = 2.0
+#: How often the executor checks the publishing process (s).
+WATCH_PERIOD = 0.1
 
 
 class _Host:
@@ -60,7 +66,8 @@ class _Host:
         self.publisher = PublisherProcess(args)
         self.drain: Drain | None = None
         self.forwarder: Forwarder | None = None
-        self._log: Any = None
+        self.node: SafeNode | None = None
+        self._stopping = False
 
     def build(self) -> Sequence[SafeNode]:
         self.publisher.start()   # before the nodes: a host that cannot publish never runs
@@ -76,33 +83,63 @@ class _Host:
         else:
             from pneumatic_servo.nodes.plant import PlantNode
             node = PlantNode(hosted=hosted)
-        log = self._log = node.get_logger()
-
-        def publisher_gone(exc: BaseException) -> None:
-            log.error(f'the publishing process is gone ({type(exc).__name__}: {exc}): the '
-                      'run is no longer recorded; ending it')
-            node.exit_code, node.done = 1, True
-
+        self.node = node
         self.forwarder = Forwarder(
             self.publisher.send, controller.core.controller_at,
-            lambda ref: player.in_play(itf.to_nanoseconds(ref.t)), publisher_gone)
+            lambda ref: player.in_play(itf.to_nanoseconds(ref.t)),
+            lambda exc: self._end_run(f'{type(exc).__name__}: {exc}'))
+        log = node.get_logger()
         self.drain = Drain(queue, [metrics.consume, self.forwarder],
                            lambda exc: log.error(f'recording: {type(exc).__name__}: {exc}'))
         self.drain.start()
+        node.create_timer(WATCH_PERIOD, self._watch_publisher,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         node.start_loop([self.drain])
         log.info(f'{self.hardware}, trajectory, controller and metrics in one process, the '
                  'control loop in its own thread; the topics are published by another process')
         return [node, trajectory, controller, metrics]
 
+    def _watch_publisher(self) -> None:
+        """Executor: end the run if the publishing process exited or hangs."""
+        code = self.publisher.exitcode
+        blocked = self.forwarder.blocked_for()
+        if code is not None:
+            self._end_run(f'it exited with code {code}')
+        elif blocked > STALL_LIMIT:
+            self._end_run(f'it took nothing for {blocked:.1f} s; killed')
+            self.publisher.kill()   # the blocked send then fails
+
+    def _end_run(self, why: str) -> None:
+        """End the run, the publishing process being gone (runtime.run makes every node safe)."""
+        node = self.node
+        if self._stopping or node is None or node.done:
+            return
+        node.get_logger().error(f'the publishing process is gone ({why}): the run is no '
+                                'longer recorded; ending it')
+        node.exit_code, node.done = 1, True
+
     def stop_recording(self) -> None:
         """Forward what is still queued, end the recording thread, then the publishing process."""
-        if self.drain is not None:
-            self.drain.stop()
-        self.publisher.close()
-        forwarder = self.forwarder
+        self._stopping = True
+        drain, forwarder, node = self.drain, self.forwarder, self.node
+        if drain is not None:
+            drain.stop()
+            if drain.alive:   # blocked on a hung publishing process: fail its send
+                self.publisher.kill()
+                drain.stop()
+        complete = self.publisher.close()
+        if node is None:
+            return
+        log = node.get_logger()
+        if not complete:
+            log.error(f'the publishing process did not end within {END_TIMEOUT:g} s and was '
+                      'killed: its last periods may not have been published')
         if forwarder is not None and forwarder.lost:
-            self._log.error(f'{forwarder.lost} periods were not published (the publishing '
-                            'process was gone)')
+            log.error(f'{forwarder.lost} periods were not published (the publishing process '
+                      'was gone)')
+        if drain is not None and drain.queue.dropped:
+            log.error(f'{drain.queue.dropped} periods were dropped from the full recording '
+                      'queue (not published, not scored)')
 
 
 def main(args=None) -> int:

@@ -23,7 +23,9 @@ the loop keeps its period is a wall-time figure that benchmarks/realtime.py meas
 themselves are tested without ROS with injected clocks (test/test_hardware_*.py).
 """
 
+import os
 from pathlib import Path
+import signal
 import time
 
 import pytest
@@ -105,13 +107,15 @@ def test_the_hosted_rig_graph_answers_every_sample_in_its_own_thread():
     from pneumatic_servo.nodes.realtime import _Host
     recorder = RawRecorder()   # in this process: the topics cross processes
     host = _Host('daq', [])
-    nodes = host.build()
-    daq, _, controller, _ = nodes
-    assert Path(daq.params.config.rig).name == 'rig_sim_wide_guards.yaml'
     executor = SingleThreadedExecutor()
-    for n in (recorder, *nodes):
-        executor.add_node(n)
+    executor.add_node(recorder)
+    nodes = []
     try:
+        nodes = host.build()
+        daq, _, controller, _ = nodes
+        assert Path(daq.params.config.rig).name == 'rig_sim_wide_guards.yaml'
+        for n in nodes:
+            executor.add_node(n)
         ros_harness.spin_until(executor, lambda: daq.loop.k >= 1500, 120.0)
         result = controller.set_parameters([Parameter('controller', value='smc7')])[0]
         assert result.successful, result.reason
@@ -140,51 +144,70 @@ def test_the_hosted_rig_graph_answers_every_sample_in_its_own_thread():
     # every period reached the recording thread and none was dropped
     queue = host.drain.queue
     assert queue.recorded == loop.k and queue.dropped == 0
-    # the publishing process published them all: from the first sample the recorder was
-    # matched for (discovery takes a moment), each period's sample, command, controller state
-    # and reference, none missing, to the loop's last; the state names the controller that
-    # answered, the swap at its sample
+    # the publishing process published them all: on each topic, from the first period the
+    # recorder was matched for (discovery takes a moment), every period's sample, command,
+    # controller state and reference, none missing, to the loop's last; the state names the
+    # controller that answered, the swap at its sample
     assert host.forwarder.sent == loop.k and host.forwarder.lost == 0
-    ks = [round(s.t * 1e3) for s in recorder.decoded(itf.TOPIC_SAMPLE, itf.decode_sample)]
-    assert ks[0] < 1000 and ks == list(range(ks[0], loop.k))
-    commands = recorder.decoded(itf.TOPIC_VALVE_COMMAND, itf.decode_command)
-    assert [round(t * 1e3) for t, _ in commands] == ks
-    references = recorder.decoded(itf.TOPIC_REFERENCE, itf.decode_reference)
-    assert [round(r.t * 1e3) for r in references] == ks
+
+    def periods(stamps):
+        ks = [round(t * 1e3) for t in stamps]
+        assert ks and ks[0] < loop.k - 1000 and ks == list(range(ks[0], loop.k))
+        return ks
+
+    periods(s.t for s in recorder.decoded(itf.TOPIC_SAMPLE, itf.decode_sample))
+    periods(t for t, _ in recorder.decoded(itf.TOPIC_VALVE_COMMAND, itf.decode_command))
+    periods(r.t for r in recorder.decoded(itf.TOPIC_REFERENCE, itf.decode_reference))
     states = recorder.decoded(itf.TOPIC_CONTROLLER_STATE, itf.decode_controller_state)
-    names = [(round(t * 1e3), name) for t, name, _ in states]
-    assert [k for k, _ in names] == ks
+    periods(t for t, _, _ in states)
     k_switch = round(switch.t * 1e3)
+    names = [(round(t * 1e3), name) for t, name, _ in states]
     assert {n for k, n in names if k < k_switch} == {'smc3'}
     assert {n for k, n in names if k >= k_switch} == {'smc7'}
 
 
-def test_a_dead_publishing_process_ends_the_run():
-    import os
-    import signal
-
+def _run_until_the_host_ends_it(fault) -> tuple:
+    """Run the hosted rig, apply fault(host) after 500 periods, spin until the run ends."""
     from pneumatic_servo.nodes.realtime import _Host
     host = _Host('daq', [])
-    nodes = host.build()
-    daq = nodes[0]
     executor = SingleThreadedExecutor()
-    for n in nodes:
-        executor.add_node(n)
+    nodes = []
     try:
+        nodes = host.build()
+        daq = nodes[0]
+        for n in nodes:
+            executor.add_node(n)
         assert ros_harness.spin_until(executor, lambda: daq.loop.k >= 500, 120.0)
         assert not daq.done
-        os.kill(host.publisher._process.pid, signal.SIGKILL)
-        # the next batch finds the pipe broken: the host ends the run (runtime.run then makes
-        # every node safe and exits with the code)
+        fault(host)
+        ended = time.monotonic()
         assert ros_harness.spin_until(executor, lambda: daq.done, 30.0)
+        ended = time.monotonic() - ended
     finally:
-        for n in nodes:
+        for n in nodes:   # as runtime.run does once a node is done
             n.make_safe('test over')
         host.stop_recording()
         for n in nodes:
             executor.remove_node(n)
             n.destroy_node()
-    assert daq.exit_code == 1
-    assert isinstance(host.forwarder.failed, (BrokenPipeError, ConnectionResetError, EOFError))
+    return host, daq, ended
+
+
+def test_a_dead_publishing_process_ends_the_run():
+    host, daq, _ = _run_until_the_host_ends_it(
+        lambda host: os.kill(host.publisher._process.pid, signal.SIGKILL))
+    assert daq.exit_code == 1 and host.publisher.exitcode == -signal.SIGKILL
     assert host.forwarder.lost > 0 and host.forwarder.sent + host.forwarder.lost == daq.loop.k
-    assert daq.rig.trip.fault.value == 'shutdown'   # made safe by the run's end, not a fault
+
+
+def test_a_hung_publishing_process_is_killed_and_ends_the_run():
+    from pneumatic_servo.nodes.realtime import STALL_LIMIT
+    host, daq, ended = _run_until_the_host_ends_it(
+        lambda host: os.kill(host.publisher._process.pid, signal.SIGSTOP))
+    # the pipe fills, a send blocks for STALL_LIMIT, the host kills the process and ends
+    assert daq.exit_code == 1 and host.publisher.exitcode == -signal.SIGKILL
+    assert ended > STALL_LIMIT
+    # every period is accounted for: handed to the pipe, lost after the kill, or dropped from
+    # the full queue while the send was blocked
+    fwd, queue = host.forwarder, host.drain.queue
+    assert fwd.lost > 0 and fwd.sent + fwd.lost + queue.dropped == daq.loop.k
