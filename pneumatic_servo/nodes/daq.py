@@ -94,8 +94,10 @@ class DaqNode(SafeNode):
                                      self._on_command, QOS_LATEST)
         self.thread = LoopThread(self.loop, self._on_loop_error, priority=cfg.loop_priority)
         self._armed = hosted is None   # hosted: once the host has built every node
-        self.create_timer(WATCH_PERIOD, self._on_watch,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        #: The start check, cancelled once the loop runs (its 200 Hz wake-ups would take the
+        #: GIL from the loop for nothing).
+        self.watch_timer = self.create_timer(WATCH_PERIOD, self._on_watch,
+                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_service(Trigger, '~/reset_safety', self._on_reset)
         self.create_service(Trigger, '~/home', self._on_home)
         self.status_timer = self.create_timer(cfg.status_period_ms * 1e-3, self._on_status,
@@ -128,6 +130,7 @@ class DaqNode(SafeNode):
         if not self._armed or self.thread.started or self.done or \
                 self.count_subscribers(itf.TOPIC_SAMPLE) < wanted:
             return
+        self.watch_timer.cancel()
         try:
             self.thread.start(before=self._start_rig)
         except HardwareUnavailable as exc:

@@ -121,7 +121,8 @@ class PlantNode(SafeNode):
                 mode = f'real time at {1.0 / self.dt:g} Hz, distributed'
         self.start_gate = StartGate(cfg.expected_subscribers, cfg.start_delay_ms * 1e-3)
         self._armed = hosted is None   # hosted: once the host has built every node
-        self.create_timer(WATCH_PERIOD, self._on_watch, clock=steady)
+        #: The start check, cancelled once the loop runs (see the daq node).
+        self.watch_timer = self.create_timer(WATCH_PERIOD, self._on_watch, clock=steady)
         self.thread = LoopThread(self.loop, self._on_loop_error, self._on_loop_end, n,
                                  priority=cfg.loop_priority)
         self.create_timer(STATUS_PERIOD, self._on_status, clock=steady)
@@ -159,6 +160,7 @@ class PlantNode(SafeNode):
         if self.start_gate.update(n_sub, n_pub, time.monotonic()):
             self.get_logger().info(f'starting: {n_sub} sample subscriber(s), {n_pub} '
                                    'command publisher(s)')
+            self.watch_timer.cancel()
             self.thread.start()
 
     # -- hosted ------------------------------------------------------------------------------
