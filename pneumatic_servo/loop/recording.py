@@ -183,6 +183,9 @@ class Forwarder:
             except (OSError, EOFError, ValueError) as exc:   # a closed or broken connection
                 self.failed = exc
                 self._on_fail(exc)
+            except Exception:   # a batch that cannot be sent (pickled): lost, the drain logs it
+                self.lost += len(periods)
+                raise
             else:
                 self.sent += len(periods)
                 return

@@ -26,15 +26,19 @@ the controller's state for each period the controller answered, the reference fo
 of the play (the recorded run `evaluate` scores).
 
 It runs at normal priority (publishing is not real-time work; it does not inherit a host
-thread's SCHED_FIFO) and ignores SIGINT (a terminal's Ctrl-C reaches the whole process group,
-and the host must first make its nodes safe and hand over the last periods): it ends when the
-host closes the pipe or dies, once its readers have acknowledged what was published (up to
-`ACK_WAIT`). A period it cannot encode is skipped, counted and the first error logged; the host
-ends the run when this process exits or takes nothing for `STALL_LIMIT` (`nodes.realtime`).
+thread's SCHED_FIFO) and ignores SIGINT and SIGTERM (a terminal's Ctrl-C, or a service
+manager's SIGTERM, reaches every process of the group, and the host must first make its nodes
+safe and hand over the last periods): it ends when the host closes the pipe or dies, once its
+readers have acknowledged what was published (up to `ACK_WAIT`). The host kills it at exit if
+it is still there (so multiprocessing's own exit handler, which joins daemon children after a
+SIGTERM, cannot wait for ever). A period it cannot encode is skipped, counted and the first
+error logged; the host ends the run when this process exits or a send to it stays blocked for
+`STALL_LIMIT` (`nodes.realtime`).
 """
 
 from __future__ import annotations
 
+import atexit
 import multiprocessing
 from multiprocessing.connection import Connection, wait
 import os
@@ -55,6 +59,7 @@ END_TIMEOUT = 5.0
 def serve(conn: Connection, args: Sequence[str]) -> None:
     """Child process: publish every batch received on `conn` until it is closed."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     try:
         os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     except (AttributeError, OSError):
@@ -99,7 +104,7 @@ def serve(conn: Connection, args: Sequence[str]) -> None:
                 except Exception as exc:  # noqa: BLE001 - one bad period must not end the run
                     bad += 1
                     if bad == 1:
-                        log.error(f'period t = {s.t:.3f} s not published: '
+                        log.error(f'period t = {s.t!r} s not published: '
                                   f'{type(exc).__name__}: {exc}')
     finally:
         if bad:
@@ -127,12 +132,14 @@ class PublisherProcess:
         process = self._process = ctx.Process(target=serve, args=(theirs, self._args),
                                               name=NODE_NAME, daemon=True)
         process.start()
+        atexit.register(self.kill)   # runs before multiprocessing's join of daemon children
         theirs.close()
         self._conn = ours
         wait([ours, process.sentinel], timeout)   # the first of: ready, exited, timeout
         if not (ours.poll() and self._ready(ours)):
+            code = process.exitcode
             self.close(0.0)
-            why = (f'exited with code {process.exitcode}' if process.exitcode is not None
+            why = (f'exited with code {code}' if code is not None
                    else f'did not start within {timeout:g} s')
             raise RuntimeError(f'{NODE_NAME}: the publishing process {why}')
 
@@ -164,8 +171,9 @@ class PublisherProcess:
         """
         Close the pipe (the process publishes what it has, then ends) and wait for it.
 
-        Call it once no thread sends any more. Returns False if the process had to be killed
-        after `timeout` s (what it had not published yet is lost).
+        Call it only once no thread sends any more (a Connection is not thread-safe). Returns
+        False if the process had to be killed after `timeout` s (what it had not published yet
+        is lost).
         """
         if self._conn is not None:
             self._conn.close()

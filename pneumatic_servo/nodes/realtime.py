@@ -26,9 +26,10 @@ player -> the controller node's core -> write, never leaving the thread), the re
 publishing process, `pneumatic_servo.nodes.publisher`, that publishes every period's topics in
 an interpreter of its own), and the executor (parameters, services, timers). A parameter change
 (`ros2 param set /controller controller smc7`) is built in the executor's thread and swapped in
-at the next sample. Should the publishing process exit, or take nothing for `STALL_LIMIT` (it is
-then killed), the run ends within `WATCH_PERIOD` plus the executor's slice: the nodes are made
-safe and the process exits with 1 (a run that is no longer recorded is not carried on).
+at the next sample. Should the publishing process exit (seen within `WATCH_PERIOD`, or at the
+next send), or a send to it stay blocked for `STALL_LIMIT` (it is then killed), the run ends:
+the nodes are made safe and the process exits with 1 (a run that is no longer recorded is not
+carried on).
 """
 
 from __future__ import annotations
@@ -124,16 +125,21 @@ class _Host:
         drain, forwarder, node = self.drain, self.forwarder, self.node
         if drain is not None:
             drain.stop()
-            if drain.alive:   # blocked on a hung publishing process: fail its send
-                self.publisher.kill()
+            if drain.alive and forwarder is not None and forwarder.blocked_for() > 0.0:
+                self.publisher.kill()   # a send blocked on a hung process: make it fail
                 drain.stop()
-        complete = self.publisher.close()
+        if drain is not None and drain.alive:   # still busy: the pipe is not closed under it
+            self.publisher.kill()
+            complete = False
+        else:
+            complete = self.publisher.close()
         if node is None:
             return
         log = node.get_logger()
         if not complete:
-            log.error(f'the publishing process did not end within {END_TIMEOUT:g} s and was '
-                      'killed: its last periods may not have been published')
+            log.error(f'the publishing process was killed (not ended within {END_TIMEOUT:g} s, '
+                      'or the recording thread still busy): its last periods may not have '
+                      'been published')
         if forwarder is not None and forwarder.lost:
             log.error(f'{forwarder.lost} periods were not published (the publishing process '
                       'was gone)')

@@ -120,6 +120,7 @@ def test_the_hosted_rig_graph_answers_every_sample_in_its_own_thread():
         result = controller.set_parameters([Parameter('controller', value='smc7')])[0]
         assert result.successful, result.reason
         ros_harness.spin_until(executor, lambda: daq.loop.k >= 3000, 120.0)
+        assert not daq.done, 'the host ended the run (see its log)'
     finally:
         for n in nodes:
             n.make_safe('test over')
@@ -150,17 +151,17 @@ def test_the_hosted_rig_graph_answers_every_sample_in_its_own_thread():
     # controller that answered, the swap at its sample
     assert host.forwarder.sent == loop.k and host.forwarder.lost == 0
 
+    k_switch = round(switch.t * 1e3)
+
     def periods(stamps):
         ks = [round(t * 1e3) for t in stamps]
-        assert ks and ks[0] < loop.k - 1000 and ks == list(range(ks[0], loop.k))
-        return ks
+        assert ks and ks[0] < k_switch and ks == list(range(ks[0], loop.k))
 
     periods(s.t for s in recorder.decoded(itf.TOPIC_SAMPLE, itf.decode_sample))
     periods(t for t, _ in recorder.decoded(itf.TOPIC_VALVE_COMMAND, itf.decode_command))
     periods(r.t for r in recorder.decoded(itf.TOPIC_REFERENCE, itf.decode_reference))
     states = recorder.decoded(itf.TOPIC_CONTROLLER_STATE, itf.decode_controller_state)
     periods(t for t, _, _ in states)
-    k_switch = round(switch.t * 1e3)
     names = [(round(t * 1e3), name) for t, name, _ in states]
     assert {n for k, n in names if k < k_switch} == {'smc3'}
     assert {n for k, n in names if k >= k_switch} == {'smc7'}
