@@ -77,7 +77,6 @@ def serve(conn: Connection, args: Sequence[str]) -> None:
     topics = (itf.TOPIC_SAMPLE, itf.TOPIC_TRUTH, itf.TOPIC_VALVE_COMMAND,
               itf.TOPIC_CONTROLLER_STATE, itf.TOPIC_REFERENCE)
     pubs: dict[str, Any] = {}
-    sample = truth = command = state = reference = None
     msgs = itf.Templates(m)
     log = node.get_logger()
     bad = 0
