@@ -17,6 +17,14 @@ common:
   local_search: true
   solver: search
 # Published weights (thesis ch. 5 via notes.md), per cylinder and ZOH in ms. hold 1 is ours (both cylinders).
+# The prediction schedule of an entry: `fine_steps` steps of one control period (the hold; 1 ms
+# without one), then steps of `coarse_step` up to n_p steps; absent, every step is one period
+# (the thesis). coarse_step must be a whole multiple of the period, at most 20 ms (the longest
+# prediction step the thesis published, LFC ZOH 20 ms: explicit Euler of the pressures over a
+# longer step overshoots), and the horizon at most 0.25 s (twice the longest published, LFC
+# 6 x 20 ms: the model's open-loop error grows with it; benchmarks/dvmpc.py prints it). Every
+# stage cost is weighted by its step's length in periods, so that the sums of (4.4.1) stay the
+# thesis' integrals; switches are counted per step (4.4.2); (4.4.7) is at the horizon's end.
 weights:
   hfc:
     '5':
@@ -32,20 +40,24 @@ weights:
       w_p: {value: 3.0e-18, unit: s^5 m^3 kg^-2, source: 'notes.md published DVMPC table, HFC ZOH 10 ms'}
       w_ps: {value: 1.5e-17, unit: s^5 m^3 kg^-2, source: 'notes.md published DVMPC table, HFC ZOH 10 ms'}
     '1':
-      n_p: {value: 15, unit: '1', source: 'assumption (not published): 1 kHz DVMPC; 15 ms horizon in 7 decision blocks'}
-      w_v: {value: 2.0e-6, unit: s^3/m, source: 'assumption: HFC ZOH 5 ms value; per-step sums scale as 1/Ts, so w_v, w_p keep their balance with the ITAE'}
-      w_du: {value: 2.815e-4, unit: s m, source: 'assumption: HFC ZOH 5 ms value x 5: the switch count does not scale with 1/Ts like the other sums'}
+      n_p: {value: 19, unit: '1', source: 'assumption (not published): 1 kHz DVMPC; 19 prediction steps (fine_steps, coarse_step) see 75 ms ahead like the published 15 x 5 ms, at about the search cost of N_p 20'}
+      fine_steps: {value: 5, unit: '1', source: 'assumption: the first 5 ms in 1 ms steps, so that the decision applied now (1 ms) and the 4 ms valve opening it starts are predicted at the sample rate'}
+      coarse_step: {value: 0.005, unit: s, source: 'assumption: then 14 steps of 5 ms, the published hold and its prediction step: from 5 ms on the horizon is the published 5 ms one (its prediction error, see benchmarks/dvmpc.py)'}
+      w_v: {value: 2.0e-6, unit: s^3/m, source: 'assumption: HFC ZOH 5 ms value; with the step-length weighting every sum is its integral / 1 ms, so w_v, w_p keep their balance with the ITAE'}
+      w_du: {value: 2.815e-4, unit: s m, source: 'assumption: HFC ZOH 5 ms value x 5: the other sums are 5 times the 5 ms ones (integral / 1 ms instead of / 5 ms), the switch count is not'}
       w_p: {value: 3.0e-17, unit: s^5 m^3 kg^-2, source: 'assumption: HFC ZOH 5 ms value'}
       w_ps: {value: 1.5e-16, unit: s^5 m^3 kg^-2, source: 'assumption: HFC ZOH 5 ms value'}
-      blocks: [1, 1, 1, 2, 2, 4, 4]
+      blocks: [1, 4, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
   lfc:
     '1':
-      n_p: {value: 15, unit: '1', source: 'assumption (not published): 1 kHz DVMPC as on the HFC; 15 ms horizon in 7 decision blocks'}
-      w_v: {value: 2.0e-9, unit: s^3/m, source: 'assumption: LFC ZOH 5 ms value (as the HFC 1 ms entry takes its 5 ms value)'}
+      n_p: {value: 20, unit: '1', source: 'assumption (not published): 1 kHz DVMPC; 20 prediction steps (fine_steps, coarse_step) see 100 ms ahead like the published 20 x 5 ms, at its search cost'}
+      fine_steps: {value: 4, unit: '1', source: 'assumption: the first 4 ms in 1 ms steps (the decision applied now and the valve opening it starts)'}
+      coarse_step: {value: 0.006, unit: s, source: 'assumption: then 16 steps of 6 ms, to reach the published 100 ms in 20 steps (5 ms steps would need 24, past the node budget)'}
+      w_v: {value: 2.0e-9, unit: s^3/m, source: 'assumption: LFC ZOH 5 ms value (as on the HFC)'}
       w_du: {value: 7.0e-5, unit: s m, source: 'assumption: LFC ZOH 5 ms value x 5, as on the HFC'}
       w_p: {value: 3.0e-17, unit: s^5 m^3 kg^-2, source: 'assumption: LFC ZOH 5 ms value'}
       w_ps: {value: 1.5e-16, unit: s^5 m^3 kg^-2, source: 'assumption: LFC ZOH 5 ms value'}
-      blocks: [1, 1, 1, 2, 2, 4, 4]
+      blocks: [1, 3, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
     '5':
       n_p: {value: 20, unit: '1', source: 'notes.md published DVMPC table, LFC ZOH 5 ms'}
       w_v: {value: 2.0e-9, unit: s^3/m, source: 'notes.md published DVMPC table, LFC ZOH 5 ms'}

@@ -122,17 +122,17 @@ def test_compiled_kernel_matches_integrate():
         modes = np.arange(8)[None, :]
         col = (slice(None), None)
         ref = integrate(MODEL, H, y[col], v[col], a[col], pa[col], pb[col],
-                        t.fill_wa[ca[:, None], modes, 0], t.vent_wa[ca[:, None], modes, 0],
-                        t.fill_wb[cb[:, None], modes, 0], t.vent_wb[cb[:, None], modes, 0])
+                        t.fill_wa[0, ca[:, None], modes, 0], t.vent_wa[0, ca[:, None], modes, 0],
+                        t.fill_wb[0, cb[:, None], modes, 0], t.vent_wb[0, cb[:, None], modes, 0])
         want = np.stack([np.broadcast_to(x, (n, 8)) for x in ref], axis=-1)
         for i in range(n):
-            children_step(par, H, y[i], v[i], a[i], pa[i], pb[i], flow, ca[i], cb[i], 0, opt,
-                          out, 0)
+            children_step(par, H, y[i], v[i], a[i], pa[i], pb[i], flow, 0, ca[i], cb[i], 0,
+                          opt, out, 0)
             np.testing.assert_allclose(out, want[i], rtol=1e-9, atol=1e-9)
             for m in range(8):
-                one = advance(par, H, y[i], v[i], a[i], pa[i], pb[i], t.fill_wa[ca[i], m, 0],
-                              t.vent_wa[ca[i], m, 0], t.fill_wb[cb[i], m, 0],
-                              t.vent_wb[cb[i], m, 0])
+                one = advance(par, H, y[i], v[i], a[i], pa[i], pb[i], t.fill_wa[0, ca[i], m, 0],
+                              t.vent_wa[0, ca[i], m, 0], t.fill_wb[0, cb[i], m, 0],
+                              t.vent_wb[0, cb[i], m, 0])
                 np.testing.assert_allclose(one, want[i, m], rtol=1e-9, atol=1e-9)
             moved += np.count_nonzero(want[i, :, 1])
     assert moved > 100                                  # moving and stuck nodes both covered
@@ -164,11 +164,11 @@ def test_valve_tables_follow_the_plant_valve_model():
         s = valve_state_step(s, True, inc_o, inc_c)
         open_samples.append(float(s == 1.0))
     fill_mode = 2 - 1                                   # M2: A fills
-    np.testing.assert_array_equal(t.fill_wa[0, fill_mode], open_samples)
-    after = t.trans_a[0, fill_mode]
-    np.testing.assert_array_equal(t.fill_wa[after, fill_mode], np.ones(5))
-    np.testing.assert_array_equal(t.fill_wa[after, 0], np.zeros(5))   # closing stops at once
-    assert ValveTables(MODEL, 5, 1, True).fill_wa[0, fill_mode, 0] == pytest.approx(2 / 5)
+    np.testing.assert_array_equal(t.fill_wa[0, 0, fill_mode], open_samples)
+    after = t.trans_a[0, 0, fill_mode]
+    np.testing.assert_array_equal(t.fill_wa[0, after, fill_mode], np.ones(5))
+    np.testing.assert_array_equal(t.fill_wa[0, after, 0], np.zeros(5))  # closing stops at once
+    assert ValveTables(MODEL, 5, 1, True).fill_wa[0, 0, fill_mode, 0] == pytest.approx(2 / 5)
 
 
 @pytest.mark.parametrize('n', [1, 2, 3])

@@ -27,11 +27,16 @@ Choices where the thesis is silent (each a parameter in config/dvmpc.yaml):
 - valve delay states in the prediction (default on): the controller replays its own commands
   through the valve model (3.6.7) to know each valve's switching state, so that a valve it
   opens is predicted to flow only once fully open (4 ms), as the plant's does;
-- the warm start is the previous plan shifted by one step (its last mode repeated).
+- the prediction schedule: `fine_steps` steps of one control period, then steps of
+  `coarse_step` (a whole multiple of the period) up to N_p steps, so that a 1 ms DVMPC can see
+  as far ahead as the published 5 ms one at about the same cost (uniform steps: the thesis);
+- the warm start is the previous plan shifted by one control period (its last mode repeated),
+  whatever the prediction steps' lengths.
 """
 
 from __future__ import annotations
 
+import bisect
 from collections import deque
 import copy
 from dataclasses import dataclass
@@ -75,6 +80,9 @@ _COMMON_INT = {'beam_width': (1, 1 << 16), 'per_first_mode': (0, 64),
                'node_budget': (1, 1 << 30), 'refine_budget': (0, 1 << 30),
                'nomad_max_bb_eval': (1, 1 << 20), 'substeps': (1, 100)}
 _WEIGHTS = {'w_v': 's^3/m', 'w_du': 's m', 'w_p': 's^5 m^3 kg^-2', 'w_ps': 's^5 m^3 kg^-2'}
+#: The prediction schedule's bounds (reasons in config/dvmpc.yaml): the longest step and the
+#: longest horizon [s], and the most prediction steps.
+MAX_STEP, MAX_HORIZON, MAX_N_P = 0.02, 0.25, 200
 
 
 def setting_unit(name: str) -> str | None:
@@ -83,7 +91,9 @@ def setting_unit(name: str) -> str | None:
         return _WEIGHTS[name]
     if name in _COMMON_NUM:
         return _COMMON_NUM[name][0]
-    return '1' if name in _COMMON_INT or name == 'n_p' else None
+    if name == 'coarse_step':
+        return 's'
+    return '1' if name in _COMMON_INT or name in ('n_p', 'fine_steps') else None
 
 
 @dataclass(frozen=True, slots=True)
@@ -96,6 +106,8 @@ class DvmpcSettings:
     w_p: float
     w_ps: float
     blocks: tuple[int, ...] | None
+    fine_steps: int         # prediction steps of one control period, first
+    coarse_step: float      # s, the length of every later step (a multiple of the period)
     d: float
     v_threshold: float
     pressure_switch: float
@@ -146,7 +158,10 @@ def gain_table(cylinder: str, hold_ms: int) -> tuple[Gain, ...]:
     holds = sorted(doc['weights'][cylinder], key=int)
     key = _hold_key(hold_ms)
     settings = load_settings(cylinder, int(key if key in holds else holds[0]))
-    out = [Gain('n_p', settings.n_p, '', 1, 200)]
+    period = int(key if key in holds else holds[0]) * 1e-3
+    out = [Gain('n_p', settings.n_p, '', 1, MAX_N_P),
+           Gain('fine_steps', settings.fine_steps, '', 0, MAX_N_P),
+           Gain('coarse_step', settings.coarse_step, 's', period, MAX_STEP)]
     out += [Gain(w, getattr(settings, w), unit, 0.0, 1.0) for w, unit in _WEIGHTS.items()]
     out += [Gain(k, getattr(settings, k), unit, low, high,
                  low_open=k not in ('time_budget', 'v_threshold'))
@@ -187,8 +202,10 @@ def _read_settings(doc: Mapping[str, Any], cylinder: str, hold_ms: int,
         raise ConfigError(f'{file}: weights.{cylinder} has no entry for a {hold_ms} ms hold; '
                           f'published: {", ".join(sorted(holds, key=int))} ms')
     base = f'weights.{cylinder}.{key}'
-    check_keys(doc, base, ('n_p', 'blocks') + tuple(_WEIGHTS), file)
-    values['n_p'] = read_int(doc, f'{base}.n_p', 1, 200, file)
+    check_keys(doc, base, ('n_p', 'blocks', 'fine_steps', 'coarse_step') + tuple(_WEIGHTS),
+               file)
+    values['n_p'] = read_int(doc, f'{base}.n_p', 1, MAX_N_P, file)
+    values.update(_read_schedule(doc, base, holds[key], values['n_p'], int(key) * 1e-3, file))
     for name, unit in _WEIGHTS.items():
         values[name] = read_quantity(doc, f'{base}.{name}', unit, 0.0, 1.0, file)
     blocks = holds[key].get('blocks')
@@ -203,6 +220,37 @@ def _read_settings(doc: Mapping[str, Any], cylinder: str, hold_ms: int,
     return DvmpcSettings(**values)
 
 
+def _read_schedule(doc: Mapping[str, Any], base: str, entry: Mapping[str, Any], n_p: int,
+                   period: float, file: str) -> dict[str, Any]:
+    """
+    Read the prediction schedule of one weights entry: fine_steps, coarse_step.
+
+    Absent, the schedule is the thesis' (every step one control period). ConfigError unless
+    coarse_step is a whole multiple of the period within [period, MAX_STEP] and the horizon
+    fine_steps*period + (n_p - fine_steps)*coarse_step is at most MAX_HORIZON.
+    """
+    fine = read_int(doc, f'{base}.fine_steps', 0, n_p, file) if 'fine_steps' in entry else 0
+    coarse = read_quantity(doc, f'{base}.coarse_step', 's', period, MAX_STEP, file) \
+        if 'coarse_step' in entry else period
+    multiple = round(coarse / period)
+    if abs(multiple * period - coarse) > 1e-9 * period:
+        raise ConfigError(f'{file}: {base}.coarse_step = {coarse!r} s must be a whole multiple '
+                          f'of the {period * 1e3:g} ms control period, in [{period:g}, '
+                          f'{MAX_STEP:g}] s')
+    horizon = fine * period + (n_p - fine) * multiple * period
+    if horizon > MAX_HORIZON * (1 + 1e-9):
+        raise ConfigError(f'{file}: {base}: horizon = fine_steps*{period:g} s + (n_p - '
+                          f'fine_steps)*coarse_step = {horizon:g} s is out of range (0, '
+                          f'{MAX_HORIZON:g}] s')
+    return {'fine_steps': fine, 'coarse_step': multiple * period}
+
+
+def step_lengths(settings: DvmpcSettings, period: float) -> tuple[int, ...]:
+    """Return each prediction step's length in control periods of `period` seconds."""
+    multiple = round(settings.coarse_step / period)
+    return (1,) * settings.fine_steps + (multiple,) * (settings.n_p - settings.fine_steps)
+
+
 def _with_overrides(doc: Mapping[str, Any], cylinder: str, hold_ms: int,
                     overrides: Mapping[str, Any]) -> dict[str, Any]:
     """Return a copy of the settings tree with the override values in place of the file's."""
@@ -210,7 +258,8 @@ def _with_overrides(doc: Mapping[str, Any], cylinder: str, hold_ms: int,
     common = doc['common']
     weights = doc['weights'][cylinder][_hold_key(hold_ms)]
     for k, v in overrides.items():
-        if (k in _COMMON_INT or k == 'n_p') and isinstance(v, float) and v.is_integer():
+        if (k in _COMMON_INT or k in ('n_p', 'fine_steps')) and isinstance(v, float) and \
+                v.is_integer():
             v = int(v)                                          # --gain values are floats
         if k == 'blocks':
             weights.pop('blocks', None)
@@ -218,6 +267,9 @@ def _with_overrides(doc: Mapping[str, Any], cylinder: str, hold_ms: int,
                 weights['blocks'] = list(v) if isinstance(v, (list, tuple)) else v
         elif k in ('n_p', *_WEIGHTS):
             weights[k] = {**weights[k], 'value': v}
+        elif k in ('fine_steps', 'coarse_step'):
+            weights[k] = {**weights.get(k, {'unit': setting_unit(k), 'source': 'override'}),
+                          'value': v}
         elif k in ('valve_delays', 'local_search', 'solver'):
             common[k] = v
         else:
@@ -247,7 +299,8 @@ class Dvmpc(Controller):
                  'nodes', 'exact', 'budget_hit')
 
     __slots__ = ('cylinder', 'settings', 'model', 'tables', 'solver', 'hold_steps', 'h',
-                 'warm_up_time', '_window', '_ys', '_valves', '_inc', '_cmd', '_plan', '_last')
+                 'lengths', '_starts', 'warm_up_time', '_window', '_ys', '_valves', '_inc',
+                 '_cmd', '_plan', '_last')
 
     def __init__(self, cylinder: CylinderParams, settings: DvmpcSettings, *,
                  model_mass: float | None = None, hold_steps: int = 1,
@@ -259,8 +312,11 @@ class Dvmpc(Controller):
         self.h = self.hold_steps * cylinder.dt
         self.model = NominalModel.from_cylinder(
             cylinder, cylinder.mass if model_mass is None else model_mass)
+        self.lengths = step_lengths(settings, self.h)
         self.tables = ValveTables(self.model, self.hold_steps, settings.substeps,
-                                  settings.valve_delays)
+                                  settings.valve_delays, tuple(sorted(set(self.lengths) | {1})))
+        #: each prediction step's start, in control periods from now (the warm start's clock)
+        self._starts = tuple(sum(self.lengths[:i]) for i in range(settings.n_p))
         self.solver = solver if solver is not None else make_solver(settings)
         #: seconds spent compiling (or loading from numba's cache) the search at construction
         self.warm_up_time = warm_up(self.model, self.tables, self.h) \
@@ -306,27 +362,26 @@ class Dvmpc(Controller):
         s = self.settings
         v = self.velocity()
         h, n = self.h, s.n_p
-        ts = [h * i for i in range(1, n + 1)]
+        ts = [h * (t + ell) for t, ell in zip(self._starts, self.lengths, strict=True)]
         yd = [ref.y + ref.v * t + 0.5 * ref.a * t * t for t in ts]
         vd = [ref.v + ref.a * t for t in ts]
         e = sample.y - ref.y
         w_p = s.w_ps if abs(e) < s.pressure_switch else s.w_p
         blocks = s.blocks or (1,) * n
         warm = None
-        if self._plan is not None:
-            shifted = self._plan[1:] + self._plan[-1:]
-            starts, i = [], 0
+        if self._plan is not None:                      # the plan one control period on
+            warm, i = [], 0
             for b in blocks:
-                starts.append(shifted[i])
+                warm.append(self._plan[bisect.bisect_right(self._starts, self._starts[i] + 1)
+                                       - 1])
                 i += b
-            warm = starts
         ca = self.tables.state_index('a', self._valves[0], self._valves[1])
         cb = self.tables.state_index('b', self._valves[2], self._valves[3])
         return Problem(self.model, self.tables, h, y=sample.y, v=v, pa=sample.pa, pb=sample.pb,
                        yd=yd, vd=vd, y_ref=ref.y, v_ref=ref.v, w_v=s.w_v, w_du=s.w_du, w_p=w_p,
                        d=s.d, v_threshold=s.v_threshold, prev_mode=mode_of(DVMPC_ALLOWED,
                                                                            self._cmd),
-                       ca=ca, cb=cb, blocks=blocks, warm=warm)
+                       ca=ca, cb=cb, blocks=blocks, warm=warm, lengths=self.lengths)
 
     def step(self, sample: Sample, ref: Reference) -> ValveCommand:
         """Solve at this control instant and return the first mode's valve command."""

@@ -16,9 +16,10 @@
 DVMPC's nominal-model predictor (thesis 4.4.2 steps 1-12), vectorised over many nodes.
 
 The controller's model has its own parameters (`NominalModel`, its mass above all), separate
-from the simulated plant's. One prediction step is one control period `h` (the hold period);
-it is integrated in `substeps` equal internal steps (1 = the thesis: one step per period).
-Per internal step of length dt:
+from the simulated plant's. A prediction step lasts a whole number of control periods `h`
+(the hold period; 1 = the thesis, steps may differ along the horizon); each step is integrated
+in `substeps` equal internal steps of its own length (1 = the thesis: one step per prediction
+step). Per internal step of length dt:
 
 1. y' = y + v*dt + a*dt^2/2 (Verlet (3.7.2), erratum 7), clipped to the stroke;
 2. pressures by explicit Euler of (4.2.3)/(4.2.4) with the dead volumes (Va = Aa*y,
@@ -137,90 +138,107 @@ class ValveTables:
     """
     Per chamber: reachable valve-pair switching states, transitions and flow weights.
 
-    `trans_a[c, m]` is chamber A's pair state after one prediction period in mode m+1 from
-    pair state c; `fill_wa[c, m, j]` / `vent_wa[c, m, j]` weight its fill / vent flow in
-    internal step j (the share of its samples with the valve at state 1); the `*_opt` arrays
-    are the same indexed by the chamber option (closed, fill, vent) instead of the mode. State
-    0 is both valves closed. Without delays there is one state and the weights are 0 or 1.
+    A prediction step lasts `multiples[g]` control periods of `hold_samples` samples each (one
+    table group g per step length). `trans_a[g, c, m]` is chamber A's pair state after one such
+    step in mode m+1 from pair state c; `fill_wa[g, c, m, j]` / `vent_wa[g, c, m, j]` weight its
+    fill / vent flow in internal step j (the share of its samples with the valve at state 1);
+    the `*_opt` arrays are the same indexed by the chamber option (closed, fill, vent) instead
+    of the mode. The pair states are those reachable in whole control periods, so that a step
+    of any length starts and ends on one of them. State 0 is both valves closed. Without delays
+    there is one state and the weights are 0 or 1.
     """
 
-    __slots__ = ('delays', 'hold_samples', 'substeps', 'states_a', 'states_b', 'trans_a',
-                 'trans_b', 'fill_wa', 'vent_wa', 'fill_wb', 'vent_wb', 'trans_opt',
+    __slots__ = ('delays', 'hold_samples', 'substeps', 'multiples', 'states_a', 'states_b',
+                 'trans_a', 'trans_b', 'fill_wa', 'vent_wa', 'fill_wb', 'vent_wb', 'trans_opt',
                  'fill_opt', 'vent_opt', '__weakref__')
 
-    def __init__(self, model: NominalModel, hold_samples: int, substeps: int, delays: bool):
+    def __init__(self, model: NominalModel, hold_samples: int, substeps: int, delays: bool,
+                 multiples: tuple[int, ...] = (1,)):
         if hold_samples < 1 or substeps < 1 or hold_samples % substeps:
             raise ValueError(f'substeps = {substeps} must divide the {hold_samples} samples of a '
                              f'prediction step')
+        if not multiples or min(multiples) < 1 or len(set(multiples)) != len(multiples):
+            raise ValueError(f'multiples = {multiples!r} must be distinct integers >= 1')
         self.delays = bool(delays)
         self.hold_samples = hold_samples
         self.substeps = substeps
+        self.multiples = tuple(int(m) for m in multiples)
         a = self._build(model.sample_dt, model.tau_a)
         b = self._build(model.sample_dt, model.tau_b)
         self.states_a, self.states_b = a[0], b[0]
-        self.trans_a, self.trans_b = a[1][:, OPT_A], b[1][:, OPT_B]
-        self.fill_wa, self.vent_wa = a[2][:, OPT_A], a[3][:, OPT_A]
-        self.fill_wb, self.vent_wb = b[2][:, OPT_B], b[3][:, OPT_B]
-        #: per chamber (A, B), indexed [c, option, substep]; the pair-state sets may differ
+        self.trans_a, self.trans_b = a[1][:, :, OPT_A], b[1][:, :, OPT_B]
+        self.fill_wa, self.vent_wa = a[2][:, :, OPT_A], a[3][:, :, OPT_A]
+        self.fill_wb, self.vent_wb = b[2][:, :, OPT_B], b[3][:, :, OPT_B]
+        #: per chamber (A, B), indexed [g, c, option, substep]; the pair-state sets may differ
         self.trans_opt = (a[1], b[1])
         self.fill_opt = (a[2], b[2])
         self.vent_opt = (a[3], b[3])
 
+    def group(self, multiple: int) -> int:
+        """Return the table group of a prediction step of `multiple` control periods."""
+        return self.multiples.index(multiple)
+
     def _build(self, dt: float, tau: tuple[float, float]):
-        n_h, n_s = self.hold_samples, self.substeps
-        per = n_h // n_s
+        n_h, n_s, n_g = self.hold_samples, self.substeps, len(self.multiples)
         if not self.delays:
-            fill = np.zeros((1, 3, n_s))
-            vent = np.zeros((1, 3, n_s))
-            fill[0, FILL, :] = 1.0
-            vent[0, VENT, :] = 1.0
-            return [(0.0, 0.0)], np.zeros((1, 3), dtype=np.intp), fill, vent
+            fill = np.zeros((n_g, 1, 3, n_s))
+            vent = np.zeros((n_g, 1, 3, n_s))
+            fill[:, 0, FILL, :] = 1.0
+            vent[:, 0, VENT, :] = 1.0
+            return [(0.0, 0.0)], np.zeros((n_g, 1, 3), dtype=np.intp), fill, vent
         inc_open, inc_close = dt / tau[0], dt / tau[1]
 
         def update(s: float, cmd: bool) -> float:
             return round(valve_state_step(s, cmd, inc_open, inc_close), 9)   # a table key
 
-        states: list[tuple[float, float]] = [(0.0, 0.0)]
+        def run(state: tuple[float, float], opt: int, samples: int):
+            """Pair state after `samples` samples of option opt; flow weights per substep."""
+            sf, sv = state
+            per = samples // n_s
+            wf, wv = np.zeros(n_s), np.zeros(n_s)
+            for k in range(samples):
+                sf, sv = update(sf, opt == FILL), update(sv, opt == VENT)
+                wf[k // per] += (sf == 1.0) / per
+                wv[k // per] += (sv == 1.0) / per
+            return (sf, sv), wf, wv
+
+        states: list[tuple[float, float]] = [(0.0, 0.0)]   # closure under control periods
         index = {states[0]: 0}
-        rows_t, rows_f, rows_v = [], [], []
         i = 0
         while i < len(states):
-            row_t, row_f, row_v = [], [], []
             for opt in (CLOSED, FILL, VENT):
-                sf, sv = states[i]
-                wf, wv = np.zeros(n_s), np.zeros(n_s)
-                for k in range(n_h):
-                    sf, sv = update(sf, opt == FILL), update(sv, opt == VENT)
-                    wf[k // per] += (sf == 1.0) / per
-                    wv[k // per] += (sv == 1.0) / per
-                if (sf, sv) not in index:
-                    index[(sf, sv)] = len(states)
-                    states.append((sf, sv))
-                row_t.append(index[(sf, sv)])
-                row_f.append(wf)
-                row_v.append(wv)
-            rows_t.append(row_t)
-            rows_f.append(row_f)
-            rows_v.append(row_v)
+                after = run(states[i], opt, n_h)[0]
+                if after not in index:
+                    index[after] = len(states)
+                    states.append(after)
             i += 1
-        return states, np.array(rows_t, dtype=np.intp), np.array(rows_f), np.array(rows_v)
+        n_c = len(states)
+        trans = np.zeros((n_g, n_c, 3), dtype=np.intp)
+        fill, vent = np.zeros((n_g, n_c, 3, n_s)), np.zeros((n_g, n_c, 3, n_s))
+        for g, mult in enumerate(self.multiples):
+            for c in range(n_c):
+                for opt in (CLOSED, FILL, VENT):
+                    after, fill[g, c, opt], vent[g, c, opt] = run(states[c], opt, mult * n_h)
+                    trans[g, c, opt] = index[after]
+        return states, trans, fill, vent
 
     def kernel_tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """
         Return the tables as the compiled kernel reads them: (trans, flow, opt).
 
-        trans[s, c, o]: pair state after a period of option o (chamber s: 0 = A, 1 = B);
-        flow[s, 0 | 1, c, o, j]: fill | vent weight in internal step j; opt[s, m]: option of
-        mode m+1. The shorter chamber's state axis is padded (never reached).
+        trans[g, s, c, o]: pair state after a step of group g in option o (chamber s: 0 = A,
+        1 = B); flow[g, s, 0 | 1, c, o, j]: fill | vent weight in internal step j; opt[s, m]:
+        option of mode m+1. The shorter chamber's state axis is padded (never reached).
         """
         n = max(len(self.states_a), len(self.states_b))
-        trans = np.zeros((2, n, 3), dtype=np.int64)
-        flow = np.zeros((2, 2, n, 3, self.substeps))
+        n_g = len(self.multiples)
+        trans = np.zeros((n_g, 2, n, 3), dtype=np.int64)
+        flow = np.zeros((n_g, 2, 2, n, 3, self.substeps))
         for s in (0, 1):
-            k = len(self.trans_opt[s])
-            trans[s, :k] = self.trans_opt[s]
-            flow[s, 0, :k] = self.fill_opt[s]
-            flow[s, 1, :k] = self.vent_opt[s]
+            k = self.trans_opt[s].shape[1]
+            trans[:, s, :k] = self.trans_opt[s]
+            flow[:, s, 0, :k] = self.fill_opt[s]
+            flow[:, s, 1, :k] = self.vent_opt[s]
         return trans, flow, np.array((OPT_A, OPT_B), dtype=np.int64)
 
     def state_index(self, side: str, fill_state: float, vent_state: float) -> int:
@@ -403,32 +421,33 @@ def _pick(o: int, x0: float, x1: float, x2: float) -> float:
 
 @numba.njit(inline='always', **_JIT)
 def children_step(par: np.ndarray, dt: float, y: float, v: float, a: float, pa: float,
-                  pb: float, flow: np.ndarray, ca: int, cb: int, j: int, opt: np.ndarray,
-                  out: np.ndarray, ob: int):
+                  pb: float, flow: np.ndarray, g: int, ca: int, cb: int, j: int,
+                  opt: np.ndarray, out: np.ndarray, ob: int):
     """
     One internal step j of a node in each of the 8 modes into out[ob + m] = (y, v, a, pa, pb).
 
-    flow, opt: `ValveTables.kernel_tables()`; ca, cb: the node's pair states.
+    flow, opt: `ValveTables.kernel_tables()`; g: the step's table group; ca, cb: the node's
+    pair states.
     """
     ps, p0, krt, kap, fa, fb = par[K_PS], par[K_P0], par[K_KRT], par[K_KAP], K_FILL_A, K_FILL_B
     fill = k_fill_rate(pa, ps, par[fa], par[fa + 1], par[fa + 2])
     dis = par[K_CD_A] * (pa - p0)
-    g, inv = krt / par[K_AA], 1.0 / y
-    pa0 = k_chamber(pa, inv, v, fill, dis, flow[0, 0, ca, 0, j], flow[0, 1, ca, 0, j], dt, g,
-                    kap, ps)
-    pa1 = k_chamber(pa, inv, v, fill, dis, flow[0, 0, ca, 1, j], flow[0, 1, ca, 1, j], dt, g,
-                    kap, ps)
-    pa2 = k_chamber(pa, inv, v, fill, dis, flow[0, 0, ca, 2, j], flow[0, 1, ca, 2, j], dt, g,
-                    kap, ps)
+    gain, inv = krt / par[K_AA], 1.0 / y
+    pa0 = k_chamber(pa, inv, v, fill, dis, flow[g, 0, 0, ca, 0, j], flow[g, 0, 1, ca, 0, j], dt,
+                    gain, kap, ps)
+    pa1 = k_chamber(pa, inv, v, fill, dis, flow[g, 0, 0, ca, 1, j], flow[g, 0, 1, ca, 1, j], dt,
+                    gain, kap, ps)
+    pa2 = k_chamber(pa, inv, v, fill, dis, flow[g, 0, 0, ca, 2, j], flow[g, 0, 1, ca, 2, j], dt,
+                    gain, kap, ps)
     fill = k_fill_rate(pb, ps, par[fb], par[fb + 1], par[fb + 2])
     dis = par[K_CD_B] * (pb - p0)
-    g, inv = krt / par[K_AB], 1.0 / (par[K_LEN] - y)
-    pb0 = k_chamber(pb, inv, -v, fill, dis, flow[1, 0, cb, 0, j], flow[1, 1, cb, 0, j], dt, g,
-                    kap, ps)
-    pb1 = k_chamber(pb, inv, -v, fill, dis, flow[1, 0, cb, 1, j], flow[1, 1, cb, 1, j], dt, g,
-                    kap, ps)
-    pb2 = k_chamber(pb, inv, -v, fill, dis, flow[1, 0, cb, 2, j], flow[1, 1, cb, 2, j], dt, g,
-                    kap, ps)
+    gain, inv = krt / par[K_AB], 1.0 / (par[K_LEN] - y)
+    pb0 = k_chamber(pb, inv, -v, fill, dis, flow[g, 1, 0, cb, 0, j], flow[g, 1, 1, cb, 0, j], dt,
+                    gain, kap, ps)
+    pb1 = k_chamber(pb, inv, -v, fill, dis, flow[g, 1, 0, cb, 1, j], flow[g, 1, 1, cb, 1, j], dt,
+                    gain, kap, ps)
+    pb2 = k_chamber(pb, inv, -v, fill, dis, flow[g, 1, 0, cb, 2, j], flow[g, 1, 1, cb, 2, j], dt,
+                    gain, kap, ps)
     y_new, direction, vp, stribeck = k_position(par, dt, y, v, a)
     for m in range(N_MODES):
         pa_m, pb_m = _pick(opt[0, m], pa0, pa1, pa2), _pick(opt[1, m], pb0, pb1, pb2)

@@ -33,11 +33,12 @@ blocking. When the budget (or the deadline) stops the beam, the remaining levels
 node's last mode (`budget_hit`); phases 2 and 3 run only on what is left of the budget, each on
 at most `refine_budget` nodes.
 
-Arrays: `par` the kernel parameters, (trans, flow, opt) the valve tables
-(`ValveTables.kernel_tables`), `ref` rows (yd, vd, ITAE weight) per step, `w` = (w_v, w_p,
-p_des), `sw` the switching cost w_du*SWITCHES; modes are 0-based. Hot functions take arrays,
-never tuples of arrays, and index them in place (no views per child): numba's reference
-counting of unpacked arrays costs more than the physics.
+Arrays: `par` the kernel parameters, `dts` / `grp` each prediction step's internal step
+length [s] and valve-table group (steps may differ in length), (trans, flow, opt) the valve
+tables (`ValveTables.kernel_tables`), `ref` rows (yd, vd, ITAE weight, length weight) per
+step, `w` = (w_v, w_p, p_des), `sw` the switching cost w_du*SWITCHES; modes are 0-based.
+Hot functions take arrays, never tuples of arrays, and index them in place (no views per
+child): numba's reference counting of unpacked arrays costs more than the physics.
 """
 
 from __future__ import annotations
@@ -72,13 +73,19 @@ def _now() -> float:
 
 
 @numba.njit(inline='always', **_JIT)
-def _stage(wt, yd, vd, w_v, w_p, p_des, y, v, pa, pb) -> float:
-    """Stage cost of one prediction step (4.4.1), from scalars only (no array references)."""
-    return wt * abs(y - yd) + w_v * (v - vd) ** 2 + w_p * ((pa - p_des) ** 2 + (pb - p_des) ** 2)
+def _stage(wt, wl, yd, vd, w_v, w_p, p_des, y, v, pa, pb) -> float:
+    """
+    Stage cost of one prediction step (4.4.1), from scalars only (no array references).
+
+    wt: the step's ITAE weight t_i * wl; wl: its length in control periods (the weight that
+    keeps the sums the thesis' integrals when steps differ; 1 for the thesis' uniform steps).
+    """
+    return wt * abs(y - yd) + wl * (w_v * (v - vd) ** 2) + \
+        wl * (w_p * ((pa - p_des) ** 2 + (pb - p_des) ** 2))
 
 
 @numba.njit(inline='always', **_JIT)
-def _block(par, dt, ns, trans, flow, opt, ref, w, s, si, ca, cb, m, i0, length):
+def _block(par, dts, grp, ns, trans, flow, opt, ref, w, s, si, ca, cb, m, i0, length):
     """
     Advance state s[si] = (y, v, a, pa, pb) over prediction steps i0.. in mode m, in place.
 
@@ -89,32 +96,35 @@ def _block(par, dt, ns, trans, flow, opt, ref, w, s, si, ca, cb, m, i0, length):
     oam, obm = opt[0, m], opt[1, m]
     stage = 0.0
     for i in range(i0, i0 + length):
+        dt, g = dts[i], grp[i]
         for j in range(ns):
-            y, v, a, pa, pb = advance(par, dt, y, v, a, pa, pb, flow[0, 0, ca, oam, j],
-                                      flow[0, 1, ca, oam, j], flow[1, 0, cb, obm, j],
-                                      flow[1, 1, cb, obm, j])
-        ca, cb = trans[0, ca, oam], trans[1, cb, obm]
-        stage += _stage(ref[2, i], ref[0, i], ref[1, i], w_v, w_p, p_des, y, v, pa, pb)
+            y, v, a, pa, pb = advance(par, dt, y, v, a, pa, pb, flow[g, 0, 0, ca, oam, j],
+                                      flow[g, 0, 1, ca, oam, j], flow[g, 1, 0, cb, obm, j],
+                                      flow[g, 1, 1, cb, obm, j])
+        ca, cb = trans[g, 0, ca, oam], trans[g, 1, cb, obm]
+        stage += _stage(ref[2, i], ref[3, i], ref[0, i], ref[1, i], w_v, w_p, p_des, y, v, pa,
+                        pb)
     s[si, 0], s[si, 1], s[si, 2], s[si, 3], s[si, 4] = y, v, a, pa, pb
     return ca, cb, stage
 
 
 @numba.njit(inline='always', **_JIT)
-def _expand(par, dt, ns, trans, flow, opt, ref, w, s, si, ca, cb, i0, length, out, outc, ob,
+def _expand(par, dts, grp, ns, trans, flow, opt, ref, w, s, si, ca, cb, i0, length, out, outc, ob,
             stage):
     """Expand node s[si] over one block: children into rows ob.. of out / outc, stage cost."""
     w_v, w_p, p_des = w
     if ns == 1:
-        children_step(par, dt, s[si, 0], s[si, 1], s[si, 2], s[si, 3], s[si, 4], flow, ca, cb, 0,
-                      opt, out, ob)
+        g = grp[i0]
+        children_step(par, dts[i0], s[si, 0], s[si, 1], s[si, 2], s[si, 3], s[si, 4], flow, g,
+                      ca, cb, 0, opt, out, ob)
         for m in range(N_MODES):
             r = ob + m
-            c_a, c_b = trans[0, ca, opt[0, m]], trans[1, cb, opt[1, m]]
-            stage[m] = _stage(ref[2, i0], ref[0, i0], ref[1, i0], w_v, w_p, p_des, out[r, 0],
-                              out[r, 1], out[r, 3], out[r, 4])
+            c_a, c_b = trans[g, 0, ca, opt[0, m]], trans[g, 1, cb, opt[1, m]]
+            stage[m] = _stage(ref[2, i0], ref[3, i0], ref[0, i0], ref[1, i0], w_v, w_p, p_des,
+                              out[r, 0], out[r, 1], out[r, 3], out[r, 4])
             if length > 1:
-                c_a, c_b, more = _block(par, dt, ns, trans, flow, opt, ref, w, out, r, c_a, c_b,
-                                        m, i0 + 1, length - 1)
+                c_a, c_b, more = _block(par, dts, grp, ns, trans, flow, opt, ref, w, out, r, c_a,
+                                        c_b, m, i0 + 1, length - 1)
                 stage[m] += more
             outc[r, 0], outc[r, 1] = c_a, c_b
     else:
@@ -122,16 +132,17 @@ def _expand(par, dt, ns, trans, flow, opt, ref, w, s, si, ca, cb, i0, length, ou
             r = ob + m
             for q in range(5):
                 out[r, q] = s[si, q]
-            c_a, c_b, stage[m] = _block(par, dt, ns, trans, flow, opt, ref, w, out, r, ca, cb, m,
-                                        i0, length)
+            c_a, c_b, stage[m] = _block(par, dts, grp, ns, trans, flow, opt, ref, w, out, r, ca,
+                                        cb, m, i0, length)
             outc[r, 0], outc[r, 1] = c_a, c_b
 
 
 @numba.njit(inline='always', **_JIT)
-def _score(par, dt, ns, ref, cost, y, v, a, i_next) -> float:
+def _score(par, dts, ns, ref, cost, y, v, a, i_next) -> float:
     """Partial cost plus the exact position term of step i_next (one internal step only)."""
     if i_next < 0 or ns != 1:
         return cost
+    dt = dts[i_next]
     y = min(max(y + v * dt + (0.5 * dt * dt) * a, par[K_YMIN]), par[K_YMAX])
     return cost + ref[2, i_next] * abs(y - ref[0, i_next])
 
@@ -201,9 +212,8 @@ def _mark_best(score, n, width, heap, keep):
 
 
 @numba.njit(**_JIT)
-def _beam(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts, v0,
-          vth, d,
-          sign, width, per_first, node_budget, warm, deadline, seq):
+def _beam(par, dts, grp, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts,
+          v0, vth, d, sign, width, per_first, node_budget, warm, deadline, seq):
     """
     Phase 1; writes the chosen block modes into seq.
 
@@ -253,7 +263,7 @@ def _beam(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, bloc
                     n = n_keep
             for kk in range(k, nb):
                 for i in range(n):
-                    c_a, c_b, more = _block(par, dt, ns, trans, flow, opt, ref, w, st, i,
+                    c_a, c_b, more = _block(par, dts, grp, ns, trans, flow, opt, ref, w, st, i,
                                             cc[i, 0], cc[i, 1], mode[i], starts[kk], blocks[kk])
                     cc[i, 0], cc[i, 1] = c_a, c_b
                     cost[i] += more
@@ -271,12 +281,12 @@ def _beam(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, bloc
         i_next = starts[k + 1] if k + 1 < nb else -1
         for i in range(n):
             base = i * N_MODES
-            _expand(par, dt, ns, trans, flow, opt, ref, w, st, i, cc[i, 0], cc[i, 1], i0, length,
-                    ch, chc, base, stage)
+            _expand(par, dts, grp, ns, trans, flow, opt, ref, w, st, i, cc[i, 0], cc[i, 1], i0,
+                    length, ch, chc, base, stage)
             for m in range(N_MODES):
                 c = cost[i] + sw[mode[i], m] + stage[m]
                 chcost[base + m] = c
-                score[base + m] = _score(par, dt, ns, ref, c, ch[base + m, 0], ch[base + m, 1],
+                score[base + m] = _score(par, dts, ns, ref, c, ch[base + m, 0], ch[base + m, 1],
                                          ch[base + m, 2], i_next)
         nodes += n * N_MODES * length
         n_all = n * N_MODES
@@ -350,7 +360,7 @@ def _beam(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, bloc
 
 
 @numba.njit(inline='always', **_JIT)
-def _rollout(par, dt, ns, trans, flow, opt, ref, w, sw, seq, k0, pre_s, pre_c, pre_j, prev0,
+def _rollout(par, dts, grp, ns, trans, flow, opt, ref, w, sw, seq, k0, pre_s, pre_c, pre_j, prev0,
              blocks, starts,
              out_s, out_c, out_j):
     """Re-evaluate blocks k0.. of seq from the prefix state before block k0 into out_*."""
@@ -362,16 +372,15 @@ def _rollout(par, dt, ns, trans, flow, opt, ref, w, sw, seq, k0, pre_s, pre_c, p
         prev = seq[k - 1] if k > 0 else prev0
         for q in range(5):
             out_s[k + 1, q] = out_s[k, q]
-        c_a, c_b, stage = _block(par, dt, ns, trans, flow, opt, ref, w, out_s, k + 1, out_c[k, 0],
-                                 out_c[k, 1], seq[k], starts[k], blocks[k])
+        c_a, c_b, stage = _block(par, dts, grp, ns, trans, flow, opt, ref, w, out_s, k + 1,
+                                 out_c[k, 0], out_c[k, 1], seq[k], starts[k], blocks[k])
         out_c[k + 1, 0], out_c[k + 1, 1] = c_a, c_b
         out_j[k + 1] = out_j[k] + sw[prev, seq[k]] + stage
 
 
 @numba.njit(**_JIT)
-def _local(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts, v0,
-           vth, d,
-           sign, seq, budget, deadline):
+def _local(par, dts, grp, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts,
+           v0, vth, d, sign, seq, budget, deadline):
     """
     Phase 2: steepest descent over block and suffix changes of seq (in place).
 
@@ -388,7 +397,7 @@ def _local(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blo
     tmp_s, tmp_c, tmp_j = pre_s.copy(), pre_c.copy(), pre_j.copy()
     saved = seq.copy()
     pre_s[0], pre_c[0, 0], pre_c[0, 1], pre_j[0] = root, ca0, cb0, 0.0
-    _rollout(par, dt, ns, trans, flow, opt, ref, w, sw, seq, 0, pre_s, pre_c, pre_j, prev0,
+    _rollout(par, dts, grp, ns, trans, flow, opt, ref, w, sw, seq, 0, pre_s, pre_c, pre_j, prev0,
              blocks, starts, pre_s, pre_c, pre_j)
     nodes = n_steps
     b_ok, b_vn, b_tw = _leaf(par, ref, pre_s, nb, v0, vth, d, sign)
@@ -415,7 +424,7 @@ def _local(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blo
                         saved[kk] = seq[kk]
                         seq[kk] = m
                     if not same:
-                        _rollout(par, dt, ns, trans, flow, opt, ref, w, sw, seq, k, pre_s,
+                        _rollout(par, dts, grp, ns, trans, flow, opt, ref, w, sw, seq, k, pre_s,
                                  pre_c, pre_j, prev0, blocks, starts, tmp_s, tmp_c, tmp_j)
                     for kk in range(k, last):
                         seq[kk] = saved[kk]
@@ -433,7 +442,7 @@ def _local(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blo
             steps = n_steps - starts[mk]
             if nodes + steps > budget:
                 break
-            _rollout(par, dt, ns, trans, flow, opt, ref, w, sw, seq, mk, pre_s, pre_c, pre_j,
+            _rollout(par, dts, grp, ns, trans, flow, opt, ref, w, sw, seq, mk, pre_s, pre_c, pre_j,
                      prev0, blocks, starts, pre_s, pre_c, pre_j)
             nodes += steps
             improved = True
@@ -441,8 +450,8 @@ def _local(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blo
 
 
 @numba.njit(**_JIT)
-def _branch_and_bound(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks,
-                      starts, v0, vth, d, sign, seq, inc, budget, deadline):
+def _branch_and_bound(par, dts, grp, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0,
+                      blocks, starts, v0, vth, d, sign, seq, inc, budget, deadline):
     """
     Phase 3: depth-first branch and bound; improves seq/inc = (ok, J, V_N, towards).
 
@@ -473,13 +482,13 @@ def _branch_and_bound(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0,
                                                             and _now() > deadline):
                 return nodes, False, b_ok, b_cost, b_vn, b_tw
             base = depth * N_MODES
-            _expand(par, dt, ns, trans, flow, opt, ref, w, s, depth, c[depth, 0], c[depth, 1],
-                    starts[depth], blocks[depth], ch, chc, base, stage)
+            _expand(par, dts, grp, ns, trans, flow, opt, ref, w, s, depth, c[depth, 0],
+                    c[depth, 1], starts[depth], blocks[depth], ch, chc, base, stage)
             nodes += N_MODES * blocks[depth]
             i_next = starts[depth + 1] if depth + 1 < nb else -1
             for m in range(N_MODES):
                 chj[depth, m] = j[depth] + sw[pm[depth], m] + stage[m]
-                sc[depth, m] = _score(par, dt, ns, ref, chj[depth, m], ch[base + m, 0],
+                sc[depth, m] = _score(par, dts, ns, ref, chj[depth, m], ch[base + m, 0],
                                       ch[base + m, 1], ch[base + m, 2], i_next)
                 r = m                                           # insertion sort by score
                 while r > 0 and sc[depth, order[depth, r - 1]] > sc[depth, m]:
@@ -513,25 +522,25 @@ def _branch_and_bound(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0,
 
 
 @numba.njit(**_JIT)
-def search(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts, v0,
-           vth, d,
-           sign, width, per_first, node_budget, refine_budget, polish, warm, deadline, seq):
+def search(par, dts, grp, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts,
+           v0, vth, d, sign, width, per_first, node_budget, refine_budget, polish, warm, deadline,
+           seq):
     """
     Solve one problem (module docstring); writes the block modes into seq.
 
     Returns (nodes, feasible, cost, V_N, exact, budget_hit).
     """
     nodes, ok, cost, vn, tw, pruned, hit = _beam(
-        par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts, v0,
+        par, dts, grp, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts, v0,
         vth, d, sign, width, per_first, node_budget, warm, deadline, seq)
     if not pruned or hit:
         return nodes, ok, cost, vn, not pruned, hit
     if polish:
-        more, ok, cost, vn, tw = _local(par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0,
+        more, ok, cost, vn, tw = _local(par, dts, grp, ns, trans, flow, opt, ref, w, sw, root, ca0,
                                         cb0, prev0, blocks, starts, v0, vth, d, sign, seq,
                                         min(refine_budget, node_budget - nodes), deadline)
         nodes += more
     more, done, ok, cost, vn, tw = _branch_and_bound(
-        par, dt, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts, v0,
+        par, dts, grp, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts, v0,
         vth, d, sign, seq, (ok, cost, vn, tw), min(refine_budget, node_budget - nodes), deadline)
     return nodes + more, ok, cost, vn, done, False

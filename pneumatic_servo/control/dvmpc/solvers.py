@@ -15,28 +15,33 @@
 """
 The DVMPC optimisation problem (4.4.1)-(4.4.7) and its solvers, behind one interface.
 
-`solve(problem) -> Solution(sequence, cost, constraint_ok, nodes, exact, ...)`. The cost of a
-mode sequence over the horizon of N prediction steps of length h is
+`solve(problem) -> Solution(sequence, cost, constraint_ok, nodes, exact, ...)`. The
+prediction steps i = 1..N last l_i control periods h each (l_i = 1 in the thesis; a schedule
+such as 5 steps of 1 ms then 14 of 5 ms at h = 1 ms sees as far as 15 steps of 5 ms), step i
+ending at t_i = h*(l_1 + ... + l_i). The cost of a mode sequence is
 
-    J = sum_i i*h*|y_i - yd_i| + w_v*sum_i (v_i - vd_i)^2 + w_du*sum_i switches(u_{i-1}, u_i)
-        + w_p*sum_i ((Pa_i - Pd)^2 + (Pb_i - Pd)^2),        i = 1..N, Pd = (P0 + Ps)/2,
+    J = sum_i l_i*t_i*|y_i - yd_i| + w_v*sum_i l_i*(v_i - vd_i)^2
+        + w_du*sum_i switches(u_{i-1}, u_i)
+        + w_p*sum_i l_i*((Pa_i - Pd)^2 + (Pb_i - Pd)^2),        Pd = (P0 + Ps)/2,
 
-with u_0 the command applied now (4.4.2) and w_p already replaced by w_ps when the measured
-|e| < 2 mm (`Problem.pressure_weight`). A sequence satisfies (4.4.7) when V_N < V_0 or
-V_N < V_threshold, V = (yd - y)^2 + d*(vd - v)^2. When no evaluated sequence satisfies it, every
-solver returns the sequence of least V_N (the one closest to satisfying it) with
-`constraint_ok=False` (ties of V_N, typically a stuck piston, go to the largest pneumatic
-force towards the reference). Move blocking: the N steps are grouped in decision blocks of given
-lengths, one mode per block.
+(4.4.1) with every stage weighted by its length so that each sum stays the thesis' integral
+over the horizon divided by h (with l_i = 1 it is the thesis' i*h*|e_i| sum); the switches are
+counted per step as in (4.4.2), u_0 the command applied now, and w_p already replaced by w_ps
+when the measured |e| < 2 mm (`pressure_weight`). A sequence satisfies (4.4.7) when
+V_N < V_0 or V_N < V_threshold, V = (yd - y)^2 + d*(vd - v)^2, at the horizon's end t_N. When
+no evaluated sequence satisfies it, every solver returns the sequence of least V_N (the one
+closest to satisfying it) with `constraint_ok=False` (ties of V_N, typically a stuck piston,
+go to the largest pneumatic force towards the reference). Move blocking: the N steps are
+grouped in decision blocks of given lengths (in steps), one mode per block.
 
 Solvers:
 - `ExhaustiveSolver`: all 8^B block sequences as one numpy batch (the reference, B <= ~6).
 - `SearchSolver` (default): compiled (numba, `dvmpc_search`) beam search with per-first-mode
-  diversity and the warm start (the previous plan shifted by one) always kept, then a local
-  search (block and suffix changes) and a depth-first branch and bound (each `refine_budget`
-  nodes at most) whose lower bound is the partial cost plus the next step's exact position
-  term. Exact (`exact=True`) only when proven: no beam level pruned, or the branch and bound
-  completed. Its worst case is bounded by a node budget (prediction steps) and an optional
+  diversity and the warm start (the previous plan shifted by one control period) always kept, then
+  a local search (block and suffix changes) and a depth-first branch and bound (each
+  `refine_budget` nodes at most) whose lower bound is the partial cost plus the next step's exact
+  position term. Exact (`exact=True`) only when proven: no beam level pruned, or the branch and
+  bound completed. Its worst case is bounded by a node budget (prediction steps) and an optional
   time budget; past either, the remaining beam levels hold each node's last mode
   (`budget_hit=True`).
 - `NomadSolver`: NOMAD's mesh adaptive direct search (PyNomadBBO, optional), set up as the
@@ -78,14 +83,20 @@ class Problem:
 
     __slots__ = ('model', 'tables', 'h', 'y', 'v', 'a', 'pa', 'pb', 'ca', 'cb', 'prev_mode',
                  'yd', 'vd', 'w_v', 'w_du', 'w_p', 'p_des', 'd', 'v_threshold', 'v0',
-                 'blocks', 'warm', 'itae_w')
+                 'blocks', 'warm', 'lengths', 'group', 'itae_w')
 
     def __init__(self, model: NominalModel, tables: ValveTables, h: float, *, y: float,
                  v: float, pa: float, pb: float, yd: Sequence[float], vd: Sequence[float],
                  y_ref: float, v_ref: float, w_v: float, w_du: float, w_p: float, d: float,
                  v_threshold: float, prev_mode: int = 1, ca: int = 0, cb: int = 0,
-                 blocks: Sequence[int] | None = None, warm: Sequence[int] | None = None):
-        """State (SI), refs yd/vd at steps 1..N, previous mode 1..8, warm plan per block."""
+                 blocks: Sequence[int] | None = None, warm: Sequence[int] | None = None,
+                 lengths: Sequence[int] | None = None):
+        """
+        State (SI), refs yd/vd at steps 1..N, previous mode 1..8, warm plan per block.
+
+        lengths: each prediction step's length in control periods h (default all 1), each one
+        of the valve tables' `multiples`.
+        """
         self.model, self.tables, self.h = model, tables, float(h)
         self.y, self.v, self.pa, self.pb = float(y), float(v), float(pa), float(pb)
         self.a = initial_accel(model, self.v, self.pa, self.pb)
@@ -109,7 +120,13 @@ class Problem:
         self.p_des = 0.5 * (model.p0 + model.ps)
         self.d, self.v_threshold = float(d), float(v_threshold)
         self.v0 = (y_ref - self.y) ** 2 + self.d * (v_ref - self.v) ** 2
-        self.itae_w = self.h * np.arange(1, n + 1)
+        self.lengths = tuple(int(m) for m in lengths) if lengths is not None else (1,) * n
+        if len(self.lengths) != n or not set(self.lengths) <= set(tables.multiples):
+            raise ValueError(f'lengths {self.lengths} must give N_p = {n} step lengths, each '
+                             f"one of the valve tables' {tables.multiples}")
+        self.group = np.array([tables.group(m) for m in self.lengths], dtype=np.int64)
+        ell = np.array(self.lengths, dtype=float)
+        self.itae_w = self.h * np.cumsum(ell) * ell            # l_i * t_i
 
     @property
     def n_steps(self) -> int:
@@ -171,20 +188,21 @@ def _step_block(p: Problem, state, modes, i0: int, length: int):
     y, v, a, pa, pb, ca, cb = state
     t = p.tables
     model = p.model
-    dt = p.h / t.substeps
     w_v, w_p, p_des = p.w_v, p.w_p, p.p_des
     cost = 0.0
     for i in range(i0, i0 + length):
-        fwa, vwa = t.fill_wa[ca, modes], t.vent_wa[ca, modes]
-        fwb, vwb = t.fill_wb[cb, modes], t.vent_wb[cb, modes]
+        g, ell = p.group[i], p.lengths[i]
+        dt = p.h * ell / t.substeps
+        fwa, vwa = t.fill_wa[g, ca, modes], t.vent_wa[g, ca, modes]
+        fwb, vwb = t.fill_wb[g, cb, modes], t.vent_wb[g, cb, modes]
         for j in range(t.substeps):
             y, v, a, pa, pb = integrate(model, dt, y, v, a, pa, pb, fwa[..., j], vwa[..., j],
                                         fwb[..., j], vwb[..., j])
         if t.delays:
-            ca, cb = t.trans_a[ca, modes], t.trans_b[cb, modes]
-        stage = p.itae_w[i] * np.abs(y - p.yd[i]) + w_v * np.square(v - p.vd[i])
+            ca, cb = t.trans_a[g, ca, modes], t.trans_b[g, cb, modes]
+        stage = p.itae_w[i] * np.abs(y - p.yd[i]) + ell * (w_v * np.square(v - p.vd[i]))
         if w_p:
-            stage = stage + w_p * (np.square(pa - p_des) + np.square(pb - p_des))
+            stage = stage + ell * (w_p * (np.square(pa - p_des) + np.square(pb - p_des)))
         cost = cost + stage
     return (y, v, a, pa, pb, ca, cb), cost
 
@@ -307,9 +325,10 @@ class SearchSolver:
         starts = np.array(p.block_starts(), dtype=np.int64)
         root = np.array((p.y, p.v, p.a, p.pa, p.pb))
         sign = float(np.sign(p.yd[-1] - p.y))
+        ns = p.tables.substeps
         nodes, ok, cost, v_end, exact, hit = search(
-            par, p.h / p.tables.substeps, p.tables.substeps, trans, flow, opt,
-            np.array((p.yd, p.vd, p.itae_w)),
+            par, p.h / ns * np.array(p.lengths, dtype=float), p.group, ns, trans, flow, opt,
+            np.array((p.yd, p.vd, p.itae_w, p.lengths)),
             (p.w_v, p.w_p, p.p_des), p.w_du * SWITCHES, root, p.ca, p.cb, p.prev_mode - 1,
             blocks, starts, p.v0, p.v_threshold, p.d, sign, self.width, self.per_first_mode,
             self.node_budget, self.refine_budget, self.polish, warm, deadline, seq)
