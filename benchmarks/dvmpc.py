@@ -16,8 +16,10 @@
 DVMPC solver benchmark: every solver on the same states from closed-loop runs.
 
 States come from closed-loop multistep runs of DVMPC (default solver) on the simulated plant:
-HFC hold 5 ms N_p 15, LFC hold 5 ms N_p 20, HFC hold 1 ms (N_p 15 in 7 blocks), and HFC hold 5
-ms with N_p cut to 5 so that exhaustive enumeration is feasible. On each state it runs the
+HFC hold 5 ms N_p 15, LFC hold 5 ms N_p 20, the 1 ms DVMPC of both cylinders with its
+schedule of prediction steps (HFC 5 x 1 ms + 14 x 5 ms in 16 blocks, LFC 4 x 1 ms + 16 x 6 ms in
+18), and two cut to 4-5 blocks so that exhaustive enumeration is feasible (HFC hold 5 ms N_p 5;
+HFC 1 ms, 2 x 1 ms + 4 x 5 ms in 4 blocks). On each state it runs the
 default compiled search (config/dvmpc.yaml), the same with a 1024 beam, 4 per first mode and
 budgets that never bind (the best-known reference where exhaustive is out of reach), the numpy
 exhaustive reference where 8^B <= 8^6, and NOMAD if PyNomadBBO is installed, twice: `nomad`
@@ -30,7 +32,11 @@ per solver: mean / p99 / max solve time, nodes (prediction steps; NOMAD:
 sequences evaluated), the share of states it proved optimal, the cost relative to the best
 found, the share of states where it is at or below the lean NOMAD, and its speed-up over it in
 this run (mean time ratio); the thesis's published NOMAD figure where it has one (its PC, an
-i5-2400) as the anchor; then the default solver's solve times in the closed loop itself. Each
+i5-2400) as the anchor; the distribution of the default search's gap to the proven optimum
+(exhaustive, else the 1024-wide search where its branch and bound finished); then the default
+solver's solve times in the closed loop itself and the share of its solves a budget cut; and
+for the HFC cases the model's position error against the plant over the horizon (random mode
+sequences from the benchmark's states), in the case's steps and in steps of one period. Each
 solver runs over all the states before the next, so its times are of back-to-back solves; the
 closed-loop line has the solves between plant steps. States on which NOMAD crashes (NomadCrashed)
 leave the comparison
@@ -39,12 +45,13 @@ Comparison order: a sequence satisfying (4.4.7) beats one that does not; among s
 ones the lower J wins, among the others the lower V_N (the solvers' own fallback rule).
 
 Usage: python benchmarks/dvmpc.py [--states 60] [--nomad-evals 200] [--seed 0] [--case N ...]
-                                  [--no-nomad-default]
+                                  [--no-nomad-default] [--sequences 10]
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import importlib.util
 import os
 import time
@@ -54,6 +61,7 @@ import numpy as np
 from pneumatic_servo.control.dvmpc.controller import load_settings, make_solver
 from pneumatic_servo.control.dvmpc.prediction import NominalModel, ValveTables
 from pneumatic_servo.control.dvmpc.solvers import (
+    _step_block,
     ExhaustiveSolver,
     NomadCrashed,
     NomadSolver,
@@ -62,6 +70,7 @@ from pneumatic_servo.control.dvmpc.solvers import (
     Solution,
     warm_up,
 )
+from pneumatic_servo.control.modes import DVMPC_ALLOWED
 from pneumatic_servo.experiment.runner import build, RunConfig
 from pneumatic_servo.model.params import load_cylinder
 from pneumatic_servo.signals import Reference
@@ -72,32 +81,46 @@ THESIS_NOMAD = {'HFC hold 5 ms N_p 15': (2.75, 8.0)}
 CASES = (
     ('HFC hold 5 ms N_p 15', RunConfig(cylinder='hfc', controller='dvmpc', zoh_ms=5)),
     ('LFC hold 5 ms N_p 20', RunConfig(cylinder='lfc', controller='dvmpc', zoh_ms=5)),
-    ('HFC hold 1 ms N_p 15 (7 blocks)', RunConfig(cylinder='hfc', controller='dvmpc', zoh_ms=1)),
+    ('HFC 1 ms, 5 x 1 ms + 14 x 5 ms (16 blocks)',
+     RunConfig(cylinder='hfc', controller='dvmpc', zoh_ms=0)),
+    ('LFC 1 ms, 4 x 1 ms + 16 x 6 ms (18 blocks)',
+     RunConfig(cylinder='lfc', controller='dvmpc', zoh_ms=0)),
     ('HFC hold 5 ms N_p 5', RunConfig(cylinder='hfc', controller='dvmpc', zoh_ms=5,
                                       gains={'n_p': 5})),
+    ('HFC 1 ms, 2 x 1 ms + 4 x 5 ms (4 blocks)',
+     RunConfig(cylinder='hfc', controller='dvmpc', zoh_ms=0,
+               gains={'n_p': 6, 'fine_steps': 2, 'blocks': (1, 1, 2, 2)})),
 )
+
+#: Cases whose model the prediction-error table replays against the plant.
+PREDICTION_CASES = (0, 2, 3)
 
 
 class _Recorder:
-    """Wraps a solver; keeps every problem it was given and the closed loop's solve times."""
+    """Wraps a solver; keeps every problem, the closed loop's solve times and budget cuts."""
 
     def __init__(self, inner):
         self.inner = inner
         self.name = inner.name
         self.problems: list[Problem] = []
         self.times: list[float] = []
+        self.hits = 0
 
     def solve(self, problem: Problem) -> Solution:
         self.problems.append(problem)
         t0 = time.perf_counter()
         sol = self.inner.solve(problem)
         self.times.append(time.perf_counter() - t0)
+        self.hits += sol.budget_hit
         return sol
 
 
-def collect(config: RunConfig, n_states: int, seed: int) -> tuple[list[Problem], np.ndarray]:
+def collect(config: RunConfig, n_states: int, seed: int, plants: bool = False):
     """
-    Run the closed loop; return n_states problems drawn from the run, and every solve time [s].
+    Run the closed loop; return n_states of its problems, solve times, budget cuts, plants.
+
+    Returned: the problems, every solve time [s], the share of solves a budget cut, and
+    (plants=True) a copy of the plant at each drawn problem.
 
     The closed loop's solve times include what back-to-back solves on stored states do not:
     the plant simulation between solves leaves the caches cold.
@@ -106,14 +129,70 @@ def collect(config: RunConfig, n_states: int, seed: int) -> tuple[list[Problem],
     inner = controller.inner
     inner.solver = _Recorder(inner.solver)
     _, y_ref, v_ref, a_ref = trajectory.sample_arrays(cylinder.dt)
+    n_solves = -(-len(y_ref) // inner.hold_steps)
+    rng = np.random.default_rng(seed)
+    pick = set(rng.choice(n_solves, size=min(n_states, n_solves), replace=False).tolist())
+    copies = {}
     sample = plant.reset(trajectory.initial_position)
     controller.reset()
-    for y_k, v_k, a_k in zip(y_ref.tolist(), v_ref.tolist(), a_ref.tolist(), strict=True):
+    for k, (y_k, v_k, a_k) in enumerate(zip(y_ref.tolist(), v_ref.tolist(), a_ref.tolist(),
+                                            strict=True)):
+        if plants and k % inner.hold_steps == 0 and k // inner.hold_steps in pick:
+            copies[k // inner.hold_steps] = copy.deepcopy(plant)
         sample = plant.step(controller.step(sample, Reference(sample.t, y_k, v_k, a_k)))
-    problems = inner.solver.problems
+    rec = inner.solver
+    order = sorted(i for i in pick if i < len(rec.problems))
+    return ([rec.problems[i] for i in order], np.array(rec.times), rec.hits / len(rec.times),
+            [copies[i] for i in order] if plants else None)
+
+
+def prediction_error(label: str, problems: list[Problem], plants: list, hold: int,
+                     seed: int, n_seq: int = 10) -> None:
+    """
+    Print the model's position error against the plant over the horizon, per problem state.
+
+    From each state (the plant copied at that solve) `n_seq` random mode sequences, one mode
+    per prediction step held over its length, run on the plant and on the controller's model
+    (equal masses); the same sequences predicted in steps of one control period over the same
+    horizon show what the long steps cost (the model's other errors: the velocity estimate,
+    the Euler pressures, are in both).
+    """
     rng = np.random.default_rng(seed)
-    pick = np.sort(rng.choice(len(problems), size=min(n_states, len(problems)), replace=False))
-    return [problems[i] for i in pick], np.array(inner.solver.times)
+    errs: dict[str, list[np.ndarray]] = {'schedule': [], 'one period': []}
+    for p, plant0 in zip(problems, plants, strict=True):
+        fine = Problem(p.model, ValveTables(p.model, hold, p.tables.substeps, p.tables.delays),
+                       p.h, y=p.y, v=p.v, pa=p.pa, pb=p.pb, yd=[p.yd[-1]] * sum(p.lengths),
+                       vd=[p.vd[-1]] * sum(p.lengths), y_ref=p.yd[-1], v_ref=p.vd[-1],
+                       w_v=0.0, w_du=0.0, w_p=0.0, d=p.d, v_threshold=p.v_threshold, ca=p.ca,
+                       cb=p.cb)
+        ends = np.cumsum(p.lengths) - 1                 # fine steps at the schedule's ends
+        for _ in range(n_seq):
+            modes = rng.integers(0, len(DVMPC_ALLOWED), size=p.n_steps)
+            plant = copy.deepcopy(plant0)
+            y_plant = []
+            for m, ell in zip(modes, p.lengths, strict=True):
+                for _ in range(ell * hold):
+                    plant.step(DVMPC_ALLOWED[m])
+                y_plant.append(plant.truth.y)
+            for name, q, seq in (('schedule', p, modes),
+                                 ('one period', fine, np.repeat(modes, p.lengths))):
+                state = tuple(np.array([x]) for x in (q.y, q.v, q.a, q.pa, q.pb, q.ca, q.cb))
+                y_model = []
+                for i, m in enumerate(seq):
+                    state, _ = _step_block(q, state, np.array([m]), i, 1)
+                    y_model.append(state[0][0])
+                y_model = np.array(y_model)
+                if name == 'one period':
+                    y_model = y_model[ends]
+                errs[name].append(np.abs(y_model - np.array(y_plant)) * 1e3)
+    horizon = sum(problems[0].lengths) * problems[0].h * 1e3
+    print(f'\n{label}: model position error against the plant over the {horizon:.0f} ms horizon '
+          f'({len(problems)} states x {n_seq} random mode sequences, equal masses; mm)')
+    for name, e in errs.items():
+        e = np.array(e)
+        print(f'  steps {name:10s}: all steps mean {e.mean():.3f}, p95 '
+              f'{np.percentile(e, 95):.3f}, max {e.max():.3f}; at the horizon end mean '
+              f'{e[:, -1].mean():.3f}, max {e[:, -1].max():.3f}')
 
 
 def _key(s: Solution) -> tuple[int, float]:
@@ -199,6 +278,30 @@ def run_case(label: str, problems: list[Problem], solvers: dict) -> None:
         within = np.mean([_key(a)[0] == _key(b)[0] and _key(a)[1] <= _key(b)[1] * 1.01
                           for a, b in zip(sols['search'], sols['exhaustive'], strict=True)])
         print(f'  default (search) within 1 % of exhaustive in {within:.1%} of states')
+    optimality_gap(sols)
+
+
+def optimality_gap(sols: dict) -> None:
+    """
+    Print the default search's gap to the exact optimum where one is known, as a distribution.
+
+    The optimum: exhaustive enumeration where it ran, else the 1024-wide search on the states
+    where its branch and bound finished (`exact`). A plan on the wrong side of (4.4.7) (the
+    optimum satisfies it, the plan does not) is counted apart.
+    """
+    ref = 'exhaustive' if sols.get('exhaustive') else 'search-1024'
+    pairs = [(a, b) for a, b in zip(sols['search'], sols[ref], strict=True) if b.exact]
+    if not pairs:
+        print(f'  optimality gap: no state with a proven optimum ({ref} never finished)')
+        return
+    gaps = np.array([_key(a)[1] / _key(b)[1] - 1.0 if _key(b)[1] > 0 else 0.0
+                     for a, b in pairs if _key(a)[0] == _key(b)[0]])
+    wrong = sum(_key(a)[0] != _key(b)[0] for a, b in pairs)
+    q = np.percentile(gaps, [50, 90, 99]) if len(gaps) else [np.nan] * 3
+    print(f'  optimality gap of search to the proven optimum ({ref}, {len(pairs)} states): '
+          f'p50 {q[0]:.2e}, p90 {q[1]:.2e}, p99 {q[2]:.2e}, max '
+          f'{gaps.max() if len(gaps) else np.nan:.2e}; optimal in '
+          f'{np.mean(gaps <= 1e-9) if len(gaps) else 0:.1%}; wrong side of (4.4.7) in {wrong}')
 
 
 def main() -> None:
@@ -206,6 +309,8 @@ def main() -> None:
     parser.add_argument('--states', type=int, default=60)
     parser.add_argument('--nomad-evals', type=int, default=200)
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--sequences', type=int, default=10,
+                        help='random mode sequences per state for the prediction error')
     parser.add_argument('--no-nomad-default', action='store_true',
                         help="leave out NOMAD's default searches (10-30 s per solve)")
     parser.add_argument('--case', type=int, action='append', choices=range(1, len(CASES) + 1),
@@ -219,7 +324,8 @@ def main() -> None:
     for i, (label, config) in enumerate(CASES, 1):
         if args.case and i not in args.case:
             continue
-        problems, loop_times = collect(config, args.states, args.seed)
+        problems, loop_times, cut, plants = collect(config, args.states, args.seed,
+                                                    plants=i - 1 in PREDICTION_CASES)
         settings = load_settings(config.cylinder, config.zoh_ms, overrides=config.gains)
         default = make_solver(settings)
         solvers = {'search': default,
@@ -234,7 +340,11 @@ def main() -> None:
         run_case(label, problems, solvers)
         t = loop_times * 1e3
         print(f'  default solver in the closed loop that gave the states ({len(t)} solves): '
-              f'mean {t.mean():.3f} ms, p99 {np.percentile(t, 99):.3f} ms, max {t.max():.3f} ms')
+              f'mean {t.mean():.3f} ms, p99 {np.percentile(t, 99):.3f} ms, max {t.max():.3f} ms, '
+              f'budget cut {cut:.2%} of solves')
+        if plants is not None:
+            prediction_error(label, problems, plants, problems[0].tables.hold_samples,
+                             args.seed, args.sequences)
 
 
 if __name__ == '__main__':

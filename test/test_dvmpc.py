@@ -114,7 +114,7 @@ def test_compiled_kernel_matches_integrate():
     par = MODEL.kernel_params()
     out = np.empty((8, 5))
     moved = 0
-    for delays in (False, True):
+    for delays, split in itertools.product((False, True), (False, True)):
         t = ValveTables(MODEL, 5, 1, delays)
         _, flow, opt = t.kernel_tables()
         ca = rng.integers(0, len(t.states_a), n)
@@ -123,19 +123,20 @@ def test_compiled_kernel_matches_integrate():
         col = (slice(None), None)
         ref = integrate(MODEL, H, y[col], v[col], a[col], pa[col], pb[col],
                         t.fill_wa[0, ca[:, None], modes, 0], t.vent_wa[0, ca[:, None], modes, 0],
-                        t.fill_wb[0, cb[:, None], modes, 0], t.vent_wb[0, cb[:, None], modes, 0])
+                        t.fill_wb[0, cb[:, None], modes, 0], t.vent_wb[0, cb[:, None], modes, 0],
+                        split)
         want = np.stack([np.broadcast_to(x, (n, 8)) for x in ref], axis=-1)
         for i in range(n):
-            children_step(par, H, y[i], v[i], a[i], pa[i], pb[i], flow, 0, ca[i], cb[i], 0,
-                          opt, out, 0)
+            children_step(par, H, y[i], v[i], a[i], pa[i], pb[i], flow, 0, split, ca[i], cb[i],
+                          0, opt, out, 0)
             np.testing.assert_allclose(out, want[i], rtol=1e-9, atol=1e-9)
             for m in range(8):
                 one = advance(par, H, y[i], v[i], a[i], pa[i], pb[i], t.fill_wa[0, ca[i], m, 0],
                               t.vent_wa[0, ca[i], m, 0], t.fill_wb[0, cb[i], m, 0],
-                              t.vent_wb[0, cb[i], m, 0])
+                              t.vent_wb[0, cb[i], m, 0], split)
                 np.testing.assert_allclose(one, want[i, m], rtol=1e-9, atol=1e-9)
             moved += np.count_nonzero(want[i, :, 1])
-    assert moved > 100                                  # moving and stuck nodes both covered
+    assert moved > 200                                  # moving and stuck nodes both covered
     assert list(OPT_A) == [0, 1, 2, 0, 0, 1, 2, 2] and list(OPT_B) == [0, 0, 0, 2, 1, 2, 1, 2]
 
 
@@ -376,3 +377,145 @@ def test_overrides_take_cli_floats_for_integers_and_name_the_range():
                                 ('solver', 'fast', 'one of search, exhaustive, nomad')):
         with pytest.raises(ConfigError, match=message):
             load_settings('hfc', 5, overrides={key: value})
+
+
+# --- prediction steps of their own length (fine_steps, coarse_step) ---------------------------
+
+H1 = 1e-3
+
+
+def test_steps_of_five_periods_predict_what_a_five_ms_hold_predicts():
+    """At a 1 ms period, 5 ms steps give the 5 ms hold's states; the stage sums are 5 times."""
+    rng = np.random.default_rng(11)
+    for delays in (False, True):
+        five = ValveTables(MODEL, 5, 1, delays)
+        mixed = ValveTables(MODEL, 1, 1, delays, (1, 5))
+        for _ in range(5):
+            p5 = _problem(rng, 4, delays=delays, w=(2e-6, 0.0, 3e-17))
+            p1 = Problem(MODEL, mixed, H1, y=p5.y, v=p5.v, pa=p5.pa, pb=p5.pb, yd=p5.yd,
+                         vd=p5.vd, y_ref=p5.yd[0], v_ref=0.0, w_v=p5.w_v, w_du=0.0, w_p=p5.w_p,
+                         d=1e-3, v_threshold=2.5e-7, prev_mode=p5.prev_mode, lengths=(5,) * 4)
+            p5 = Problem(MODEL, five, H, y=p5.y, v=p5.v, pa=p5.pa, pb=p5.pb, yd=p5.yd, vd=p5.vd,
+                         y_ref=p5.yd[0], v_ref=0.0, w_v=p5.w_v, w_du=0.0, w_p=p5.w_p, d=1e-3,
+                         v_threshold=2.5e-7, prev_mode=p5.prev_mode)
+            seqs = rng.integers(1, 9, size=(30, 4))
+            c5, v5, pa5, pb5 = evaluate(p5, seqs)
+            c1, v1, pa1, pb1 = evaluate(p1, seqs)
+            np.testing.assert_allclose((v1, pa1, pb1), (v5, pa5, pb5), rtol=1e-12, atol=1e-15)
+            # sum_i l_i t_i |e_i| at h = 1 ms is the 5 ms sum x 5: both are integral / h
+            np.testing.assert_allclose(c1, 5.0 * c5, rtol=1e-9)
+            sol = SearchSolver(node_budget=50_000, refine_budget=50_000).solve(p1)
+            assert sol.cost == pytest.approx(evaluate(p1, np.array([sol.sequence]))[0][0],
+                                             rel=1e-9)
+
+
+def test_uniform_schedule_is_the_thesis_prediction():
+    """All steps one period (lengths 1, tables with a coarse group too) change nothing."""
+    rng = np.random.default_rng(12)
+    for delays in (False, True):
+        plain = ValveTables(MODEL, 5, 1, delays)
+        extra = ValveTables(MODEL, 5, 1, delays, (1, 3))
+        for _ in range(4):
+            p = _problem(rng, 6, delays=delays, warm=(1, 2, 3, 4, 5, 6))
+            q = Problem(MODEL, extra, H, y=p.y, v=p.v, pa=p.pa, pb=p.pb, yd=p.yd, vd=p.vd,
+                        y_ref=p.yd[0], v_ref=0.0, w_v=p.w_v, w_du=p.w_du, w_p=p.w_p, d=p.d,
+                        v_threshold=p.v_threshold, prev_mode=p.prev_mode, warm=p.warm,
+                        lengths=(1,) * 6)
+            p = Problem(MODEL, plain, H, y=p.y, v=p.v, pa=p.pa, pb=p.pb, yd=p.yd, vd=p.vd,
+                        y_ref=p.yd[0], v_ref=0.0, w_v=p.w_v, w_du=p.w_du, w_p=p.w_p, d=p.d,
+                        v_threshold=p.v_threshold, prev_mode=p.prev_mode, warm=p.warm)
+            seqs = rng.integers(1, 9, size=(20, 6))
+            for x, y in zip(evaluate(p, seqs), evaluate(q, seqs), strict=True):
+                np.testing.assert_array_equal(x, y)
+            a, b = SearchSolver().solve(p), SearchSolver().solve(q)
+            assert (a.sequence, a.cost, a.nodes) == (b.sequence, b.cost, b.nodes)
+
+
+@pytest.mark.parametrize('delays', [False, True])
+def test_non_uniform_search_matches_numpy_and_exhaustive(delays):
+    """Mixed 1 ms / 5 ms steps: the compiled cost is numpy's; unpruned it is the optimum."""
+    rng = np.random.default_rng(13 + delays)
+    tables = ValveTables(MODEL, 1, 1, delays, (1, 5))
+    for _ in range(4):
+        base = _problem(rng, 6, delays=delays)
+        p = Problem(MODEL, tables, H1, y=base.y, v=base.v, pa=base.pa, pb=base.pb, yd=base.yd,
+                    vd=base.vd, y_ref=base.yd[0], v_ref=0.0, w_v=2e-6, w_du=2.8e-4, w_p=3e-17,
+                    d=1e-3, v_threshold=2.5e-7, prev_mode=base.prev_mode,
+                    blocks=(1, 2, 1, 2), lengths=(1, 1, 1, 5, 5, 5))
+        exact = ExhaustiveSolver().solve(p)
+        sol = SearchSolver(width=8 ** 4).solve(p)
+        assert sol.exact and sol.cost == pytest.approx(exact.cost, rel=1e-9)
+        narrow = SearchSolver(width=4).solve(p)
+        cost, *_ = evaluate(p, np.array([[narrow.sequence[i] for i in (0, 1, 3, 4)]]))
+        assert narrow.cost == pytest.approx(cost[0], rel=1e-9)
+
+
+def test_step_length_weighted_cost_by_hand():
+    """Fill A for one 1 ms step, then hold closed for one 3 ms step: (4.4.1) weighted by length."""
+    tables = ValveTables(MODEL, 1, 1, False, (1, 3))
+    y, yr, vd = 0.3, 0.31, 0.02
+    w_v, w_du, w_p = 2e-6, 2.8e-4, 3e-17
+    p0, ps = HFC.gas.p0, HFC.ps
+    p = Problem(MODEL, tables, H1, y=y, v=0.0, pa=p0, pb=p0, yd=[yr, yr], vd=[vd, vd],
+                y_ref=yr, v_ref=vd, w_v=w_v, w_du=w_du, w_p=w_p, d=1e-3, v_threshold=2.5e-7,
+                prev_mode=1, lengths=(1, 3))
+    cost, v_end, pa_end, _ = evaluate(p, np.array([[2, 1]]))
+    krt = HFC.gas.K * HFC.gas.R * HFC.gas.T
+    area = HFC.geometry.area_a
+    pa1 = p0 + H1 * krt * HFC.valves.a.c_choked_fill * ps / (area * y)
+    assert (pa1 - p0) * area < HFC.friction.fs0_p     # stays stuck: y and v do not change
+    pd = 0.5 * (p0 + ps)
+    # step 1: l = 1, ends at t = 1 ms; step 2: l = 3, ends at t = 4 ms
+    itae = 1 * 1e-3 * abs(y - yr) + 3 * 4e-3 * abs(y - yr)
+    vc = w_v * (1 + 3) * vd ** 2
+    pc = w_p * (1 + 3) * ((pa1 - pd) ** 2 + (p0 - pd) ** 2)
+    sc = w_du * (1 + 1)                                 # switches are counted, not weighted
+    assert cost[0] == pytest.approx(itae + vc + pc + sc, rel=1e-12)
+    assert pa_end[0] == pytest.approx(pa1, rel=1e-12)
+    assert v_end[0] == pytest.approx((yr - y) ** 2 + 1e-3 * vd ** 2, rel=1e-12)
+
+
+def test_warm_start_is_the_plan_one_control_period_on():
+    """With 1 ms then 5 ms steps, block k's warm mode is the old plan's mode 1 ms later."""
+    from pneumatic_servo.control.dvmpc.controller import Dvmpc
+    from pneumatic_servo.signals import Reference, Sample
+    s = load_settings('hfc', 1, overrides={'n_p': 5, 'fine_steps': 2, 'coarse_step': 0.005,
+                                           'blocks': (1, 1, 1, 1, 1)})
+    c = Dvmpc(HFC, s, hold_steps=1)
+    assert c.lengths == (1, 1, 5, 5, 5)
+    sample = Sample(t=0.0, y=0.3, pa=2e5, pb=2e5, ps=HFC.ps)
+    c._plan = (2, 3, 4, 5, 6)           # steps start at 0, 1, 2, 7, 12 ms
+    # one period on, the steps start at 1, 2, 3, 8, 13 ms of the old plan: steps 1, 2, 2, 3, 4
+    assert c.problem(sample, Reference(0.0, 0.31, 0.0, 0.0)).warm == (3, 4, 4, 5, 6)
+    p = c.problem(sample, Reference(0.0, 0.31, 0.1, 0.0))
+    np.testing.assert_allclose(p.vd, [0.1] * 5)
+    np.testing.assert_allclose(p.yd, 0.31 + 0.1 * np.array([1, 2, 7, 12, 17]) * 1e-3)
+
+
+@pytest.mark.parametrize('overrides, message', [
+    ({'coarse_step': 0.0025}, r'coarse_step = 0\.0025 s must be a whole multiple of the 1 ms '
+                              r'control period, in \[0\.001, 0\.02\] s'),
+    ({'coarse_step': 0.03}, r'coarse_step = 0\.03 s is out of range \[0\.001, 0\.02\]'),
+    ({'coarse_step': 0.0}, r'coarse_step = 0\.0 s is out of range \[0\.001, 0\.02\]'),
+    ({'fine_steps': 20.0}, r'fine_steps = 20 must be an integer in \[0, 19\]'),
+    ({'fine_steps': -1.0}, r'fine_steps = -1 must be an integer in \[0, 19\]'),
+    ({'n_p': 60.0, 'coarse_step': 0.005}, r'horizon = .* = 0\.285 s is out of range '
+                                          r'\(0, 0\.25\] s'),
+])
+def test_schedule_validation_errors(overrides, message):
+    with pytest.raises(ConfigError, match=message) as err:
+        load_settings('hfc', 1, overrides=overrides)
+    assert '\n' not in str(err.value)
+
+
+def test_schedule_at_a_hold_and_its_default():
+    """Without a schedule every step is the hold; coarse steps are multiples of the hold."""
+    s = load_settings('hfc', 5)
+    assert (s.fine_steps, s.coarse_step) == (0, 0.005)
+    s = load_settings('hfc', 5, overrides={'fine_steps': 3.0, 'coarse_step': 0.01})
+    assert (s.fine_steps, s.coarse_step) == (3, 0.01)
+    with pytest.raises(ConfigError, match=r'coarse_step = 0\.007 s must be a whole multiple of '
+                                          r'the 5 ms control period'):
+        load_settings('hfc', 5, overrides={'coarse_step': 0.007})
+    s = load_settings('hfc', 1)
+    assert (s.n_p, s.fine_steps, s.coarse_step) == (19, 5, 0.005)   # 5 x 1 ms + 14 x 5 ms

@@ -294,19 +294,43 @@ def initial_accel(model: NominalModel, v: float, pa: float, pb: float) -> float:
     return float(static_accel(model, fp, dp))
 
 
-def integrate(model: NominalModel, dt: float, y, v, a, pa, pb, fwa, vwa, fwb, vwb):
+def _knee(p, p_new, dt, fw, fill, ps, coeffs, gain_inv_vol):
+    """
+    Return the Euler step's end pressure with the fill flow's switch (3.6.8) inside the step.
+
+    Where p_new crosses zeta*Ps from below, the choked rate holds until the crossing and the
+    unchoked rate at zeta*Ps for the rest of the step (the other terms keep their values).
+    """
+    c_fill, _, zeta = coeffs
+    knee = zeta * ps
+    cross = (fw > 0.0) & (p < knee) & (p_new > knee)
+    rate = np.where(cross, (p_new - p) / dt, 1.0)
+    t_knee = (knee - p) / rate
+    slow = rate + gain_inv_vol * fw * (c_fill * math.sqrt(max(ps - knee, 0.0)) - fill)
+    return np.where(cross, knee + (dt - t_knee) * slow, p_new)
+
+
+def integrate(model: NominalModel, dt: float, y, v, a, pa, pb, fwa, vwa, fwb, vwb,
+              split: bool = False):
     """
     Advance the nodes by one internal step dt; return (y, v, a, pa, pb) (broadcasting).
 
-    fwa/vwa/fwb/vwb weight the fill and vent flows of chambers A and B in this step.
+    fwa/vwa/fwb/vwb weight the fill and vent flows of chambers A and B in this step; `split`
+    places the fill flow's choked/unchoked switch inside the step (`_knee`: steps longer than
+    the control period, so that where a long step falls does not change what it predicts).
     """
     ps, p0, krt, kap = model.ps, model.p0, model.krt, model.kappa
     # 2. pressures (4.2.3)/(4.2.4) at the start of the step, explicit Euler
-    ma = fwa * fill_rate(pa, ps, model.fill_a) - vwa * (model.c_dis_a * (pa - p0))
-    mb = fwb * fill_rate(pb, ps, model.fill_b) - vwb * (model.c_dis_b * (pb - p0))
+    fill_a, fill_b = fill_rate(pa, ps, model.fill_a), fill_rate(pb, ps, model.fill_b)
+    ma = fwa * fill_a - vwa * (model.c_dis_a * (pa - p0))
+    mb = fwb * fill_b - vwb * (model.c_dis_b * (pb - p0))
     vol_b = model.length - y
     pa_new = pa + dt * ((krt / model.area_a) * ma - kap * v * pa) / y
     pb_new = pb + dt * ((krt / model.area_b) * mb + kap * v * pb) / vol_b
+    if split:
+        pa_new = _knee(pa, pa_new, dt, fwa, fill_a, ps, model.fill_a, krt / model.area_a / y)
+        pb_new = _knee(pb, pb_new, dt, fwb, fill_b, ps, model.fill_b,
+                       krt / model.area_b / vol_b)
     pa_new = np.where(fwa > 0.0, np.minimum(pa_new, np.maximum(pa, ps)), pa_new)
     pb_new = np.where(fwb > 0.0, np.minimum(pb_new, np.maximum(pb, ps)), pb_new)
     # 1. position (Verlet)
@@ -340,17 +364,33 @@ def k_fill_rate(p: float, ps: float, c_fill: float, c_choked: float, zeta: float
 
 @numba.njit(inline='always', **_JIT)
 def k_chamber(p: float, inv_vol: float, v_in: float, fill: float, dis: float, fw: float,
-              vw: float, dt: float, gain: float, kappa: float, ps: float) -> float:
+              vw: float, dt: float, gain: float, kappa: float, ps: float, knee: float,
+              fill_knee: float) -> float:
     """
     One Euler step of (4.2.3)/(4.2.4): `inv_vol` = area/V [1/m], `v_in` = dV/dt / area.
 
     gain = K R T / area; fill/dis the fill and vent flow rates, fw/vw their weights; a filling
-    chamber is capped at max(p, Ps).
+    chamber is capped at max(p, Ps). knee > 0: the fill flow's switch at knee = zeta*Ps is
+    placed inside the step, fill_knee the unchoked rate there (`_knee`); 0 = plain Euler.
     """
-    p_new = p + dt * (gain * (fw * fill - vw * dis) - kappa * v_in * p) * inv_vol
+    rate = (gain * (fw * fill - vw * dis) - kappa * v_in * p) * inv_vol
+    p_new = p + dt * rate
     if fw > 0.0:
+        if p < knee < p_new:
+            p_new = knee + (dt - (knee - p) / rate) * (rate + gain * fw * (fill_knee - fill) *
+                                                       inv_vol)
         p_new = min(p_new, max(p, ps))
     return p_new
+
+
+@numba.njit(inline='always', **_JIT)
+def k_knees(par: np.ndarray, split: bool):
+    """(knee, unchoked fill rate at the knee) of chambers A and B; knees 0 unless split."""
+    if not split:
+        return 0.0, 0.0, 0.0, 0.0
+    ps, fa, fb = par[K_PS], K_FILL_A, K_FILL_B
+    ka, kb = par[fa + 2] * ps, par[fb + 2] * ps
+    return ka, par[fa] * math.sqrt(max(ps - ka, 0.0)), kb, par[fb] * math.sqrt(max(ps - kb, 0.0))
 
 
 @numba.njit(inline='always', **_JIT)
@@ -399,16 +439,17 @@ def k_mechanics(par: np.ndarray, dt: float, v: float, a: float, direction: float
 
 @numba.njit(inline='always', **_JIT)
 def advance(par: np.ndarray, dt: float, y: float, v: float, a: float, pa: float, pb: float,
-            fwa: float, vwa: float, fwb: float, vwb: float):
+            fwa: float, vwa: float, fwb: float, vwb: float, split: bool):
     """One internal step dt of one node: (y, v, a, pa, pb), as `integrate`."""
     ps, p0, fa, fb = par[K_PS], par[K_P0], K_FILL_A, K_FILL_B
+    ka, fka, kb, fkb = k_knees(par, split)
     pa_new = k_chamber(pa, 1.0 / y, v, k_fill_rate(pa, ps, par[fa], par[fa + 1], par[fa + 2]),
                        par[K_CD_A] * (pa - p0), fwa, vwa, dt, par[K_KRT] / par[K_AA],
-                       par[K_KAP], ps)
+                       par[K_KAP], ps, ka, fka)
     fill_b = k_fill_rate(pb, ps, par[fb], par[fb + 1], par[fb + 2])
     pb_new = k_chamber(pb, 1.0 / (par[K_LEN] - y), -v, fill_b,
                        par[K_CD_B] * (pb - p0), fwb, vwb, dt, par[K_KRT] / par[K_AB],
-                       par[K_KAP], ps)
+                       par[K_KAP], ps, kb, fkb)
     y_new, direction, vp, stribeck = k_position(par, dt, y, v, a)
     v_new, a_new = k_mechanics(par, dt, v, a, direction, vp, stribeck, pa_new, pb_new)
     return y_new, v_new, a_new, pa_new, pb_new
@@ -421,33 +462,34 @@ def _pick(o: int, x0: float, x1: float, x2: float) -> float:
 
 @numba.njit(inline='always', **_JIT)
 def children_step(par: np.ndarray, dt: float, y: float, v: float, a: float, pa: float,
-                  pb: float, flow: np.ndarray, g: int, ca: int, cb: int, j: int,
+                  pb: float, flow: np.ndarray, g: int, split: bool, ca: int, cb: int, j: int,
                   opt: np.ndarray, out: np.ndarray, ob: int):
     """
     One internal step j of a node in each of the 8 modes into out[ob + m] = (y, v, a, pa, pb).
 
-    flow, opt: `ValveTables.kernel_tables()`; g: the step's table group; ca, cb: the node's
-    pair states.
+    flow, opt: `ValveTables.kernel_tables()`; g: the step's table group; split: as `advance`;
+    ca, cb: the node's pair states.
     """
     ps, p0, krt, kap, fa, fb = par[K_PS], par[K_P0], par[K_KRT], par[K_KAP], K_FILL_A, K_FILL_B
+    ka, fka, kb, fkb = k_knees(par, split)
     fill = k_fill_rate(pa, ps, par[fa], par[fa + 1], par[fa + 2])
     dis = par[K_CD_A] * (pa - p0)
     gain, inv = krt / par[K_AA], 1.0 / y
     pa0 = k_chamber(pa, inv, v, fill, dis, flow[g, 0, 0, ca, 0, j], flow[g, 0, 1, ca, 0, j], dt,
-                    gain, kap, ps)
+                    gain, kap, ps, ka, fka)
     pa1 = k_chamber(pa, inv, v, fill, dis, flow[g, 0, 0, ca, 1, j], flow[g, 0, 1, ca, 1, j], dt,
-                    gain, kap, ps)
+                    gain, kap, ps, ka, fka)
     pa2 = k_chamber(pa, inv, v, fill, dis, flow[g, 0, 0, ca, 2, j], flow[g, 0, 1, ca, 2, j], dt,
-                    gain, kap, ps)
+                    gain, kap, ps, ka, fka)
     fill = k_fill_rate(pb, ps, par[fb], par[fb + 1], par[fb + 2])
     dis = par[K_CD_B] * (pb - p0)
     gain, inv = krt / par[K_AB], 1.0 / (par[K_LEN] - y)
     pb0 = k_chamber(pb, inv, -v, fill, dis, flow[g, 1, 0, cb, 0, j], flow[g, 1, 1, cb, 0, j], dt,
-                    gain, kap, ps)
+                    gain, kap, ps, kb, fkb)
     pb1 = k_chamber(pb, inv, -v, fill, dis, flow[g, 1, 0, cb, 1, j], flow[g, 1, 1, cb, 1, j], dt,
-                    gain, kap, ps)
+                    gain, kap, ps, kb, fkb)
     pb2 = k_chamber(pb, inv, -v, fill, dis, flow[g, 1, 0, cb, 2, j], flow[g, 1, 1, cb, 2, j], dt,
-                    gain, kap, ps)
+                    gain, kap, ps, kb, fkb)
     y_new, direction, vp, stribeck = k_position(par, dt, y, v, a)
     for m in range(N_MODES):
         pa_m, pb_m = _pick(opt[0, m], pa0, pa1, pa2), _pick(opt[1, m], pb0, pb1, pb2)

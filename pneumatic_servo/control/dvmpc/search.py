@@ -33,12 +33,13 @@ blocking. When the budget (or the deadline) stops the beam, the remaining levels
 node's last mode (`budget_hit`); phases 2 and 3 run only on what is left of the budget, each on
 at most `refine_budget` nodes.
 
-Arrays: `par` the kernel parameters, `dts` / `grp` each prediction step's internal step
-length [s] and valve-table group (steps may differ in length), (trans, flow, opt) the valve
-tables (`ValveTables.kernel_tables`), `ref` rows (yd, vd, ITAE weight, length weight) per
-step, `w` = (w_v, w_p, p_des), `sw` the switching cost w_du*SWITCHES; modes are 0-based.
-Hot functions take arrays, never tuples of arrays, and index them in place (no views per
-child): numba's reference counting of unpacked arrays costs more than the physics.
+Arrays: `par` the kernel parameters, `dts` each prediction step's internal step length [s]
+(steps may differ in length), `grp` its (valve-table group, split) with split = 1 where the
+fill flow's choked/unchoked switch is placed inside the step (`prediction.k_chamber`), (trans,
+flow, opt) the valve tables (`ValveTables.kernel_tables`), `ref` rows (yd, vd, ITAE weight,
+length weight) per step, `w` = (w_v, w_p, p_des), `sw` the switching cost w_du*SWITCHES; modes
+are 0-based. Hot functions take arrays, never tuples of arrays, and index them in place (no
+views per child): numba's reference counting of unpacked arrays costs more than the physics.
 """
 
 from __future__ import annotations
@@ -96,11 +97,11 @@ def _block(par, dts, grp, ns, trans, flow, opt, ref, w, s, si, ca, cb, m, i0, le
     oam, obm = opt[0, m], opt[1, m]
     stage = 0.0
     for i in range(i0, i0 + length):
-        dt, g = dts[i], grp[i]
+        dt, g, split = dts[i], grp[i, 0], grp[i, 1] != 0
         for j in range(ns):
             y, v, a, pa, pb = advance(par, dt, y, v, a, pa, pb, flow[g, 0, 0, ca, oam, j],
                                       flow[g, 0, 1, ca, oam, j], flow[g, 1, 0, cb, obm, j],
-                                      flow[g, 1, 1, cb, obm, j])
+                                      flow[g, 1, 1, cb, obm, j], split)
         ca, cb = trans[g, 0, ca, oam], trans[g, 1, cb, obm]
         stage += _stage(ref[2, i], ref[3, i], ref[0, i], ref[1, i], w_v, w_p, p_des, y, v, pa,
                         pb)
@@ -114,9 +115,9 @@ def _expand(par, dts, grp, ns, trans, flow, opt, ref, w, s, si, ca, cb, i0, leng
     """Expand node s[si] over one block: children into rows ob.. of out / outc, stage cost."""
     w_v, w_p, p_des = w
     if ns == 1:
-        g = grp[i0]
+        g = grp[i0, 0]
         children_step(par, dts[i0], s[si, 0], s[si, 1], s[si, 2], s[si, 3], s[si, 4], flow, g,
-                      ca, cb, 0, opt, out, ob)
+                      grp[i0, 1] != 0, ca, cb, 0, opt, out, ob)
         for m in range(N_MODES):
             r = ob + m
             c_a, c_b = trans[g, 0, ca, opt[0, m]], trans[g, 1, cb, opt[1, m]]

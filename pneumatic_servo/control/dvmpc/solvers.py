@@ -124,7 +124,9 @@ class Problem:
         if len(self.lengths) != n or not set(self.lengths) <= set(tables.multiples):
             raise ValueError(f'lengths {self.lengths} must give N_p = {n} step lengths, each '
                              f"one of the valve tables' {tables.multiples}")
-        self.group = np.array([tables.group(m) for m in self.lengths], dtype=np.int64)
+        #: per step: (valve-table group, 1 if the step is longer than h: the fill flow's
+        #: choked/unchoked switch is then placed inside it, `prediction.integrate`)
+        self.group = np.array([(tables.group(m), m > 1) for m in self.lengths], dtype=np.int64)
         ell = np.array(self.lengths, dtype=float)
         self.itae_w = self.h * np.cumsum(ell) * ell            # l_i * t_i
 
@@ -191,13 +193,13 @@ def _step_block(p: Problem, state, modes, i0: int, length: int):
     w_v, w_p, p_des = p.w_v, p.w_p, p.p_des
     cost = 0.0
     for i in range(i0, i0 + length):
-        g, ell = p.group[i], p.lengths[i]
+        g, split, ell = p.group[i, 0], bool(p.group[i, 1]), p.lengths[i]
         dt = p.h * ell / t.substeps
         fwa, vwa = t.fill_wa[g, ca, modes], t.vent_wa[g, ca, modes]
         fwb, vwb = t.fill_wb[g, cb, modes], t.vent_wb[g, cb, modes]
         for j in range(t.substeps):
             y, v, a, pa, pb = integrate(model, dt, y, v, a, pa, pb, fwa[..., j], vwa[..., j],
-                                        fwb[..., j], vwb[..., j])
+                                        fwb[..., j], vwb[..., j], split)
         if t.delays:
             ca, cb = t.trans_a[g, ca, modes], t.trans_b[g, cb, modes]
         stage = p.itae_w[i] * np.abs(y - p.yd[i]) + ell * (w_v * np.square(v - p.vd[i]))
