@@ -15,34 +15,32 @@
 """
 DVMPC solver benchmark: every solver on the same states from closed-loop runs.
 
-States come from closed-loop multistep runs of DVMPC (default solver) on the simulated plant:
-HFC hold 5 ms N_p 15, LFC hold 5 ms N_p 20, the 1 ms DVMPC of both cylinders with its
-schedule of prediction steps (HFC 5 x 1 ms + 14 x 5 ms in 16 blocks, LFC 4 x 1 ms + 16 x 6 ms in
-18), and two cut to 4-5 blocks so that exhaustive enumeration is feasible (HFC hold 5 ms N_p 5;
-HFC 1 ms, 2 x 1 ms + 4 x 5 ms in 4 blocks). On each state it runs the
-default compiled search (config/dvmpc.yaml), the same with a 1024 beam, 4 per first mode and
-budgets that never bind (the best-known reference where exhaustive is out of reach), the numpy
-exhaustive reference where 8^B <= 8^6, and NOMAD if PyNomadBBO is installed, twice: `nomad`
-set up as one would for a 15-variable integer problem on a 1 ms budget (the poll with
-orthogonal 2N directions, no quadratic-model, SGTELIB or Nelder-Mead search; NOMAD_SETUPS
-'lean') and `nomad-default` with NOMAD 4's default searches, both with the same evaluation
-budget (--nomad-evals; NOMAD's times are measured inside its forked child, the fork left
-out, and NOMAD's own share, without our numpy cost evaluations, is printed too). It prints
-per solver: mean / p99 / max solve time, nodes (prediction steps; NOMAD:
-sequences evaluated), the share of states it proved optimal, the cost relative to the best
-found, the share of states where it is at or below the lean NOMAD, and its speed-up over it in
-this run (mean time ratio); the thesis's published NOMAD figure where it has one (its PC, an
-i5-2400) as the anchor; the distribution of the default search's gap to the proven optimum
-(exhaustive, else the 1024-wide search where its branch and bound finished); then the default
-solver's solve times in the closed loop itself and the share of its solves a budget cut; and
-for the HFC cases the model's position error against the plant over the horizon (random mode
-sequences from the benchmark's states), in the case's steps and in steps of one period. Each
-solver runs over all the states before the next, so its times are of back-to-back solves; the
+States come from closed-loop multistep runs of DVMPC (default solver) on the simulated plant: HFC
+hold 5 ms N_p 15, LFC hold 5 ms N_p 20, the 1 ms DVMPC of both cylinders with its schedule of
+prediction steps (4 x 1 ms + 16 x 6 ms on the HFC, 16 x 8 ms on the LFC, in 18 blocks), and two cut
+to 4-5 blocks so that exhaustive enumeration is feasible (HFC hold 5 ms N_p 5; HFC 1 ms, 2 x 1 ms +
+4 x 5 ms in 4 blocks). On each state it runs the default compiled search (config/dvmpc.yaml), the
+same with a 1024 beam, 4 per first mode and budgets that never bind (the best-known reference where
+exhaustive is out of reach), the numpy exhaustive reference where 8^B <= 8^6, and NOMAD if
+PyNomadBBO is installed, twice: `nomad` set up as one would for a 15-variable integer problem on a
+1 ms budget (the poll with orthogonal 2N directions, no quadratic-model, SGTELIB or Nelder-Mead
+search; NOMAD_SETUPS 'lean') and `nomad-default` with NOMAD 4's default searches, both with the
+same evaluation budget (--nomad-evals; NOMAD's times are measured inside its forked child, the fork
+left out, and NOMAD's own share, without our numpy cost evaluations, is printed too). It prints per
+solver: mean / p99 / max solve time, nodes (prediction steps; NOMAD: sequences evaluated), the
+share of states it proved optimal, the cost relative to the best found, the share of states where
+it is at or below the lean NOMAD, and its speed-up over it in this run (mean time ratio); the
+thesis's published NOMAD figure where it has one (its PC, an i5-2400) as the anchor; the
+distribution of the default search's gap to the proven optimum (exhaustive, else the 1024-wide
+search where its branch and bound finished); then the default solver's solve times in the closed
+loop itself and the share of its solves a budget cut; and for HFC hold 5 ms and both 1 ms cases the
+model's position error against the plant over the horizon (random mode sequences from the
+benchmark's states, one mode per prediction step), in the case's steps and in steps of one period.
+Each solver runs over all the states before the next, so its times are of back-to-back solves; the
 closed-loop line has the solves between plant steps. States on which NOMAD crashes (NomadCrashed)
-leave the comparison
-and are counted. The load average is printed with every table (timings are wall time).
-Comparison order: a sequence satisfying (4.4.7) beats one that does not; among satisfying
-ones the lower J wins, among the others the lower V_N (the solvers' own fallback rule).
+leave the comparison and are counted. The load average is printed with every table (timings are
+wall time). Comparison order: a sequence satisfying (4.4.7) beats one that does not; among
+satisfying ones the lower J wins, among the others the lower V_N (the solvers' own fallback rule).
 
 Usage: python benchmarks/dvmpc.py [--states 60] [--nomad-evals 200] [--seed 0] [--case N ...]
                                   [--no-nomad-default] [--sequences 10]
@@ -81,9 +79,9 @@ THESIS_NOMAD = {'HFC hold 5 ms N_p 15': (2.75, 8.0)}
 CASES = (
     ('HFC hold 5 ms N_p 15', RunConfig(cylinder='hfc', controller='dvmpc', zoh_ms=5)),
     ('LFC hold 5 ms N_p 20', RunConfig(cylinder='lfc', controller='dvmpc', zoh_ms=5)),
-    ('HFC 1 ms, 5 x 1 ms + 14 x 5 ms (16 blocks)',
+    ('HFC 1 ms, 4 x 1 ms + 16 x 6 ms (18 blocks)',
      RunConfig(cylinder='hfc', controller='dvmpc', zoh_ms=0)),
-    ('LFC 1 ms, 4 x 1 ms + 16 x 6 ms (18 blocks)',
+    ('LFC 1 ms, 4 x 1 ms + 16 x 8 ms (18 blocks)',
      RunConfig(cylinder='lfc', controller='dvmpc', zoh_ms=0)),
     ('HFC hold 5 ms N_p 5', RunConfig(cylinder='hfc', controller='dvmpc', zoh_ms=5,
                                       gains={'n_p': 5})),

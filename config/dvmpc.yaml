@@ -40,19 +40,19 @@ weights:
       w_p: {value: 3.0e-18, unit: s^5 m^3 kg^-2, source: 'notes.md published DVMPC table, HFC ZOH 10 ms'}
       w_ps: {value: 1.5e-17, unit: s^5 m^3 kg^-2, source: 'notes.md published DVMPC table, HFC ZOH 10 ms'}
     '1':
-      n_p: {value: 19, unit: '1', source: 'assumption (not published): 1 kHz DVMPC; 19 prediction steps (fine_steps, coarse_step) see 75 ms ahead like the published 15 x 5 ms, at about the search cost of N_p 20'}
-      fine_steps: {value: 5, unit: '1', source: 'assumption: the first 5 ms in 1 ms steps, so that the decision applied now (1 ms) and the 4 ms valve opening it starts are predicted at the sample rate'}
-      coarse_step: {value: 0.005, unit: s, source: 'assumption: then 14 steps of 5 ms, the published hold and its prediction step: from 5 ms on the horizon is the published 5 ms one (its prediction error, see benchmarks/dvmpc.py)'}
-      w_v: {value: 2.0e-6, unit: s^3/m, source: 'assumption: HFC ZOH 5 ms value; with the step-length weighting every sum is its integral / 1 ms, so w_v, w_p keep their balance with the ITAE'}
+      n_p: {value: 20, unit: '1', source: 'assumption (not published): 1 kHz DVMPC; 20 prediction steps (fine_steps, coarse_step) see 100 ms ahead at the search cost of the published LFC N_p 20. First 5 x 1 ms + 14 x 5 ms (75 ms, as far as the published 15 x 5 ms): on the nominal multistep it stayed at rest 10 mm from the last setpoint (SSE 2.67 mm): every plan that satisfies (4.4.7) within 75 ms breaks away at the horizon''s end, so the receding horizon kept waiting; with 100 ms a plan can push and brake (SSE 0.53 mm)'}
+      fine_steps: {value: 4, unit: '1', source: 'assumption: the first 4 ms in 1 ms steps, so that the decision applied now (1 ms) and the 4 ms valve opening it starts are predicted at the sample rate'}
+      coarse_step: {value: 0.006, unit: s, source: 'assumption: then 16 steps of 6 ms, to reach 100 ms in 20 steps (5 ms steps would need 24, past the node budget)'}
+      w_v: {value: 2.0e-6, unit: s^3/m, source: 'assumption: HFC ZOH 5 ms value; with the step-length weighting every sum is its integral / 1 ms, so w_v, w_p keep their balance with the ITAE (tuning: see README, DVMPC at 1 ms)'}
       w_du: {value: 2.815e-4, unit: s m, source: 'assumption: HFC ZOH 5 ms value x 5: the other sums are 5 times the 5 ms ones (integral / 1 ms instead of / 5 ms), the switch count is not'}
       w_p: {value: 3.0e-17, unit: s^5 m^3 kg^-2, source: 'assumption: HFC ZOH 5 ms value'}
       w_ps: {value: 1.5e-16, unit: s^5 m^3 kg^-2, source: 'assumption: HFC ZOH 5 ms value'}
-      blocks: [1, 4, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
+      blocks: [1, 3, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
   lfc:
     '1':
-      n_p: {value: 20, unit: '1', source: 'assumption (not published): 1 kHz DVMPC; 20 prediction steps (fine_steps, coarse_step) see 100 ms ahead like the published 20 x 5 ms, at its search cost'}
-      fine_steps: {value: 4, unit: '1', source: 'assumption: the first 4 ms in 1 ms steps (the decision applied now and the valve opening it starts)'}
-      coarse_step: {value: 0.006, unit: s, source: 'assumption: then 16 steps of 6 ms, to reach the published 100 ms in 20 steps (5 ms steps would need 24, past the node budget)'}
+      n_p: {value: 20, unit: '1', source: 'assumption (not published): 1 kHz DVMPC; 20 prediction steps (fine_steps, coarse_step), the search cost of the published N_p 20, see 132 ms ahead'}
+      fine_steps: {value: 4, unit: '1', source: 'assumption: the first 4 ms in 1 ms steps (the decision applied now and the valve opening it starts), as on the HFC'}
+      coarse_step: {value: 0.008, unit: s, source: 'assumption: then 16 steps of 8 ms (132 ms). With 6 ms (100 ms, the published 20 x 5 ms horizon) the LFC stayed at rest 5 mm from its last (5 mm) setpoint at 0.95 and 2.14 kg (SSE 1.50, 1.28 mm), the 75 ms HFC weakness (README, DVMPC at 1 ms); with 8 ms SSE 0.02-0.03 mm at the three payloads'}
       w_v: {value: 2.0e-9, unit: s^3/m, source: 'assumption: LFC ZOH 5 ms value (as on the HFC)'}
       w_du: {value: 7.0e-5, unit: s m, source: 'assumption: LFC ZOH 5 ms value x 5, as on the HFC'}
       w_p: {value: 3.0e-17, unit: s^5 m^3 kg^-2, source: 'assumption: LFC ZOH 5 ms value'}

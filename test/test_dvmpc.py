@@ -392,6 +392,8 @@ def test_steps_of_five_periods_predict_what_a_five_ms_hold_predicts():
         mixed = ValveTables(MODEL, 1, 1, delays, (1, 5))
         for _ in range(5):
             p5 = _problem(rng, 4, delays=delays, w=(2e-6, 0.0, 3e-17))
+            # above the choke knee zeta*Ps, where only steps longer than the period differ
+            p5.pa, p5.pb = rng.uniform(1.8e5, 5.5e5, size=2)
             p1 = Problem(MODEL, mixed, H1, y=p5.y, v=p5.v, pa=p5.pa, pb=p5.pb, yd=p5.yd,
                          vd=p5.vd, y_ref=p5.yd[0], v_ref=0.0, w_v=p5.w_v, w_du=0.0, w_p=p5.w_p,
                          d=1e-3, v_threshold=2.5e-7, prev_mode=p5.prev_mode, lengths=(5,) * 4)
@@ -443,7 +445,7 @@ def test_non_uniform_search_matches_numpy_and_exhaustive(delays):
                     d=1e-3, v_threshold=2.5e-7, prev_mode=base.prev_mode,
                     blocks=(1, 2, 1, 2), lengths=(1, 1, 1, 5, 5, 5))
         exact = ExhaustiveSolver().solve(p)
-        sol = SearchSolver(width=8 ** 4).solve(p)
+        sol = SearchSolver(width=8 ** 4, node_budget=10 ** 7).solve(p)
         assert sol.exact and sol.cost == pytest.approx(exact.cost, rel=1e-9)
         narrow = SearchSolver(width=4).solve(p)
         cost, *_ = evaluate(p, np.array([[narrow.sequence[i] for i in (0, 1, 3, 4)]]))
@@ -497,9 +499,9 @@ def test_warm_start_is_the_plan_one_control_period_on():
                               r'control period, in \[0\.001, 0\.02\] s'),
     ({'coarse_step': 0.03}, r'coarse_step = 0\.03 s is out of range \[0\.001, 0\.02\]'),
     ({'coarse_step': 0.0}, r'coarse_step = 0\.0 s is out of range \[0\.001, 0\.02\]'),
-    ({'fine_steps': 20.0}, r'fine_steps = 20 must be an integer in \[0, 19\]'),
-    ({'fine_steps': -1.0}, r'fine_steps = -1 must be an integer in \[0, 19\]'),
-    ({'n_p': 60.0, 'coarse_step': 0.005}, r'horizon = .* = 0\.285 s is out of range '
+    ({'fine_steps': 21.0}, r'fine_steps = 21 must be an integer in \[0, 20\]'),
+    ({'fine_steps': -1.0}, r'fine_steps = -1 must be an integer in \[0, 20\]'),
+    ({'n_p': 60.0, 'coarse_step': 0.005}, r'horizon = .* = 0\.284 s is out of range '
                                           r'\(0, 0\.25\] s'),
 ])
 def test_schedule_validation_errors(overrides, message):
@@ -518,4 +520,23 @@ def test_schedule_at_a_hold_and_its_default():
                                           r'the 5 ms control period'):
         load_settings('hfc', 5, overrides={'coarse_step': 0.007})
     s = load_settings('hfc', 1)
-    assert (s.n_p, s.fine_steps, s.coarse_step) == (19, 5, 0.005)   # 5 x 1 ms + 14 x 5 ms
+    assert (s.n_p, s.fine_steps, s.coarse_step) == (20, 4, 0.006)   # 4 x 1 ms + 16 x 6 ms
+
+
+def test_long_step_places_the_choke_knee_inside_the_step():
+    """A 5 ms fill from P0 at a 1 ms period: choked up to zeta*Ps, unchoked after (3.6.8)."""
+    tables = ValveTables(MODEL, 1, 1, False, (1, 5))
+    y, p0, ps = 0.3, HFC.gas.p0, HFC.ps
+    va = HFC.valves.a
+    pa = 1.6e5                                          # just below the knee 0.29 * 6 bar
+    p = Problem(MODEL, tables, H1, y=y, v=0.0, pa=pa, pb=4e5, yd=[y], vd=[0.0], y_ref=y,
+                v_ref=0.0, w_v=0.0, w_du=0.0, w_p=0.0, d=1e-3, v_threshold=2.5e-7,
+                lengths=(5,))
+    *_, pa_end, _ = evaluate(p, np.array([[2]]))        # M2: A fills, B closed
+    gain = HFC.gas.K * HFC.gas.R * HFC.gas.T / (HFC.geometry.area_a * y)
+    knee = va.zeta_choked * ps
+    fast, slow = gain * va.c_choked_fill * ps, gain * va.c_fill * math.sqrt(ps - knee)
+    assert pa + 5e-3 * fast > knee                      # plain Euler would cross it choked
+    want = knee + (5e-3 - (knee - pa) / fast) * slow
+    assert pa_end[0] == pytest.approx(want, rel=1e-12)
+    assert p0 < pa < knee
