@@ -54,7 +54,7 @@ weights:
       fine_steps: {value: 4, unit: '1', source: 'assumption: the first 4 ms in 1 ms steps (the decision applied now and the valve opening it starts), as on the HFC'}
       coarse_step: {value: 0.008, unit: s, source: 'assumption: then 16 steps of 8 ms (132 ms). With 6 ms (100 ms, the published 20 x 5 ms horizon) the LFC stayed at rest 5 mm from its last (5 mm) setpoint at 0.95 and 2.14 kg (SSE 1.50, 1.28 mm), the 75 ms HFC weakness (README, DVMPC at 1 ms); with 8 ms SSE 0.02-0.03 mm at the three payloads'}
       w_v: {value: 2.0e-9, unit: s^3/m, source: 'assumption: LFC ZOH 5 ms value (as on the HFC)'}
-      w_du: {value: 7.0e-5, unit: s m, source: 'assumption: LFC ZOH 5 ms value x 5, as on the HFC'}
+      w_du: {value: 2.8e-4, unit: s m, source: 'chosen by hand on a tuning scenario (nominal plant, 2.14 kg, seed 0; held-out in README): the reasoned start 7e-5 (the LFC ZOH 5 ms value x 5, as on the HFC) overshot the 100 mm steps by 6-13 mm at 11.8-22 switches/s; x4 (about the HFC 1 ms value) braked in time (OS 0.06 mm, SPS 5.2 at 2.14 kg)'}
       w_p: {value: 3.0e-17, unit: s^5 m^3 kg^-2, source: 'assumption: LFC ZOH 5 ms value'}
       w_ps: {value: 1.5e-16, unit: s^5 m^3 kg^-2, source: 'assumption: LFC ZOH 5 ms value'}
       blocks: [1, 3, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
