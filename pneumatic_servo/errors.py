@@ -12,10 +12,20 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Errors shared by every loader of the package's configuration files."""
+"""
+The package's own errors: what a bad input (a file, a bag, a flag) raises, one line each.
+
+Every command maps a failure of its inputs to an `InputError` whose message names the file (and
+the field, line and column where there is one); the CLI prints it as one line, exit code 2.
+Anything else that escapes is a bug, and stays visible as one.
+"""
 
 
-class ConfigError(ValueError):
+class InputError(ValueError):
+    """A bad input: its message is one line naming the file and what is wrong with it."""
+
+
+class ConfigError(InputError):
     """
     A configuration file is missing, malformed, or holds an invalid or inconsistent value.
 
@@ -32,7 +42,18 @@ def yaml_error_line(file: object, exc: Exception) -> str:
     only where and what.
     """
     mark = getattr(exc, 'problem_mark', None)
-    problem = getattr(exc, 'problem', None) or ' '.join(str(exc).split())
+    problem = one_line(getattr(exc, 'problem', None) or exc)[:200]
     if mark is None:
         return f'{file}: invalid YAML ({problem})'
     return f'{file}: invalid YAML at line {mark.line + 1}, column {mark.column + 1} ({problem})'
+
+
+def one_line(text: object) -> str:
+    """Return `text` (an exception, say) on one line: sqlite's and PyYAML's texts span several."""
+    return ' '.join(str(text).split())
+
+
+def shown(value: object, width: int = 60) -> str:
+    """Return `repr(value)`, cut to `width` characters: an error names a value, never dumps it."""
+    text = repr(value)
+    return text if len(text) <= width else text[:width - 3] + '...'

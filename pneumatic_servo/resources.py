@@ -12,13 +12,28 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Where the package's data files live, for colcon installs, pip installs and source trees."""
+"""
+Where the package's data files live, and the one bounded reader of every YAML file it reads.
+
+`read_yaml` is what the cylinder, gains, study, tuning and rig loaders and the bag reader's
+metadata.yaml use: it reads only regular files, at most `MAX_YAML_BYTES`, as UTF-8; it refuses
+aliases (a few lines of anchors can expand to gigabytes), nesting deeper than `MAX_YAML_DEPTH`,
+keys that are not strings, duplicate keys and integers beyond 64 bits; every refusal is one
+ConfigError naming the file, and the line and column where there is one.
+"""
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
+import re
+import stat
 import sys
+from typing import Any
+
+import yaml
+
+from pneumatic_servo.errors import ConfigError, one_line, yaml_error_line
 
 PACKAGE = 'pneumatic_servo'
 
@@ -52,3 +67,130 @@ def config_path(name: str) -> Path:
     if not name.endswith('.yaml'):
         name += '.yaml'
     return share_dir() / 'config' / name
+
+
+#: Largest YAML document read [bytes]: the package's files are under 20 kB, a bag's
+#: metadata.yaml a few kB per topic; a larger one is refused before it is parsed.
+MAX_YAML_BYTES = 1 << 20
+#: Deepest nesting of mappings and sequences accepted (the package's files nest 4 levels).
+MAX_YAML_DEPTH = 32
+#: Longest integer literal accepted [digits]: 2^63 has 19; longer is refused, not rounded.
+_MAX_INT_DIGITS = 19
+
+
+def read_regular(path: str | Path, limit: int) -> bytes:
+    """
+    Return the bytes of the regular file `path`, refused (ConfigError) above `limit` bytes.
+
+    Opened without blocking and checked after opening: a FIFO or a device is refused, never
+    read (reading a FIFO would wait forever for a writer).
+    """
+    path = Path(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, 'O_NONBLOCK', 0))
+    except OSError as exc:
+        raise ConfigError(f'{path}: cannot read ({exc.strerror})') from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise ConfigError(f'{path}: not a regular file (a FIFO, device or directory); '
+                              f'refused')
+        if info.st_size > limit:
+            raise ConfigError(f'{path}: {info.st_size} bytes, more than the {limit} accepted')
+        chunks, size = [], 0
+        while chunk := os.read(fd, 1 << 16):
+            chunks.append(chunk)
+            size += len(chunk)
+            if size > limit:
+                raise ConfigError(f'{path}: more than the {limit} bytes accepted')
+    except OSError as exc:
+        raise ConfigError(f'{path}: cannot read ({exc.strerror})') from None
+    finally:
+        os.close(fd)
+    return b''.join(chunks)
+
+
+def _problem(node: yaml.Node, text: str) -> yaml.constructor.ConstructorError:
+    return yaml.constructor.ConstructorError(None, None, text, node.start_mark)
+
+
+class _StrictLoader(getattr(yaml, 'CSafeLoader', yaml.SafeLoader)):  # type: ignore[misc]
+    """
+    A safe loader: string keys once each, bounded integers, and `1e3`, `1.0e3` as numbers.
+
+    YAML 1.1 (PyYAML) resolves a float only with a dot and a signed exponent, so `1.0e3` would
+    be the string '1.0e3'; YAML 1.2 and every user mean the number. It parses with libyaml
+    where PyYAML has it (a study loads a cylinder file per run: 8 ms each in pure Python).
+    """
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
+        if not isinstance(node, yaml.MappingNode):
+            raise _problem(node, f'expected a mapping, found a {node.id}')
+        seen: dict[Any, Any] = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            if not isinstance(key, str):
+                raise _problem(key_node, f'a key must be a string, found a '
+                                         f'{type(key).__name__}')
+            if key in seen:
+                raise _problem(key_node, f'duplicate key {key[:40]!r} (first at line '
+                                         f'{seen[key].start_mark.line + 1}); each key may '
+                                         f'appear once')
+            seen[key] = key_node
+        return super().construct_mapping(node, deep=deep)
+
+    def construct_yaml_int(self, node: yaml.ScalarNode) -> int:
+        digits = sum(c.isdigit() for c in str(node.value))
+        if digits > _MAX_INT_DIGITS:
+            raise _problem(node, f'an integer of {digits} digits; at most {_MAX_INT_DIGITS} '
+                                 f'are accepted')
+        return super().construct_yaml_int(node)
+
+
+_StrictLoader.add_constructor('tag:yaml.org,2002:int', _StrictLoader.construct_yaml_int)
+_StrictLoader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r'^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$'),
+    list('-+0123456789.'))
+
+
+def _check_events(text: str) -> None:
+    """Refuse aliases and deep nesting from the event stream, before any node is built."""
+    depth = 0
+    for event in yaml.parse(text, Loader=_StrictLoader):
+        if isinstance(event, yaml.AliasEvent):
+            raise yaml.composer.ComposerError(
+                None, None, f'alias *{str(event.anchor)[:40]} found; aliases are not accepted '
+                            f'(write the value out)', event.start_mark)
+        if isinstance(event, yaml.CollectionStartEvent):
+            depth += 1
+            if depth > MAX_YAML_DEPTH:
+                raise yaml.composer.ComposerError(
+                    None, None, f'nested deeper than {MAX_YAML_DEPTH} levels', event.start_mark)
+        elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
+
+
+def parse_yaml(data: bytes, file: object) -> Any:
+    """Return the one YAML document in `data` (read from `file`); ConfigError naming file."""
+    if len(data) > MAX_YAML_BYTES:
+        raise ConfigError(f'{file}: {len(data)} bytes, more than the {MAX_YAML_BYTES} accepted')
+    try:
+        text = data.decode('utf-8')
+    except UnicodeDecodeError as exc:
+        line = data.count(b'\n', 0, exc.start) + 1
+        column = exc.start - (data.rfind(b'\n', 0, exc.start) + 1) + 1
+        raise ConfigError(f'{file}: not UTF-8 text (byte 0x{data[exc.start]:02x} at line '
+                          f'{line}, column {column})') from None
+    try:
+        _check_events(text)
+        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.YAMLError as exc:
+        raise ConfigError(yaml_error_line(file, exc)) from None
+    except (ValueError, OverflowError) as exc:  # a constructor's, e.g. a date 2026-13-45
+        raise ConfigError(f'{file}: invalid YAML ({one_line(exc)[:200]})') from None
+
+
+def read_yaml(path: str | Path, limit: int = MAX_YAML_BYTES) -> Any:
+    """Return the YAML document of the file `path`, read by `read_regular` and `parse_yaml`."""
+    return parse_yaml(read_regular(path, limit), path)

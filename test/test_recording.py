@@ -243,7 +243,8 @@ def test_evaluate_scores_every_good_bag_and_names_each_bad_one(tmp_path, capsys,
     rows = [line for line in out.splitlines() if line.startswith(str(good))]
     assert len(rows) == 2
     assert err.splitlines() == [
-        f'pneumatic-servo: error: {tmp_path / "nan"}: run holds non-finite positions',
+        f'pneumatic-servo: error: {tmp_path / "nan"}: sample at t = 0 s: position nan is not a '
+        f'finite number',
         f'pneumatic-servo: error: {tmp_path / "compare.png"}: not a bag (a bag is a directory '
         f'with metadata.yaml)',
         f'pneumatic-servo: error: {tmp_path / "emptydir"}: not a bag (no metadata.yaml)']

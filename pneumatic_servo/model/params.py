@@ -27,14 +27,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 from pathlib import Path
-import re
 from typing import Any, Iterable, Mapping, Union
 
-import yaml
-
-from pneumatic_servo.errors import ConfigError, yaml_error_line
+from pneumatic_servo.errors import ConfigError, shown
 from pneumatic_servo.model import friction as _friction
-from pneumatic_servo.resources import config_path
+from pneumatic_servo.resources import config_path, read_yaml
 
 LEAF_KEYS = ('value', 'unit', 'source')
 #: Optional leaf key: the standard error of an identified value, in the leaf's unit.
@@ -211,45 +208,10 @@ def _fmt_range(low: float, high: float, low_open: bool, high_open: bool) -> str:
     return f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
 
 
-class _StrictLoader(getattr(yaml, 'CSafeLoader', yaml.SafeLoader)):  # type: ignore[misc]
-    """
-    A safe loader that refuses duplicate mapping keys and reads `1e3`, `1.0e3` as numbers.
-
-    YAML 1.1 (PyYAML) resolves a float only with a dot and a signed exponent, so `1.0e3` would
-    be the string '1.0e3'; YAML 1.2 and every user mean the number. It parses with libyaml
-    where PyYAML has it (a study loads a cylinder file per run: 8 ms each in pure Python).
-    """
-
-    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
-        seen: dict[Any, Any] = {}
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=True)
-            if key in seen:
-                raise yaml.constructor.ConstructorError(
-                    None, None, f'duplicate key {key!r} (first at line '
-                    f'{seen[key].start_mark.line + 1}); each key may appear once',
-                    key_node.start_mark)
-            seen[key] = key_node
-        return super().construct_mapping(node, deep=deep)
-
-
-_StrictLoader.add_implicit_resolver(
-    'tag:yaml.org,2002:float',
-    re.compile(r'^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$'),
-    list('-+0123456789.'))
-
-
 def load_yaml(path: str | Path) -> dict[str, Any]:
-    """Read a YAML file whose top level is a mapping; any failure is a ConfigError."""
+    """Read a YAML file whose top level is a mapping (`resources.read_yaml`); else ConfigError."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding='utf-8')
-    except OSError as exc:
-        raise ConfigError(f'{path}: cannot read config file ({exc.strerror})') from exc
-    try:
-        data = yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader subclass
-    except yaml.YAMLError as exc:
-        raise ConfigError(yaml_error_line(path, exc)) from None
+    data = read_yaml(path)
     if not isinstance(data, dict):
         raise ConfigError(f'{path}: top level must be a mapping, got {type(data).__name__}')
     return data
@@ -261,7 +223,7 @@ def _lookup(mapping: Mapping[str, Any], field_path: str, file: str | Path) -> An
     for key in field_path.split('.'):
         if not isinstance(node, Mapping):
             raise ConfigError(f'{file}: {".".join(walked)} must be a mapping, '
-                              f'got {node!r}')
+                              f'got {shown(node)}')
         if key not in node:
             raise ConfigError(f'{file}: missing field {field_path}')
         node = node[key]
@@ -274,9 +236,9 @@ def check_keys(mapping: Mapping[str, Any], field_path: str, allowed: Iterable[st
     """Return the mapping at field_path ('' = root) after refusing keys outside `allowed`."""
     node = _lookup(mapping, field_path, file) if field_path else mapping
     if not isinstance(node, Mapping):
-        raise ConfigError(f'{file}: {field_path} must be a mapping, got {node!r}')
+        raise ConfigError(f'{file}: {field_path} must be a mapping, got {shown(node)}')
     allowed = tuple(allowed)
-    unknown = sorted(str(k) for k in node if k not in allowed)
+    unknown = sorted(str(k)[:40] for k in node if k not in allowed)
     if unknown:
         where = field_path or 'top level'
         raise ConfigError(f'{file}: unknown key(s) {", ".join(unknown)} in {where}; '
@@ -288,9 +250,9 @@ def _read_leaf(mapping: Mapping[str, Any], field_path: str, unit: str,
                file: str | Path) -> Any:
     leaf = _lookup(mapping, field_path, file)
     if not isinstance(leaf, Mapping):
-        raise ConfigError(f'{file}: {field_path} = {leaf!r} must be a mapping '
+        raise ConfigError(f'{file}: {field_path} = {shown(leaf)} must be a mapping '
                           f'{{value, unit, source}} (unit {unit!r})')
-    unknown = sorted(str(k) for k in leaf if k not in LEAF_KEYS + (STD_ERROR_KEY,))
+    unknown = sorted(str(k)[:40] for k in leaf if k not in LEAF_KEYS + (STD_ERROR_KEY,))
     if unknown:
         raise ConfigError(f'{file}: unknown key(s) {", ".join(unknown)} in {field_path}; '
                           f'allowed: {", ".join(LEAF_KEYS)} (and {STD_ERROR_KEY})')
@@ -317,13 +279,13 @@ def read_quantity(mapping: Mapping[str, Any], field_path: str, unit: str, low: f
     value = _read_leaf(mapping, field_path, unit, file)
     rng = _fmt_range(low, high, low_open, high_open)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f'{file}: {field_path} = {value!r} is not a number; allowed range '
+        raise ConfigError(f'{file}: {field_path} = {shown(value)} is not a number; allowed range '
                           f'{rng} {unit}')
     value = float(value)
     too_low = value <= low if low_open else value < low
     too_high = value >= high if high_open else value > high
     if not math.isfinite(value) or too_low or too_high:
-        raise ConfigError(f'{file}: {field_path} = {value!r} {unit} is out of range {rng}')
+        raise ConfigError(f'{file}: {field_path} = {shown(value)} {unit} is out of range {rng}')
     return value
 
 
@@ -332,7 +294,7 @@ def read_int(mapping: Mapping[str, Any], field_path: str, low: int, high: int,
     """Return the integer at `field_path` (a `{value, unit, source}` leaf) inside [low, high]."""
     value = _read_leaf(mapping, field_path, unit, file)
     if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise ConfigError(f'{file}: {field_path} = {value!r} must be an integer in '
+        raise ConfigError(f'{file}: {field_path} = {shown(value)} must be an integer in '
                           f'[{low}, {high}]')
     return value
 
@@ -341,7 +303,7 @@ def read_bool(mapping: Mapping[str, Any], field_path: str, file: str | Path) -> 
     """Return the plain boolean at `field_path`."""
     value = _lookup(mapping, field_path, file)
     if not isinstance(value, bool):
-        raise ConfigError(f'{file}: {field_path} = {value!r} must be true or false')
+        raise ConfigError(f'{file}: {field_path} = {shown(value)} must be true or false')
     return value
 
 
@@ -351,7 +313,7 @@ def read_choice(mapping: Mapping[str, Any], field_path: str, choices: Iterable[s
     value = _lookup(mapping, field_path, file)
     choices = tuple(choices)
     if value not in choices:
-        raise ConfigError(f'{file}: {field_path} = {value!r} must be one of '
+        raise ConfigError(f'{file}: {field_path} = {shown(value)} must be one of '
                           f'{", ".join(choices)}')
     return value
 
@@ -463,7 +425,8 @@ def _kinetic_below_static(fc: float, fs: float, fc_name: str, fs_name: str,
                           file: Path) -> None:
     """Refuse a Coulomb (kinetic) force above the static one: no breakaway peak would exist."""
     if fc > fs:
-        raise ConfigError(f'{file}: friction.{fc_name} = {fc!r} N is out of range [0, {fs:g}]: '
+        raise ConfigError(f'{file}: friction.{fc_name} = {shown(fc)} N is out of range '
+                          f'[0, {fs:g}]: '
                           f'kinetic friction may not exceed static friction.{fs_name} = {fs:g} N')
 
 
@@ -506,7 +469,7 @@ def load_cylinder(name_or_path: str | Path) -> CylinderParams:
     check_keys(doc, '', _TOP_KEYS, file)
     name = _lookup(doc, 'name', file)
     if not isinstance(name, str) or not name.strip():
-        raise ConfigError(f'{file}: name = {name!r} must be a non-empty string')
+        raise ConfigError(f'{file}: name = {shown(name)} must be a non-empty string')
     gas = _read_gas(doc, file)
     geometry = _read_geometry(doc, file)
     check_keys(doc, 'supply', ('ps',), file)

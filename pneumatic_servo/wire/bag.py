@@ -33,15 +33,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 import os
 from pathlib import Path
+import re
 import shutil
 import sqlite3
+import stat
 import struct
 import tempfile
 from types import TracebackType
 from typing import Callable, Iterator, Mapping, Sequence
 
 import numpy as np
-from rosbags.highlevel import AnyReader
+from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import (
     Qos,
     QosDurability,
@@ -50,13 +52,15 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2 import ReaderError, StoragePlugin, Writer
+from rosbags.serde import SerdeError
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
-import yaml
 
-from pneumatic_servo.errors import yaml_error_line
+from pneumatic_servo.errors import ConfigError, InputError, one_line
 from pneumatic_servo.experiment.evaluation import StreamingScorer
+from pneumatic_servo.model.params import CylinderParams, CYLINDERS, load_cylinder
 from pneumatic_servo.record import check_finite, Run
+from pneumatic_servo.resources import parse_yaml, read_regular
 from pneumatic_servo.signals import Reference, Sample, Truth, ValveCommand
 from pneumatic_servo.wire import interface as itf
 
@@ -74,8 +78,62 @@ _CONTROL_MSGS = {
 }
 
 
-class BagError(ValueError):
+class BagError(InputError):
     """A bag that cannot be read or written as a pneumatic_servo run; the message says why."""
+
+
+#: Largest metadata.yaml read [bytes]: rosbag2 writes a few kB per topic.
+MAX_METADATA_BYTES = 256 * 1024
+#: What a corrupt storage file or message makes rosbags (and the CDR decoder) raise.
+_CORRUPT = (AnyReaderError, ReaderError, SerdeError, struct.error, IndexError, KeyError,
+            ValueError, UnicodeError, OSError, EOFError, sqlite3.Error)
+
+#: How far a recorded position may lie beyond the cylinder's end stops [m]: an encoder's
+#: homing offset; farther is not a position of that cylinder.
+STROKE_MARGIN = 0.01
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """
+    The physically possible positions [m] and pressures [Pa] of a recorded sample.
+
+    Positions within STROKE_MARGIN of the cylinder's end stops [y_a0, y_b0]; pressures (the
+    chambers' and the supply's) in [0, 2 Ps]. Without a known cylinder, `WIDE`: the widest any
+    cylinder file allows (strokes up to 10 m, supplies up to 2 MPa).
+    """
+
+    y_low: float
+    y_high: float
+    p_high: float
+    what: str
+
+    @classmethod
+    def of(cls, cylinder: CylinderParams) -> 'Bounds':
+        """Return the bounds of `cylinder`'s stroke and supply."""
+        geo = cylinder.geometry
+        return cls(geo.y_a0 - STROKE_MARGIN, geo.y_b0 + STROKE_MARGIN, 2.0 * cylinder.ps,
+                   f'the {cylinder.name} cylinder')
+
+    def check(self, path: Path, t_ns: np.ndarray, y: np.ndarray, p: np.ndarray,
+              what: str = 'sample') -> None:
+        """Raise BagError naming the first sample (by stamp) outside the bounds."""
+        for name, values, low, high, unit in (
+                ('position', y, self.y_low, self.y_high, 'm'),
+                ('pressure', p, 0.0, self.p_high, 'Pa')):
+            out = ~((values >= low) & (values <= high))
+            bad = out.any(axis=1) if values.ndim > 1 else out
+            if bad.any():
+                k = int(np.argmax(bad))
+                value = float(values[k] if values.ndim == 1 else values[k][np.argmax(out[k])])
+                where = f'{path}: {what} at t = {t_ns[k] / 1e9:.9g} s: {name} {value:.6g}'
+                if not np.isfinite(value):
+                    raise BagError(f'{where} is not a finite number')
+                raise BagError(f'{where} {unit} is outside [{low:.6g}, {high:.6g}] {unit}, '
+                               f'possible for {self.what}')
+
+
+WIDE = Bounds(-10.0, 20.0, 4e6, 'any cylinder file')
 
 
 def make_typestore():
@@ -329,19 +387,61 @@ def _metadata(path: Path) -> dict:
     if not path.is_dir():
         raise BagError(f'{path}: not a bag (a bag is a directory with metadata.yaml)')
     metadata = path / 'metadata.yaml'
-    if not metadata.is_file():
+    if not os.path.lexists(metadata):
         raise BagError(f'{path}: not a bag (no metadata.yaml)')
     try:
-        info = yaml.safe_load(metadata.read_text(encoding='utf-8'))
-    except (OSError, UnicodeError, yaml.YAMLError) as exc:
-        text = (yaml_error_line(metadata, exc) if isinstance(exc, yaml.YAMLError)
-                else f'{metadata}: cannot read ({_one_line(exc)})')
-        raise BagError(f'{text}; not a readable ROS 2 bag') from None
+        info = parse_yaml(read_regular(metadata, MAX_METADATA_BYTES), metadata)
+    except ConfigError as exc:
+        raise BagError(f'{exc}; not a readable ROS 2 bag') from None
     bag = info.get('rosbag2_bagfile_information') if isinstance(info, dict) else None
     if not isinstance(bag, dict):
         raise BagError(f'{metadata}: no rosbag2_bagfile_information mapping; not a readable '
                        f'ROS 2 bag')
+    _storage_files(path, bag)
     return bag
+
+
+def _storage_files(path: Path, info: dict) -> list[Path]:
+    """
+    Return the storage files metadata.yaml lists, each checked to be a regular file.
+
+    Refused before any reader opens them: a FIFO would block the reader forever.
+    """
+    files = info.get('relative_file_paths')
+    if not isinstance(files, list) or not files or not all(isinstance(f, str) for f in files):
+        raise BagError(f'{path}: metadata.yaml relative_file_paths lists no storage files')
+    out = []
+    for name in files:
+        file = path / name
+        try:
+            mode = os.stat(file).st_mode
+        except (OSError, ValueError) as exc:
+            raise BagError(f'{path}: storage file {name[:80]!r} cannot be read '
+                           f'({getattr(exc, "strerror", None) or one_line(exc)})') from None
+        if not stat.S_ISREG(mode):
+            raise BagError(f'{path}: storage file {name[:80]!r} is not a regular file (a FIFO, '
+                           f'device or directory); refused')
+        out.append(file)
+    return out
+
+
+def bounds_of_bag(path: Path | str) -> Bounds:
+    """
+    Return the bounds of the cylinder a bag's metadata names, when it names a preset.
+
+    The runner records `cylinder=<preset or file>` in the bag's custom data; a cylinder file
+    is not opened from a path a bag holds, so any other bag gets `WIDE`.
+    """
+    return _bounds_of(_metadata(Path(path)))
+
+
+def _bounds_of(info: dict) -> Bounds:
+    custom = info.get('custom_data')
+    text = custom.get('pneumatic_servo') if isinstance(custom, dict) else None
+    match = re.search(r'(?:^| )cylinder=(\S+)', text) if isinstance(text, str) else None
+    if match and match.group(1) in CYLINDERS:
+        return Bounds.of(load_cylinder(match.group(1)))
+    return WIDE
 
 
 def _open(path: Path) -> AnyReader:
@@ -350,14 +450,14 @@ def _open(path: Path) -> AnyReader:
     try:
         reader = AnyReader([path], default_typestore=TYPESTORE)
         reader.open()
-    except Exception as exc:  # noqa: BLE001 - rosbags raises several types for a corrupt bag
-        raise BagError(f'{path}: not a readable ROS 2 bag ({_one_line(exc)})') from None
+    except _CORRUPT as exc:
+        raise BagError(f'{path}: not a readable ROS 2 bag ({_reason(exc)})') from None
     return reader
 
 
-def _one_line(exc: BaseException) -> str:
-    """Return an exception's text on one line (a YAML error spans several)."""
-    return ' '.join(str(exc).split())
+def _reason(exc: BaseException) -> str:
+    """Return an exception's text on one line, or its type when it has none."""
+    return one_line(exc)[:200] or type(exc).__name__
 
 
 def _interface_connections(path: Path, conns: Sequence) -> dict[str, object]:
@@ -386,8 +486,8 @@ def _messages(path: Path, reader: AnyReader, conns: Sequence) -> Iterator[tuple]
             yield conn, raw
     except BagError:
         raise
-    except Exception as exc:  # noqa: BLE001 - a truncated or corrupt storage file
-        raise BagError(f'{path}: corrupt bag ({_one_line(exc)})') from None
+    except _CORRUPT as exc:
+        raise BagError(f'{path}: corrupt bag ({_reason(exc)})') from None
 
 
 def _stamp_ns(msg) -> int:
@@ -408,6 +508,8 @@ def align(sample_ns: np.ndarray, ref_ns: np.ndarray,
     ns = sample_ns[order]
 
     def lookup(stamps: np.ndarray) -> np.ndarray:
+        if not stamps.size:
+            return np.full(ns.size, -1)
         srt = np.argsort(stamps, kind='stable')
         pos = np.searchsorted(stamps[srt], ns, side='right') - 1
         hit = (pos >= 0) & (stamps[srt][np.maximum(pos, 0)] == ns)
@@ -423,15 +525,44 @@ def align(sample_ns: np.ndarray, ref_ns: np.ndarray,
     return order[held], ref[held], cmd[held]
 
 
-def read_run(path: Path | str) -> Run:
+def _check_samples(path: Path, ns: np.ndarray, values: np.ndarray, bounds: Bounds) -> None:
+    """
+    Refuse a time base that is not strictly increasing, and values outside `bounds`.
+
+    `ns` are the sample stamps in the order the bag stores them, `values` their (y, pa, pb, ps)
+    rows. A duplicated or out-of-order stamp is named: the metrics' integrals need a time base.
+    """
+    step = np.diff(ns)
+    bad = np.flatnonzero(step <= 0)
+    if bad.size:
+        k = int(bad[0])
+        if step[k] == 0:
+            raise BagError(f'{path}: sample stamp t = {ns[k] / 1e9:.9g} s appears twice; the '
+                           f'stamps must be strictly increasing')
+        raise BagError(f'{path}: sample stamp t = {ns[k + 1] / 1e9:.9g} s comes after '
+                       f't = {ns[k] / 1e9:.9g} s: out of order; the stamps must be strictly '
+                       f'increasing')
+    bounds.check(path, ns, values[:, 0], values[:, 1:4])
+
+
+def _enough(path: Path, kept: int) -> None:
+    if kept < 2:
+        raise BagError(f'{path}: {kept} sample(s) with a matching reference and valve command; '
+                       f'a run needs at least 2')
+
+
+def read_run(path: Path | str, bounds: Bounds | None = None) -> Run:
     """
     Read a bag of the interface (written by the runner or by `ros2 bag record`) into memory.
 
-    Raises BagError naming the bag and what is wrong: missing, not a bag, unreadable, or
-    without the sample, reference or valve_command topics. For scores of long runs use
-    `read_arrays`, which keeps no per-message objects.
+    Raises BagError naming the bag and what is wrong: missing, not a bag, unreadable, corrupt,
+    without the sample, reference or valve_command topics, fewer than 2 usable samples, sample
+    stamps not strictly increasing, or a sample outside `bounds` (default: those of the
+    cylinder the bag names, see `bounds_of_bag`). For scores of long runs use `read_arrays`,
+    which keeps no per-message objects.
     """
     path = Path(path)
+    bounds = bounds or bounds_of_bag(path)
     reader = _open(path)
     try:
         conns = _interface_connections(path, reader.connections)
@@ -456,7 +587,10 @@ def read_run(path: Path | str) -> Run:
                     got[topic].append((ns, itf.decode_truth(msg)))
             except (KeyError, ValueError) as exc:
                 raise BagError(f'{path}: a message does not follow the interface '
-                               f'({exc})') from None
+                               f'({_reason(exc)})') from None
+            except _CORRUPT as exc:
+                raise BagError(f'{path}: corrupt message on {conn.topic} '
+                               f'({_reason(exc)})') from None
     finally:
         reader.close()
 
@@ -465,10 +599,14 @@ def read_run(path: Path | str) -> Run:
 
     samples, refs, cmds = (got[t] for t in (itf.TOPIC_SAMPLE, itf.TOPIC_REFERENCE,
                                             itf.TOPIC_VALVE_COMMAND))
+    _check_samples(path, stamps(itf.TOPIC_SAMPLE),
+                   np.array([(s.y, s.pa, s.pb, s.ps) for _, s in samples]).reshape(-1, 4),
+                   bounds)
+    bounds.check(path, stamps(itf.TOPIC_REFERENCE), np.array([r.y for _, r in refs]),
+                 np.zeros((len(refs), 0)), 'reference')
     i_s, i_r, i_c = align(stamps(itf.TOPIC_SAMPLE), stamps(itf.TOPIC_REFERENCE),
                           stamps(itf.TOPIC_VALVE_COMMAND))
-    if not i_s.size:
-        raise BagError(f'{path}: no sample has a matching reference and valve command')
+    _enough(path, i_s.size)
     states = dict(got.get(itf.TOPIC_CONTROLLER_STATE, []))
     truths = dict(got.get(itf.TOPIC_TRUTH, []))
     run = Run(controller=controller)
@@ -482,6 +620,10 @@ def read_run(path: Path | str) -> Run:
         if ns in truths:
             run.truths.append(truths[ns])
     return run
+
+
+class _CorruptMessage(Exception):
+    """A message whose bytes the type store cannot deserialize; read_arrays names the bag."""
 
 
 @dataclass(frozen=True)
@@ -547,7 +689,8 @@ class _Column:
     One topic's (stamp, values) read in numpy chunks: flat memory and no per-message objects.
 
     A message of the interface's layout is decoded from its bytes at fixed offsets; any other
-    (another writer's encoding) goes through the type store and the interface's decoder.
+    (another writer's encoding) goes through the type store and the interface's decoder. The
+    messages come out in the order they were taken (the bag's), whichever way each was decoded.
     """
 
     CHUNK = 16384
@@ -556,6 +699,8 @@ class _Column:
                  decode: Callable[[object], tuple[float, ...]]) -> None:
         self._layout, self._values, self._decode = layout, list(values), decode
         self._pending: list[bytes] = []
+        self._taken = 0
+        self._seq: list[np.ndarray] = []
         self._ns: list[np.ndarray] = []
         self._vals: list[np.ndarray] = []
 
@@ -568,51 +713,64 @@ class _Column:
 
     def add_many(self, raws: list[bytes]) -> None:
         """Take serialized messages at once (a storage's chunk)."""
-        size = self._layout.size
-        good = [r for r in raws if len(r) == size]
+        size, first = self._layout.size, self._taken
+        self._taken += len(raws)
+        good = [k for k, r in enumerate(raws) if len(r) == size]
         if len(good) != len(raws):
-            for raw in raws:
+            for k, raw in enumerate(raws):
                 if len(raw) != size:
-                    self._slow(raw)
+                    self._slow(raw, first + k)
         if good:
-            self._decode_rows(np.frombuffer(b''.join(good), dtype=np.uint8).reshape(-1, size))
+            rows = np.frombuffer(b''.join(raws[k] for k in good), dtype=np.uint8)
+            self._decode_rows(rows.reshape(-1, size), first + np.array(good))
 
-    def _slow(self, raw: bytes) -> None:
-        msg = TYPESTORE.deserialize_cdr(raw, itf.DYNAMIC_JOINT_STATE)
+    def _slow(self, raw: bytes, seq: int) -> None:
+        try:
+            msg = TYPESTORE.deserialize_cdr(raw, itf.DYNAMIC_JOINT_STATE)
+        except _CORRUPT as exc:
+            raise _CorruptMessage(_reason(exc)) from None
+        self._seq.append(np.array([seq], dtype=np.int64))
         self._ns.append(np.array([_stamp_ns(msg)], dtype=np.int64))
         self._vals.append(np.array([self._decode(msg)], dtype=float))
 
-    def _decode_rows(self, rows: np.ndarray) -> None:
+    def _decode_rows(self, rows: np.ndarray, seq: np.ndarray) -> None:
         lay = self._layout
         ok = (rows[:, lay.fixed] == lay.template[lay.fixed]).all(axis=1)
-        for raw in rows[~ok]:
-            self._slow(raw.tobytes())
+        for raw, k in zip(rows[~ok], seq[~ok].tolist()):
+            self._slow(raw.tobytes(), k)
         good = rows[ok]
         sec = np.ascontiguousarray(good[:, 4:8]).view('<i4').ravel().astype(np.int64)
         nanosec = np.ascontiguousarray(good[:, 8:12]).view('<u4').ravel().astype(np.int64)
+        self._seq.append(seq[ok])
         self._ns.append(sec * 1_000_000_000 + nanosec)
         off = [lay.offsets[i] for i in self._values]
         self._vals.append(np.column_stack([
             np.ascontiguousarray(good[:, o:o + 8]).view('<f8').ravel() for o in off]))
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """Return (stamps in ns, values n x k) of every message taken."""
+        """Return (stamps in ns, values n x k) of every message taken, in the order taken."""
         if self._pending:
             self.add_many(self._pending)
             self._pending = []
         if not self._ns:
             return np.zeros(0, np.int64), np.zeros((0, len(self._values)))
-        ns, vals = np.concatenate(self._ns), np.concatenate(self._vals)
-        self._ns, self._vals = [], []
+        order = np.argsort(np.concatenate(self._seq), kind='stable')
+        ns, vals = np.concatenate(self._ns)[order], np.concatenate(self._vals)[order]
+        self._seq, self._ns, self._vals = [], [], []
         return ns, vals
 
 
 def _columns() -> dict[str, _Column]:
-    """Return fresh columns of the three topics a score needs: positions and commands."""
+    """Return fresh columns of the three topics a score needs: samples, references, commands."""
     zero = Sample(0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def sample(msg) -> tuple[float, ...]:
+        s = itf.decode_sample(msg)
+        return s.y, s.pa, s.pb, s.ps
+
     return {
-        itf.TOPIC_SAMPLE: _Column(_layout(itf.encode_sample(MESSAGES, zero)), [0],
-                                  lambda msg: (itf.decode_sample(msg).y,)),
+        itf.TOPIC_SAMPLE: _Column(_layout(itf.encode_sample(MESSAGES, zero)), range(4),
+                                  sample),
         itf.TOPIC_REFERENCE: _Column(_layout(itf.encode_reference(MESSAGES, Reference(0.0, 0.0))),
                                      [0], lambda msg: (itf.decode_reference(msg).y,)),
         itf.TOPIC_VALVE_COMMAND: _Column(
@@ -633,17 +791,14 @@ def _sqlite_files(path: Path, info: dict) -> list[Path] | None:
     """Return the storage files of an uncompressed sqlite3 bag, None for any other bag."""
     if info.get('storage_identifier') != 'sqlite3' or info.get('compression_mode'):
         return None
-    files = info.get('relative_file_paths')
-    if not isinstance(files, list) or not files:
-        raise BagError(f'{path}: metadata.yaml lists no storage files')
-    return [path / str(f) for f in files]
+    return _storage_files(path, info)
 
 
 def _sqlite(path: Path, file: Path) -> sqlite3.Connection:
     try:
         return sqlite3.connect(f'file:{file}?mode=ro&immutable=1', uri=True)
     except sqlite3.Error as exc:
-        raise BagError(f'{path}: corrupt bag ({file.name}: {exc})') from None
+        raise BagError(f'{path}: corrupt bag ({file.name}: {_reason(exc)})') from None
 
 
 def _sqlite_topics(path: Path, files: list[Path]) -> list[_Topic]:
@@ -654,7 +809,7 @@ def _sqlite_topics(path: Path, files: list[Path]) -> list[_Topic]:
             for name, msgtype in db.execute('SELECT name, type FROM topics'):
                 topics[name] = _Topic(name, msgtype)
         except sqlite3.Error as exc:
-            raise BagError(f'{path}: corrupt bag ({file.name}: {exc})') from None
+            raise BagError(f'{path}: corrupt bag ({file.name}: {_reason(exc)})') from None
         finally:
             db.close()
     return list(topics.values())
@@ -680,7 +835,7 @@ def _sqlite_read(path: Path, files: list[Path], columns: Mapping[str, _Column]) 
                 for topic_id, name in ids.items():
                     columns[name].add_many([raw for tid, raw in rows if tid == topic_id])
         except sqlite3.Error as exc:
-            raise BagError(f'{path}: corrupt bag ({file.name}: {exc})') from None
+            raise BagError(f'{path}: corrupt bag ({file.name}: {_reason(exc)})') from None
         finally:
             db.close()
 
@@ -695,6 +850,10 @@ class _McapUnsupported(Exception):
     """An MCAP file this reader does not handle: rosbags reads it instead."""
 
 
+class _McapCorrupt(Exception):
+    """An MCAP file whose declared lengths overrun it: refused, named, not left to rosbags."""
+
+
 def _mcap_records(data: bytes | memoryview, channels: dict[int, str],
                   columns: Mapping[str, _Column]) -> None:
     """Feed the messages of a chunk's records to their topics' columns; learn channels."""
@@ -703,6 +862,9 @@ def _mcap_records(data: bytes | memoryview, channels: dict[int, str],
     while pos < end:
         op, length = unpack(data, pos)
         body = pos + 9
+        if length > end - body:
+            raise _McapCorrupt(f'a record in a chunk declares {length} bytes, beyond the '
+                               f"chunk's end")
         if op == _OP_MESSAGE:
             topic = channels.get(u16(data, body)[0])
             if topic is not None:
@@ -728,6 +890,7 @@ def _mcap_read(file: Path, columns: Mapping[str, _Column]) -> None:
     """
     channels: dict[int, str] = {}
     with open(file, 'rb') as f:
+        file_size = os.fstat(f.fileno()).st_size
         if f.read(8) != _MCAP_MAGIC:
             raise _McapUnsupported('no MCAP magic')
         while head := f.read(9):
@@ -736,6 +899,10 @@ def _mcap_read(file: Path, columns: Mapping[str, _Column]) -> None:
             op, length = _RECORD.unpack(head)
             if op == _OP_DATA_END:
                 return
+            if length > file_size - f.tell():
+                raise _McapCorrupt(f'{file.name}: the record at byte {f.tell() - 9} declares '
+                                   f'{length} bytes, beyond the end of the file '
+                                   f'({file_size} bytes)')
             if op not in (_OP_CHUNK, _OP_CHANNEL, _OP_MESSAGE):
                 f.seek(length, os.SEEK_CUR)
                 continue
@@ -759,10 +926,7 @@ def _mcap_files(path: Path, info: dict) -> list[Path] | None:
     """Return the storage files of an mcap bag, None for any other bag."""
     if info.get('storage_identifier') != 'mcap' or info.get('compression_mode'):
         return None
-    files = info.get('relative_file_paths')
-    if not isinstance(files, list) or not files:
-        return None
-    return [path / str(f) for f in files]
+    return _storage_files(path, info)
 
 
 def _read_mcap_fast(path: Path, info: dict, columns: Mapping[str, _Column]) -> bool:
@@ -773,12 +937,15 @@ def _read_mcap_fast(path: Path, info: dict, columns: Mapping[str, _Column]) -> b
     try:
         for file in files:
             _mcap_read(file, columns)
-    except (_McapUnsupported, OSError, struct.error, UnicodeError, ValueError):
+    except _McapCorrupt as exc:
+        raise BagError(f'{path}: corrupt bag ({exc})') from None
+    except (_McapUnsupported, OSError, struct.error, UnicodeError, ValueError, _CorruptMessage):
         return False
     return True
 
 
-def read_arrays(path: Path | str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def read_arrays(path: Path | str, bounds: Bounds | None = None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """
     Return (t, y, y_ref, valve commands n x 4) of a bag, aligned as `read_run` aligns them.
 
@@ -787,6 +954,7 @@ def read_arrays(path: Path | str) -> tuple[np.ndarray, np.ndarray, np.ndarray, n
     """
     path = Path(path)
     info = _metadata(path)
+    bounds = bounds or _bounds_of(info)
     files = _sqlite_files(path, info)
     reader = None if files is not None else _open(path)
     try:
@@ -803,18 +971,20 @@ def read_arrays(path: Path | str) -> tuple[np.ndarray, np.ndarray, np.ndarray, n
                 for conn, raw in _messages(path, reader, [conns[t] for t in columns]):
                     by_topic[conn.topic].add(raw)
             (s_ns, s_v), (r_ns, r_v), (c_ns, c_v) = (columns[t].arrays() for t in columns)
+        except _CorruptMessage as exc:
+            raise BagError(f'{path}: corrupt message ({exc})') from None
+        except BagError:
+            raise
         except (KeyError, ValueError) as exc:
-            raise BagError(f'{path}: a message does not follow the interface ({exc})') from None
-    except BagError:
-        raise
-    except Exception as exc:  # noqa: BLE001 - a truncated or corrupt message
-        raise BagError(f'{path}: corrupt bag ({_one_line(exc)})') from None
+            raise BagError(f'{path}: a message does not follow the interface '
+                           f'({_reason(exc)})') from None
     finally:
         if reader is not None:
             reader.close()
+    _check_samples(path, s_ns, s_v, bounds)
+    bounds.check(path, r_ns, r_v[:, 0], np.zeros((r_ns.size, 0)), 'reference')
     i_s, i_r, i_c = align(s_ns, r_ns, c_ns)
-    if not i_s.size:
-        raise BagError(f'{path}: no sample has a matching reference and valve command')
+    _enough(path, i_s.size)
     t = s_ns[i_s] / 1e9
     y, y_ref = s_v[i_s, 0], r_v[i_r, 0]
     check_finite(y, y_ref)
