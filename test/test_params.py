@@ -111,7 +111,7 @@ BROKEN = [
     ('hfc', 'valves.b.zeta_choked', _set_value(0.0), ['valves.b.zeta_choked', '(0, 1)']),
     ('hfc', 'simulation.substeps', _set_value(0), ['simulation.substeps', '[1, 1000]']),
     ('hfc', 'simulation.substeps', _set_value(1.5), ['simulation.substeps', '1.5']),
-    ('hfc', 'simulation.dt', _set_value(0.0), ['simulation.dt', '(0, 0.1]']),
+    ('hfc', 'simulation.dt', _set_value(0.0), ['simulation.dt', '[1e-05, 0.1]']),
     ('hfc', 'gas.K', _set_value(1.0), ['gas.K', '(1, 2]']),
     ('hfc', 'friction.vs_n', _set_value(0.0), ['friction.vs_n', '(0, 10]']),
     ('lfc', 'friction.cv', _set_value(-44.0), ['friction.cv', '-44']),

@@ -25,6 +25,7 @@ import argparse
 from dataclasses import replace
 import errno
 import json
+import math
 import os
 from pathlib import Path
 import secrets
@@ -36,7 +37,7 @@ from typing import Any, NoReturn, Sequence
 import yaml
 
 from pneumatic_servo.control.registry import available_controllers
-from pneumatic_servo.errors import ConfigError
+from pneumatic_servo.errors import ConfigError, InputError, one_line
 from pneumatic_servo.experiment.evaluation import score_arrays, StreamingScorer
 from pneumatic_servo.experiment.gains import GainsFile, load_gains_file, mismatch
 from pneumatic_servo.experiment.metrics import RunMetrics
@@ -50,12 +51,16 @@ from pneumatic_servo.model.params import (
     load_cylinder,
 )
 from pneumatic_servo.record import RunError
+from pneumatic_servo.resources import parse_yaml
 from pneumatic_servo.wire.bag import (
     BagError,
     BagRecorder,
+    Bounds,
     check_destination,
+    check_writable,
     DEFAULT_STORAGE,
     read_arrays,
+    read_run,
     STORAGES,
     write_run,
 )
@@ -63,7 +68,7 @@ from pneumatic_servo.wire.bag import (
 PROG = 'pneumatic-servo'
 
 
-class UsageError(Exception):
+class UsageError(InputError):
     """Bad input from the command line: printed as one line, exit code 2."""
 
 
@@ -72,8 +77,13 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
+def _json(record: dict[str, Any]) -> str:
+    """Return one JSON line; a non-finite number in it is a bug, raised, never printed."""
+    return json.dumps(record, allow_nan=False)
+
+
 def _json_line(bag: str, m: RunMetrics) -> str:
-    return json.dumps({'bag': bag, **metrics_record(m)})
+    return _json({'bag': bag, **metrics_record(m)})
 
 
 def _incomplete_notes(label: str, m: RunMetrics) -> list[str]:
@@ -163,7 +173,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     for name in args.bags:
         try:
             scored.append((name, score_arrays(*read_arrays(name))))
-        except BagError as exc:
+        except InputError as exc:
             failed.append(str(exc))
         except RunError as exc:
             failed.append(f'{name}: {exc}')
@@ -279,6 +289,26 @@ def _new_path(path: Path, what: str) -> Path:
         raise UsageError(f'{what} {exc}') from None
 
 
+def _output_file(path: Path, flag: str) -> Path:
+    """
+    Return `path` if a file there can be written (created or replaced): checked before work.
+
+    Its directory must exist and take a new file; the path itself may be absent or a regular
+    file (a table resumed, a report regenerated), nothing else.
+    """
+    if os.path.lexists(path) and not path.is_file():
+        raise UsageError(f'{flag} {path}: exists and is not a regular file (nothing was '
+                         f'written)')
+    if not path.parent.is_dir():
+        raise UsageError(f'{flag} {path}: directory {path.parent} does not exist (nothing was '
+                         f'written)')
+    try:
+        check_writable(path.parent)
+    except BagError as exc:
+        raise UsageError(f'{flag} {exc}') from None
+    return path
+
+
 def cmd_excite(args: argparse.Namespace) -> int:
     """Run one open-loop excitation experiment on the simulated plant and write its bag."""
     from pneumatic_servo.control.excitation import make_excitation, run_trajectory
@@ -305,7 +335,12 @@ def cmd_excite(args: argparse.Namespace) -> int:
     cfg = replace(base, controller=kind, gains=settings, trajectory='multistep',
                   trajectory_params=params)
     result = simulate(cfg)
-    write_run(bag, result.run)
+    try:
+        write_run(bag, result.run)
+    except BagError as exc:
+        raise UsageError(str(exc)) from None
+    except _WRITE_ERRORS as exc:
+        raise _write_error(bag, exc) from None
     ys = [s.y for s in result.run.samples]
     print(f'{kind} on {cylinder.name}: {duration:g} s, piston {min(ys) * 1e3:.1f} to '
           f'{max(ys) * 1e3:.1f} mm (stroke {geo.y_a0 * 1e3:.1f} to {geo.y_b0 * 1e3:.1f} mm)')
@@ -313,11 +348,17 @@ def cmd_excite(args: argparse.Namespace) -> int:
     return 0
 
 
-def _read_bags(names: Sequence[str]) -> list:
-    """Read every bag before anything is computed; a bad one is a UsageError naming it."""
-    from pneumatic_servo.experiment.identification import IdentificationError, read_bags
+def _read_bags(names: Sequence[str], cylinder: Any) -> list:
+    """
+    Read every bag before anything is computed; a bad one is a UsageError naming it.
+
+    A sample outside `cylinder`'s stroke (by more than the bag reader's margin) or pressures
+    outside [0, 2 Ps] is refused: the bag is not of that cylinder.
+    """
+    from pneumatic_servo.experiment.identification import bag_data, IdentificationError
+    bounds = Bounds.of(cylinder)
     try:
-        return read_bags(names)
+        return [bag_data(str(name), read_run(name, bounds)) for name in names]
     except (BagError, IdentificationError) as exc:
         raise UsageError(str(exc)) from None
 
@@ -344,7 +385,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     if not 0.0 < args.cutoff_hz < nyquist:
         raise UsageError(f'--cutoff-hz = {args.cutoff_hz:g} is out of range (0, {nyquist:g}) Hz '
                          f"(below the Nyquist frequency of the base file's dt)")
-    bags = _read_bags(args.bags)
+    bags = _read_bags(args.bags, base)
     groups = ['friction', 'valves'] if args.only is None else [args.only]
     if args.mass:
         if args.only == 'valves':
@@ -389,16 +430,19 @@ def cmd_validate(args: argparse.Namespace) -> int:
     from pneumatic_servo.experiment.validation import plot_replay, validate
     figures = _new_path(Path(args.figures), 'figure directory') if args.figures else None
     cylinder = load_cylinder(cylinder_file(args.cylinder))
-    bags = _read_bags(args.bags)
+    bags = _read_bags(args.bags, cylinder)
     results = [validate(cylinder, bag) for bag in bags]
     if figures is not None:
-        figures.mkdir()
+        try:
+            figures.mkdir()
+        except OSError as exc:
+            raise _write_error(figures, exc) from None
         for k, (report, rep) in enumerate(results):
             plot_replay(rep, figures / f'{k:02d}_{Path(report["bag"]).name}.png',
                         f'{Path(report["bag"]).name}: measured and {cylinder.name} replay')
     if args.json:
         for report, _ in results:
-            print(json.dumps(report))
+            print(_json(report))
         return 0
     print(f'{"bag":<30} {"fit y":>7} {"fit Pa":>7} {"fit Pb":>7} {"R2 +":>6} {"R2 -":>6}')
     print(f'{"":<30} {"[%]":>7} {"[%]":>7} {"[%]":>7} {"":>6} {"":>6}')
@@ -446,13 +490,21 @@ def cmd_study(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec, [load_gains_file(g) for g in args.gains])
     for warning in spec.warnings:
         print(f'warning: {warning}', file=sys.stderr)
-    table_path = Path(args.table or f'{Path(args.spec).stem}.csv')
+    table_path = _output_file(Path(args.table or f'{Path(args.spec).stem}.csv'), '--table')
+    report = None if args.no_report else _output_file(
+        Path(args.report or table_path.with_suffix('.md')), '--report')
     table = Table(table_path)
     bags = None
     if args.bags is not None:
         bags = Path(args.bags)
         if not bags.parent.is_dir():
             raise UsageError(f'--bags {bags}: directory {bags.parent} does not exist')
+        if os.path.lexists(bags) and not bags.is_dir():
+            raise UsageError(f'--bags {bags}: exists and is not a directory')
+        try:
+            check_writable(bags if bags.is_dir() else bags.parent)
+        except BagError as exc:
+            raise UsageError(f'--bags {exc}') from None
     try:
         with _client(args) as client:
             outcome = run_study(spec.tasks, table, client,
@@ -464,9 +516,8 @@ def cmd_study(args: argparse.Namespace) -> int:
     print(f'study {spec.name}: {outcome.total} runs, {outcome.skipped} already in '
           f'{table_path}, {outcome.ran} run now ({outcome.failed} failed) in '
           f'{outcome.wall_time:.1f} s')
-    if not args.no_report:
-        _report(table, Path(args.report or table_path.with_suffix('.md')),
-                f'Study {spec.name}')
+    if report is not None:
+        _report(table, report, f'Study {spec.name}')
     return 0
 
 
@@ -474,9 +525,13 @@ def cmd_report(args: argparse.Namespace) -> int:
     """Write the Markdown report (tables and figures) of a study table."""
     from pneumatic_servo.studies.table import Table
     path = Path(args.table)
+    if path.is_dir():
+        raise UsageError(f'table {path} is a directory, not a study table (a CSV file)')
     if not path.is_file():
-        raise UsageError(f'table {path} does not exist')
-    _report(Table(path), Path(args.out or path.with_suffix('.md')), f'Study {path.stem}')
+        raise UsageError(f'table {path} does not exist' if not os.path.lexists(path) else
+                         f'table {path} is not a regular file')
+    out = _output_file(Path(args.out or path.with_suffix('.md')), '--out')
+    _report(Table(path), out, f'Study {path.stem}')
     return 0
 
 
@@ -505,6 +560,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     from pneumatic_servo.studies.tune import (
         load_tuning, make_sampler, open_study, optimize, scenario_tasks, search_space)
     out = _new_path(Path(args.out), 'gains file')
+    _new_path(out.with_name(out.stem + '.params.yaml'), 'ROS params file')
     base = _config(args, args.controller)
     tuning = load_tuning(args.tuning_config)
     space = search_space(tuning, base)
@@ -573,25 +629,38 @@ def _non_negative_int(text: str) -> int:
     return value
 
 
+def _finite(text: str) -> float:
+    """Parse a finite float (an argparse type): nan and inf are not settings."""
+    try:
+        number = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text[:40]!r} is not a number') from None
+    if not math.isfinite(number):
+        raise argparse.ArgumentTypeError(f'{text[:40]!r} is not a finite number')
+    return number
+
+
 def _gain(text: str) -> tuple[str, float]:
     name, sep, value = text.partition('=')
     try:
-        number = float(value)
-    except ValueError:
+        number = _finite(value)
+    except argparse.ArgumentTypeError:
         number = None
     if not sep or not name or number is None:
-        raise argparse.ArgumentTypeError(f'{text!r} is not NAME=VALUE with a number in SI units')
+        raise argparse.ArgumentTypeError(f'{text[:60]!r} is not NAME=VALUE with a finite number '
+                                         f'in SI units')
     return name, number
 
 
 def _trajectory_param(text: str) -> tuple[str, Any]:
     name, sep, value = text.partition('=')
     try:
-        parsed = yaml.safe_load(value) if sep else None
-    except yaml.YAMLError:
+        parsed = parse_yaml(value.encode('utf-8', 'surrogateescape'), '--trajectory-param') \
+            if sep else None
+    except ConfigError:
         parsed = None
     if not sep or not name or parsed is None:
-        raise argparse.ArgumentTypeError(f'{text!r} is not NAME=VALUE (SI units; a list as '
+        raise argparse.ArgumentTypeError(f'{text[:60]!r} is not NAME=VALUE (SI units; a list as '
                                          f'[0.3, 0.4])')
     return name, parsed
 
@@ -602,9 +671,9 @@ def _add_setting(p: argparse.ArgumentParser) -> None:
                         f'file (default: hfc)')
     p.add_argument('--zoh-ms', type=_non_negative_int, default=0,
                    help='zero-order hold period of the controller in ms; 0 = none (default 0)')
-    p.add_argument('--mass-kg', type=float, default=None,
+    p.add_argument('--mass-kg', type=_finite, default=None,
                    help="simulated payload mass in kg (default: the cylinder file's mass)")
-    p.add_argument('--model-mass-kg', type=float, default=None,
+    p.add_argument('--model-mass-kg', type=_finite, default=None,
                    help="mass in the model-based controllers' model (default: the cylinder "
                         "file's mass, whatever --mass-kg says)")
     p.add_argument('--seed', type=_non_negative_int, default=0,
@@ -664,9 +733,9 @@ def parser() -> argparse.ArgumentParser:
                         'venting at the end stops (3.6)')
     x.add_argument('--cylinder', default='hfc',
                    help=f'cylinder preset ({", ".join(CYLINDERS)}) or a cylinder file path')
-    x.add_argument('--mass-kg', type=float, default=None,
+    x.add_argument('--mass-kg', type=_finite, default=None,
                    help="simulated payload mass in kg (default: the cylinder file's mass)")
-    x.add_argument('--duration-s', type=float, default=None,
+    x.add_argument('--duration-s', type=_finite, default=None,
                    help='length of a random or push experiment in s (default 4)')
     x.add_argument('--seed', type=_non_negative_int, default=0,
                    help='seed of the sensor noise and of the random draws (default 0)')
@@ -687,7 +756,7 @@ def parser() -> argparse.ArgumentParser:
     i.add_argument('--only', default=None, choices=('friction', 'valves'),
                    help='identify only the friction or only the valves and dead volumes')
     i.add_argument('--mass', action='store_true', help='identify the moving mass as well')
-    i.add_argument('--cutoff-hz', type=float, default=50.0,
+    i.add_argument('--cutoff-hz', type=_finite, default=50.0,
                    help='zero-phase low-pass of position and pressures for the friction fit '
                         '(default 50 Hz)')
     i.add_argument('--name', default=None, help="the file's cylinder name (default: its stem)")
@@ -748,11 +817,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser().parse_args(argv)
         args.argv = list(sys.argv[1:] if argv is None else argv)
         return args.func(args)
-    except UsageError as exc:
-        print(f'{PROG}: error: {exc}', file=sys.stderr)
-        return 2
-    except ConfigError as exc:
-        print(f'{PROG}: error: {exc}', file=sys.stderr)
+    except InputError as exc:  # UsageError, ConfigError, BagError: the package's own refusals
+        print(f'{PROG}: error: {one_line(exc)}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f'{PROG}: interrupted; nothing of the unfinished run was kept', file=sys.stderr)

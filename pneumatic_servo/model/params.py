@@ -38,6 +38,12 @@ LEAF_KEYS = ('value', 'unit', 'source')
 STD_ERROR_KEY = 'std_error'
 #: Plausible gas temperatures [K], -50 C to 100 C: a value below is most likely in Celsius.
 GAS_T_RANGE = (223.15, 373.15)
+#: Specific gas constants of real gases [J/(kg K)]: SF6 57 to hydrogen 4124 (air 287).
+GAS_R_RANGE = (50.0, 5000.0)
+#: Sampling periods accepted [s]: below 10 us a run's arrays outgrow memory (1 h = 3.6e8 rows).
+DT_RANGE = (1e-5, 0.1)
+#: Finest encoder counts accepted [m]: 1 nm; a finer one cannot be quantized in float64 runs.
+ENCODER_RESOLUTION_RANGE = (1e-9, 1e-3)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -360,7 +366,7 @@ def cylinder_file(name_or_path: str | Path) -> Path:
 def _read_gas(doc: Mapping[str, Any], file: Path) -> GasParams:
     check_keys(doc, 'gas', ('R', 'K', 'T', 'p0'), file)
     return GasParams(
-        R=read_quantity(doc, 'gas.R', 'J/(kg K)', 0.0, 1e4, file, low_open=True),
+        R=read_quantity(doc, 'gas.R', 'J/(kg K)', *GAS_R_RANGE, file),
         K=read_quantity(doc, 'gas.K', '1', 1.0, 2.0, file, low_open=True),
         T=read_quantity(doc, 'gas.T', 'K', *GAS_T_RANGE, file),
         p0=read_quantity(doc, 'gas.p0', 'Pa', 5e4, 1.5e5, file))
@@ -440,7 +446,7 @@ def _read_dt(doc: Mapping[str, Any], file: Path) -> float:
     controllers = config_path('controllers')
     cutoff = read_quantity(load_yaml(controllers), 'estimator.cutoff', 'Hz', 0.0, 1e4,
                            controllers, low_open=True)
-    dt = read_quantity(doc, 'simulation.dt', 's', 0.0, 0.1, file, low_open=True)
+    dt = read_quantity(doc, 'simulation.dt', 's', *DT_RANGE, file)
     if dt >= 0.5 / cutoff:
         raise ConfigError(f'{file}: simulation.dt = {dt!r} s is out of range '
                           f'(0, {0.5 / cutoff:g}) s: '
@@ -454,8 +460,8 @@ def _read_sensors(doc: Mapping[str, Any], file: Path) -> SensorParams:
                                 'pressure_filter_hz'), file)
     return SensorParams(
         enabled=read_bool(doc, 'sensors.enabled', file),
-        encoder_resolution=read_quantity(doc, 'sensors.encoder_resolution', 'm', 0.0, 1e-3,
-                                         file, low_open=True),
+        encoder_resolution=read_quantity(doc, 'sensors.encoder_resolution', 'm',
+                                         *ENCODER_RESOLUTION_RANGE, file),
         pressure_noise_std=read_quantity(doc, 'sensors.pressure_noise_std', 'Pa', 0.0, 1e5,
                                          file),
         pressure_filter_hz=read_quantity(doc, 'sensors.pressure_filter_hz', 'Hz', 0.0, 1e6,

@@ -34,7 +34,7 @@ import os
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from pneumatic_servo.errors import ConfigError
+from pneumatic_servo.errors import ConfigError, one_line
 from pneumatic_servo.experiment.metrics import RunMetrics
 from pneumatic_servo.experiment.table import metrics_record
 from pneumatic_servo.studies.perturb import GROUPS
@@ -72,14 +72,28 @@ def _cell(value: Any) -> str:
     return str(value)
 
 
-def _parse(row: Mapping[str, str]) -> dict[str, Any]:
+def _number(row: Mapping[str, str], key: str) -> float | None:
+    if row[key] == '':
+        return None
+    value = float(row[key])
+    if not math.isfinite(value):
+        raise ValueError(f'{key} = {row[key][:40]!r} is not a finite number')
+    return value
+
+
+def _parse(row: Mapping[str, Any]) -> dict[str, Any]:
+    """Return a row with its numbers parsed; ValueError/KeyError/TypeError if it is not one."""
+    if None in row or any(v is None for v in row.values()):
+        raise ValueError(f'{len(row)} cells where the header has {len(COLUMNS)}')
     out: dict[str, Any] = dict(row)
     for key in _FLOATS:
-        out[key] = float(row[key]) if row[key] != '' else None
+        out[key] = _number(row, key)
     for key in _INTS:
         out[key] = int(row[key])
     out['gains'] = json.loads(row['gains']) if row['gains'] else {}
     out['steps'] = json.loads(row['steps']) if row['steps'] else []
+    if not isinstance(out['gains'], dict) or not isinstance(out['steps'], list):
+        raise ValueError('gains must be a JSON object and steps a JSON list')
     return out
 
 
@@ -90,6 +104,8 @@ class Table:
         self.path = Path(path)
         if not self.path.parent.is_dir():
             raise ConfigError(f'table {self.path}: directory {self.path.parent} does not exist')
+        if os.path.lexists(self.path) and not self.path.is_file():
+            raise ConfigError(f'table {self.path}: not a regular file')
         self._repair()
 
     def _repair(self) -> None:
@@ -111,8 +127,20 @@ class Table:
         """Return every row, parsed (numbers as floats, N/A as None)."""
         if not self.path.exists() or not self.path.stat().st_size:
             return []
-        with open(self.path, newline='', encoding='utf-8') as f:
-            return [_parse(r) for r in csv.DictReader(f)]
+        line = 1
+        try:
+            with open(self.path, newline='', encoding='utf-8') as f:
+                reader = csv.DictReader(f)
+                rows = []
+                for r in reader:
+                    line = reader.line_num
+                    rows.append(_parse(r))
+                return rows
+        except UnicodeDecodeError:
+            raise ConfigError(f'table {self.path}: not UTF-8 text') from None
+        except (csv.Error, ValueError, KeyError, TypeError) as exc:
+            raise ConfigError(f'table {self.path}: line {line} is not a row of a study table '
+                              f'({one_line(exc)[:120]})') from None
 
     def done(self) -> set[str]:
         """Return the run ids already recorded."""

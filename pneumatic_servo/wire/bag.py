@@ -190,7 +190,22 @@ def check_destination(path: Path | str) -> Path:
     parent = path.parent
     if not parent.is_dir():
         raise BagError(f'{parent}: directory does not exist (nothing was written)')
+    check_writable(parent)
     return path
+
+
+def check_writable(directory: Path) -> None:
+    """
+    Raise BagError unless a file can be created in `directory`: probed, then removed.
+
+    Permissions alone do not tell (/proc is 0555 yet root may not create there, a read-only
+    mount ignores them), so a command that writes checks with this before its work.
+    """
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix='.probe.', dir=directory))
+    except OSError as exc:
+        raise BagError(f'{directory}: cannot write here ({exc.strerror}; nothing was '
+                       f'written)') from None
 
 
 class BagRecorder:

@@ -1,0 +1,341 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The fuzzer's findings (issue 18), each through the real CLI: one line, exit 2, nothing written.
+
+Each case runs `pneumatic-servo` in a forked child with a timeout and a memory bound
+(bad_inputs.outcome), so that a regression shows as the defect it is (a hang, a traceback),
+not as a stuck test run.
+"""
+
+import os
+from pathlib import Path
+import struct
+
+import pytest
+
+from bad_inputs import alias_bomb, cylinder_doc, outcome, seed_bag, sqlite_exec, \
+    storage_file, write_doc
+
+from pneumatic_servo.errors import ConfigError
+from pneumatic_servo.resources import MAX_YAML_DEPTH, parse_yaml
+
+
+@pytest.fixture(scope='module')
+def seeds(tmp_path_factory):
+    """Return a directory holding a good sqlite3 bag and a good mcap bag."""
+    d = tmp_path_factory.mktemp('seeds')
+    seed_bag(d, 'bag')
+    seed_bag(d, 'mbag', storage='mcap')
+    return d
+
+
+def _copy(seeds, tmp_path, name='bag', to=None):
+    import shutil
+    return Path(shutil.copytree(seeds / name, tmp_path / (to or name)))
+
+
+def refused(argv, cwd, *fragments, outputs=()):
+    """Assert the call is refused in one line holding every fragment; return the line."""
+    got = outcome([str(a) for a in argv], cwd, outputs)
+    assert (got.kind, got.code) == ('ok', 2), got
+    for fragment in fragments:
+        assert str(fragment) in got.error, got.error
+    return got.error
+
+
+def _metadata(bag: Path, text: str) -> None:
+    (bag / 'metadata.yaml').write_text(text, encoding='utf-8')
+
+
+# -- bags ------------------------------------------------------------------------------------
+
+def _rows(bag, n_keep=None, dup=False):
+    """Rewrite a sqlite bag's sample messages: keep the first n, or duplicate the second."""
+    topic = '(SELECT id FROM topics WHERE name = "/pneumatic_servo/sample")'
+    if n_keep is not None:
+        sqlite_exec(bag, f'DELETE FROM messages WHERE topic_id = {topic} AND id NOT IN '
+                         f'(SELECT id FROM messages WHERE topic_id = {topic} ORDER BY id '
+                         f'LIMIT {n_keep})')
+    if dup:
+        sqlite_exec(bag, f'INSERT INTO messages (topic_id, timestamp, data) SELECT topic_id, '
+                         f'timestamp, data FROM messages WHERE topic_id = {topic} ORDER BY id '
+                         f'LIMIT 1')
+
+
+def test_1_one_sample_or_a_duplicated_stamp_is_named_and_the_good_bags_still_score(
+        seeds, tmp_path):
+    one = _copy(seeds, tmp_path)
+    _rows(one, n_keep=1)
+    refused(['evaluate', one], tmp_path, one, 'at least 2')
+    dup = _copy(seeds, tmp_path, to='dup')
+    _rows(dup, dup=True)
+    good = _copy(seeds, tmp_path, 'mbag')
+    got = outcome(['evaluate', str(dup), str(good), '--json'], tmp_path)
+    assert (got.kind, got.code) == ('ok', 2), got   # one line: the bad bag's
+    assert str(dup) in got.error and 'out of order' in got.error, got
+    twice, _ = _run_with(tmp_path, 'twice', 4, t=0.003)
+    refused(['evaluate', twice], tmp_path, twice, 'sample stamp t = 0.003 s appears twice')
+
+
+def test_1_the_good_bags_after_a_bad_one_are_scored(seeds, tmp_path, capsys):
+    from pneumatic_servo.experiment import cli
+    bad = _copy(seeds, tmp_path)
+    _rows(bad, n_keep=1)
+    assert cli.main(['evaluate', str(bad), str(seeds / 'mbag'), '--json']) == 2
+    out, err = capsys.readouterr()
+    assert len(out.splitlines()) == 1 and str(seeds / 'mbag') in out
+    assert len(err.splitlines()) == 1 and str(bad) in err
+
+
+def test_2_a_topic_listed_without_messages(seeds, tmp_path):
+    bag = _copy(seeds, tmp_path)
+    sqlite_exec(bag, 'DELETE FROM messages WHERE topic_id = (SELECT id FROM topics WHERE '
+                     'name = "/pneumatic_servo/reference")')
+    refused(['evaluate', bag], tmp_path, bag, '0 sample(s)')
+    refused(['validate', 'hfc', bag], tmp_path, bag)
+
+
+def test_3_deeply_nested_metadata(seeds, tmp_path):
+    bag = _copy(seeds, tmp_path)
+    _metadata(bag, 'rosbag2_bagfile_information: ' + '[' * 2000 + ']' * 2000 + '\n')
+    refused(['evaluate', bag], tmp_path, 'metadata.yaml', 'nest', 'line 1')
+
+
+def test_4_an_alias_bomb_in_metadata(seeds, tmp_path):
+    bag = _copy(seeds, tmp_path)
+    text = (bag / 'metadata.yaml').read_text(encoding='utf-8')
+    _metadata(bag, alias_bomb() + text.replace('relative_file_paths:\n  - bag.db3',
+                                               'relative_file_paths: *a8'))
+    refused(['evaluate', bag], tmp_path, 'metadata.yaml', 'aliases are not accepted')
+
+
+def _run_with(tmp_path, name, k, **values):
+    """Write a short simulated run whose sample k has `values` (y, pa, ...) as a bag."""
+    from dataclasses import replace
+    from pneumatic_servo.experiment.runner import RunConfig, simulate
+    from pneumatic_servo.wire.bag import write_run
+    run = simulate(RunConfig(controller='smc3', trajectory='sine',
+                             trajectory_params={'duration': 0.1})).run
+    run.samples[k] = replace(run.samples[k], **values)
+    return write_run(tmp_path / name, run), run.samples[k].t
+
+
+def test_5_a_position_far_beyond_the_stroke_is_refused_with_its_stamp(tmp_path):
+    bag, t = _run_with(tmp_path, 'y', 5, y=1e300)
+    line = refused(['evaluate', bag, '--json'], tmp_path, bag, 'position 1e+300 m',
+                   f't = {t:.9g} s', 'the hfc cylinder')
+    assert 'Infinity' not in line
+    near, _ = _run_with(tmp_path, 'near', 5, y=0.0204 + 0.6 + 0.02)   # 20 mm beyond y_b0
+    refused(['validate', 'hfc', near], tmp_path, near, 'position 0.6404 m', '0.630372] m')
+
+
+def test_5_a_pressure_outside_twice_the_supply(tmp_path):
+    bag, _ = _run_with(tmp_path, 'p', 3, pa=5e6)
+    refused(['evaluate', bag], tmp_path, 'pressure 5e+06 Pa', '[0, 1.2e+06] Pa')
+
+
+def test_6_a_corrupt_sqlite_schema_is_one_line(seeds, tmp_path):
+    bag = _copy(seeds, tmp_path)
+    sqlite_exec(bag, 'PRAGMA writable_schema = ON',
+                "UPDATE sqlite_master SET sql = 'CREATE TABLE topics(\nid INTEGER,\n bad bad "
+                "bad(' WHERE name = 'topics'")
+    for command in (['evaluate', bag], ['validate', 'hfc', bag]):
+        refused(command, tmp_path, bag)
+
+
+def test_7_a_truncated_message_in_validate_and_identify(seeds, tmp_path):
+    bag = _copy(seeds, tmp_path)
+    sqlite_exec(bag, 'UPDATE messages SET data = substr(data, 1, 30) WHERE id = (SELECT id '
+                     'FROM messages WHERE topic_id = (SELECT id FROM topics WHERE name = '
+                     '"/pneumatic_servo/sample") LIMIT 1 OFFSET 3)')
+    refused(['evaluate', bag], tmp_path, bag, 'corrupt')
+    refused(['validate', 'hfc', bag], tmp_path, bag, 'corrupt')
+    out = tmp_path / 'id.yaml'
+    refused(['identify', bag, '--base', 'hfc', '--out', out], tmp_path, bag, 'corrupt',
+            outputs=[out])
+
+
+def test_8_a_fifo_storage_file_is_refused_not_read(seeds, tmp_path):
+    bag = _copy(seeds, tmp_path)
+    file = storage_file(bag)
+    file.unlink()
+    os.mkfifo(file)
+    for command in (['evaluate', bag], ['validate', 'hfc', bag]):
+        refused(command, tmp_path, bag, 'not a regular file')
+    meta = _copy(seeds, tmp_path, 'mbag')
+    (meta / 'metadata.yaml').unlink()
+    os.mkfifo(meta / 'metadata.yaml')
+    refused(['evaluate', meta], tmp_path, 'metadata.yaml', 'not a regular file')
+
+
+@pytest.mark.parametrize('length', [2 ** 40, 2 ** 63 - 1])
+def test_9_an_mcap_length_beyond_the_file_names_its_reason(seeds, tmp_path, length):
+    bag = _copy(seeds, tmp_path, 'mbag')
+    file = storage_file(bag)
+    raw = bytearray(file.read_bytes())
+    _, header = struct.unpack_from('<BQ', raw, 8)
+    struct.pack_into('<Q', raw, 8 + 9 + header + 1, length)  # the first chunk's length
+    file.write_bytes(bytes(raw))
+    line = refused(['evaluate', bag], tmp_path, bag, 'corrupt bag', f'declares {length} bytes')
+    assert line.count(str(bag)) == 1 and '()' not in line
+
+
+def test_9_a_corrupt_message_is_named_once(seeds, tmp_path):
+    import sqlite3
+    bag = _copy(seeds, tmp_path)
+    con = sqlite3.connect(storage_file(bag))
+    for rid, data in con.execute('SELECT id, data FROM messages').fetchall():
+        con.execute('UPDATE messages SET data = ? WHERE id = ?',
+                    (data[:12] + b'\xff' * 8 + data[20:40], rid))
+    con.commit()
+    con.close()
+    line = refused(['evaluate', bag], tmp_path, bag, 'corrupt message')
+    assert line.count(str(bag)) == 1 and 'does not follow' not in line
+
+
+# -- cylinder files and flags ----------------------------------------------------------------
+
+def _cylinder(tmp_path, edit=None, text=None, name='c.yaml'):
+    path = tmp_path / name
+    if text is not None:
+        path.write_bytes(text if isinstance(text, bytes) else text.encode())
+        return path
+    doc = cylinder_doc()
+    edit(doc)
+    return write_doc(path, doc)
+
+
+def _commands(cyl, seeds, tmp_path):
+    """Every command that reads a cylinder file, with the outputs it would write."""
+    return [(['simulate', '--controller', 'smc3', '--cylinder', cyl, '--bag', tmp_path / 'o'],
+             [tmp_path / 'o']),
+            (['excite', 'push', '--cylinder', cyl, '--bag', tmp_path / 'x'], [tmp_path / 'x']),
+            (['validate', cyl, seeds / 'bag'], []),
+            (['identify', seeds / 'bag', '--base', cyl, '--out', tmp_path / 'i.yaml'],
+             [tmp_path / 'i.yaml'])]
+
+
+def test_10_a_400_digit_integer(seeds, tmp_path):
+    cyl = _cylinder(tmp_path, lambda d: d['cylinder']['mass'].update(value=10 ** 400))
+    for argv, outputs in _commands(cyl, seeds, tmp_path):
+        refused(argv, tmp_path, cyl, 'line', 'digits', outputs=outputs)
+    refused(['simulate', '--controller', 'smc3', '--trajectory-param', f'hold={10 ** 400}',
+             '--bag', tmp_path / 'o'], tmp_path, '--trajectory-param', outputs=[tmp_path / 'o'])
+
+
+def test_11_a_key_that_is_a_list(seeds, tmp_path):
+    cyl = _cylinder(tmp_path, text=cylinder_doc.__module__ and
+                    (Path(__file__).parent.parent / 'config/hfc.yaml').read_text()
+                    + '? [a, b]\n: 1\n')
+    for argv, outputs in _commands(cyl, seeds, tmp_path):
+        refused(argv, tmp_path, cyl, 'a key must be a string', outputs=outputs)
+
+
+def test_12_invalid_utf8_names_the_file_line_and_column(seeds, tmp_path):
+    cyl = _cylinder(tmp_path, text=b'name: hfc\ndescription: caf\xe9\n')
+    for argv, outputs in _commands(cyl, seeds, tmp_path):
+        refused(argv, tmp_path, cyl, 'not UTF-8', 'line 2, column 17', outputs=outputs)
+
+
+def test_13_an_alias_bomb_in_a_cylinder_file(seeds, tmp_path):
+    cyl = _cylinder(tmp_path, text=alias_bomb() + 'name: *a8\n')
+    for argv, outputs in _commands(cyl, seeds, tmp_path):
+        refused(argv, tmp_path, cyl, 'aliases are not accepted', outputs=outputs)
+
+
+@pytest.mark.parametrize('field', ['gas.R', 'sensors.encoder_resolution'])
+def test_14_values_that_cannot_run_are_out_of_range(tmp_path, field):
+    group, key = field.split('.')
+    cyl = _cylinder(tmp_path, lambda d: d[group][key].update(value=5e-324))
+    refused(['simulate', '--controller', 'smc3', '--cylinder', cyl, '--bag', tmp_path / 'o'],
+            tmp_path, cyl, field, 'out of range', outputs=[tmp_path / 'o'])
+
+
+@pytest.mark.parametrize('flag', ['--mass-kg=nan', '--model-mass-kg=inf', '--gain=eps=nan'])
+def test_non_finite_flags_are_refused(tmp_path, flag):
+    refused(['simulate', '--controller', 'smc3', flag, '--bag', tmp_path / 'o'], tmp_path,
+            'finite', outputs=[tmp_path / 'o'])
+
+
+# -- output paths: checked before the work ---------------------------------------------------
+
+@pytest.mark.skipif(os.geteuid() != 0 and not os.path.isdir('/proc'), reason='needs /proc')
+def test_output_paths_are_checked_before_the_work(seeds, tmp_path):
+    bag = seeds / 'bag'
+    for argv in (['excite', 'push', '--bag', '/proc/x'],
+                 ['validate', 'hfc', bag, '--figures', '/proc/x'],
+                 ['identify', bag, '--base', 'hfc', '--out', '/proc/x.yaml'],
+                 ['report', tmp_path / 'no.csv']):
+        refused(argv, tmp_path, '/proc' if 'report' not in argv else 'does not exist')
+
+
+def test_report_on_a_directory_says_so(tmp_path):
+    (tmp_path / 'd').mkdir()
+    refused(['report', tmp_path / 'd'], tmp_path, 'is a directory')
+
+
+def test_study_and_report_outputs_are_checked_before_the_work(tmp_path):
+    spec = Path(__file__).parent.parent / 'config/studies/chapter5.yaml'
+    refused(['study', spec, '--table', '/proc/t.csv'], tmp_path, '--table', '/proc')
+    refused(['study', spec, '--table', tmp_path / 't.csv', '--report', '/proc/r.md'],
+            tmp_path, '--report', '/proc', outputs=[tmp_path / 't.csv'])
+    refused(['study', spec, '--table', tmp_path / 't.csv', '--bags', '/proc/b'], tmp_path,
+            '--bags', '/proc', outputs=[tmp_path / 't.csv'])
+    table = tmp_path / 't.csv'
+    table.write_text('run_id\nx\n', encoding='utf-8')
+    refused(['report', table, '--out', '/proc/r.md'], tmp_path, '--out', '/proc')
+
+
+def test_tune_checks_both_of_its_files_before_the_work(tmp_path):
+    (tmp_path / 'g.params.yaml').write_text('x', encoding='utf-8')
+    refused(['tune', '--controller', 'smc3', '--out', tmp_path / 'g.yaml'], tmp_path,
+            'g.params.yaml', 'exists', outputs=[tmp_path / 'g.yaml'])
+    refused(['tune', '--controller', 'smc3', '--out', '/proc/g.yaml'], tmp_path, '/proc')
+
+
+def test_a_5_mb_metadata_line_is_refused_at_once(seeds, tmp_path):
+    import time
+    bag = _copy(seeds, tmp_path)
+    text = (bag / 'metadata.yaml').read_text(encoding='utf-8')
+    _metadata(bag, text.replace('ros_distro: rosbags', 'ros_distro: ' + 'x' * 5_000_000))
+    start = time.monotonic()
+    refused(['evaluate', bag], tmp_path, 'metadata.yaml', 'more than the')
+    assert time.monotonic() - start < 20  # the bound of a hang; it takes milliseconds
+
+
+# -- the YAML reader itself ------------------------------------------------------------------
+
+@pytest.mark.parametrize('text, fragment', [
+    ('a: &x 1\nb: *x\n', 'aliases are not accepted'),
+    ('a: ' + '[' * (MAX_YAML_DEPTH + 1) + ']' * (MAX_YAML_DEPTH + 1), 'deeper than'),
+    ('1: a\n', 'a key must be a string'),
+    ('a: 1\na: 2\n', 'duplicate key'),
+    ('a: 2026-13-45\n', 'invalid YAML'),
+    ('a: !!int abc\n', 'invalid YAML'),
+    ('a: ' + '9' * 5000 + '\n', 'digits'),
+    ('a: [1, 2\n', 'line'),
+])
+def test_the_yaml_reader_refuses_in_one_line_naming_the_file(text, fragment):
+    with pytest.raises(ConfigError) as info:
+        parse_yaml(text.encode(), 'f.yaml')
+    message = str(info.value)
+    assert message.startswith('f.yaml: ') and fragment in message and '\n' not in message
+
+
+def test_the_yaml_reader_reads_what_the_package_ships():
+    root = Path(__file__).parent.parent / 'config'
+    for path in sorted(root.rglob('*.yaml')):
+        assert isinstance(parse_yaml(path.read_bytes(), path), dict), path
