@@ -32,7 +32,7 @@ from typing import Any, Mapping
 import yaml
 
 from pneumatic_servo.control.registry import available_controllers
-from pneumatic_servo.errors import ConfigError
+from pneumatic_servo.errors import ConfigError, shown
 from pneumatic_servo.model.params import (
     check_keys,
     cylinder_label,
@@ -103,27 +103,27 @@ def load_gains_file(path: str | Path) -> GainsFile:
     controller = doc.get('controller')
     names = available_controllers()
     if controller not in names:
-        raise ConfigError(f'{file}: controller = {controller!r} is unknown; choose one of '
+        raise ConfigError(f'{file}: controller = {shown(controller)} is unknown; choose one of '
                           f'{", ".join(names)}')
     tuned = check_keys(doc, 'tuned_for', ('cylinder', 'zoh_ms'), file)
     cylinder = tuned.get('cylinder')
     if not isinstance(cylinder, str) or not cylinder:
-        raise ConfigError(f'{file}: tuned_for.cylinder = {cylinder!r} must be a preset '
+        raise ConfigError(f'{file}: tuned_for.cylinder = {shown(cylinder)} must be a preset '
                           f'({", ".join(CYLINDERS)}) or the path of a cylinder file')
     if cylinder not in CYLINDERS:   # a path, relative to the gains file's folder
         path = cylinder_ref(cylinder, file.parent)
         if not Path(path).is_file():
-            raise ConfigError(f'{file}: tuned_for.cylinder = {cylinder!r} is neither a preset '
-                              f'({", ".join(CYLINDERS)}) nor an existing cylinder file')
+            raise ConfigError(f'{file}: tuned_for.cylinder = {shown(cylinder)} is neither a '
+                              f'preset ({", ".join(CYLINDERS)}) nor an existing cylinder file')
         load_cylinder(path)   # ConfigError naming that file, its field, value and range
         cylinder = path
     zoh_ms = tuned.get('zoh_ms')
     if isinstance(zoh_ms, bool) or not isinstance(zoh_ms, int) or not 0 <= zoh_ms <= 1000:
-        raise ConfigError(f'{file}: tuned_for.zoh_ms = {zoh_ms!r} must be an integer in '
+        raise ConfigError(f'{file}: tuned_for.zoh_ms = {shown(zoh_ms)} must be an integer in '
                           f'[0, 1000] ms')
     raw = doc.get('gains')
     if not isinstance(raw, dict) or not raw:
-        raise ConfigError(f'{file}: gains = {raw!r} must be a non-empty mapping of gain -> '
+        raise ConfigError(f'{file}: gains = {shown(raw)} must be a non-empty mapping of gain -> '
                           f'{{value, unit, source}}')
     gains = {}
     for gain in raw:

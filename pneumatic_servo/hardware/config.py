@@ -28,7 +28,7 @@ from pathlib import Path
 import re
 from typing import Any, Mapping, Tuple
 
-from pneumatic_servo.errors import ConfigError
+from pneumatic_servo.errors import ConfigError, shown
 from pneumatic_servo.hardware.base import SENSORS
 from pneumatic_servo.hardware.calibration import EncoderCalibration, PressureCalibration
 from pneumatic_servo.hardware.homing import HomingConfig
@@ -172,11 +172,11 @@ def _read_name(doc: Mapping[str, Any], field_path: str, kind: str, file: Path,
     value = _lookup(doc, field_path, file)
     pattern, example = _PATTERNS[kind]
     if not isinstance(value, str) or not pattern.match(value):
-        raise ConfigError(f'{file}: {field_path} = {value!r} is not a valid NI-DAQmx {kind} '
-                          f'name; expected the form {example!r}')
+        raise ConfigError(f'{file}: {field_path} = {shown(value)} is not a valid NI-DAQmx {kind} '
+                          f'name; expected the form {shown(example)}')
     if device is not None and value.lstrip('/').split('/')[0] != device:
-        raise ConfigError(f'{file}: {field_path} = {value!r} is not on the configured device '
-                          f'daq.device = {device!r}')
+        raise ConfigError(f'{file}: {field_path} = {shown(value)} is not on the configured device '
+                          f'daq.device = {shown(device)}')
     return value
 
 
@@ -298,7 +298,7 @@ def _resolve(name_or_path: str | Path) -> Path:
 def _resolve_cylinder(value: Any, file: Path) -> tuple[CylinderParams, str]:
     """Return the rig's cylinder and its reference for the nodes (a path beside the rig file)."""
     if not isinstance(value, str) or not value:
-        raise ConfigError(f'{file}: cylinder = {value!r} must name a cylinder config '
+        raise ConfigError(f'{file}: cylinder = {shown(value)} must name a cylinder config '
                           f'(hfc, lfc or a path)')
     value = cylinder_ref(value, file.parent)
     return load_cylinder(value), value
@@ -311,7 +311,7 @@ def load_rig(name_or_path: str | Path) -> RigConfig:
     check_keys(doc, '', _TOP_KEYS, file)
     name = _lookup(doc, 'name', file)
     if not isinstance(name, str) or not name.strip():
-        raise ConfigError(f'{file}: name = {name!r} must be a non-empty string')
+        raise ConfigError(f'{file}: name = {shown(name)} must be a non-empty string')
     backend = read_choice(doc, 'backend', BACKENDS, file)
     cyl, cylinder_ref = _resolve_cylinder(_lookup(doc, 'cylinder', file), file)
     rate = read_quantity(doc, 'rate', 'Hz', 1.0, 10000.0, file)

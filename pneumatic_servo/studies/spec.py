@@ -34,7 +34,7 @@ import json
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from pneumatic_servo.errors import ConfigError
+from pneumatic_servo.errors import ConfigError, shown
 from pneumatic_servo.experiment.gains import GainsFile, load_gains_file, mismatch
 from pneumatic_servo.experiment.runner import resolved, RunConfig
 from pneumatic_servo.model.params import cylinder_ref, CYLINDERS, load_cylinder
@@ -115,7 +115,7 @@ def _gains_files(value: Any, base: Path, where: str,
     files = {g.controller: g for g in extra}
     for item in ([] if value is None else _as_list(value, where)):
         if not isinstance(item, str):
-            raise ConfigError(f'{where}: {item!r} is not a path to a gains file')
+            raise ConfigError(f'{where}: {shown(item)} is not a path to a gains file')
         path = Path(item) if Path(item).is_absolute() else base / item
         g = load_gains_file(path)
         if g.controller in files:
@@ -128,7 +128,7 @@ def _monte_carlo(doc: Any, where: str) -> tuple[int, int, dict[str, Distribution
     if doc is None:
         return 0, 0, {}
     if not isinstance(doc, Mapping):
-        raise ConfigError(f'{where} = {doc!r} must be a mapping {{samples, seed, <group>: '
+        raise ConfigError(f'{where} = {shown(doc)} must be a mapping {{samples, seed, <group>: '
                           f'distribution}}')
     unknown = sorted(str(k) for k in doc if k not in ('samples', 'seed', *GROUPS))
     if unknown:
@@ -140,7 +140,7 @@ def _monte_carlo(doc: Any, where: str) -> tuple[int, int, dict[str, Distribution
                               f'the seed makes the perturbed plants repeatable)')
         value = doc.get(key)
         if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-            raise ConfigError(f'{where}.{key} = {value!r} must be an integer in '
+            raise ConfigError(f'{where}.{key} = {shown(value)} must be an integer in '
                               f'[{low}, {high}]')
     dists = {g: read_distribution(doc[g], f'{where}.{g}') for g in GROUPS if g in doc}
     if not dists:
@@ -152,7 +152,7 @@ def _grid_tasks(doc: Any, index: int, file: Path, extra_gains: Sequence[GainsFil
                 warnings: dict[str, None]) -> list[RunTask]:
     where = f'{file}: grids[{index}]'
     if not isinstance(doc, Mapping):
-        raise ConfigError(f'{where} = {doc!r} must be a mapping')
+        raise ConfigError(f'{where} = {shown(doc)} must be a mapping')
     unknown = sorted(str(k) for k in doc if k not in _GRID_KEYS)
     if unknown:
         raise ConfigError(f'{where}: unknown key(s) {", ".join(unknown)}; allowed: '
@@ -161,7 +161,7 @@ def _grid_tasks(doc: Any, index: int, file: Path, extra_gains: Sequence[GainsFil
         raise ConfigError(f'{where}: missing field controllers')
     name = doc.get('name', f'grid{index}')
     if not isinstance(name, str) or not name.strip():
-        raise ConfigError(f'{where}.name = {name!r} must be a non-empty string')
+        raise ConfigError(f'{where}.name = {shown(name)} must be a non-empty string')
     axes = {key: _as_list(doc.get(key, default), f'{where}.{key}')
             for key, (_, default) in AXES.items()}
     # a cylinder file's path, like a gains file's, is relative to the spec's folder
@@ -205,10 +205,10 @@ def load_spec(path: str | Path, extra_gains: Sequence[GainsFile] = ()) -> StudyS
                           f'allowed: name, grids')
     name = doc.get('name', file.stem)
     if not isinstance(name, str) or not name.strip():
-        raise ConfigError(f'{file}: name = {name!r} must be a non-empty string')
+        raise ConfigError(f'{file}: name = {shown(name)} must be a non-empty string')
     grids = doc.get('grids')
     if not isinstance(grids, list) or not grids:
-        raise ConfigError(f'{file}: grids = {grids!r} must be a non-empty list of grids')
+        raise ConfigError(f'{file}: grids = {shown(grids)} must be a non-empty list of grids')
     warnings: dict[str, None] = {}   # ordered, each once
     tasks = [t for i, g in enumerate(grids)
              for t in _grid_tasks(g, i, file, extra_gains, warnings)]

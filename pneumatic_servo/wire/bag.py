@@ -42,6 +42,7 @@ import tempfile
 from types import TracebackType
 from typing import Callable, Iterator, Mapping, Sequence
 
+import apsw
 import numpy as np
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import (
@@ -56,7 +57,7 @@ from rosbags.rosbag2 import ReaderError, StoragePlugin, Writer
 from rosbags.serde import SerdeError
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 
-from pneumatic_servo.errors import ConfigError, InputError, one_line
+from pneumatic_servo.errors import ConfigError, InputError, one_line, shown
 from pneumatic_servo.experiment.evaluation import StreamingScorer
 from pneumatic_servo.model.params import CylinderParams, CYLINDERS, load_cylinder
 from pneumatic_servo.record import check_finite, Run
@@ -86,7 +87,23 @@ class BagError(InputError):
 MAX_METADATA_BYTES = 256 * 1024
 #: What a corrupt storage file or message makes rosbags (and the CDR decoder) raise.
 _CORRUPT = (AnyReaderError, ReaderError, SerdeError, struct.error, IndexError, KeyError,
-            ValueError, UnicodeError, OSError, EOFError, sqlite3.Error)
+            ValueError, UnicodeError, OSError, EOFError, sqlite3.Error, apsw.Error)
+#: ... and, since rosbags does not check the types of what it reads, inside rosbags' calls only.
+_ROSBAGS_CORRUPT = (*_CORRUPT, AttributeError, TypeError)
+#: The types of the metadata.yaml fields rosbags reads (a dict: a mapping of these; a list of
+#: one: its items); checked before rosbags reads them, so that a wrong one is named.
+_METADATA_TYPES = {
+    'version': int, 'storage_identifier': str, 'relative_file_paths': [str],
+    'duration': {'nanoseconds': int}, 'starting_time': {'nanoseconds_since_epoch': int},
+    'message_count': int, 'compression_format': str, 'compression_mode': str,
+    'ros_distro': str, 'files': [{'path': str, 'message_count': int,
+                                  'duration': {'nanoseconds': int},
+                                  'starting_time': {'nanoseconds_since_epoch': int}}],
+    'topics_with_message_count': [{
+        'message_count': int,
+        'topic_metadata': {'name': str, 'type': str, 'serialization_format': str,
+                           'offered_qos_profiles': (str, list), 'type_description_hash': str}}],
+}
 
 #: How far a recorded position may lie beyond the cylinder's end stops [m]: an encoder's
 #: homing offset; farther is not a position of that cylinder.
@@ -412,8 +429,42 @@ def _metadata(path: Path) -> dict:
     if not isinstance(bag, dict):
         raise BagError(f'{metadata}: no rosbag2_bagfile_information mapping; not a readable '
                        f'ROS 2 bag')
+    _check_types(metadata, bag, _METADATA_TYPES, 'rosbag2_bagfile_information')
+    custom = bag.get('custom_data')
+    if custom is not None and not (isinstance(custom, dict) and
+                                   all(isinstance(v, str) for v in custom.values())):
+        raise BagError(f'{metadata}: custom_data must map names to strings; not a readable '
+                       f'ROS 2 bag')
     _storage_files(path, bag)
     return bag
+
+
+def _check_types(file: Path, node: dict, types: dict, where: str) -> None:
+    """Raise BagError naming the first field of `node` whose type is not that of `types`."""
+    for key, kind in types.items():
+        if key not in node:
+            continue
+        value, field = node[key], f'{where}.{key}'
+        if isinstance(kind, dict):
+            if not isinstance(value, dict):
+                raise BagError(f'{file}: {field} must be a mapping; not a readable ROS 2 bag')
+            _check_types(file, value, kind, field)
+        elif isinstance(kind, list):
+            if not isinstance(value, list):
+                raise BagError(f'{file}: {field} must be a list; not a readable ROS 2 bag')
+            for k, item in enumerate(value):
+                if isinstance(kind[0], dict):
+                    if not isinstance(item, dict):
+                        raise BagError(f'{file}: {field}[{k}] must be a mapping; not a '
+                                       f'readable ROS 2 bag')
+                    _check_types(file, item, kind[0], f'{field}[{k}]')
+                elif not isinstance(item, kind[0]):
+                    raise BagError(f'{file}: {field}[{k}] must be a {kind[0].__name__}; not a '
+                                   f'readable ROS 2 bag')
+        elif isinstance(value, bool) or not isinstance(value, kind):
+            names = '/'.join(t.__name__ for t in (kind if isinstance(kind, tuple) else (kind,)))
+            raise BagError(f'{file}: {field} = {shown(value)} must be a {names}; not a '
+                           f'readable ROS 2 bag')
 
 
 def _storage_files(path: Path, info: dict) -> list[Path]:
@@ -465,7 +516,7 @@ def _open(path: Path) -> AnyReader:
     try:
         reader = AnyReader([path], default_typestore=TYPESTORE)
         reader.open()
-    except _CORRUPT as exc:
+    except _ROSBAGS_CORRUPT as exc:
         raise BagError(f'{path}: not a readable ROS 2 bag ({_reason(exc)})') from None
     return reader
 
@@ -501,7 +552,7 @@ def _messages(path: Path, reader: AnyReader, conns: Sequence) -> Iterator[tuple]
             yield conn, raw
     except BagError:
         raise
-    except _CORRUPT as exc:
+    except _ROSBAGS_CORRUPT as exc:
         raise BagError(f'{path}: corrupt bag ({_reason(exc)})') from None
 
 
@@ -588,6 +639,10 @@ def read_run(path: Path | str, bounds: Bounds | None = None) -> Run:
             topic = by_conn[id(conn)]
             try:
                 msg = reader.deserialize(raw, conn.msgtype)
+            except _ROSBAGS_CORRUPT as exc:
+                raise BagError(f'{path}: corrupt message on {conn.topic} '
+                               f'({_reason(exc)})') from None
+            try:
                 ns = _stamp_ns(msg)
                 if topic == itf.TOPIC_SAMPLE:
                     got[topic].append((ns, itf.decode_sample(msg)))
@@ -602,9 +657,6 @@ def read_run(path: Path | str, bounds: Bounds | None = None) -> Run:
                     got[topic].append((ns, itf.decode_truth(msg)))
             except (KeyError, ValueError) as exc:
                 raise BagError(f'{path}: a message does not follow the interface '
-                               f'({_reason(exc)})') from None
-            except _CORRUPT as exc:
-                raise BagError(f'{path}: corrupt message on {conn.topic} '
                                f'({_reason(exc)})') from None
     finally:
         reader.close()

@@ -1,0 +1,91 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+A long fuzz run of the CLI and the loaders: counts per outcome, and the defects found.
+
+Each case mutates one seed (a sqlite3 or mcap bag: metadata, rows, bytes; a cylinder file; a
+gains file; a study spec; a combination of flags) and runs the command that reads it in a
+forked child with a 20 s timeout and a 1 GB memory bound (test/bad_inputs.py, the mutations
+the CI fuzz tests use, with other seeds). An outcome is `ok` (exit 0 with finite results, or
+exit 2 with one error line and nothing written) or a defect: traceback, exit code, multi-line
+error, empty error, hang, memory, non-finite result, file left behind.
+Run: `nice python benchmarks/fuzz.py --cases 10000 [--seed 1]`. Exit code 1 if any defect.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import Counter
+from pathlib import Path
+import random
+import shutil
+import sys
+import tempfile
+import time
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path[:0] = [str(ROOT), str(ROOT / 'test')]
+
+from bad_inputs import DEFECTS, FAMILIES, make_case, make_seeds, outcome, warm_up  # noqa: E402
+
+
+def main() -> int:
+    """Run the cases; print counts per family and outcome, then up to 30 defects."""
+    p = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    p.add_argument('--cases', type=int, default=1000, help='number of cases (default 1000)')
+    p.add_argument('--seed', type=int, default=1, help='seed of the mutations (default 1; the '
+                                                       'CI tests derive theirs from hypothesis)')
+    p.add_argument('--timeout', type=float, default=20.0, help='per-case timeout in s')
+    args = p.parse_args()
+    counts: dict[str, Counter] = {f: Counter() for f in FAMILIES}
+    defects: list[str] = []
+    start = time.monotonic()
+    with tempfile.TemporaryDirectory(prefix='fuzz.') as tmp:
+        seeds = make_seeds(Path(tmp) / 'seeds')
+        warm_up(seeds)
+        for k in range(args.cases):
+            rng = random.Random(f'{args.seed}:{k}')
+            family = FAMILIES[k % len(FAMILIES)]
+            work = Path(tmp) / 'case'
+            shutil.rmtree(work, ignore_errors=True)
+            work.mkdir()
+            argv, outputs = make_case(family, rng, seeds, work)
+            got = outcome(argv, work / 'out', outputs, args.timeout)
+            kind = got.kind if got.kind != 'ok' else f'ok (exit {got.code})'
+            counts[family][kind] += 1
+            if got.kind != 'ok':
+                defects.append(f'case {k} [{family}] {got.kind}: {" ".join(argv)[:160]} -> '
+                               f'{got.error[:200]}')
+                shutil.copytree(work, Path(tempfile.gettempdir()) / f'fuzz_defect_{args.seed}_{k}',
+                                dirs_exist_ok=True)
+            if (k + 1) % 500 == 0:
+                print(f'{k + 1} cases, {len(defects)} defects, {time.monotonic() - start:.0f} s',
+                      flush=True)
+    kinds = ['ok (exit 0)', 'ok (exit 2)', *DEFECTS]
+    print(f'{args.cases} cases (seed {args.seed}) in {time.monotonic() - start:.0f} s')
+    print(f'{"family":<14}' + ''.join(f'{k:>13}' for k in kinds))
+    for family, c in counts.items():
+        print(f'{family:<14}' + ''.join(f'{c[k]:>13}' for k in kinds))
+    total = Counter()
+    for c in counts.values():
+        total.update(c)
+    print(f'{"total":<14}' + ''.join(f'{total[k]:>13}' for k in kinds))
+    for line in defects[:30]:
+        print(line)
+    return 1 if defects else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
