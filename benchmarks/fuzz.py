@@ -41,6 +41,17 @@ sys.path[:0] = [str(ROOT), str(ROOT / 'test')]
 from bad_inputs import DEFECTS, FAMILIES, make_case, make_seeds, outcome, warm_up  # noqa: E402
 
 
+def _table(counts: dict[str, Counter]) -> None:
+    """Print the counts per family and outcome."""
+    kinds = ['ok (exit 0)', 'ok (exit 2)', *DEFECTS]
+    print(f'{"family":<14}' + ''.join(f'{k:>18}' for k in kinds))
+    total: Counter = Counter()
+    for family, c in counts.items():
+        print(f'{family:<14}' + ''.join(f'{c[k]:>18}' for k in kinds))
+        total.update(c)
+    print(f'{"total":<14}' + ''.join(f'{total[k]:>18}' for k in kinds), flush=True)
+
+
 def main() -> int:
     """Run the cases; print counts per family and outcome, then up to 30 defects."""
     p = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
@@ -68,20 +79,14 @@ def main() -> int:
             if got.kind != 'ok':
                 defects.append(f'case {k} [{family}] {got.kind}: {" ".join(argv)[:160]} -> '
                                f'{got.error[:200]}')
+                print(defects[-1], flush=True)
                 shutil.copytree(work, Path(tempfile.gettempdir()) / f'fuzz_defect_{args.seed}_{k}',
                                 dirs_exist_ok=True)
-            if (k + 1) % 500 == 0:
-                print(f'{k + 1} cases, {len(defects)} defects, {time.monotonic() - start:.0f} s',
-                      flush=True)
-    kinds = ['ok (exit 0)', 'ok (exit 2)', *DEFECTS]
+            if (k + 1) % 1000 == 0 and k + 1 < args.cases:
+                print(f'{k + 1} cases, {len(defects)} defects, {time.monotonic() - start:.0f} s')
+                _table(counts)
     print(f'{args.cases} cases (seed {args.seed}) in {time.monotonic() - start:.0f} s')
-    print(f'{"family":<14}' + ''.join(f'{k:>13}' for k in kinds))
-    for family, c in counts.items():
-        print(f'{family:<14}' + ''.join(f'{c[k]:>13}' for k in kinds))
-    total = Counter()
-    for c in counts.values():
-        total.update(c)
-    print(f'{"total":<14}' + ''.join(f'{total[k]:>13}' for k in kinds))
+    _table(counts)
     for line in defects[:30]:
         print(line)
     return 1 if defects else 0

@@ -1,0 +1,65 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Property-based fuzzing of the CLI and its loaders, a fixed and derandomized budget for CI.
+
+For every mutated bag (metadata, sqlite rows, mcap and storage bytes), cylinder file, gains
+file, study spec and flag combination: the command exits 0 with finite results, or exits 2
+with exactly one error line and nothing written; never a traceback, a hang (a per-case
+timeout) or memory beyond a bound (bad_inputs.outcome). EXAMPLES cases per family, about a
+minute in all on two cores; `benchmarks/fuzz.py --cases N` runs the same mutations longer.
+"""
+
+from pathlib import Path
+import shutil
+import tempfile
+
+from hypothesis import given, HealthCheck, settings, strategies as st
+import pytest
+
+from bad_inputs import FAMILIES, make_case, make_seeds, outcome, warm_up
+
+#: Examples per family: the CI budget (6 families, about 0.3 s a case on the CI machine).
+EXAMPLES = 30
+#: A case's timeout here [s]: shorter than the issue's 20 s hang bound, to keep CI bounded.
+TIMEOUT_S = 15.0
+
+
+@pytest.fixture(scope='module')
+def seeds():
+    """Return the seeds of every family, with the CLI's compiled paths warmed up."""
+    d = Path(tempfile.mkdtemp(prefix='fuzz_seeds.'))
+    try:
+        make_seeds(d)
+        warm_up(d)
+        yield d
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+
+
+@pytest.mark.parametrize('family', FAMILIES)
+def test_a_mutated_input_is_run_or_refused_in_one_line(seeds, family):
+    @settings(max_examples=EXAMPLES, derandomize=True, deadline=None, database=None,
+              suppress_health_check=list(HealthCheck))
+    @given(rng=st.randoms(use_true_random=False))
+    def case(rng):
+        work = Path(tempfile.mkdtemp(prefix='fuzz_case.'))
+        try:
+            argv, outputs = make_case(family, rng, seeds, work)
+            got = outcome(argv, work / 'out', outputs, TIMEOUT_S)
+            assert got.kind == 'ok', (got, argv)
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
+    case()
