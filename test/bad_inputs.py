@@ -498,8 +498,12 @@ def warm_up(seeds: Path) -> None:
     from pneumatic_servo.experiment import cli
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         cli.main(['validate', 'hfc', str(seeds / 'bag')])
-        cli.main(['identify', str(seeds / 'bag'), '--base', 'hfc', '--out',
-                  str(seeds / 'no' / 'x.yaml')])
+        for only in ('valves', 'friction'):
+            out = seeds / f'warm_{only}.yaml'
+            cli.main(['identify', str(seeds / 'bag'), '--base', 'hfc', '--out', str(out),
+                      '--only', only])
+            if out.exists():
+                out.unlink()
 
 
 def make_case(family: str, rng: random.Random, seeds: Path,
