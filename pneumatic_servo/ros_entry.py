@@ -28,13 +28,30 @@ import sys
 from typing import Callable
 
 
+#: The nodes that build the controllers (DVMPC among them) at start.
+COMPILING_NODES = ('controller', 'realtime')
+
+
 def run_node(name: str, args: list[str] | None = None) -> int:
-    """Run node `name`'s main, or say that it needs ROS 2 (rclpy) and return 2."""
+    """
+    Run node `name`'s main, or say that it needs ROS 2 (rclpy) and return 2.
+
+    A node that builds the controllers first has the DVMPC kernels compiled into numba's
+    cache (`kernels.ensure_compiled`): said when it takes long, ended by SIGINT or SIGTERM.
+    """
     if importlib.util.find_spec('rclpy') is None:
         print(f'{name}: needs ROS 2 (rclpy); source a ROS 2 setup (e.g. '
               f'/opt/ros/jazzy/setup.bash) and use `ros2 run pneumatic_servo {name}`',
               file=sys.stderr)
         return 2
+    if name in COMPILING_NODES:
+        from pneumatic_servo.kernels import ensure_compiled, Interrupted
+        try:
+            ensure_compiled(lambda text: print(f'[{name}] {text}', file=sys.stderr,
+                                               flush=True))
+        except Interrupted as exc:
+            print(f'[{name}] {exc}', file=sys.stderr)
+            return 128 + exc.signum
     module = importlib.import_module(f'pneumatic_servo.nodes.{name}')
     return module.main(args)
 
