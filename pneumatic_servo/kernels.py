@@ -69,10 +69,10 @@ def ensure_compiled(log: Callable[[str], None], patience: float = PATIENCE_S,
     Compile the DVMPC kernels into numba's cache in a child process; return whether it said so.
 
     `log` gets MESSAGE if the child is still at work `patience` s after its imports (a load
-    from the cache takes about a second on a loaded machine; compiling, a minute or more). SIGINT and SIGTERM
-    kill the child and raise Interrupted within a poll period (0.1 s). A child that fails
-    (numba missing, a read-only cache) is not fatal: the node then compiles as before, in its
-    own process, and the failure is logged.
+    from the cache takes about a second on a loaded machine; compiling, a minute or more).
+    SIGINT and SIGTERM kill the child and raise Interrupted within a poll period (0.1 s). A
+    child that fails (numba missing, a read-only cache) is not fatal: the node then compiles
+    as before, in its own process, and the failure is logged.
     """
     child = subprocess.Popen(command or [sys.executable, '-m', 'pneumatic_servo.kernels'],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE)

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+import os
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Union
 
@@ -468,9 +469,31 @@ def _read_sensors(doc: Mapping[str, Any], file: Path) -> SensorParams:
                                          file, low_open=True))
 
 
+#: Cylinders loaded, by the identity and version of their file and of controllers.yaml: a
+#: study loads one per run. CylinderParams is frozen, so one object serves every caller.
+_LOADED: dict[tuple, CylinderParams] = {}
+
+
+def _version(path: Path) -> tuple:
+    try:
+        st = os.stat(path)
+    except OSError:
+        return (str(path),)
+    return (str(path), st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+
+
 def load_cylinder(name_or_path: str | Path) -> CylinderParams:
     """Load and validate a cylinder config: 'hfc', 'lfc' (config/<name>.yaml) or a file path."""
     file = cylinder_file(name_or_path)
+    key = (_version(file), _version(config_path('controllers')))
+    if key not in _LOADED:
+        if len(_LOADED) > 64:
+            _LOADED.clear()
+        _LOADED[key] = _load_cylinder(file)
+    return _LOADED[key]
+
+
+def _load_cylinder(file: Path) -> CylinderParams:
     doc = load_yaml(file)
     check_keys(doc, '', _TOP_KEYS, file)
     name = _lookup(doc, 'name', file)
