@@ -62,6 +62,7 @@ from pneumatic_servo.wire.bag import (
     read_arrays,
     read_run,
     STORAGES,
+    STROKE_MARGIN,
     write_run,
 )
 
@@ -348,15 +349,15 @@ def cmd_excite(args: argparse.Namespace) -> int:
     return 0
 
 
-def _read_bags(names: Sequence[str], cylinder: Any) -> list:
+def _read_bags(names: Sequence[str], cylinder: Any, margin: float = STROKE_MARGIN) -> list:
     """
     Read every bag before anything is computed; a bad one is a UsageError naming it.
 
-    A sample outside `cylinder`'s stroke (by more than the bag reader's margin) or pressures
-    outside [0, 2 Ps] is refused: the bag is not of that cylinder.
+    A sample more than `margin` [m] beyond `cylinder`'s end stops, or a pressure outside
+    [0, 2 Ps], is refused: the bag is not of that cylinder.
     """
     from pneumatic_servo.experiment.identification import bag_data, IdentificationError
-    bounds = Bounds.of(cylinder)
+    bounds = Bounds.of(cylinder, margin)
     try:
         return [bag_data(str(name), read_run(name, bounds)) for name in names]
     except (BagError, IdentificationError) as exc:
@@ -385,7 +386,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
     if not 0.0 < args.cutoff_hz < nyquist:
         raise UsageError(f'--cutoff-hz = {args.cutoff_hz:g} is out of range (0, {nyquist:g}) Hz '
                          f"(below the Nyquist frequency of the base file's dt)")
-    bags = _read_bags(args.bags, base)
+    # The base's dead volumes set its end stops, and are what is identified: a wider margin.
+    bags = _read_bags(args.bags, base, STROKE_MARGIN + 0.1 * base.geometry.stroke)
     groups = ['friction', 'valves'] if args.only is None else [args.only]
     if args.mass:
         if args.only == 'valves':

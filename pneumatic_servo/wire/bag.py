@@ -126,10 +126,10 @@ class Bounds:
     what: str
 
     @classmethod
-    def of(cls, cylinder: CylinderParams) -> 'Bounds':
-        """Return the bounds of `cylinder`'s stroke and supply."""
+    def of(cls, cylinder: CylinderParams, margin: float = STROKE_MARGIN) -> 'Bounds':
+        """Return the bounds of `cylinder`'s stroke (widened by `margin` [m]) and supply."""
         geo = cylinder.geometry
-        return cls(geo.y_a0 - STROKE_MARGIN, geo.y_b0 + STROKE_MARGIN, 2.0 * cylinder.ps,
+        return cls(geo.y_a0 - margin, geo.y_b0 + margin, 2.0 * cylinder.ps,
                    f'the {cylinder.name} cylinder')
 
     def check(self, path: Path, t_ns: np.ndarray, y: np.ndarray, p: np.ndarray,
