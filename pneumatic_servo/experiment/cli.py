@@ -304,7 +304,7 @@ def _output_file(path: Path, flag: str) -> Path:
         raise UsageError(f'{flag} {path}: directory {path.parent} does not exist (nothing was '
                          f'written)')
     try:
-        check_writable(path.parent)
+        check_writable(path.parent, path)
     except BagError as exc:
         raise UsageError(f'{flag} {exc}') from None
     return path

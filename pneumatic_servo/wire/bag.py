@@ -207,21 +207,22 @@ def check_destination(path: Path | str) -> Path:
     parent = path.parent
     if not parent.is_dir():
         raise BagError(f'{parent}: directory does not exist (nothing was written)')
-    check_writable(parent)
+    check_writable(parent, path)
     return path
 
 
-def check_writable(directory: Path) -> None:
+def check_writable(directory: Path, path: Path | None = None) -> None:
     """
-    Raise BagError unless a file can be created in `directory`: probed, then removed.
+    Raise BagError (naming `path`, else `directory`) unless `directory` takes a new file.
 
-    Permissions alone do not tell (/proc is 0555 yet root may not create there, a read-only
-    mount ignores them), so a command that writes checks with this before its work.
+    Probed by creating and removing a directory there: permissions alone do not tell (/proc
+    is 0555 yet root may not create there, a read-only mount ignores them), so a command that
+    writes checks with this before its work.
     """
     try:
         os.rmdir(tempfile.mkdtemp(prefix='.probe.', dir=directory))
     except OSError as exc:
-        raise BagError(f'{directory}: cannot write here ({exc.strerror}; nothing was '
+        raise BagError(f'{path or directory}: cannot write here ({exc.strerror}; nothing was '
                        f'written)') from None
 
 
