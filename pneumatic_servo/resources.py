@@ -17,7 +17,8 @@ Where the package's data files live, and the one bounded reader of every YAML fi
 
 `read_yaml` is what the cylinder, gains, study, tuning and rig loaders and the bag reader's
 metadata.yaml use: it reads only regular files, at most `MAX_YAML_BYTES`, as UTF-8; it refuses
-aliases (a few lines of anchors can expand to gigabytes), nesting deeper than `MAX_YAML_DEPTH`,
+documents whose aliases expand beyond `MAX_YAML_NODES` (a few lines of anchors can expand to
+gigabytes), nesting deeper than `MAX_YAML_DEPTH`,
 keys that are not strings, duplicate keys and integers beyond 64 bits; every refusal is one
 ConfigError naming the file, and the line and column where there is one.
 """
@@ -74,6 +75,8 @@ def config_path(name: str) -> Path:
 MAX_YAML_BYTES = 1 << 20
 #: Deepest nesting of mappings and sequences accepted (the package's files nest 4 levels).
 MAX_YAML_DEPTH = 32
+#: Most nodes a document may expand to, aliases expanded (the package's files hold a few thousand).
+MAX_YAML_NODES = 100_000
 #: Longest integer literal accepted [digits]: 2^63 has 19; longer is refused, not rounded.
 _MAX_INT_DIGITS = 19
 
@@ -155,20 +158,51 @@ _StrictLoader.add_implicit_resolver(
 
 
 def _check_events(text: str) -> None:
-    """Refuse aliases and deep nesting from the event stream, before any node is built."""
-    depth = 0
+    """
+    Refuse deep nesting, and aliases that expand beyond MAX_YAML_NODES, before a node is built.
+
+    An alias is a reference (the loader shares the object), but whoever walks the document
+    walks its expansion: nine anchors of nine make 43 million nodes out of 200 bytes. Each
+    anchor's expanded size is counted as its node ends; an alias adds it to the total.
+    """
+    depth, total = 0, 0
+    sizes: dict[str, int] = {}
+    frames: list[list] = []  # [anchor, expanded size so far] of each open collection
+
+    def grow(n: int, event: yaml.Event) -> None:
+        nonlocal total
+        total += n
+        for frame in frames:
+            frame[1] += n
+        if total > MAX_YAML_NODES:
+            raise yaml.composer.ComposerError(
+                None, None,
+                f'holds or expands to more than {MAX_YAML_NODES} nodes (an alias bomb?)',
+                event.start_mark)
+
     for event in yaml.parse(text, Loader=_StrictLoader):
         if isinstance(event, yaml.AliasEvent):
-            raise yaml.composer.ComposerError(
-                None, None, f'alias *{str(event.anchor)[:40]} found; aliases are not accepted '
-                            f'(write the value out)', event.start_mark)
-        if isinstance(event, yaml.CollectionStartEvent):
+            if event.anchor not in sizes:
+                raise yaml.composer.ComposerError(
+                    None, None, f'alias *{str(event.anchor)[:40]} refers to no complete anchor',
+                    event.start_mark)
+            grow(sizes[event.anchor], event)
+        elif isinstance(event, yaml.ScalarEvent):
+            grow(1, event)
+            if event.anchor is not None:
+                sizes[event.anchor] = 1
+        elif isinstance(event, yaml.CollectionStartEvent):
             depth += 1
             if depth > MAX_YAML_DEPTH:
                 raise yaml.composer.ComposerError(
                     None, None, f'nested deeper than {MAX_YAML_DEPTH} levels', event.start_mark)
+            grow(1, event)
+            frames.append([event.anchor, 1])
         elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
             depth -= 1
+            anchor, size = frames.pop()
+            if anchor is not None:
+                sizes[anchor] = size
 
 
 def parse_yaml(data: bytes, file: object) -> Any:

@@ -119,7 +119,7 @@ def test_4_an_alias_bomb_in_metadata(seeds, tmp_path):
     text = (bag / 'metadata.yaml').read_text(encoding='utf-8')
     _metadata(bag, alias_bomb() + text.replace('relative_file_paths:\n  - bag.db3',
                                                'relative_file_paths: *a8'))
-    refused(['evaluate', bag], tmp_path, 'metadata.yaml', 'aliases are not accepted')
+    refused(['evaluate', bag], tmp_path, 'metadata.yaml', 'expands to more than')
 
 
 def _run_with(tmp_path, name, k, **values):
@@ -253,7 +253,7 @@ def test_12_invalid_utf8_names_the_file_line_and_column(seeds, tmp_path):
 def test_13_an_alias_bomb_in_a_cylinder_file(seeds, tmp_path):
     cyl = _cylinder(tmp_path, text=alias_bomb() + 'name: *a8\n')
     for argv, outputs in _commands(cyl, seeds, tmp_path):
-        refused(argv, tmp_path, cyl, 'aliases are not accepted', outputs=outputs)
+        refused(argv, tmp_path, cyl, 'expands to more than', outputs=outputs)
 
 
 @pytest.mark.parametrize('field', ['gas.R', 'sensors.encoder_resolution'])
@@ -319,7 +319,8 @@ def test_a_5_mb_metadata_line_is_refused_at_once(seeds, tmp_path):
 # -- the YAML reader itself ------------------------------------------------------------------
 
 @pytest.mark.parametrize('text, fragment', [
-    ('a: &x 1\nb: *x\n', 'aliases are not accepted'),
+    (alias_bomb(), 'expands to more than'),
+    ('a: *x\n', 'refers to no complete anchor'),
     ('a: ' + '[' * (MAX_YAML_DEPTH + 1) + ']' * (MAX_YAML_DEPTH + 1), 'deeper than'),
     ('1: a\n', 'a key must be a string'),
     ('a: 1\na: 2\n', 'duplicate key'),
@@ -333,6 +334,12 @@ def test_the_yaml_reader_refuses_in_one_line_naming_the_file(text, fragment):
         parse_yaml(text.encode(), 'f.yaml')
     message = str(info.value)
     assert message.startswith('f.yaml: ') and fragment in message and '\n' not in message
+
+
+def test_aliases_within_the_bound_read_as_shared_values():
+    # yaml.safe_dump writes an alias for a repeated object (a tuning file did): that reads
+    doc = parse_yaml(b'a: &x [1, 2]\nb: *x\n', 'f.yaml')
+    assert doc == {'a': [1, 2], 'b': [1, 2]}
 
 
 def test_the_yaml_reader_reads_what_the_package_ships():
