@@ -26,21 +26,25 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+import os
 from pathlib import Path
-import re
 from typing import Any, Iterable, Mapping, Union
 
-import yaml
-
-from pneumatic_servo.errors import ConfigError, yaml_error_line
+from pneumatic_servo.errors import ConfigError, shown
 from pneumatic_servo.model import friction as _friction
-from pneumatic_servo.resources import config_path
+from pneumatic_servo.resources import config_path, read_yaml
 
 LEAF_KEYS = ('value', 'unit', 'source')
 #: Optional leaf key: the standard error of an identified value, in the leaf's unit.
 STD_ERROR_KEY = 'std_error'
 #: Plausible gas temperatures [K], -50 C to 100 C: a value below is most likely in Celsius.
 GAS_T_RANGE = (223.15, 373.15)
+#: Specific gas constants of real gases [J/(kg K)]: SF6 57 to hydrogen 4124 (air 287).
+GAS_R_RANGE = (50.0, 5000.0)
+#: Sampling periods accepted [s]: below 10 us a run's arrays outgrow memory (1 h = 3.6e8 rows).
+DT_RANGE = (1e-5, 0.1)
+#: Finest encoder counts accepted [m]: 1 nm; a finer one cannot be quantized in float64 runs.
+ENCODER_RESOLUTION_RANGE = (1e-9, 1e-3)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -211,45 +215,10 @@ def _fmt_range(low: float, high: float, low_open: bool, high_open: bool) -> str:
     return f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
 
 
-class _StrictLoader(getattr(yaml, 'CSafeLoader', yaml.SafeLoader)):  # type: ignore[misc]
-    """
-    A safe loader that refuses duplicate mapping keys and reads `1e3`, `1.0e3` as numbers.
-
-    YAML 1.1 (PyYAML) resolves a float only with a dot and a signed exponent, so `1.0e3` would
-    be the string '1.0e3'; YAML 1.2 and every user mean the number. It parses with libyaml
-    where PyYAML has it (a study loads a cylinder file per run: 8 ms each in pure Python).
-    """
-
-    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
-        seen: dict[Any, Any] = {}
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=True)
-            if key in seen:
-                raise yaml.constructor.ConstructorError(
-                    None, None, f'duplicate key {key!r} (first at line '
-                    f'{seen[key].start_mark.line + 1}); each key may appear once',
-                    key_node.start_mark)
-            seen[key] = key_node
-        return super().construct_mapping(node, deep=deep)
-
-
-_StrictLoader.add_implicit_resolver(
-    'tag:yaml.org,2002:float',
-    re.compile(r'^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$'),
-    list('-+0123456789.'))
-
-
 def load_yaml(path: str | Path) -> dict[str, Any]:
-    """Read a YAML file whose top level is a mapping; any failure is a ConfigError."""
+    """Read a YAML file whose top level is a mapping (`resources.read_yaml`); else ConfigError."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding='utf-8')
-    except OSError as exc:
-        raise ConfigError(f'{path}: cannot read config file ({exc.strerror})') from exc
-    try:
-        data = yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader subclass
-    except yaml.YAMLError as exc:
-        raise ConfigError(yaml_error_line(path, exc)) from None
+    data = read_yaml(path)
     if not isinstance(data, dict):
         raise ConfigError(f'{path}: top level must be a mapping, got {type(data).__name__}')
     return data
@@ -261,7 +230,7 @@ def _lookup(mapping: Mapping[str, Any], field_path: str, file: str | Path) -> An
     for key in field_path.split('.'):
         if not isinstance(node, Mapping):
             raise ConfigError(f'{file}: {".".join(walked)} must be a mapping, '
-                              f'got {node!r}')
+                              f'got {shown(node)}')
         if key not in node:
             raise ConfigError(f'{file}: missing field {field_path}')
         node = node[key]
@@ -274,9 +243,9 @@ def check_keys(mapping: Mapping[str, Any], field_path: str, allowed: Iterable[st
     """Return the mapping at field_path ('' = root) after refusing keys outside `allowed`."""
     node = _lookup(mapping, field_path, file) if field_path else mapping
     if not isinstance(node, Mapping):
-        raise ConfigError(f'{file}: {field_path} must be a mapping, got {node!r}')
+        raise ConfigError(f'{file}: {field_path} must be a mapping, got {shown(node)}')
     allowed = tuple(allowed)
-    unknown = sorted(str(k) for k in node if k not in allowed)
+    unknown = sorted(str(k)[:40] for k in node if k not in allowed)
     if unknown:
         where = field_path or 'top level'
         raise ConfigError(f'{file}: unknown key(s) {", ".join(unknown)} in {where}; '
@@ -288,9 +257,9 @@ def _read_leaf(mapping: Mapping[str, Any], field_path: str, unit: str,
                file: str | Path) -> Any:
     leaf = _lookup(mapping, field_path, file)
     if not isinstance(leaf, Mapping):
-        raise ConfigError(f'{file}: {field_path} = {leaf!r} must be a mapping '
+        raise ConfigError(f'{file}: {field_path} = {shown(leaf)} must be a mapping '
                           f'{{value, unit, source}} (unit {unit!r})')
-    unknown = sorted(str(k) for k in leaf if k not in LEAF_KEYS + (STD_ERROR_KEY,))
+    unknown = sorted(str(k)[:40] for k in leaf if k not in LEAF_KEYS + (STD_ERROR_KEY,))
     if unknown:
         raise ConfigError(f'{file}: unknown key(s) {", ".join(unknown)} in {field_path}; '
                           f'allowed: {", ".join(LEAF_KEYS)} (and {STD_ERROR_KEY})')
@@ -317,13 +286,13 @@ def read_quantity(mapping: Mapping[str, Any], field_path: str, unit: str, low: f
     value = _read_leaf(mapping, field_path, unit, file)
     rng = _fmt_range(low, high, low_open, high_open)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f'{file}: {field_path} = {value!r} is not a number; allowed range '
+        raise ConfigError(f'{file}: {field_path} = {shown(value)} is not a number; allowed range '
                           f'{rng} {unit}')
     value = float(value)
     too_low = value <= low if low_open else value < low
     too_high = value >= high if high_open else value > high
     if not math.isfinite(value) or too_low or too_high:
-        raise ConfigError(f'{file}: {field_path} = {value!r} {unit} is out of range {rng}')
+        raise ConfigError(f'{file}: {field_path} = {shown(value)} {unit} is out of range {rng}')
     return value
 
 
@@ -332,7 +301,7 @@ def read_int(mapping: Mapping[str, Any], field_path: str, low: int, high: int,
     """Return the integer at `field_path` (a `{value, unit, source}` leaf) inside [low, high]."""
     value = _read_leaf(mapping, field_path, unit, file)
     if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise ConfigError(f'{file}: {field_path} = {value!r} must be an integer in '
+        raise ConfigError(f'{file}: {field_path} = {shown(value)} must be an integer in '
                           f'[{low}, {high}]')
     return value
 
@@ -341,7 +310,7 @@ def read_bool(mapping: Mapping[str, Any], field_path: str, file: str | Path) -> 
     """Return the plain boolean at `field_path`."""
     value = _lookup(mapping, field_path, file)
     if not isinstance(value, bool):
-        raise ConfigError(f'{file}: {field_path} = {value!r} must be true or false')
+        raise ConfigError(f'{file}: {field_path} = {shown(value)} must be true or false')
     return value
 
 
@@ -351,7 +320,7 @@ def read_choice(mapping: Mapping[str, Any], field_path: str, choices: Iterable[s
     value = _lookup(mapping, field_path, file)
     choices = tuple(choices)
     if value not in choices:
-        raise ConfigError(f'{file}: {field_path} = {value!r} must be one of '
+        raise ConfigError(f'{file}: {field_path} = {shown(value)} must be one of '
                           f'{", ".join(choices)}')
     return value
 
@@ -398,7 +367,7 @@ def cylinder_file(name_or_path: str | Path) -> Path:
 def _read_gas(doc: Mapping[str, Any], file: Path) -> GasParams:
     check_keys(doc, 'gas', ('R', 'K', 'T', 'p0'), file)
     return GasParams(
-        R=read_quantity(doc, 'gas.R', 'J/(kg K)', 0.0, 1e4, file, low_open=True),
+        R=read_quantity(doc, 'gas.R', 'J/(kg K)', *GAS_R_RANGE, file),
         K=read_quantity(doc, 'gas.K', '1', 1.0, 2.0, file, low_open=True),
         T=read_quantity(doc, 'gas.T', 'K', *GAS_T_RANGE, file),
         p0=read_quantity(doc, 'gas.p0', 'Pa', 5e4, 1.5e5, file))
@@ -463,7 +432,8 @@ def _kinetic_below_static(fc: float, fs: float, fc_name: str, fs_name: str,
                           file: Path) -> None:
     """Refuse a Coulomb (kinetic) force above the static one: no breakaway peak would exist."""
     if fc > fs:
-        raise ConfigError(f'{file}: friction.{fc_name} = {fc!r} N is out of range [0, {fs:g}]: '
+        raise ConfigError(f'{file}: friction.{fc_name} = {shown(fc)} N is out of range '
+                          f'[0, {fs:g}]: '
                           f'kinetic friction may not exceed static friction.{fs_name} = {fs:g} N')
 
 
@@ -477,7 +447,7 @@ def _read_dt(doc: Mapping[str, Any], file: Path) -> float:
     controllers = config_path('controllers')
     cutoff = read_quantity(load_yaml(controllers), 'estimator.cutoff', 'Hz', 0.0, 1e4,
                            controllers, low_open=True)
-    dt = read_quantity(doc, 'simulation.dt', 's', 0.0, 0.1, file, low_open=True)
+    dt = read_quantity(doc, 'simulation.dt', 's', *DT_RANGE, file)
     if dt >= 0.5 / cutoff:
         raise ConfigError(f'{file}: simulation.dt = {dt!r} s is out of range '
                           f'(0, {0.5 / cutoff:g}) s: '
@@ -491,22 +461,44 @@ def _read_sensors(doc: Mapping[str, Any], file: Path) -> SensorParams:
                                 'pressure_filter_hz'), file)
     return SensorParams(
         enabled=read_bool(doc, 'sensors.enabled', file),
-        encoder_resolution=read_quantity(doc, 'sensors.encoder_resolution', 'm', 0.0, 1e-3,
-                                         file, low_open=True),
+        encoder_resolution=read_quantity(doc, 'sensors.encoder_resolution', 'm',
+                                         *ENCODER_RESOLUTION_RANGE, file),
         pressure_noise_std=read_quantity(doc, 'sensors.pressure_noise_std', 'Pa', 0.0, 1e5,
                                          file),
         pressure_filter_hz=read_quantity(doc, 'sensors.pressure_filter_hz', 'Hz', 0.0, 1e6,
                                          file, low_open=True))
 
 
+#: Cylinders loaded, by the identity and version of their file and of controllers.yaml: a
+#: study loads one per run. CylinderParams is frozen, so one object serves every caller.
+_LOADED: dict[tuple, CylinderParams] = {}
+
+
+def _version(path: Path) -> tuple:
+    try:
+        st = os.stat(path)
+    except OSError:
+        return (str(path),)
+    return (str(path), st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+
+
 def load_cylinder(name_or_path: str | Path) -> CylinderParams:
     """Load and validate a cylinder config: 'hfc', 'lfc' (config/<name>.yaml) or a file path."""
     file = cylinder_file(name_or_path)
+    key = (_version(file), _version(config_path('controllers')))
+    if key not in _LOADED:
+        if len(_LOADED) > 64:
+            _LOADED.clear()
+        _LOADED[key] = _load_cylinder(file)
+    return _LOADED[key]
+
+
+def _load_cylinder(file: Path) -> CylinderParams:
     doc = load_yaml(file)
     check_keys(doc, '', _TOP_KEYS, file)
     name = _lookup(doc, 'name', file)
     if not isinstance(name, str) or not name.strip():
-        raise ConfigError(f'{file}: name = {name!r} must be a non-empty string')
+        raise ConfigError(f'{file}: name = {shown(name)} must be a non-empty string')
     gas = _read_gas(doc, file)
     geometry = _read_geometry(doc, file)
     check_keys(doc, 'supply', ('ps',), file)
