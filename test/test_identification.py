@@ -161,27 +161,41 @@ def test_the_written_file_names_its_bags_and_keeps_unidentified_values(hfc_case)
     assert doc['valves']['a']['zeta_choked']['source'].startswith('thesis')
 
 
-def test_too_little_excitation_is_a_clear_error_not_a_wrong_answer(hfc_case):
+def test_too_little_excitation_keeps_the_base_value_and_says_why(hfc_case):
     _, _, bags, _ = hfc_case
     base = load_cylinder('hfc')
     push_only = [b for b in bags if b.controller == 'excite_push']
-    with pytest.raises(idf.IdentificationError, match='excite random'):
-        idf.identify(push_only, base, groups=('friction',))
+    partial = idf.identify(push_only, base, groups=('friction',))
+    missing = {m.field: m for m in partial.missing}
+    assert {'friction.fc0_p', 'friction.cv_n'} <= set(missing)
+    assert 'excite random' in missing['friction.fc0_p'].record
+    assert {e.field for e in partial.estimates} == {'friction.fs0_p', 'friction.fs0_n'}
+    with pytest.raises(idf.IdentificationError, match=r'friction\.\w+ is not identified .* '
+                                                      r'excite random'):
+        idf.identify(push_only, base, groups=('friction',), strict=True)
     random_only = [b for b in bags if b.controller == 'excite_random']
     short = [idf.BagData(name=b.name, t=b.t[:400], y=b.y[:400], pa=b.pa[:400], pb=b.pb[:400],
                          ps=b.ps[:400], u=b.u[:400], controller=b.controller)
              for b in random_only[:1]]
-    with pytest.raises(idf.IdentificationError, match=r'only|at least \d+ needed'):
+    # nothing at all: still refused, with every reason
+    with pytest.raises(idf.IdentificationError, match=r'nothing can be identified: .*at least '
+                                                      r'\d+ needed'):
         idf.identify(short, base, groups=('friction',))
     held = [idf.BagData(name='closed', t=b.t, y=b.y, pa=b.pa, pb=b.pb, ps=b.ps, u=b.u & False,
                         controller='smc3') for b in bags[:1]]
-    with pytest.raises(idf.IdentificationError, match='chamber A has 0 filling'):
+    with pytest.raises(idf.IdentificationError, match='chamber A has 0 samples of unchoked'):
         idf.identify(held, base, groups=('valves',))
+    valves = idf.identify(random_only, base, groups=('valves',))
+    why = {m.field: m for m in valves.missing}['valves.a.tau_close']
+    assert 'more than 50%' in why.reason and 'excite endstop' in why.record
     with pytest.raises(idf.IdentificationError,
-                       match=r'valves\.a\.tau_close = .* not identified .* excite endstop'):
-        idf.identify(random_only, base, groups=('valves',))
-    with pytest.raises(idf.IdentificationError, match='mass cannot be identified'):
-        idf.identify(bags, base, groups=('friction', 'mass'))
+                       match=r'valves\.a\.tau_close is not identified .* excite endstop'):
+        idf.identify(random_only, base, groups=('valves',), strict=True)
+    # equal areas: the mass is not identifiable without added masses, and identify says so
+    mass = idf.identify(bags, base, groups=('friction', 'mass'))
+    assert [m.field for m in mass.missing] == ['cylinder.mass']
+    assert 'added mass' in mass.missing[0].record
+    assert any("base file's 2.14 kg is used" in n for n in mass.notes)
 
 
 def test_identify_validate_simulate_from_the_cli(tmp_path, capsys, hfc_case):

@@ -25,6 +25,7 @@ import argparse
 from dataclasses import replace
 import errno
 import json
+import math
 import os
 from pathlib import Path
 import secrets
@@ -305,7 +306,7 @@ def cmd_excite(args: argparse.Namespace) -> int:
     cfg = replace(base, controller=kind, gains=settings, trajectory='multistep',
                   trajectory_params=params)
     result = simulate(cfg)
-    write_run(bag, result.run)
+    write_run(bag, result.run, frame=geo.y_a0)
     ys = [s.y for s in result.run.samples]
     print(f'{kind} on {cylinder.name}: {duration:g} s, piston {min(ys) * 1e3:.1f} to '
           f'{max(ys) * 1e3:.1f} mm (stroke {geo.y_a0 * 1e3:.1f} to {geo.y_b0 * 1e3:.1f} mm)')
@@ -313,13 +314,37 @@ def cmd_excite(args: argparse.Namespace) -> int:
     return 0
 
 
-def _read_bags(names: Sequence[str]) -> list:
+def _read_bags(names: Sequence[str], added_masses: Sequence[float] | None = None) -> list:
     """Read every bag before anything is computed; a bad one is a UsageError naming it."""
     from pneumatic_servo.experiment.identification import IdentificationError, read_bags
     try:
-        return read_bags(names)
+        return read_bags(names, added_masses)
     except (BagError, IdentificationError) as exc:
         raise UsageError(str(exc)) from None
+
+
+#: The range of `identify --added-mass-kg` [kg].
+ADDED_MASS_KG_RANGE = (0.0, 1000.0)
+
+
+class _AddedMass(argparse.Action):
+    """`--added-mass-kg M BAG [BAG ...]`: the bags that follow carry M kg more (repeatable)."""
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: Any, option_string: str | None = None) -> None:
+        text, *bags = values
+        low, high = ADDED_MASS_KG_RANGE
+        try:
+            mass = float(text)
+        except ValueError:
+            mass = math.nan
+        if not low <= mass <= high:
+            raise UsageError(f'--added-mass-kg = {text!r} is out of range [{low:g}, {high:g}] '
+                             f'kg (a number, then the bags recorded with that mass added)')
+        if not bags:
+            raise UsageError(f'--added-mass-kg {text}: name the bags recorded with {text} kg '
+                             f'added after it')
+        getattr(namespace, self.dest).extend((bag, mass) for bag in bags)
 
 
 def _partial(parent: Path, name: str, suffix: str = '') -> Path:
@@ -344,7 +369,10 @@ def cmd_identify(args: argparse.Namespace) -> int:
     if not 0.0 < args.cutoff_hz < nyquist:
         raise UsageError(f'--cutoff-hz = {args.cutoff_hz:g} is out of range (0, {nyquist:g}) Hz '
                          f"(below the Nyquist frequency of the base file's dt)")
-    bags = _read_bags(args.bags)
+    named = [(bag, 0.0) for bag in args.bags] + list(args.added_mass)
+    if not named:
+        raise UsageError('identify: name at least one bag')
+    bags = _read_bags([b for b, _ in named], [m for _, m in named])
     groups = ['friction', 'valves'] if args.only is None else [args.only]
     if args.mass:
         if args.only == 'valves':
@@ -353,25 +381,29 @@ def cmd_identify(args: argparse.Namespace) -> int:
         groups.append('mass')
     try:
         result = idf.identify(bags, base, groups=groups, friction_model=args.friction,
-                              cutoff_hz=args.cutoff_hz)
+                              cutoff_hz=args.cutoff_hz, strict=args.strict)
+        doc, result = idf.checked_document(base_file, base, result, args.name or out.stem)
+        if args.strict and result.missing:
+            m = result.missing[-1]
+            raise idf.IdentificationError(f'{m.field} is not identified ({m.reason}); '
+                                          f'nothing was written (--strict)')
     except idf.IdentificationError as exc:
         raise UsageError(str(exc)) from None
-    doc = idf.cylinder_document(base_file, base, result, args.name or out.stem)
+    frame = idf.frame_note(result, base)
     tmp = _partial(out.parent, out.stem, '.yaml')
     try:
         with open(tmp, 'x', encoding='utf-8') as f:
             f.write(f'# Cylinder identified by `{PROG} identify` from '
                     f'{", ".join(Path(b).name for b in result.bags)}; base {base_file}.\n')
+            if frame:
+                f.write(f'# {frame}.\n')
             yaml.safe_dump(doc, f, sort_keys=False, width=10_000, default_flow_style=None)
-        try:
-            load_cylinder(tmp)
-        except ConfigError as exc:
-            raise UsageError('the identified values do not make a valid cylinder file (nothing '
-                             f'was written): {str(exc).split(": ", 1)[1]}') from None
         os.replace(tmp, out)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+    for line in result.notes:
+        print(line)
     print(f'{"parameter":<28} {"base":>12} {"identified":>12} {"std error":>10}  unit')
     for e in result.estimates:
         was = idf.field_value(base, e.field)
@@ -380,6 +412,16 @@ def cmd_identify(args: argparse.Namespace) -> int:
     r2 = ', '.join(f'{k} {v:.3f}' for k, v in result.r2.items())
     if r2:
         print(f'friction fit R^2: {r2}')
+    if frame:
+        print(frame)
+    if result.missing:
+        print(f'warning: {len(result.missing)} parameters not identified, the base '
+              f"file's value kept:")
+        print(f'  {"parameter":<26} {"kept":>12}  why not; what to record')
+        for m in result.missing:
+            was = idf.field_value(base, m.field)
+            was_text = '-' if was is None else f'{was:.5g}'
+            print(f'  {m.field:<26} {was_text:>12}  {m.reason}; record {m.record}')
     print(f'cylinder file: {out}')
     return 0
 
@@ -407,6 +449,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
               for k in ('friction_r2_positive', 'friction_r2_negative')]
         print(f'{Path(report["bag"]).name:<30} {report["fit_y_pct"]:>7.1f} '
               f'{report["fit_pa_pct"]:>7.1f} {report["fit_pb_pct"]:>7.1f} {r2[0]:>6} {r2[1]:>6}')
+    for report, _ in results:
+        if report['frame_offset_mm'] or not report['frame'].startswith('recorded'):
+            print(f'{Path(report["bag"]).name}: positions read {report["frame_offset_mm"]:+.2f} '
+                  f'mm in the frame of {cylinder.name} ({report["frame"]})')
     if figures is not None:
         print(f'figures: {figures}/')
     return 0
@@ -678,7 +724,16 @@ def parser() -> argparse.ArgumentParser:
     x.add_argument('--bag', required=True, help='output bag directory (must not exist)')
     x.set_defaults(func=cmd_excite)
     i = sub.add_parser('identify', help='estimate a cylinder file from excitation bags')
-    i.add_argument('bags', nargs='+', metavar='BAG', help='bag directories (excite or any run)')
+    i.add_argument('bags', nargs='*', metavar='BAG',
+                   help='bag directories of any origin (excite, a rig, another recorder)')
+    i.add_argument('--added-mass-kg', nargs='+', action=_AddedMass, default=[],
+                   dest='added_mass', metavar=('M', 'BAG'),
+                   help='the bags after it were recorded with M kg added to the moving mass '
+                        '(repeatable): two or more masses separate the mass from the '
+                        'dP-dependent friction on equal areas')
+    i.add_argument('--strict', action='store_true',
+                   help='refuse (exit 2, nothing written) unless every parameter asked for '
+                        "is identified; default: keep the base file's value and warn")
     i.add_argument('--base', required=True,
                    help='cylinder preset or file giving every value not identified')
     i.add_argument('--out', required=True, help='cylinder file to write (must not exist)')

@@ -21,11 +21,16 @@ pressures are compared with the recorded ones by the NRMSE fit
 100 (1 - ||x - x_sim|| / ||x - mean(x)||) [%] (100 = perfect, 0 = no better than the mean),
 and its friction law by R^2 (3.5.6) on the bag's sliding samples. Any bag of the interface
 works: an excitation experiment or a closed-loop run.
+
+Positions are read in the file's frame (y_a0 = dead_volume_a / area_a, which identification may
+move): a bag that records the frame it was written in (`wire.bag.FRAME_KEY`) is shifted by the
+difference; one that does not but presses the piston on an end stop is shifted so that the
+stop reads the file's y_a0 (or y_b0); any other is read as recorded. `frame_offset` says which.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace as _replace
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +40,7 @@ from pneumatic_servo.experiment.identification import (
     BagData,
     friction_r2,
     sliding_data,
+    stop_contacts,
 )
 from pneumatic_servo.model.params import CylinderParams
 from pneumatic_servo.model.plant import Plant
@@ -79,8 +85,23 @@ def nrmse_fit(measured: np.ndarray, simulated: np.ndarray) -> float:
     return float(100.0 * (1.0 - np.linalg.norm(measured - simulated) / spread))
 
 
+def frame_offset(cylinder: CylinderParams, bag: BagData) -> tuple[float, str]:
+    """Return what to add to the bag's positions [m] to read them in the file's frame, and why."""
+    geo = cylinder.geometry
+    if bag.frame is not None:
+        return geo.y_a0 - bag.frame, f'recorded frame y_a0 {bag.frame * 1e3:.2f} mm'
+    at_a, at_b = stop_contacts(bag, cylinder)
+    if at_a is not None:
+        return geo.y_a0 - at_a, 'no frame recorded: estimated from the A-stop reading'
+    if at_b is not None:
+        return geo.y_b0 - at_b, 'no frame recorded: estimated from the B-stop reading'
+    return 0.0, 'no frame recorded and no end-stop contact: read as recorded'
+
+
 def validate(cylinder: CylinderParams, bag: BagData) -> tuple[dict[str, Any], Replay]:
     """Return the validation figures of one bag (JSON-ready) and the replay they came from."""
+    offset, how = frame_offset(cylinder, bag)
+    bag = _replace(bag, y=bag.y + offset)
     rep = replay(cylinder, bag)
     r2 = friction_r2(sliding_data([bag], cylinder, CUTOFF_HZ, V_MIN), cylinder.friction,
                      cylinder.mass)
@@ -89,6 +110,7 @@ def validate(cylinder: CylinderParams, bag: BagData) -> tuple[dict[str, Any], Re
         'fit_y_pct': nrmse_fit(bag.y, rep.y), 'fit_pa_pct': nrmse_fit(bag.pa, rep.pa),
         'fit_pb_pct': nrmse_fit(bag.pb, rep.pb),
         'friction_r2_positive': r2['positive'], 'friction_r2_negative': r2['negative'],
+        'frame_offset_mm': offset * 1e3, 'frame': how,
     }
     return report, rep
 

@@ -33,6 +33,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import os
 from pathlib import Path
+import re
 import shutil
 import sqlite3
 import struct
@@ -303,12 +304,26 @@ class BagRecorder:
             self.discard()
 
 
-def write_run(path: Path | str, run: Run, storage: str = DEFAULT_STORAGE) -> Path:
-    """Write a run in memory as a bag at `path` (a new directory); refuses an existing path."""
+#: The bag metadata key of the position frame it was recorded in: the cylinder file's y_a0 [m]
+#: (the reading at the chamber-A end stop), so that a file with another frame can shift it.
+FRAME_KEY = 'y_a0_m'
+
+
+def write_run(path: Path | str, run: Run, storage: str = DEFAULT_STORAGE, *,
+              frame: float | None = None) -> Path:
+    """
+    Write a run in memory as a bag at `path` (a new directory); refuses an existing path.
+
+    `frame` (the y_a0 [m] of the cylinder file the readings are in) goes into the metadata
+    under FRAME_KEY, beside the run's own metadata.
+    """
     def at(items: list, k: int):
         return items[k] if k < len(items) else None
 
-    with BagRecorder(path, controller=run.controller, metadata=run.metadata,
+    metadata = dict(run.metadata)
+    if frame is not None:
+        metadata[FRAME_KEY] = repr(float(frame))
+    with BagRecorder(path, controller=run.controller, metadata=metadata,
                      storage=storage) as bag:
         for k, sample in enumerate(run.samples):
             bag.record(sample, at(run.references, k), at(run.commands, k),
@@ -433,6 +448,8 @@ def read_run(path: Path | str) -> Run:
     """
     path = Path(path)
     reader = _open(path)
+    custom = _metadata(path).get('custom_data')
+    custom = custom.get('pneumatic_servo') if isinstance(custom, dict) else None
     try:
         conns = _interface_connections(path, reader.connections)
         by_conn = {id(c): t for t, c in conns.items()}
@@ -471,7 +488,7 @@ def read_run(path: Path | str) -> Run:
         raise BagError(f'{path}: no sample has a matching reference and valve command')
     states = dict(got.get(itf.TOPIC_CONTROLLER_STATE, []))
     truths = dict(got.get(itf.TOPIC_TRUTH, []))
-    run = Run(controller=controller)
+    run = Run(controller=controller, metadata=_custom_metadata(custom))
     for k_s, k_r, k_c in zip(i_s.tolist(), i_r.tolist(), i_c.tolist()):
         ns, sample = samples[k_s]
         run.samples.append(sample)
@@ -482,6 +499,14 @@ def read_run(path: Path | str) -> Run:
         if ns in truths:
             run.truths.append(truths[ns])
     return run
+
+
+def _custom_metadata(text: object) -> dict[str, str]:
+    """Return the `key=value ...` metadata BagRecorder wrote (values may hold spaces)."""
+    if not isinstance(text, str):
+        return {}
+    pairs = (item.partition('=') for item in re.split(r' (?=[A-Za-z_]\w*=)', text.strip()))
+    return {k: v for k, sep, v in pairs if sep and k}
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,169 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Identification from bags it did not record: another plant set-up, other experiments.
+
+The bags (`foreign_bags`) come from a plant unlike the identification model (10 substeps,
+another sensor filter, a leak, a drooping supply) running a rig owner's experiments, in the
+base file's frame, with no controller name. Identification starts from config/hfc.yaml with
+the true mass (the targets' "mass known").
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from cylinder_files import write_cylinder
+from foreign_bags import foreign_runs
+
+from pneumatic_servo.experiment import identification as idf
+from pneumatic_servo.experiment.cli import main
+from pneumatic_servo.experiment.validation import validate
+from pneumatic_servo.model.params import load_cylinder
+from pneumatic_servo.wire.bag import write_run
+
+TRUTH = {'cylinder.dead_volume_a': 1.5e-5, 'cylinder.dead_volume_b': 0.8e-5,
+         'valves.a.c_fill': 3.2e-6, 'valves.a.c_choked_fill': 2.1e-8, 'valves.b.c_dis': 5.5e-9,
+         'valves.a.tau_open': 0.005, 'valves.b.tau_close': 0.003, 'friction.fc0_p': 30.0,
+         'friction.cv_n': 50.0, 'friction.fs0_p': 50.0, 'friction.beta_p': 1.7e-4}
+
+
+@pytest.fixture(scope='module')
+def foreign(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp('foreign')
+    truth_file = write_cylinder(tmp, 'hfc', 'truth', TRUTH)
+    truth, base = load_cylinder(truth_file), load_cylinder('hfc')
+    names = []
+    for name, run in foreign_runs(truth, base):
+        write_run(tmp / name, run)
+        names.append(str(tmp / name))
+    bags = idf.read_bags(names)
+    return tmp, truth_file, truth, base, bags, idf.identify(bags, base)
+
+
+def test_no_controller_name_is_needed_the_data_show_each_experiment(foreign):
+    _, _, truth, _, bags, result = foreign
+    assert {b.controller for b in bags} == {''}
+    assert result.stops.seen_a and result.stops.seen_b
+    geo = load_cylinder('hfc').geometry
+    # the readings are in the base file's frame: the stops read its y_a0 and y_b0
+    assert result.stops.y_a == pytest.approx(geo.y_a0, abs=2e-5)
+    assert result.stops.y_b == pytest.approx(geo.y_b0, abs=2e-5)
+    text = '\n'.join(result.notes)
+    assert 'stop_a: ' in text and 'presses the piston on the A stop' in text
+    assert 'modes0: ' in text and 'no end-stop contact' in text
+
+
+def test_standard_errors_are_calibrated_on_a_plant_unlike_the_model(foreign):
+    _, _, truth, _, _, result = foreign
+    z = {e.field: (e.value - idf.field_value(truth, e.field)) / e.std_error
+         for e in result.estimates}
+    assert len(z) >= 16
+    within = [f for f, v in z.items() if abs(v) <= 3.0]
+    assert len(within) >= 0.9 * len(z), z
+    errors = {e.field: abs(e.value / idf.field_value(truth, e.field) - 1.0)
+              for e in result.estimates}
+    for f, err in errors.items():
+        key = f.rsplit('.', 1)[1]
+        if key.startswith('tau_open'):
+            assert abs(result_value(result, f) - idf.field_value(truth, f)) <= 1e-3
+        elif key.startswith(('fc0', 'cv', 'beta')):
+            assert err <= 0.02, (f, err)           # kinetic friction, mass known: 2 %
+        elif key.startswith('fs0'):
+            assert err <= 0.04, (f, err)           # static friction: 4 %
+        elif key.startswith(('c_', 'dead')):
+            assert err <= 0.015, (f, err)          # valves, dead volumes (target 0.5 %)
+
+
+def result_value(result, field_path: str) -> float:
+    return next(e.value for e in result.estimates if e.field == field_path)
+
+
+def test_static_friction_comes_from_the_slow_breakaways_and_says_how_many(foreign):
+    _, _, _, _, bags, result = foreign
+    note = next(n for n in result.notes if n.startswith('static friction:'))
+    events = idf.breakaways(bags, load_cylinder('hfc'))
+    slow = int((np.abs(events.rate) <= idf.SLOW_RATE).sum())
+    assert f'{slow} slow breakaways used' in note
+    assert f'{events.direction.size - slow} fast ones left out' in note
+    assert slow >= 2 * idf.MIN_BREAKAWAYS and events.direction.size > slow
+
+
+def test_what_the_bags_cannot_give_keeps_the_base_value_and_is_listed(foreign, tmp_path, capsys):
+    bag_dir, truth_file, _, _, bags, _ = foreign
+    names = [b.name for b in bags]
+    out = tmp_path / 'mine.yaml'
+    assert main(['identify', *names, '--base', 'hfc', '--out', str(out)]) == 0
+    printed = capsys.readouterr().out
+    doc = yaml.safe_load(out.read_text(encoding='utf-8'))
+    leaf = doc['valves']['a']['tau_close']
+    assert leaf['value'] == load_cylinder('hfc').valves.a.tau_close
+    assert leaf['source'].startswith('base file (not identifiable from modes0, modes1')
+    assert 'record pneumatic-servo excite endstop' in leaf['source']
+    assert 'std_error' not in leaf
+    table = printed.split('warning: ', 1)[1]
+    assert 'valves.a.tau_close' in table and 'valves.b.tau_close' in table
+    assert "mass: the base file's 2.14 kg is used" in printed
+    # the identified dead volume A moves the frame: printed and in the file
+    shift = load_cylinder(out).geometry.y_a0 - load_cylinder('hfc').geometry.y_a0
+    assert abs(shift) > 1e-3
+    assert f'{shift * 1e3:+.2f} mm in this frame' in printed
+    assert f'{shift * 1e3:+.2f} mm in this frame' in doc['description']
+    # --strict keeps the all-or-nothing refusal
+    other = tmp_path / 'strict.yaml'
+    assert main(['identify', *names, '--base', 'hfc', '--out', str(other), '--strict']) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and 'tau_close is not identified' in err
+    assert not other.exists()
+    # validate reads every bag in the frame it records, and fits nearly as well as the truth
+    assert main(['validate', str(out), *names, '--json']) == 0
+    ours = [yaml.safe_load(line) for line in capsys.readouterr().out.splitlines()]
+    assert all(r['frame_offset_mm'] == pytest.approx(shift * 1e3) for r in ours)
+    best = [validate(load_cylinder(truth_file), b)[0] for b in bags]
+    for mine, true in zip(ours, best, strict=True):
+        for key in ('fit_y_pct', 'fit_pa_pct', 'fit_pb_pct'):
+            if math.isfinite(true[key]):
+                assert mine[key] >= true[key] - 2.0, (mine['bag'], key, mine[key], true[key])
+
+
+def test_a_bag_without_a_frame_record_is_placed_by_its_end_stop(foreign, tmp_path):
+    _, truth_file, _, _, bags, _ = foreign
+    stop = next(b for b in bags if b.name.endswith('stop_a'))
+    bare = idf.BagData(**{**stop.__dict__, 'frame': None})
+    truth = load_cylinder(truth_file)
+    report, _ = validate(truth, bare)
+    assert report['frame'] == 'no frame recorded: estimated from the A-stop reading'
+    assert report['frame_offset_mm'] == pytest.approx(
+        (truth.geometry.y_a0 - load_cylinder('hfc').geometry.y_a0) * 1e3, abs=0.02)
+
+
+def test_one_end_stop_bag_alone_gives_that_stop_and_no_traceback(foreign, tmp_path, capsys):
+    _, _, _, base, bags, _ = foreign
+    stop = next(b for b in bags if b.name.endswith('stop_a'))
+    result = idf.identify([stop], base)
+    assert result.stops.seen_a and not result.stops.seen_b
+    assert 'the B stop is missing' in result.stops.note
+    assert result.stops.y_b == pytest.approx(result.stops.y_a + base.geometry.stroke)
+    assert main(['identify', stop.name, '--base', 'hfc', '--out', str(tmp_path / 'a.yaml')]) \
+        in (0, 2)
+    # a bag that never moves and never switches: refused in one line, nothing written
+    still = idf.BagData(**{**stop.__dict__, 'y': np.full_like(stop.y, stop.y[0]),
+                           'u': stop.u & False})
+    with pytest.raises(idf.IdentificationError, match='nothing can be identified'):
+        idf.identify([still], base)
