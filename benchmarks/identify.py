@@ -13,32 +13,38 @@
 # limitations under the License.
 
 """
-Time to identify a cylinder from five excitation bags, and the recovered-parameter errors.
+Crosscheck of identification on bags it did not record, with its time against a baseline.
 
-The bags are simulated (realistic sensors, seeded) from a "true" HFC file that differs from
-config/hfc.yaml in its valves, dead volumes and friction: three 4 s random-mode runs, one 4 s
-push run and one end-stop run (its settings fix it at 11.2 s). `identify` starts from hfc.yaml.
-The first call includes numba's compilation of the valve model; the second is warm. For
-scale, the same process replays the same five bags once with the plant (`validate`'s open-loop
-replay, pure Python), the cheapest full use of the model. Target: identification under 30 s.
+The bags come from a plant unlike the identification model (test/cylinder_files.py: this
+package's plant with 10 pressure substeps, a 100 Hz sensor filter where the base file says 95
+Hz, a chamber leak of 200 s time constant, a supply that droops 1 % per open fill valve) whose
+parameters are a "true" HFC file differing from config/hfc.yaml in valves, dead volumes and
+friction (mass known). Two sets: `excite`'s experiments (two random, push, endstop) and a rig
+owner's (three random-mode runs of a 50 ms hold, one bag at each end stop, slow pushes of other
+pulses), no controller name. For each set: per leaf the truth, the estimate, the error, the
+standard error and the error in standard errors; what is missing and why; then `validate`'s
+fits of the identified and of the true file on the same bags. The first identification
+includes numba's compilation; the baseline is one plant replay of the same bags.
 Run: `python benchmarks/identify.py`. Prints figures only.
 """
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
+import sys
 import tempfile
 import time
 
 import yaml
 
-from pneumatic_servo.control.excitation import make_excitation, run_trajectory
-from pneumatic_servo.experiment import identification as idf
-from pneumatic_servo.experiment.runner import RunConfig, simulate
-from pneumatic_servo.experiment.validation import replay
-from pneumatic_servo.model.params import load_cylinder
-from pneumatic_servo.resources import config_path
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
+
+from cylinder_files import excite_runs, foreign_runs, write_cylinder  # noqa: E402
+
+from pneumatic_servo.experiment import identification as idf  # noqa: E402
+from pneumatic_servo.experiment.validation import replay, validate  # noqa: E402
+from pneumatic_servo.model.params import load_cylinder  # noqa: E402
+from pneumatic_servo.resources import config_path  # noqa: E402
 
 TRUTH = {'cylinder.dead_volume_a': 1.5e-5, 'cylinder.dead_volume_b': 0.8e-5,
          'valves.a.c_fill': 3.2e-6, 'valves.a.c_choked_fill': 2.1e-8, 'valves.b.c_dis': 5.5e-9,
@@ -46,60 +52,54 @@ TRUTH = {'cylinder.dead_volume_a': 1.5e-5, 'cylinder.dead_volume_b': 0.8e-5,
          'friction.cv_n': 50.0, 'friction.fs0_p': 50.0, 'friction.beta_p': 1.7e-4}
 
 
-def true_file(directory: Path) -> Path:
-    """Write the true cylinder file: hfc.yaml with the TRUTH values."""
-    doc = yaml.safe_load(config_path('hfc').read_text(encoding='utf-8'))
-    doc['name'] = 'truth'
-    for path, value in TRUTH.items():
-        *parents, key = path.split('.')
-        node = doc
-        for part in parents:
-            node = node[part]
-        node[key]['value'] = value
-    out = directory / 'truth.yaml'
-    out.write_text(yaml.safe_dump(doc, sort_keys=False), encoding='utf-8')
-    return out
-
-
-def experiment(cylinder: str, kind: str, seed: int) -> idf.BagData:
-    """Simulate one excitation experiment and return its arrays."""
-    c = load_cylinder(cylinder)
-    gains = {'seed': float(seed)} if kind == 'excite_random' else {}
-    params, _ = run_trajectory(make_excitation(kind, c, gains), c)
-    run = simulate(RunConfig(cylinder=cylinder, controller=kind, seed=seed, gains=gains,
-                             trajectory='multistep', trajectory_params=params)).run
-    return idf.bag_data(f'{kind}_{seed}', run)
+def crosscheck(label: str, bags: list[idf.BagData], truth_file: Path, tmp: Path) -> None:
+    """Identify from `bags`, print every leaf against the truth and the validation fits."""
+    base, truth = load_cylinder('hfc'), load_cylinder(truth_file)
+    wall, cpu = time.perf_counter(), time.process_time()
+    result = idf.identify(bags, base)
+    print(f'\n{label}: {sum(b.t.size for b in bags) * base.dt:.1f} s of data; identify wall '
+          f'{time.perf_counter() - wall:.2f} s, CPU {time.process_time() - cpu:.2f} s')
+    wall = time.perf_counter()
+    for bag in bags:
+        replay(truth, bag)
+    print(f'baseline, one plant replay of the bags: wall {time.perf_counter() - wall:.2f} s')
+    print(f'{"parameter":<26} {"truth":>11} {"estimate":>11} {"error":>8} {"std err":>8} '
+          f'{"err/se":>7}')
+    inside = 0
+    for e in result.estimates:
+        true = idf.field_value(truth, e.field)
+        z = (e.value - true) / e.std_error
+        inside += abs(z) <= 3.0
+        print(f'{e.field:<26} {true:>11.5g} {e.value:>11.5g} {e.value / true - 1:>+8.2%} '
+              f'{e.std_error / abs(true):>8.2%} {z:>+7.1f}')
+    print(f'within 3 standard errors: {inside} of {len(result.estimates)}')
+    for m in result.missing:
+        print(f'not identified: {m.field}: {m.reason}')
+    for note in result.notes:
+        if note.startswith(('static friction', 'end stops')):
+            print(note)
+    doc, result = idf.checked_document(config_path('hfc'), base, result, 'identified')
+    mine = tmp / f'{label}.yaml'
+    mine.write_text(yaml.safe_dump(doc, sort_keys=False), encoding='utf-8')
+    print(f'{"validate on":<18} {"fit y (ours/true)":>18} {"fit Pa":>14} {"fit Pb":>14}')
+    for bag in bags:
+        ours, _ = validate(load_cylinder(mine), bag)
+        best, _ = validate(truth, bag)
+        keys = ('fit_y_pct', 'fit_pa_pct', 'fit_pb_pct')
+        cells = [f'{ours[k]:6.1f}/{best[k]:6.1f}' for k in keys]
+        print(f'{Path(bag.name).name:<18} {cells[0]:>18} {cells[1]:>14} {cells[2]:>14}')
 
 
 def main() -> None:
-    """Simulate the bags, time the identification twice and the baseline replay, print."""
+    """Simulate both sets of bags and cross-check the identification on each."""
     with tempfile.TemporaryDirectory() as tmp:
-        truth = true_file(Path(tmp))
-        bags = [experiment(str(truth), 'excite_random', s) for s in (0, 1, 2)]
-        bags += [experiment(str(truth), 'excite_push', 0),
-                 experiment(str(truth), 'excite_endstop', 0)]
-        true_cyl = load_cylinder(truth)
-    base = load_cylinder('hfc')
-    seconds = sum(b.t.size for b in bags) * base.dt
-    print(f'five bags, {seconds:.1f} s of data at 1 kHz; load the machine shares shows in wall')
-    result = None
-    for label in ('first (compiles)', 'second (warm)'):
-        wall, cpu = time.perf_counter(), time.process_time()
-        result = idf.identify(bags, base)
-        print(f'identify, {label}: wall {time.perf_counter() - wall:.2f} s, '
-              f'CPU {time.process_time() - cpu:.2f} s (target: under 30 s)')
-    wall, cpu = time.perf_counter(), time.process_time()
-    for bag in bags:
-        replay(true_cyl, bag)
-    print(f'baseline, one plant replay of the five bags: wall {time.perf_counter() - wall:.2f} s, '
-          f'CPU {time.process_time() - cpu:.2f} s')
-    print(f'{"parameter":<26} {"identified":>12} {"true":>12} {"error":>8} {"error/se":>9}')
-    for e in result.estimates:
-        true = idf.field_value(true_cyl, e.field)
-        err = (e.value - true) / true
-        z = (e.value - true) / e.std_error if e.std_error > 0 else math.inf
-        print(f'{e.field:<26} {e.value:>12.5g} {true:>12.5g} {err:>+8.2%} {z:>+9.1f}')
-    print('friction fit R^2: ' + ', '.join(f'{k} {v:.3f}' for k, v in result.r2.items()))
+        folder = Path(tmp)
+        truth_file = write_cylinder(folder, 'hfc', 'truth', TRUTH)
+        truth, base = load_cylinder(truth_file), load_cylinder('hfc')
+        for label, runs in (('excite experiments', excite_runs(truth, base)),
+                            ('other experiments', foreign_runs(truth, base))):
+            bags = [idf.bag_data(name, run) for name, run in runs]
+            crosscheck(label.replace(' ', '_'), bags, truth_file, folder)
 
 
 if __name__ == '__main__':

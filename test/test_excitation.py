@@ -26,7 +26,7 @@ from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.experiment.cli import main
 from pneumatic_servo.experiment.runner import RunConfig, simulate
 from pneumatic_servo.model.params import load_cylinder
-from pneumatic_servo.wire.bag import read_run
+from pneumatic_servo.wire.bag import FRAME_KEY, read_run
 
 
 def _run(cylinder: str, kind: str, noise_seed: int = 0, duration: float = 4.0,
@@ -134,6 +134,10 @@ def test_cli_excite_writes_a_bag_and_refuses_bad_input(tmp_path, capsys):
                  str(bag)]) == 0
     run = read_run(bag)
     assert run.controller == 'excite_random' and len(run.samples) == 1000
+    # the bag records the frame its positions are in, beside the run's settings (with spaces)
+    assert float(run.metadata[FRAME_KEY]) == load_cylinder('lfc').geometry.y_a0
+    assert run.metadata['controller'] == 'excite_random'
+    assert run.metadata['trajectory_params'].startswith("{'initial': ")
     capsys.readouterr()
     for argv, word in ((['excite', 'random', '--duration-s', '0'], '--duration-s'),
                        (['excite', 'random', '--set', 'hold=-1'], 'hold'),

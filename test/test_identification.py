@@ -164,16 +164,17 @@ def test_the_written_file_names_its_bags_and_keeps_unidentified_values(hfc_case)
 def test_too_little_excitation_keeps_the_base_value_and_says_why(hfc_case):
     _, _, bags, _ = hfc_case
     base = load_cylinder('hfc')
-    push_only = [b for b in bags if b.controller == 'excite_push']
-    partial = idf.identify(push_only, base, groups=('friction',))
-    missing = {m.field: m for m in partial.missing}
-    assert {'friction.fc0_p', 'friction.cv_n'} <= set(missing)
-    assert 'excite random' in missing['friction.fc0_p'].record
-    assert {e.field for e in partial.estimates} == {'friction.fs0_p', 'friction.fs0_n'}
-    with pytest.raises(idf.IdentificationError, match=r'friction\.\w+ is not identified .* '
-                                                      r'excite random'):
-        idf.identify(push_only, base, groups=('friction',), strict=True)
     random_only = [b for b in bags if b.controller == 'excite_random']
+    # random modes break away fast only: the static level from them all, weighted by how
+    # slowly each rose, with their lag in the standard error; and said
+    fast = idf.identify(random_only, base, groups=('friction',))
+    assert not fast.missing
+    note = next(n for n in fast.notes if n.startswith('static friction: '))
+    assert 'fs0_p 0 slow and' in note and 'fast breakaways used, weighted' in note
+    slow = idf.identify([b for b in bags if b.controller == 'excite_push'], base,
+                        groups=('friction',))
+    se_fast, se_slow = ({e.field: e.std_error for e in r.estimates} for r in (fast, slow))
+    assert se_fast['friction.fs0_p'] > se_slow['friction.fs0_p']
     short = [idf.BagData(name=b.name, t=b.t[:400], y=b.y[:400], pa=b.pa[:400], pb=b.pb[:400],
                          ps=b.ps[:400], u=b.u[:400], controller=b.controller)
              for b in random_only[:1]]
@@ -248,3 +249,38 @@ def test_a_closed_loop_bag_validates_too(tmp_path):
     bag = idf.read_bags([tmp_path / 'b'])[0]
     report, _ = validate(load_cylinder('hfc'), bag)
     assert report['fit_pa_pct'] > 95.0 and report['fit_y_pct'] > 80.0
+
+
+def test_bags_with_a_known_added_mass_separate_the_mass_on_equal_areas(tmp_path, capsys):
+    truth = write_cylinder(tmp_path, 'hfc', 'heavy', {'cylinder.mass': 3.0,
+                                                      'friction.fc0_p': 30.0})
+    names = []
+    for seed, added in ((0, 0.0), (1, 0.0), (2, 4.0), (3, 4.0)):
+        c = load_cylinder(truth)
+        gains = {'seed': float(seed)}
+        params, _ = run_trajectory(make_excitation('excite_random', c, gains), c)
+        run = simulate(RunConfig(cylinder=str(truth), controller='excite_random', seed=seed,
+                                 gains=gains, mass=3.0 + added, trajectory='multistep',
+                                 trajectory_params=params)).run
+        write_run(tmp_path / f'r{seed}', run)
+        names.append(str(tmp_path / f'r{seed}'))
+    out = tmp_path / 'mine.yaml'
+    assert main(['identify', *names[:2], '--added-mass-kg', '4', *names[2:], '--base', 'hfc',
+                 '--only', 'friction', '--mass', '--out', str(out)]) == 0
+    mine = load_cylinder(out)
+    assert mine.mass == pytest.approx(3.0, rel=0.03)
+    assert mine.friction.fc0_p == pytest.approx(30.0, rel=0.03)
+    assert "mass: the base file's" not in capsys.readouterr().out
+    # the same bags without the record of the added mass: the base mass is used, and said
+    assert main(['identify', *names[:2], '--base', 'hfc', '--only', 'friction', '--mass',
+                 '--out', str(tmp_path / 'plain.yaml')]) == 0
+    printed = capsys.readouterr().out
+    assert "mass: the base file's 2.14 kg is used; the kinetic friction absorbs" in printed
+    assert 'cylinder.mass' in printed.split('warning: ', 1)[1]
+    for bad, word in ((['--added-mass-kg', '-1', names[0]], "'-1' is out of range [0, 1000]"),
+                      (['--added-mass-kg', 'x', names[0]], "--added-mass-kg = 'x'"),
+                      (['--added-mass-kg', '2'], 'name the bags')):
+        assert main(['identify', *bad, '--base', 'hfc', '--out', str(tmp_path / 'b.yaml')]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and word in err, err
+    assert not (tmp_path / 'b.yaml').exists()

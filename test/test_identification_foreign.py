@@ -15,8 +15,9 @@
 """
 Identification from bags it did not record: another plant set-up, other experiments.
 
-The bags (`foreign_bags`) come from a plant unlike the identification model (10 substeps,
-another sensor filter, a leak, a drooping supply) running a rig owner's experiments, in the
+The bags (`cylinder_files.foreign_runs`) come from a plant unlike the identification model
+(10 substeps, another sensor filter, a leak, a drooping supply) running a rig owner's
+experiments, in the
 base file's frame, with no controller name. Identification starts from config/hfc.yaml with
 the true mass (the targets' "mass known").
 """
@@ -29,8 +30,7 @@ import numpy as np
 import pytest
 import yaml
 
-from cylinder_files import write_cylinder
-from foreign_bags import foreign_runs
+from cylinder_files import foreign_runs, write_cylinder
 
 from pneumatic_servo.experiment import identification as idf
 from pneumatic_servo.experiment.cli import main
@@ -99,10 +99,11 @@ def test_static_friction_comes_from_the_slow_breakaways_and_says_how_many(foreig
     _, _, _, _, bags, result = foreign
     note = next(n for n in result.notes if n.startswith('static friction:'))
     events = idf.breakaways(bags, load_cylinder('hfc'))
-    slow = int((np.abs(events.rate) <= idf.SLOW_RATE).sum())
-    assert f'{slow} slow breakaways used' in note
-    assert f'{events.direction.size - slow} fast ones left out' in note
-    assert slow >= 2 * idf.MIN_BREAKAWAYS and events.direction.size > slow
+    for key, sel in (('fs0_p', events.direction > 0), ('fs0_n', events.direction < 0)):
+        slow = int((np.abs(events.rate[sel]) <= idf.SLOW_RATE).sum())
+        assert slow >= idf.MIN_BREAKAWAYS and sel.sum() > slow
+        assert f'{key} {slow} slow breakaways used' in note
+        assert f'{int(sel.sum()) - slow} fast ones left out' in note
 
 
 def test_what_the_bags_cannot_give_keeps_the_base_value_and_is_listed(foreign, tmp_path, capsys):

@@ -331,8 +331,9 @@ _CLASSES = {'excite_random': RandomModeExcitation, 'excite_push': PushExcitation
             'excite_endstop': EndStopExcitation}
 
 
-#: The length of a random-mode or push experiment when none is asked for [s].
-DEFAULT_DURATION = 4.0
+#: The length of a random-mode or push experiment when none is asked for [s]: a slow push
+#: takes about 1.3 s to break away, slide and rest, so 10 s give three or more per direction.
+DEFAULT_DURATION = {'excite_random': 4.0, 'excite_push': 10.0}
 
 
 def run_trajectory(experiment: Controller, cylinder: CylinderParams,
@@ -342,14 +343,14 @@ def run_trajectory(experiment: Controller, cylinder: CylinderParams,
 
     The piston rests (a one-step multistep) where the experiment starts: mid-stroke for the
     end-stop experiment, whose schedule fixes its length; mid-band for the others, which last
-    `duration` (default DEFAULT_DURATION).
+    `duration` (default DEFAULT_DURATION of its kind).
     """
     if isinstance(experiment, EndStopExcitation):
         geo = cylinder.geometry
         start, length = geo.y_a0 + 0.5 * geo.stroke, experiment.duration
     else:
         start = 0.5 * (experiment.low + experiment.high)
-        length = DEFAULT_DURATION if duration is None else duration
+        length = DEFAULT_DURATION[experiment.name] if duration is None else duration
     return {'initial': start, 'targets': (start,), 'hold': length}, length
 
 

@@ -713,7 +713,7 @@ def parser() -> argparse.ArgumentParser:
     x.add_argument('--mass-kg', type=float, default=None,
                    help="simulated payload mass in kg (default: the cylinder file's mass)")
     x.add_argument('--duration-s', type=float, default=None,
-                   help='length of a random or push experiment in s (default 4)')
+                   help='length of a random or push experiment in s (default 4 and 10)')
     x.add_argument('--seed', type=_non_negative_int, default=0,
                    help='seed of the sensor noise and of the random draws (default 0)')
     x.add_argument('--no-sensors', action='store_true',

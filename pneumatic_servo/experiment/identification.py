@@ -28,12 +28,13 @@ reported (`Identification.missing`, each with its reason and the experiment to r
   plant's own valve and chamber equations (`model.valves`, compiled as they are by numba) from
   the recorded valve commands and the *measured* piston position, through the base file's
   sensor filter, and compared with the recorded pressure. Free: c_fill, c_choked_fill, c_dis
-  (each only with MIN_FLOWING samples of its regime) and the dead volume (log-parameterised).
-  The opening delay acts in whole samples: the coefficients are fitted per sample count,
-  walking downhill from the base file's; then the closing delay and the opening delay by grid
-  searches. A delay is only known to the interval of equal fits: its centre is the estimate,
-  the interval's uniform standard deviation its standard error (the closing delay shows only
-  where a valve reopens before it has closed). zeta_choked stays the base file's.
+  (each only with MIN_FLOWING, MIN_CHOKED samples of its regime) and the dead volume
+  (log-parameterised). The opening delay acts in whole samples: the coefficients are fitted
+  per sample count, walking downhill from the base file's; then the closing delay and the
+  opening delay by grid searches. A delay is only known to the interval of equal fits: its
+  centre is the estimate, the interval's uniform standard deviation its standard error (the
+  closing delay shows only where a valve reopens before it has closed). zeta_choked stays the
+  base file's.
 - Friction (3.5): the position is filtered with a zero-phase low-pass (scipy.signal.filtfilt,
   2nd-order Butterworth, `cutoff_hz`) and differentiated by central differences (np.gradient)
   for velocity and acceleration; the pressures go through the inverse of the sensor's RC
@@ -99,8 +100,10 @@ MAX_RELATIVE_SE = 0.5
 END_MARGIN = 0.005
 #: Fewest sliding samples per direction the friction fit accepts.
 MIN_SLIDING = 200
-#: Fewest samples of a valve regime (choked or unchoked filling, venting) to fit its coefficient.
+#: Fewest samples of a valve regime (unchoked filling, venting) to fit its coefficient; choked
+#: filling lasts a few samples per filling (from P0 to zeta Ps), so it needs fewer.
 MIN_FLOWING = 100
+MIN_CHOKED = 20
 #: Delay grid step [s] and range of the grid search.
 DELAY_STEP = 2.5e-4
 DELAY_MAX = 0.02
@@ -494,13 +497,14 @@ def _fit_chamber(ch: _Chamber, base: CylinderParams,
     missing: list[Missing] = []
     free = []
     for i, (key, _) in enumerate(_COEFFS[:3]):
-        if counts[key] >= MIN_FLOWING:
+        need = MIN_CHOKED if key == 'c_choked_fill' else MIN_FLOWING
+        if counts[key] >= need:
             free.append(i)
         else:
             regime = {'c_fill': 'unchoked filling', 'c_choked_fill': 'choked filling',
                       'c_dis': 'venting'}[key]
             missing.append(Missing(fields[i], f'chamber {side.upper()} has {counts[key]} '
-                                   f'samples of {regime} (at least {MIN_FLOWING} needed)',
+                                   f'samples of {regime} (at least {need} needed)',
                                    RECORD['endstop']))
     if not free:
         missing.append(Missing(dead_field, f'no valve of chamber {side.upper()} flows long '
@@ -789,7 +793,7 @@ def _static_error(levels: np.ndarray, half_rise: np.ndarray) -> float:
 
 
 #: Fewest slow breakaways per direction for the static friction.
-MIN_BREAKAWAYS = 3
+MIN_BREAKAWAYS = 2
 #: The low-pass ratio of the second kinetic fit that measures the filtering's bias.
 FILTER_CHECK = 0.7
 
@@ -828,6 +832,37 @@ def _kinetic_fit(data: SlidingData, keep: np.ndarray, model: str, with_mass: boo
     target = data.fp - (data.added if with_mass else mass + data.added) * data.a
     values, errors = _linear_fit(design[keep], target[keep], data.block[keep], inflation)
     return keys, values, errors
+
+
+#: The lag [s] of F_p behind the force at a breakaway, per rise rate: a random mode's rise of
+#: about 1000 N/s reads 1-3 N low on the HFC. A fast breakaway's level carries it as an error.
+RATE_LAG = 0.002
+
+
+def _static_level(levels: np.ndarray, events: Breakaways) -> tuple[float, float, str]:
+    """
+    Return a static level, its standard error and what it came from.
+
+    The slow breakaways alone where there are MIN_BREAKAWAYS of them; else every breakaway,
+    weighted by 1 / (1 + (rate / SLOW_RATE)^2), with the lag their rise rate makes in
+    quadrature (a fast rise reads low).
+    """
+    slow = np.abs(events.rate) <= SLOW_RATE
+    n_fast = int((~slow).sum())
+    if slow.sum() >= MIN_BREAKAWAYS:
+        return (float(levels[slow].mean()), _static_error(levels[slow], events.half_rise[slow]),
+                f'{int(slow.sum())} slow breakaways used (F_p rising under {SLOW_RATE:g} N/s '
+                f'over the last {RATE_WINDOW * 1e3:.0f} ms), {n_fast} fast ones left out')
+    w = 1.0 / (1.0 + (events.rate / SLOW_RATE) ** 2)
+    value = float(np.sum(w * levels) / w.sum())
+    spread = float(np.sqrt(np.sum(w * (levels - value) ** 2) / w.sum()))
+    n_eff = float(w.sum() ** 2 / np.sum(w ** 2))
+    lag = float(np.sum(w * np.abs(events.rate)) / w.sum()) * RATE_LAG
+    half = float(np.sum(w * events.half_rise) / w.sum())
+    error = math.sqrt(spread ** 2 / max(1.0, n_eff - 1.0) + half ** 2 / 3.0 + lag ** 2)
+    return value, error, (f'{int(slow.sum())} slow and {n_fast} fast breakaways used, weighted '
+                          f'by how slowly F_p rose (fewer than {MIN_BREAKAWAYS} slow ones; the '
+                          f'fast rises add {lag:.2g} N to the standard error)')
 
 
 def _mass_identifiable(bags: Sequence[BagData], base: CylinderParams, model: str) -> str | None:
@@ -913,39 +948,31 @@ def identify_friction(bags: Sequence[BagData], base: CylinderParams, *, model: s
         errors.update(zip((k for k, _ in keys), np.hypot(lin_se, lin - lin_low)))
         units.update(keys)
         mass = values.get('cylinder.mass', base.mass)
-    # stage 2: the static level from the slow breakaways; its dP slope stays the base file's
+    # stage 2: the static level from the slow breakaways (the fast ones, weighted by how slowly
+    # they rose, only where too few are slow); its dP slope stays the base file's
     events = breakaways(bags, base, stops)
-    slow = np.abs(events.rate) <= SLOW_RATE
-    used = events.select(slow)
-    notes.append(f'static friction: {int(slow.sum())} slow breakaways used (F_p rising under '
-                 f'{SLOW_RATE:g} N/s over the last {RATE_WINDOW * 1e3:.0f} ms), '
-                 f'{int((~slow).sum())} fast ones left out (the lagging pressures read them '
-                 f'low)')
-    break_note = (f'{used.direction.size} slow breakaways of {events.direction.size} (F_s = '
-                  f'F_p in the middle of its last rise before the first motion)')
-    needs = (f'slow breakaways from rest (F_p rising under {SLOW_RATE:g} N/s; at least '
-             f'{MIN_BREAKAWAYS} needed)')
-    if model == 'hfc':
-        for d, s_, label in (('p', 1.0, 'positive'), ('n', -1.0, 'negative')):
-            sel = used.direction == s_
-            key = f'friction.fs0_{d}'
-            if sel.sum() < MIN_BREAKAWAYS:
-                missing.append(Missing(key, f'{int(sel.sum())} {needs} in the {label} '
-                                       f'direction', RECORD['push']))
-                continue
-            fs0 = s_ * (used.fp[sel] - getattr(law, f'alpha_{d}') * used.dp[sel])
-            values[key] = float(fs0.mean())
-            errors[key] = _static_error(fs0, used.half_rise[sel])
-            units[key] = 'N'
-            notes_of[key] = break_note
-    elif used.direction.size < MIN_BREAKAWAYS:
-        missing.append(Missing('friction.fs', f'{used.direction.size} {needs}', RECORD['push']))
-    else:
-        fs = np.abs(used.fp)
-        values['friction.fs'] = float(fs.mean())
-        errors['friction.fs'] = _static_error(fs, used.half_rise)
-        units['friction.fs'] = 'N'
-        notes_of['friction.fs'] = break_note
+    groups_ = (('fs0_p', events.direction > 0), ('fs0_n', events.direction < 0)) \
+        if model == 'hfc' else (('fs', np.ones(events.direction.size, dtype=bool)),)
+    kinds = []
+    for key, sel in groups_:
+        field_path = f'friction.{key}'
+        picked = events.select(sel)
+        if picked.direction.size < MIN_BREAKAWAYS:
+            missing.append(Missing(field_path, f'{picked.direction.size} breakaways from rest '
+                                   f'(at least {MIN_BREAKAWAYS} needed)', RECORD['push']))
+            continue
+        if model == 'hfc':
+            d = key[-1]
+            levels = picked.direction * (picked.fp - getattr(law, f'alpha_{d}') * picked.dp)
+        else:
+            levels = np.abs(picked.fp)
+        value, error, kind = _static_level(levels, picked)
+        values[field_path], errors[field_path], units[field_path] = value, error, 'N'
+        notes_of[field_path] = (f'{kind} (F_s = F_p in the middle of its last rise before the '
+                                f'first motion)')
+        kinds.append(f'{key} {kind}')
+    if kinds:
+        notes.append('static friction: ' + '; '.join(kinds))
     if directions:
         fitted = _law_from(model, {**_kept_values(law, model),
                                    **{k.split('.', 1)[1]: v for k, v in values.items()
