@@ -165,12 +165,12 @@ def test_too_little_excitation_keeps_the_base_value_and_says_why(hfc_case):
     _, _, bags, _ = hfc_case
     base = load_cylinder('hfc')
     random_only = [b for b in bags if b.controller == 'excite_random']
-    # random modes break away fast only: the static level from them all, weighted by how
-    # slowly each rose, with their lag in the standard error; and said
+    # random modes break away fast only: the static level from the slowest of them, with their
+    # lag in the standard error; and said
     fast = idf.identify(random_only, base, groups=('friction',))
     assert not fast.missing
     note = next(n for n in fast.notes if n.startswith('static friction: '))
-    assert 'fs0_p 0 slow and' in note and 'fast breakaways used, weighted' in note
+    assert 'slowest breakaways used' in note and '0 under 150 N/s' in note
     slow = idf.identify([b for b in bags if b.controller == 'excite_push'], base,
                         groups=('friction',))
     se_fast, se_slow = ({e.field: e.std_error for e in r.estimates} for r in (fast, slow))
@@ -190,7 +190,7 @@ def test_too_little_excitation_keeps_the_base_value_and_says_why(hfc_case):
     why = {m.field: m for m in valves.missing}['valves.a.tau_close']
     assert 'more than 50%' in why.reason and 'excite endstop' in why.record
     with pytest.raises(idf.IdentificationError,
-                       match=r'valves\.a\.tau_close is not identified .* excite endstop'):
+                       match=r'random2: \S+ is not identified .* excite endstop'):
         idf.identify(random_only, base, groups=('valves',), strict=True)
     # equal areas: the mass is not identifiable without added masses, and identify says so
     mass = idf.identify(bags, base, groups=('friction', 'mass'))

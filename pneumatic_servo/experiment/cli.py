@@ -344,7 +344,8 @@ class _AddedMass(argparse.Action):
         if not bags:
             raise UsageError(f'--added-mass-kg {text}: name the bags recorded with {text} kg '
                              f'added after it')
-        getattr(namespace, self.dest).extend((bag, mass) for bag in bags)
+        named = list(getattr(namespace, self.dest) or [])   # never the shared default
+        setattr(namespace, self.dest, named + [(bag, mass) for bag in bags])
 
 
 def _partial(parent: Path, name: str, suffix: str = '') -> Path:

@@ -720,7 +720,8 @@ class Breakaways:
     Breakaways from rest: direction (+1/-1), dP [Pa] and F_p [N] just before each.
 
     `half_rise` [N] is half the last rise of F_p: the static friction lies within it of `fp`;
-    `rate` [N/s] how fast F_p rose towards the breakaway over RATE_WINDOW.
+    `rate` [N/s] how fast F_p rose towards the breakaway: half its value over the time since
+    it was below half of it.
     """
 
     direction: np.ndarray
@@ -738,11 +739,11 @@ class Breakaways:
 #: A breakaway counts if the piston rested this many samples and then slid this many counts.
 REST_SAMPLES = 30
 BREAK_COUNTS = 3
-#: The window [s] over which the rise rate of F_p before a breakaway is measured ...
-RATE_WINDOW = 0.05
-#: ... and the fastest rise [N/s] of a slow breakaway: the filtered pressures lag the force by
-#: a few ms (RC filter, valve flow within the sample), so at this rate F_p reads under 1 N
-#: off; a random mode's full valve raises it ten times faster and reads 1-3 N low (HFC).
+#: How far back [s] the rise of F_p before a breakaway is followed (`Breakaways.rate`) ...
+RISE_HORIZON = 1.0
+#: ... and the fastest rise [N/s] of a slow breakaway: the pushes of `excite push` rise at
+#: 30-70 N/s on the HFC; a random mode's full valve at about 2000 N/s, reading 1-3 N low
+#: (the filtered pressures lag the force; the LFC's pushes rise at about 300 N/s).
 SLOW_RATE = 150.0
 
 
@@ -753,7 +754,7 @@ def breakaways(bags: Sequence[BagData], base: CylinderParams,
     alpha = rc_alpha(base.sensors.pressure_filter_hz, dt) if base.sensors.enabled else 1.0
     res = base.sensors.encoder_resolution
     stops = end_stops(bags, base) if stops is None else stops
-    window = max(1, round(RATE_WINDOW / dt))
+    horizon = round(RISE_HORIZON / dt)
     out: list[tuple[float, ...]] = []
     smooth = np.ones(3) / 3.0
     for bag in bags:
@@ -763,7 +764,7 @@ def breakaways(bags: Sequence[BagData], base: CylinderParams,
         fp = pa * geo.area_a - pb * geo.area_b - gas.p0 * (geo.area_a - geo.area_b)
         steps = np.flatnonzero(np.diff(counts)) + 1
         for k in steps:
-            if k < max(REST_SAMPLES, window) + 11 or k + 10 >= counts.size:
+            if k < REST_SAMPLES + 11 or k + 10 >= counts.size:
                 continue
             if np.any(counts[k - REST_SAMPLES:k] != counts[k - 1]):
                 continue
@@ -773,7 +774,11 @@ def breakaways(bags: Sequence[BagData], base: CylinderParams,
             if not stops.y_a + END_MARGIN < bag.y[k] < stops.y_b - END_MARGIN:
                 continue
             rise = fp[k - 1] - fp[k - 11]
-            rate = direction * (fp[k - 1] - fp[k - 1 - window]) / (window * dt)
+            # how slowly F_p rose: half its breakaway value over the time since it was below it
+            back = direction * fp[max(0, k - 1 - horizon):k - 1][::-1]
+            below = np.flatnonzero(back < 0.5 * direction * fp[k - 1])
+            rise_time = (below[0] + 1 if below.size else back.size) * dt
+            rate = 0.5 * abs(fp[k - 1]) / rise_time
             # the piston broke away during the last rise: take the middle of it
             out.append((float(direction), float(pa[k - 1] - pb[k - 1]),
                         float(fp[k - 1] - 0.5 * rise), 0.5 * abs(float(rise)), float(rate)))
@@ -835,34 +840,34 @@ def _kinetic_fit(data: SlidingData, keep: np.ndarray, model: str, with_mass: boo
 
 
 #: The lag [s] of F_p behind the force at a breakaway, per rise rate: a random mode's rise of
-#: about 1000 N/s reads 1-3 N low on the HFC. A fast breakaway's level carries it as an error.
+#: about 2000 N/s reads up to 4 N low. A fast breakaway's level carries it as an error.
 RATE_LAG = 0.002
+#: Without enough slow breakaways, those rising at most this many times as fast as the slowest.
+SLOWEST_SPREAD = 1.5
 
 
 def _static_level(levels: np.ndarray, events: Breakaways) -> tuple[float, float, str]:
     """
     Return a static level, its standard error and what it came from.
 
-    The slow breakaways alone where there are MIN_BREAKAWAYS of them; else every breakaway,
-    weighted by 1 / (1 + (rate / SLOW_RATE)^2), with the lag their rise rate makes in
-    quadrature (a fast rise reads low).
+    The slow breakaways alone where there are MIN_BREAKAWAYS of them; else the slowest there
+    are (rising at most SLOWEST_SPREAD times as fast as the MIN_BREAKAWAYS-th slowest), with
+    the lag their rise rate makes (RATE_LAG) in quadrature: a fast rise reads low.
     """
-    slow = np.abs(events.rate) <= SLOW_RATE
-    n_fast = int((~slow).sum())
+    rate = np.abs(events.rate)
+    slow = rate <= SLOW_RATE
     if slow.sum() >= MIN_BREAKAWAYS:
         return (float(levels[slow].mean()), _static_error(levels[slow], events.half_rise[slow]),
-                f'{int(slow.sum())} slow breakaways used (F_p rising under {SLOW_RATE:g} N/s '
-                f'over the last {RATE_WINDOW * 1e3:.0f} ms), {n_fast} fast ones left out')
-    w = 1.0 / (1.0 + (events.rate / SLOW_RATE) ** 2)
-    value = float(np.sum(w * levels) / w.sum())
-    spread = float(np.sqrt(np.sum(w * (levels - value) ** 2) / w.sum()))
-    n_eff = float(w.sum() ** 2 / np.sum(w ** 2))
-    lag = float(np.sum(w * np.abs(events.rate)) / w.sum()) * RATE_LAG
-    half = float(np.sum(w * events.half_rise) / w.sum())
-    error = math.sqrt(spread ** 2 / max(1.0, n_eff - 1.0) + half ** 2 / 3.0 + lag ** 2)
-    return value, error, (f'{int(slow.sum())} slow and {n_fast} fast breakaways used, weighted '
-                          f'by how slowly F_p rose (fewer than {MIN_BREAKAWAYS} slow ones; the '
-                          f'fast rises add {lag:.2g} N to the standard error)')
+                f'{int(slow.sum())} slow breakaways used (F_p rising under {SLOW_RATE:g} N/s), '
+                f'{int((~slow).sum())} fast ones left out')
+    slowest = rate <= SLOWEST_SPREAD * np.sort(rate)[MIN_BREAKAWAYS - 1]
+    lag = float(rate[slowest].mean()) * RATE_LAG
+    error = math.hypot(_static_error(levels[slowest], events.half_rise[slowest]), lag)
+    return (float(levels[slowest].mean()), error,
+            f'{int(slowest.sum())} slowest breakaways used (F_p rising at '
+            f'{rate[slowest].min():.0f}-{rate[slowest].max():.0f} N/s; {int(slow.sum())} under '
+            f'{SLOW_RATE:g} N/s), {int((~slowest).sum())} faster ones left out; their rise '
+            f'adds {lag:.2g} N to the standard error')
 
 
 def _mass_identifiable(bags: Sequence[BagData], base: CylinderParams, model: str) -> str | None:
@@ -948,8 +953,8 @@ def identify_friction(bags: Sequence[BagData], base: CylinderParams, *, model: s
         errors.update(zip((k for k, _ in keys), np.hypot(lin_se, lin - lin_low)))
         units.update(keys)
         mass = values.get('cylinder.mass', base.mass)
-    # stage 2: the static level from the slow breakaways (the fast ones, weighted by how slowly
-    # they rose, only where too few are slow); its dP slope stays the base file's
+    # stage 2: the static level from the slow breakaways (the slowest there are where too few
+    # are slow); its dP slope stays the base file's
     events = breakaways(bags, base, stops)
     groups_ = (('fs0_p', events.direction > 0), ('fs0_n', events.direction < 0)) \
         if model == 'hfc' else (('fs', np.ones(events.direction.size, dtype=bool)),)
