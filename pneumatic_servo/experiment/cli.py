@@ -60,7 +60,6 @@ from pneumatic_servo.wire.bag import (
     check_writable,
     DEFAULT_STORAGE,
     read_arrays,
-    read_run,
     STORAGES,
     STROKE_MARGIN,
     write_run,
@@ -337,7 +336,7 @@ def cmd_excite(args: argparse.Namespace) -> int:
                   trajectory_params=params)
     result = simulate(cfg)
     try:
-        write_run(bag, result.run)
+        write_run(bag, result.run, frame=geo.y_a0)
     except BagError as exc:
         raise UsageError(str(exc)) from None
     except _WRITE_ERRORS as exc:
@@ -349,19 +348,44 @@ def cmd_excite(args: argparse.Namespace) -> int:
     return 0
 
 
-def _read_bags(names: Sequence[str], cylinder: Any, margin: float = STROKE_MARGIN) -> list:
+def _read_bags(names: Sequence[str], cylinder: Any, margin: float = STROKE_MARGIN,
+               added_masses: Sequence[float] | None = None) -> list:
     """
     Read every bag before anything is computed; a bad one is a UsageError naming it.
 
     A sample more than `margin` [m] beyond `cylinder`'s end stops, or a pressure outside
-    [0, 2 Ps], is refused: the bag is not of that cylinder.
+    [0, 2 Ps], is refused: the bag is not of that cylinder. `added_masses` [kg]: one per bag.
     """
-    from pneumatic_servo.experiment.identification import bag_data, IdentificationError
-    bounds = Bounds.of(cylinder, margin)
+    from pneumatic_servo.experiment.identification import IdentificationError, read_bags
     try:
-        return [bag_data(str(name), read_run(name, bounds)) for name in names]
+        return read_bags(names, added_masses, Bounds.of(cylinder, margin))
     except (BagError, IdentificationError) as exc:
         raise UsageError(str(exc)) from None
+
+
+#: The range of `identify --added-mass-kg` [kg].
+ADDED_MASS_KG_RANGE = (0.0, 1000.0)
+
+
+class _AddedMass(argparse.Action):
+    """`--added-mass-kg M BAG [BAG ...]`: the bags that follow carry M kg more (repeatable)."""
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: Any, option_string: str | None = None) -> None:
+        text, *bags = values
+        low, high = ADDED_MASS_KG_RANGE
+        try:
+            mass = float(text)
+        except ValueError:
+            mass = math.nan
+        if not low <= mass <= high:
+            raise UsageError(f'--added-mass-kg = {text!r} is out of range [{low:g}, {high:g}] '
+                             f'kg (a number, then the bags recorded with that mass added)')
+        if not bags:
+            raise UsageError(f'--added-mass-kg {text}: name the bags recorded with {text} kg '
+                             f'added after it')
+        named = list(getattr(namespace, self.dest) or [])   # never the shared default
+        setattr(namespace, self.dest, named + [(bag, mass) for bag in bags])
 
 
 def _partial(parent: Path, name: str, suffix: str = '') -> Path:
@@ -386,8 +410,12 @@ def cmd_identify(args: argparse.Namespace) -> int:
     if not 0.0 < args.cutoff_hz < nyquist:
         raise UsageError(f'--cutoff-hz = {args.cutoff_hz:g} is out of range (0, {nyquist:g}) Hz '
                          f"(below the Nyquist frequency of the base file's dt)")
+    named = [(bag, 0.0) for bag in args.bags] + list(args.added_mass)
+    if not named:
+        raise UsageError('identify: name at least one bag')
     # The base's dead volumes set its end stops, and are what is identified: a wider margin.
-    bags = _read_bags(args.bags, base, STROKE_MARGIN + 0.1 * base.geometry.stroke)
+    bags = _read_bags([b for b, _ in named], base, STROKE_MARGIN + 0.1 * base.geometry.stroke,
+                      [m for _, m in named])
     groups = ['friction', 'valves'] if args.only is None else [args.only]
     if args.mass:
         if args.only == 'valves':
@@ -396,25 +424,29 @@ def cmd_identify(args: argparse.Namespace) -> int:
         groups.append('mass')
     try:
         result = idf.identify(bags, base, groups=groups, friction_model=args.friction,
-                              cutoff_hz=args.cutoff_hz)
+                              cutoff_hz=args.cutoff_hz, strict=args.strict)
+        doc, result = idf.checked_document(base_file, base, result, args.name or out.stem)
+        if args.strict and result.missing:
+            m = result.missing[-1]
+            raise idf.IdentificationError(f'{m.field} is not identified ({m.reason}); '
+                                          f'nothing was written (--strict)')
     except idf.IdentificationError as exc:
         raise UsageError(str(exc)) from None
-    doc = idf.cylinder_document(base_file, base, result, args.name or out.stem)
+    frame = idf.frame_note(result, base)
     tmp = _partial(out.parent, out.stem, '.yaml')
     try:
         with open(tmp, 'x', encoding='utf-8') as f:
             f.write(f'# Cylinder identified by `{PROG} identify` from '
                     f'{", ".join(Path(b).name for b in result.bags)}; base {base_file}.\n')
+            if frame:
+                f.write(f'# {frame}.\n')
             yaml.safe_dump(doc, f, sort_keys=False, width=10_000, default_flow_style=None)
-        try:
-            load_cylinder(tmp)
-        except ConfigError as exc:
-            raise UsageError('the identified values do not make a valid cylinder file (nothing '
-                             f'was written): {str(exc).split(": ", 1)[1]}') from None
         os.replace(tmp, out)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+    for line in result.notes:
+        print(line)
     print(f'{"parameter":<28} {"base":>12} {"identified":>12} {"std error":>10}  unit')
     for e in result.estimates:
         was = idf.field_value(base, e.field)
@@ -423,6 +455,16 @@ def cmd_identify(args: argparse.Namespace) -> int:
     r2 = ', '.join(f'{k} {v:.3f}' for k, v in result.r2.items())
     if r2:
         print(f'friction fit R^2: {r2}')
+    if frame:
+        print(frame)
+    if result.missing:
+        print(f'warning: {len(result.missing)} parameters not identified, the base '
+              f"file's value kept:")
+        print(f'  {"parameter":<26} {"kept":>12}  why not; what to record')
+        for m in result.missing:
+            was = idf.field_value(base, m.field)
+            was_text = '-' if was is None else f'{was:.5g}'
+            print(f'  {m.field:<26} {was_text:>12}  {m.reason}; record {m.record}')
     print(f'cylinder file: {out}')
     return 0
 
@@ -432,7 +474,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
     from pneumatic_servo.experiment.validation import plot_replay, validate
     figures = _new_path(Path(args.figures), 'figure directory') if args.figures else None
     cylinder = load_cylinder(cylinder_file(args.cylinder))
-    bags = _read_bags(args.bags, cylinder)
+    # a bag recorded in another frame (another dead volume) reads shifted: a wider margin
+    bags = _read_bags(args.bags, cylinder, STROKE_MARGIN + 0.1 * cylinder.geometry.stroke)
     results = [validate(cylinder, bag) for bag in bags]
     if figures is not None:
         try:
@@ -453,6 +496,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
               for k in ('friction_r2_positive', 'friction_r2_negative')]
         print(f'{Path(report["bag"]).name:<30} {report["fit_y_pct"]:>7.1f} '
               f'{report["fit_pa_pct"]:>7.1f} {report["fit_pb_pct"]:>7.1f} {r2[0]:>6} {r2[1]:>6}')
+    for report, _ in results:
+        if report['frame_offset_mm'] or not report['frame'].startswith('recorded'):
+            print(f'{Path(report["bag"]).name}: positions read {report["frame_offset_mm"]:+.2f} '
+                  f'mm in the frame of {cylinder.name} ({report["frame"]})')
     if figures is not None:
         print(f'figures: {figures}/')
     return 0
@@ -738,7 +785,7 @@ def parser() -> argparse.ArgumentParser:
     x.add_argument('--mass-kg', type=_finite, default=None,
                    help="simulated payload mass in kg (default: the cylinder file's mass)")
     x.add_argument('--duration-s', type=_finite, default=None,
-                   help='length of a random or push experiment in s (default 4)')
+                   help='length of a random or push experiment in s (default 4 and 10)')
     x.add_argument('--seed', type=_non_negative_int, default=0,
                    help='seed of the sensor noise and of the random draws (default 0)')
     x.add_argument('--no-sensors', action='store_true',
@@ -749,7 +796,16 @@ def parser() -> argparse.ArgumentParser:
     x.add_argument('--bag', required=True, help='output bag directory (must not exist)')
     x.set_defaults(func=cmd_excite)
     i = sub.add_parser('identify', help='estimate a cylinder file from excitation bags')
-    i.add_argument('bags', nargs='+', metavar='BAG', help='bag directories (excite or any run)')
+    i.add_argument('bags', nargs='*', metavar='BAG',
+                   help='bag directories of any origin (excite, a rig, another recorder)')
+    i.add_argument('--added-mass-kg', nargs='+', action=_AddedMass, default=[],
+                   dest='added_mass', metavar=('M', 'BAG'),
+                   help='the bags after it were recorded with M kg added to the moving mass '
+                        '(repeatable): two or more masses separate the mass from the '
+                        'dP-dependent friction on equal areas')
+    i.add_argument('--strict', action='store_true',
+                   help='refuse (exit 2, nothing written) unless every parameter asked for '
+                        "is identified; default: keep the base file's value and warn")
     i.add_argument('--base', required=True,
                    help='cylinder preset or file giving every value not identified')
     i.add_argument('--out', required=True, help='cylinder file to write (must not exist)')

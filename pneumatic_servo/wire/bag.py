@@ -394,12 +394,26 @@ class BagRecorder:
             self.discard()
 
 
-def write_run(path: Path | str, run: Run, storage: str = DEFAULT_STORAGE) -> Path:
-    """Write a run in memory as a bag at `path` (a new directory); refuses an existing path."""
+#: The bag metadata key of the position frame it was recorded in: the cylinder file's y_a0 [m]
+#: (the reading at the chamber-A end stop), so that a file with another frame can shift it.
+FRAME_KEY = 'y_a0_m'
+
+
+def write_run(path: Path | str, run: Run, storage: str = DEFAULT_STORAGE, *,
+              frame: float | None = None) -> Path:
+    """
+    Write a run in memory as a bag at `path` (a new directory); refuses an existing path.
+
+    `frame` (the y_a0 [m] of the cylinder file the readings are in) goes into the metadata
+    under FRAME_KEY, beside the run's own metadata.
+    """
     def at(items: list, k: int):
         return items[k] if k < len(items) else None
 
-    with BagRecorder(path, controller=run.controller, metadata=run.metadata,
+    metadata = dict(run.metadata)
+    if frame is not None:
+        metadata[FRAME_KEY] = repr(float(frame))
+    with BagRecorder(path, controller=run.controller, metadata=metadata,
                      storage=storage) as bag:
         for k, sample in enumerate(run.samples):
             bag.record(sample, at(run.references, k), at(run.commands, k),
@@ -631,6 +645,8 @@ def read_run(path: Path | str, bounds: Bounds | None = None) -> Run:
     path = Path(path)
     bounds = bounds or bounds_of_bag(path)
     reader = _open(path)
+    custom = _metadata(path).get('custom_data')
+    custom = custom.get('pneumatic_servo') if isinstance(custom, dict) else None
     try:
         conns = _interface_connections(path, reader.connections)
         by_conn = {id(c): t for t, c in conns.items()}
@@ -677,7 +693,7 @@ def read_run(path: Path | str, bounds: Bounds | None = None) -> Run:
     _enough(path, i_s.size)
     states = dict(got.get(itf.TOPIC_CONTROLLER_STATE, []))
     truths = dict(got.get(itf.TOPIC_TRUTH, []))
-    run = Run(controller=controller)
+    run = Run(controller=controller, metadata=_custom_metadata(custom))
     for k_s, k_r, k_c in zip(i_s.tolist(), i_r.tolist(), i_c.tolist()):
         ns, sample = samples[k_s]
         run.samples.append(sample)
@@ -688,6 +704,14 @@ def read_run(path: Path | str, bounds: Bounds | None = None) -> Run:
         if ns in truths:
             run.truths.append(truths[ns])
     return run
+
+
+def _custom_metadata(text: object) -> dict[str, str]:
+    """Return the `key=value ...` metadata BagRecorder wrote (values may hold spaces)."""
+    if not isinstance(text, str):
+        return {}
+    pairs = (item.partition('=') for item in re.split(r' (?=[A-Za-z_]\w*=)', text.strip()))
+    return {k: v for k, sep, v in pairs if sep and k}
 
 
 class _CorruptMessage(Exception):
