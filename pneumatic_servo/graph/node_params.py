@@ -101,6 +101,10 @@ def _loop_specs() -> list[ParamSpec]:
                   'CAP_SYS_NICE; if refused the loop runs at normal priority and the status '
                   'says why',
                   read_only=True, low=0, high=99),
+        ParamSpec('loop_cpu', -1,
+                  'CPU the control loop is pinned to (its process, in the rig and real-time '
+                  'simulation); -1 = not pinned. If refused the status says why',
+                  read_only=True, low=-1, high=1023),
     ]
 
 
@@ -258,6 +262,37 @@ def build_controller_config(values: Mapping[str, Any],
     return config
 
 
+def build_controller(config: ControllerConfig) -> Any:
+    """Return a fresh controller of the configuration (the controller core's `build`)."""
+    return make_controller(config.controller, load_cylinder(config.cylinder),
+                           hold_ms=config.zoh_ms, model_mass=config.model_mass,
+                           estimator=config.estimator, overrides=config.overrides())
+
+
+def warmup_samples(config: ControllerConfig, dt: float) -> int:
+    """Return the samples a newly selected controller observes before it takes over."""
+    return int(round(config.warmup_ms * 1e-3 / dt))
+
+
+def prebuild_others(config: ControllerConfig) -> dict[str, str]:
+    """
+    Build each other runnable controller once, so that a switch at runtime does not stall.
+
+    DVMPC compiles (or loads from numba's cache) its search on its first build, about a
+    second: during a swap that would hold up the samples. Returns the controllers that cannot
+    be built with the current settings (no DVMPC table for this hold) with the reason;
+    selecting one later is refused with it.
+    """
+    skipped = {}
+    for name in runnable():
+        if name != config.controller:
+            try:
+                build_controller(replace(config, controller=name))
+            except ValueError as exc:
+                skipped[name] = str(exc)
+    return skipped
+
+
 # --------------------------------------------------------------------------------------------
 # plant node
 # --------------------------------------------------------------------------------------------
@@ -271,6 +306,7 @@ class PlantConfig:
     command_timeout_ms: int
     max_command_age_ms: int
     loop_priority: int
+    loop_cpu: int
     expected_subscribers: int
     start_delay_ms: int
     safe_state: str
@@ -319,6 +355,7 @@ def build_plant_config(values: Mapping[str, Any]) -> PlantConfig:
                        command_timeout_ms=int(values['command_timeout_ms']),
                        max_command_age_ms=int(values['max_command_age_ms']),
                        loop_priority=int(values['loop_priority']),
+                       loop_cpu=int(values['loop_cpu']),
                        expected_subscribers=int(values['expected_subscribers']),
                        start_delay_ms=int(values['start_delay_ms']),
                        safe_state=values['safe_state'])
@@ -416,6 +453,7 @@ class DaqConfig:
     expected_subscribers: int
     max_command_age_ms: int
     loop_priority: int
+    loop_cpu: int
 
 
 def daq_specs() -> list[ParamSpec]:
@@ -445,4 +483,5 @@ def build_daq_config(values: Mapping[str, Any]) -> DaqConfig:
                      status_period_ms=int(values['status_period_ms']),
                      expected_subscribers=int(values['expected_subscribers']),
                      max_command_age_ms=int(values['max_command_age_ms']),
-                     loop_priority=int(values['loop_priority']))
+                     loop_priority=int(values['loop_priority']),
+                     loop_cpu=int(values['loop_cpu']))

@@ -81,6 +81,16 @@ class SimCard:
         self._timer_period = timer_period
         self._stop = threading.Event()
 
+    def __getstate__(self) -> dict:
+        """Pickle for a spawned child: the shared state and the clock, not the timer thread."""
+        return {'clock': self._clock, 'state': self._state, 'timer_period': self._timer_period}
+
+    def __setstate__(self, state: dict) -> None:
+        """Attach to the shared state in the child process."""
+        self._clock, self._state = state['clock'], state['state']
+        self._timer_period = state['timer_period']
+        self._stop = threading.Event()
+
     def _get(self, slot: int) -> float:
         return self._state[slot]
 
