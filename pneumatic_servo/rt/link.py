@@ -115,6 +115,7 @@ class RtLink:
                 elif message[0] == 'failed':
                     why = f'could not build: {message[1]}'
         if why:
+            process.join(2.0)   # a process that failed exits by itself
             self.kill()
             raise RuntimeError(f'the real-time process {why}')
         reader = threading.Thread(target=self._run_reader, name='rt_reader', daemon=True)
@@ -178,7 +179,7 @@ class RtLink:
             try:
                 conn.send((rid, kind, payload))
             except (EOFError, OSError) as exc:
-                return False, f'the real-time process is gone ({exc})'
+                return False, self._gone(exc)
             end = time.monotonic() + timeout
             while True:
                 left = end - time.monotonic()
@@ -189,12 +190,19 @@ class RtLink:
                     try:
                         got, ok, value = conn.recv()
                     except (EOFError, OSError) as exc:
-                        return False, f'the real-time process is gone ({exc})'
+                        return False, self._gone(exc)
                     if got == rid:
                         return ok, value
                 elif not process.is_alive():
                     return False, (f'the real-time process exited with code '
                                    f'{process.exitcode}')
+
+    def _gone(self, exc: BaseException) -> str:
+        process = self._process
+        process.join(1.0)   # a broken pipe: the process is dying
+        if process.exitcode is not None:
+            return f'the real-time process exited with code {process.exitcode}'
+        return f'the real-time process is gone ({exc})'
 
     # -- the end -------------------------------------------------------------------------------
     @property

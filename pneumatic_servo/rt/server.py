@@ -61,7 +61,7 @@ from pneumatic_servo.graph.node_params import (
 )
 from pneumatic_servo.rt.periods import PERIOD, RingRecorder
 from pneumatic_servo.rt.ring import Ring
-from pneumatic_servo.rt.sched import GcTimer, lock_memory, pin_cpu, set_realtime_priority
+from pneumatic_servo.rt.scheduling import GcTimer, lock_memory, pin_cpu, set_realtime_priority
 from pneumatic_servo.wire import interface as itf
 
 #: The host's heartbeat older than this (s) means it hung or died: the loop ends safe.

@@ -1,0 +1,273 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The control loop's own process and its links: ring, swap protocol, death of either side.
+
+No ROS: the real-time process (`pneumatic_servo.rt.server`) is started by `rt.link.RtLink`
+from this test process (the host's role) or from a child process playing the host. The loop
+runs at normal priority; the rig's timing guards are widened (a loaded CI machine's stalls must
+not decide a test of function). Waits have generous limits; nothing asserts how long things
+took (benchmarks/realtime.py measures that).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+import math
+import multiprocessing
+import os
+from pathlib import Path
+import signal
+import struct
+import time
+
+import pytest
+import yaml
+
+from pneumatic_servo.graph.node_params import (
+    build_daq_config,
+    build_plant_config,
+    build_trajectory_config,
+    controller_builder,
+    controller_specs,
+    daq_specs,
+    format_trajectory_params,
+    plant_specs,
+    trajectory_specs,
+)
+from pneumatic_servo.graph.params import ParamSet
+from pneumatic_servo.hardware.sim import SimCard
+from pneumatic_servo.rt.link import RtLink
+from pneumatic_servo.rt.periods import MAX_INTERNALS, PERIOD, PeriodReader, RingRecorder
+from pneumatic_servo.rt.ring import Ring
+from pneumatic_servo.rt.server import Play, RtSpec
+from pneumatic_servo.signals import Reference, Sample, Truth
+
+WAIT_S = 60.0
+HOLD = (False, False, False, False)
+WIDE_GUARDS = {'watchdog_period': 0.5, 'hardware_watchdog_timeout': 1.0, 'max_overruns': 100000}
+
+
+def _wait_for(condition, what: str) -> None:
+    stop = time.monotonic() + WAIT_S
+    while not condition():
+        assert time.monotonic() < stop, f'gave up waiting for {what}'
+        time.sleep(5e-3)
+
+
+def _config(specs, build, **values):
+    return ParamSet(specs, build, values).config
+
+
+def _controller(**values):
+    specs = controller_specs()
+    return _config(specs, controller_builder(specs), **values)
+
+
+def _play():
+    run = _config(trajectory_specs(), build_trajectory_config).run
+    return Play(run, 0, format_trajectory_params(run.trajectory_params), 1)
+
+
+def _plant_spec(**controller) -> RtSpec:
+    plant = _config(plant_specs(), build_plant_config, lockstep=False, loop_priority=0)
+    return RtSpec('plant', _controller(**controller), plant=plant, play=_play())
+
+
+@pytest.fixture(scope='module')
+def wide_rig(tmp_path_factory) -> Path:
+    """Return rig_sim with timing guards that no scheduling stall of a loaded machine reaches."""
+    from pneumatic_servo.resources import config_path
+    doc = yaml.safe_load(config_path('rig_sim').read_text())
+    for key, value in WIDE_GUARDS.items():
+        doc['safety'][key]['value'] = value
+    path = Path(tmp_path_factory.mktemp('rig')) / 'rig_sim_wide_guards.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def _daq_spec(rig: Path, card: SimCard) -> RtSpec:
+    daq = _config(daq_specs(), build_daq_config, rig=str(rig), loop_priority=0)
+    return RtSpec('daq', _controller(), daq=daq, play=_play(), card=card)
+
+
+# -- the ring ---------------------------------------------------------------------------------
+
+REC = struct.Struct('<qd')
+
+
+def test_ring_wraps_in_order_and_a_lagging_reader_loses_the_oldest_counted():
+    ring = Ring(REC, 4)
+    for n in range(3):
+        ring.write((n, n * 0.5))
+    assert list(ring.read()) == [(0, 0.0), (1, 0.5), (2, 1.0)] and ring.dropped == 0
+    for n in range(3, 6):            # wraps: slots 3, 0, 1
+        ring.write((n, n * 0.5))
+    assert [r[0] for r in ring.read()] == [3, 4, 5] and ring.backlog == 0
+    for n in range(6, 16):           # 10 written, 4 kept: the 6 oldest are lost
+        ring.write((n, n * 0.5))
+    assert ring.backlog == 10
+    assert [r[0] for r in ring.read()] == [12, 13, 14, 15]
+    assert ring.dropped == 6 and ring.tail == ring.head == 16
+
+
+def test_a_record_overwritten_while_it_is_read_is_dropped_not_returned_torn():
+    ring = Ring(REC, 4)
+    for n in range(4):
+        ring.write((n, float(n)))
+    reader = ring.read()
+    assert next(reader) == (0, 0.0)
+    for n in range(4, 8):            # the writer laps the reader between two records
+        ring.write((n, float(n)))
+    rest = list(reader)
+    assert rest == [] and ring.dropped == 3   # records 1-3 were overwritten under it
+    assert [r[0] for r in ring.read()] == [4, 5, 6, 7]
+
+
+def test_a_second_view_of_the_buffer_reads_what_the_writer_wrote():
+    writer = Ring(REC, 8)
+    reader = Ring(REC, 8, buffer=writer.buffer)
+    writer.write((7, 2.5))
+    assert list(reader.read()) == [(7, 2.5)] and writer.backlog == 0
+    with pytest.raises(ValueError, match='capacity = 0'):
+        Ring(REC, 0)
+
+
+def test_period_records_carry_every_field_and_the_names_once():
+    ring = Ring(PERIOD, 16)
+    announced = []
+    rec = RingRecorder(ring, lambda: 'smc3', lambda ns: ns < 2_000_000,
+                       lambda i, v: announced.append((i, v)))
+    truth = Truth(0.001, 0.2, 0.1, -1.0, 3e5, 4e5, (1.0, 0.0, 0.5, 0.0))
+    rec.record(Sample(0.001, 0.2, 3e5, 4e5, 6e5), Reference(0.001, 0.21, 0.3, -2.0),
+               (True, False, False, True), {'s': 1.5, 'mode': 3.0}, truth)
+    rec.record(Sample(0.002, math.nan, 3e5, 4e5, 6e5), None, HOLD, {}, None)
+    big = {f'x{i}': float(i) for i in range(MAX_INTERNALS + 2)}
+    rec.record(Sample(0.003, 0.2, 3e5, 4e5, 6e5), Reference(0.003, 0.2), HOLD, big, None)
+    reader = PeriodReader(ring, lambda: reader.names.update(dict(announced)))
+    (s1, r1, u1, i1, t1, c1, p1), (s2, r2, u2, i2, t2, _, p2), third = reader.read()
+    assert (s1, r1, u1, i1, t1, c1, p1) == (
+        Sample(0.001, 0.2, 3e5, 4e5, 6e5), Reference(0.001, 0.21, 0.3, -2.0),
+        (True, False, False, True), {'s': 1.5, 'mode': 3.0}, truth, 'smc3', True)
+    assert math.isnan(s2.y) and r2 is None and u2 == HOLD and i2 == {} and t2 is None
+    assert not p2 and not third[6]   # no reference; a reference outside the play
+    assert len(third[3]) == MAX_INTERNALS and rec.truncated == 1
+    # each name (the controller, each set of internals) announced once, before its use
+    assert [v for _, v in announced] == [('s', 'mode'), 'smc3', (),
+                                         tuple(big)[:MAX_INTERNALS]]
+
+
+# -- the process: swap protocol ------------------------------------------------------------------
+
+def test_a_swap_is_acknowledged_at_its_sample_boundary_and_a_refusal_keeps_the_controller():
+    periods = []
+    link = RtLink(_plant_spec(), periods.extend, lambda exc: periods.append(exc))
+    link.start()
+    try:
+        assert link.request('go') == (True, 'running')
+        _wait_for(lambda: len(periods) > 300, '300 periods')
+        ok, swap = link.request('controller', replace(_controller(), controller='smc7'))
+        assert ok and not swap['pending'] and swap['controller'] == 'smc7'
+        assert swap['warmup_samples'] == 100
+        # refused by the real-time side (no DVMPC table for a 7 ms hold): the reason comes back
+        ok, reason = link.request('controller', replace(_controller(), controller='dvmpc',
+                                                        zoh_ms=7))
+        assert not ok and 'no entry for a 7 ms hold' in reason
+        n = len(periods)
+        _wait_for(lambda: len(periods) > n + 200, '200 more periods')
+        ok, status = link.request('status')
+        assert ok and status['name'] == 'pneumatic_servo/plant'
+        values = dict(status['values'])
+        assert values['process'].endswith('(no rclpy)') and 'gc_collections' in values
+    finally:
+        final = link.stop('test over')
+    assert link.exitcode == 0 and final is not None
+    assert not any(isinstance(p, BaseException) for p in periods)
+    ks = [round(p[0].t * 1e3) for p in periods]
+    assert ks == list(range(len(ks))) and link.ring.dropped == 0   # every period, in order
+    k_swap = round(swap['t'] * 1e3)
+    assert swap['t'] == pytest.approx(k_swap * 1e-3, abs=1e-9)
+    names = [p[5] for p in periods if p[1] is not None]
+    assert set(names[:k_swap]) == {'smc3'} and set(names[k_swap:]) == {'smc7'}
+    assert dict(final['values'])['loop_periods'] == str(len(periods))
+
+
+def test_a_build_failure_is_reported_at_start():
+    spec = _plant_spec()
+    bad = replace(spec, plant=replace(spec.plant, run=replace(spec.plant.run, cylinder='nope')))
+    link = RtLink(bad, lambda batch: None, lambda exc: None)
+    with pytest.raises(RuntimeError, match='could not build'):
+        link.start()
+    assert link.exitcode == 1
+
+
+# -- death of either side ---------------------------------------------------------------------
+
+def _commanded(card: SimCard) -> bool:
+    return card.lines != HOLD
+
+
+def test_a_killed_real_time_process_is_reported_and_the_card_makes_the_rig_safe(wide_rig):
+    card = SimCard(time.monotonic)   # shared memory: it outlives the process that feeds it
+    link = RtLink(_daq_spec(wide_rig, card), lambda batch: None, lambda exc: None)
+    link.start()
+    try:
+        assert link.request('go') == (True, 'running')
+        _wait_for(lambda: _commanded(card), 'a valve command')
+        os.kill(link.pid, signal.SIGKILL)
+        ok, why = link.request('status')
+        assert not ok and 'code -9' in why
+        assert link.exitcode == -signal.SIGKILL
+        _wait_for(lambda: card.lines == HOLD, "the card's watchdog")
+        assert card.expired   # the card, not software, put the lines in the safe state
+    finally:
+        link.stop('test over')
+
+
+def _host(spec: RtSpec, conn) -> None:
+    """Child process playing the host: start the loop, say its pid, then wait to be killed."""
+    link = RtLink(spec, lambda batch: None, lambda exc: None)
+    link.start()
+    conn.send((link.request('go'), link.pid))
+    time.sleep(600.0)
+
+
+def _gone(pid: int) -> bool:
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            return f.read().split(')')[-1].split()[0] == 'Z'
+    except FileNotFoundError:
+        return True
+
+
+@pytest.mark.parametrize('signum', [signal.SIGKILL, signal.SIGSTOP])
+def test_a_dead_or_hung_host_makes_the_real_time_process_end_safe(wide_rig, signum):
+    card = SimCard(time.monotonic)
+    ctx = multiprocessing.get_context('fork')   # this test process has no DDS threads
+    ours, theirs = ctx.Pipe()
+    host = ctx.Process(target=_host, args=(_daq_spec(wide_rig, card), theirs))
+    host.start()
+    try:
+        assert ours.poll(WAIT_S), 'the host did not start the loop'
+        went, rt_pid = ours.recv()
+        assert went == (True, 'running')
+        _wait_for(lambda: _commanded(card), 'a valve command')
+        os.kill(host.pid, signum)   # SIGKILL: its pipe closes; SIGSTOP: its heartbeat stops
+        _wait_for(lambda: _gone(rt_pid), 'the real-time process to exit')
+        # the process wrote the safe state itself (the card did not have to) and closed it
+        assert card.lines == HOLD and not card.expired
+    finally:
+        host.kill()
+        host.join(5.0)
