@@ -27,7 +27,7 @@ from pneumatic_servo.graph import params as gparams
 from pneumatic_servo.graph.scorer import RunScorer
 from pneumatic_servo.hardware.mock import PlantHardware
 from pneumatic_servo.loop.control_loop import ArrayReference, ControlLoop, Pacer, SPIN_S
-from pneumatic_servo.loop.recording import Drain, Forwarder, Histogram, QueueRecorder
+from pneumatic_servo.loop.recording import Forwarder, Histogram
 from pneumatic_servo.loop.reference import decode_status, State, TrajectoryPlayer
 from pneumatic_servo.loop.remote import FreeRunning, Offer, RemoteController
 from pneumatic_servo.loop.switching import ControllerCore
@@ -218,24 +218,12 @@ def test_pacer_holds_the_grid_and_restarts_it_after_a_long_stall():
         Pacer(0.0)
 
 
-def test_queue_drops_the_oldest_when_full_and_the_drain_keeps_order():
-    q = QueueRecorder(capacity=3)
-    for k in range(5):
-        q.record(Sample(k * 1e-3, 0.0, 0.0, 0.0, 0.0), None, PUSH, {}, None)
-    assert (q.recorded, q.dropped, len(q)) == (5, 2, 3)
-    got, errors = [], []
-    drain = Drain(q, [lambda ps: got.extend(round(p[0].t * 1e3) for p in ps), lambda ps: 1 / 0],
-                  errors.append)
-    drain.start()
-    drain.stop()
-    assert got == [2, 3, 4] and len(errors) == 1 and len(q) == 0
-
-
-def test_the_forwarder_marks_each_period_and_stops_once_the_other_process_is_gone():
+def test_the_forwarder_sends_each_batch_and_stops_once_the_other_process_is_gone():
     def period(k: int, playing: bool):
         t = k * 1e-3
         ref = Reference(t, 0.3, 0.0, 0.0) if playing else None
-        return (Sample(t, 0.3, 2e5, 2e5, 6e5), ref, PUSH, {'s': float(k)}, None)
+        return (Sample(t, 0.3, 2e5, 2e5, 6e5), ref, PUSH, {'s': float(k)}, None,
+                'smc3' if t < 2.5e-3 else 'smc7', playing)
 
     sent, failures, calls = [], [], []
 
@@ -245,13 +233,10 @@ def test_the_forwarder_marks_each_period_and_stops_once_the_other_process_is_gon
             raise BrokenPipeError(32, 'Broken pipe')
         sent.append(batch)
 
-    fwd = Forwarder(send, lambda t: 'smc3' if t < 2.5e-3 else 'smc7',
-                    lambda ref: ref.t >= 1e-3, failures.append)
+    fwd = Forwarder(send, failures.append)
     fwd([period(0, False), period(1, True)])
     fwd([period(2, True), period(3, True)])
-    assert [(p[0].t, p[5], p[6]) for b in sent for p in b] == [
-        (0.0, 'smc3', False), (1e-3, 'smc3', True), (2e-3, 'smc3', True), (3e-3, 'smc7', True)]
-    assert sent[0][1][:5] == period(1, True)   # the period itself, unchanged
+    assert sent == [[period(0, False), period(1, True)], [period(2, True), period(3, True)]]
     fwd([period(4, True)])                      # the other process is gone: reported once
     fwd([period(5, True), period(6, True)])     # and nothing more is tried
     assert calls == [2, 2, 1] and len(failures) == 1 and isinstance(failures[0], BrokenPipeError)
@@ -266,10 +251,9 @@ def test_the_forwarder_says_how_long_its_send_has_been_blocked():
         now[0] += 3.0
         seen.append(fwd.blocked_for())
 
-    fwd = Forwarder(send, lambda t: 'smc3', lambda ref: True, lambda exc: None,
-                    clock=lambda: now[0])
+    fwd = Forwarder(send, lambda exc: None, clock=lambda: now[0])
     assert fwd.blocked_for() == 0.0
-    fwd([(Sample(0.0, 0.3, 2e5, 2e5, 6e5), None, PUSH, {}, None)])
+    fwd([(Sample(0.0, 0.3, 2e5, 2e5, 6e5), None, PUSH, {}, None, 'smc3', False)])
     assert seen == [3.0] and fwd.blocked_for() == 0.0 and fwd.sent == 1
 
 

@@ -39,6 +39,7 @@ import yaml
 from pneumatic_servo.graph.node_params import (
     build_daq_config,
     build_plant_config,
+    build_trajectory,
     build_trajectory_config,
     controller_builder,
     controller_specs,
@@ -78,7 +79,7 @@ def _controller(**values):
 
 def _play():
     run = _config(trajectory_specs(), build_trajectory_config).run
-    return Play(run, 0, format_trajectory_params(run.trajectory_params), 1)
+    return Play(build_trajectory(run), 0, format_trajectory_params(run.trajectory_params), 1)
 
 
 def _plant_spec(**controller) -> RtSpec:

@@ -15,10 +15,12 @@
 """
 The `controller` node: the swappable controller, its parameters, its signals.
 
-Hosted (`realtime` executable, the rig and real-time simulation): the hardware node's loop
-thread calls this node's `ControllerCore` directly, so no sample leaves the process; the node
-declares the parameters and logs each swap, the host's publishing process publishes
-`valve_command` and `controller_state`, and the node never sits on the per-sample path.
+Hosted (`realtime` executable, the rig and real-time simulation): the controller core runs in
+the real-time process (`pneumatic_servo.rt.server`), in the loop; this node declares the
+parameters, validates a change as the distributed form does, and forwards it (`forward`): the
+real-time process builds the controller, swaps it in at a sample boundary and acknowledges, and
+only then does the parameter change succeed (a refusal there is the change's refusal). The
+host's publishing process publishes `valve_command` and `controller_state`.
 
 Distributed (`ros2 run pneumatic_servo controller`, lockstep simulation, or a controller on
 another machine): subscribes to `sample` keeping only the newest (a late sample is never
@@ -34,19 +36,20 @@ bumplessly (see `pneumatic_servo.loop.switching`).
 
 from __future__ import annotations
 
-from dataclasses import replace
 import time
-from typing import Any, Optional
+from typing import Any, Callable, Optional
 
 from rclpy.clock import Clock, ClockType
 
-from pneumatic_servo.control.registry import make_controller
 from pneumatic_servo.experiment.trajectories import make_trajectory
 from pneumatic_servo.graph.node_params import (
+    build_controller,
     controller_builder,
     controller_specs,
     ControllerConfig,
     parse_trajectory_params,
+    prebuild_others,
+    warmup_samples,
 )
 from pneumatic_servo.hardware.config import SAFE_STATES
 from pneumatic_servo.loop.recording import Histogram
@@ -59,16 +62,17 @@ from pneumatic_servo.wire import interface as itf
 
 #: Diagnostic status name of the distributed controller.
 STATUS_NAME = f'{itf.PREFIX}/controller'
-#: How often a hosted controller looks for a swap to log (s).
-SWITCH_LOG_PERIOD = 0.1
 
 
 class ControllerNode(SafeNode):
-    """Thin shell over `ControllerCore`; `hosted` leaves the samples to the loop thread."""
+    """Thin shell over `ControllerCore`; `forward` given = hosted (the core is elsewhere)."""
 
-    def __init__(self, hosted: bool = False, **kwargs: Any):
+    def __init__(self, forward: Optional[Callable[[ControllerConfig], str]] = None,
+                 **kwargs: Any):
+        """`forward(config)`: hosted, apply a change in the real-time process (ValueError: no)."""
         super().__init__('controller', **kwargs)
-        self.hosted = hosted
+        self.forward = forward
+        self.hosted = hosted = forward is not None
         # gain defaults may depend on the cylinder and the hold: declare those two first
         first = declare(self, [s for s in controller_specs() if s.name in ('cylinder', 'zoh_ms')])
         cylinder = first['cylinder']
@@ -76,45 +80,25 @@ class ControllerNode(SafeNode):
         self.cylinder = load_cylinder(cylinder)
         self.params = parameter_set(self, specs, controller_builder(specs), self._on_accept)
         config: ControllerConfig = self.params.config
-        self.core = ControllerCore(config, self._build, self._warmup)
-        self._prepare_others(config)
         self._switches = 0
-        mode = 'hosted by the hardware loop' if hosted else 'distributed'
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
         if hosted:
-            self.create_timer(SWITCH_LOG_PERIOD, self._log_switch, clock=steady)
+            mode = 'in the real-time process'
         else:
-            self._setup_distributed(config, steady)
+            mode = 'distributed'
+            self.core = ControllerCore(config, build_controller,
+                                       lambda c: warmup_samples(c, self.cylinder.dt))
+            for name, why in prebuild_others(config).items():
+                self.get_logger().info(f'{name} not buildable now: {why}')
+            self._setup_distributed(config, Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f'{config.controller} on {cylinder}, zoh {config.zoh_ms} ms, model mass '
             f'{config.model_mass:g} kg, estimator {config.estimator}; {mode}')
 
-    def _prepare_others(self, config: ControllerConfig) -> None:
-        """
-        Build each other controller once now, so that a switch at runtime does not stall.
-
-        DVMPC compiles (or loads from numba's cache) its search on its first build, about a
-        second: inside a parameter callback that would hold up the samples. A controller that
-        cannot be built with the current settings (no DVMPC table for this hold) is skipped;
-        selecting it later is refused with the reason.
-        """
-        for name in self.params.specs['controller'].choices:
-            if name != config.controller:
-                try:
-                    self._build(replace(config, controller=name))
-                except ValueError as exc:
-                    self.get_logger().info(f'{name} not buildable now: {exc}')
-
-    def _build(self, config: ControllerConfig):
-        return make_controller(config.controller, self.cylinder, hold_ms=config.zoh_ms,
-                               model_mass=config.model_mass, estimator=config.estimator,
-                               overrides=config.overrides())
-
-    def _warmup(self, config: ControllerConfig) -> int:
-        return int(round(config.warmup_ms * 1e-3 / self.cylinder.dt))
-
     def _on_accept(self, config: ControllerConfig) -> None:
-        self.core.request(config)
+        if self.forward is not None:
+            self.get_logger().info(self.forward(config))
+        else:
+            self.core.request(config)
 
     def _log_switch(self) -> None:
         if len(self.core.switches) != self._switches:

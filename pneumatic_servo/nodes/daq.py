@@ -20,13 +20,12 @@ supervisor) as its hardware, in the loop's own thread: `read()` blocks until the
 (hardware sample clock, or the loop's steady-clock pacer), the command is written before the
 next read, and every period feeds the supervisor's watchdog.
 
-- hosted (`realtime daq`, the rig): the loop calls the hosted controller node's core and samples
-  the hosted trajectory node's player; nothing of the per-sample path leaves the thread, and the
-  samples are published by the host's publishing process (`pneumatic_servo.nodes.publisher`).
-- distributed (`ros2 run pneumatic_servo daq`): the loop publishes each sample and waits up to
-  `REALTIME_WAIT` of the period for the command answering it, else applies the newest command
-  not older than `max_command_age_ms`, else holds it (a miss); the supervisor's watchdog trips
-  when no fresh command comes for its timeout.
+This is the distributed form (`ros2 run pneumatic_servo daq`): the loop publishes each sample
+and waits up to `REALTIME_WAIT` of the period for the command answering it, else applies the
+newest command not older than `max_command_age_ms`, else holds it (a miss); the supervisor's
+watchdog trips when no fresh command comes for its timeout. The rig's default form, `realtime
+daq`, runs the same `RigHardware` and `ControlLoop` in a process of their own, with the
+controller in the loop (`pneumatic_servo.rt.server`; the node is `nodes.realtime`'s).
 
 Status (the supervisor's, the loop's timing, the remote controller's counts) goes to
 /diagnostics; `~/reset_safety` (std_srvs/Trigger) clears a latched trip and `~/home`
@@ -38,7 +37,7 @@ process exits.
 from __future__ import annotations
 
 import time
-from typing import Any, Optional
+from typing import Any
 
 from rclpy.clock import Clock, ClockType
 from std_srvs.srv import Trigger
@@ -66,8 +65,7 @@ WATCH_PERIOD = 0.005
 class DaqNode(SafeNode):
     """Thin shell over `ControlLoop` with `RigHardware`."""
 
-    def __init__(self, hosted: Optional[dict[str, Any]] = None, **kwargs: Any):
-        """`hosted`: {'controller': core, 'player': player, 'recorders': [...]} (realtime)."""
+    def __init__(self, **kwargs: Any):
         super().__init__('daq', **kwargs)
         self.params = parameter_set(self, daq_specs(), build_daq_config, self._on_accept)
         cfg: DaqConfig = self.params.config
@@ -77,23 +75,17 @@ class DaqNode(SafeNode):
         m = MESSAGES
         self.pub_status = self.create_publisher(m.DiagnosticArray, itf.TOPIC_DIAGNOSTICS,
                                                 QOS_LATCHED)
-        self.remote: Optional[RemoteController] = None
-        if hosted is not None:
-            self.loop = ControlLoop(self.rig, hosted['player'], hosted['controller'],
-                                    hosted['recorders'], dt=dt, budget=dt)
-        else:
-            #: Messages refilled in place by the loop's thread.
-            self.msgs = itf.Templates(m)
-            self.pub_sample = self.create_publisher(m.DynamicJointState, itf.TOPIC_SAMPLE,
-                                                    QOS_DATA)
-            self.remote = RemoteController(self._send, wait=REALTIME_WAIT * dt,
-                                           max_age=cfg.max_command_age_ms * 1e-3,
-                                           initial=rig.safety.safe_state)
-            self.loop = ControlLoop(self.rig, FreeRunning(), self.remote, dt=dt)
-            self.create_subscription(m.DynamicJointState, itf.TOPIC_VALVE_COMMAND,
-                                     self._on_command, QOS_LATEST)
-        self.thread = LoopThread(self.loop, self._on_loop_error, priority=cfg.loop_priority)
-        self._armed = hosted is None   # hosted: once the host has built every node
+        #: Messages refilled in place by the loop's thread.
+        self.msgs = itf.Templates(m)
+        self.pub_sample = self.create_publisher(m.DynamicJointState, itf.TOPIC_SAMPLE, QOS_DATA)
+        self.remote = RemoteController(self._send, wait=REALTIME_WAIT * dt,
+                                       max_age=cfg.max_command_age_ms * 1e-3,
+                                       initial=rig.safety.safe_state)
+        self.loop = ControlLoop(self.rig, FreeRunning(), self.remote, dt=dt)
+        self.create_subscription(m.DynamicJointState, itf.TOPIC_VALVE_COMMAND,
+                                 self._on_command, QOS_LATEST)
+        self.thread = LoopThread(self.loop, self._on_loop_error, priority=cfg.loop_priority,
+                                 cpu=cfg.loop_cpu)
         #: The start check, cancelled once the loop runs (its 200 Hz wake-ups would take the
         #: GIL from the loop for nothing).
         self.watch_timer = self.create_timer(WATCH_PERIOD, self._on_watch,
@@ -104,19 +96,12 @@ class DaqNode(SafeNode):
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f'{rig.name}: backend {self.rig.backend.name} at {rig.rate:g} Hz, safe state '
-            f'{rig.safety.safe_state_name}, {"hosted" if hosted is not None else "distributed"}'
-            f'; the rig starts with the loop once {cfg.expected_subscribers} sample '
-            'subscriber(s) are there')
+            f'{rig.safety.safe_state_name}, distributed; the rig starts with the loop once '
+            f'{cfg.expected_subscribers} sample subscriber(s) are there')
 
     def _on_accept(self, config: DaqConfig) -> None:
         self.status_timer.timer_period_ns = config.status_period_ms * 1_000_000
-        if self.remote is not None:
-            self.remote.max_age_ns = config.max_command_age_ms * 1_000_000
-
-    def start_loop(self, helpers=()) -> None:
-        """Hosted: start the loop once the graph is connected; helpers run just below it."""
-        self.thread.helpers.extend(helpers)
-        self._armed = True
+        self.remote.max_age_ns = config.max_command_age_ms * 1_000_000
 
     def _on_watch(self) -> None:
         """
@@ -127,7 +112,7 @@ class DaqNode(SafeNode):
         with the reason (HardwareUnavailable names what is missing).
         """
         wanted = self.params.config.expected_subscribers
-        if not self._armed or self.thread.started or self.done or \
+        if self.thread.started or self.done or \
                 self.count_subscribers(itf.TOPIC_SAMPLE) < wanted:
             return
         self.watch_timer.cancel()
@@ -170,9 +155,8 @@ class DaqNode(SafeNode):
 
     def _on_status(self) -> None:
         fields = hardware_status_to_fields(self.rig.status())
-        values = {'scheduling': self.thread.scheduling or 'normal', **self.loop.report()}
-        if self.remote is not None:
-            values.update(self.remote.report())
+        values = {'scheduling': self.thread.scheduling or 'normal', **self.loop.report(),
+                  **self.remote.report()}
         fields['values'].extend((k, itf.diagnostic_value(v))
                                 for k, v in values.items())
         self.pub_status.publish(itf.encode_diagnostics(MESSAGES, time.time(), [fields]))

@@ -83,8 +83,8 @@ class MetricsNode(SafeNode):
             self._publish(reports)
 
     def consume(self, periods: list[Period]) -> None:
-        """Hosted: score a batch of the loop's periods (recording thread)."""
-        for sample, ref, u, _, _ in periods:
+        """Hosted: score a batch of the loop's periods (the host's ring reader)."""
+        for sample, ref, u, *_ in periods:
             if ref is not None:
                 with self._lock:
                     reports = self.scorer.add(itf.to_nanoseconds(sample.t), sample, ref, u)

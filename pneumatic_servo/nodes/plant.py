@@ -17,28 +17,27 @@ The `plant` node: the simulated rig (mock hardware) running the control loop.
 
 The plant and its initial position are built by the headless runner's own `build_plant()`
 and stepped by the same `ControlLoop`, so a lockstep graph reproduces a runner's run sample for
-sample. Three forms:
+sample. Two distributed forms (real-time simulation's default, `realtime plant`, runs the same
+plant and loop in a process of their own with the controller in the loop:
+`pneumatic_servo.rt.server`; its node is `nodes.realtime`'s):
 
-- hosted (`realtime plant`, real-time simulation): the loop thread calls the hosted controller
-  node's core and samples the hosted trajectory node's player at 1 kHz on the steady clock;
-  every period is published (`sample`, `truth`) by the host's publishing process.
 - lockstep (default, distributed): the plant owns /clock; the loop publishes sample k (and its
   truth and clock) and waits for the command stamped t_k, or `command_timeout_ms`, then holds
   the last command (a miss). Ends after the trajectory's samples (the runner's length) and
   keeps the valves in the safe state.
-- real time, distributed (`lockstep: false` without hosting): the loop is paced at 1 kHz and
+- real time, distributed (`lockstep: false`): the loop is paced at 1 kHz and
   waits up to `REALTIME_WAIT` of the period for the command of each sample, else applies the
   newest one not older than `max_command_age_ms`, else holds (a miss).
 
-Every form waits until the graph is connected (`expected_subscribers` on `sample`: the
-distributed nodes and a bag recorder; a `valve_command` publisher; then `start_delay_ms`)
-before the first sample.
+Both wait until the graph is connected (`expected_subscribers` on `sample`: the distributed
+nodes and a bag recorder; a `valve_command` publisher; then `start_delay_ms`) before the first
+sample.
 """
 
 from __future__ import annotations
 
 import time
-from typing import Any, Optional
+from typing import Any
 
 from rclpy.clock import Clock, ClockType
 
@@ -73,15 +72,11 @@ STATUS_NAME = f'{itf.PREFIX}/plant'
 class PlantNode(SafeNode):
     """Thin shell over `ControlLoop` with the plant as its hardware."""
 
-    def __init__(self, hosted: Optional[dict[str, Any]] = None, **kwargs: Any):
-        """`hosted`: {'controller': core, 'player': player, 'recorders': [...]} (realtime)."""
+    def __init__(self, **kwargs: Any):
         super().__init__('plant', **kwargs)
         self.params = parameter_set(self, plant_specs(), build_plant_config, self._on_accept)
         cfg: PlantConfig = self.params.config
         self.cfg = cfg
-        if hosted is not None and cfg.lockstep:
-            raise ValueError('lockstep = true: a hosted (real-time) plant cannot run in '
-                             'lockstep; set lockstep false or start the distributed graph')
         cylinder, plant, trajectory = build_plant(cfg.run)
         self.dt = cylinder.dt
         self.hardware = PlantHardware(plant, trajectory.initial_position)
@@ -89,49 +84,39 @@ class PlantNode(SafeNode):
         self.pub_status = self.create_publisher(m.DiagnosticArray, itf.TOPIC_DIAGNOSTICS,
                                                 QOS_LATCHED)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.remote: Optional[RemoteController] = None
         n = None
-        if hosted is not None:
-            self.loop = ControlLoop(self.hardware, hosted['player'], hosted['controller'],
-                                    hosted['recorders'], dt=self.dt, pacer=Pacer(self.dt),
-                                    budget=self.dt, wants_truth=True)
-            mode = f'real time at {1.0 / self.dt:g} Hz, hosted'
+        #: Messages refilled in place by the loop's thread.
+        self.msgs = itf.Templates(m)
+        self.pub_sample = self.create_publisher(m.DynamicJointState, itf.TOPIC_SAMPLE, QOS_DATA)
+        self.pub_truth = self.create_publisher(m.DynamicJointState, itf.TOPIC_TRUTH, QOS_DATA)
+        self.pub_clock = self.create_publisher(m.Clock, itf.TOPIC_CLOCK, QOS_CLOCK)
+        wait = cfg.command_timeout_ms * 1e-3 if cfg.lockstep else REALTIME_WAIT * self.dt
+        self.remote = RemoteController(self._send, wait=wait,
+                                       max_age=0.0 if cfg.lockstep
+                                       else cfg.max_command_age_ms * 1e-3)
+        self.create_subscription(m.DynamicJointState, itf.TOPIC_VALVE_COMMAND,
+                                 self._on_command, QOS_LATEST)
+        if cfg.lockstep:
+            reference = ArrayReference(trajectory.sample_arrays(self.dt))
+            n = len(reference)
+            self.loop = ControlLoop(self.hardware, reference, self.remote, dt=self.dt)
+            mode = f'lockstep, {n} samples, command timeout {cfg.command_timeout_ms} ms'
         else:
-            #: Messages refilled in place by the loop's thread.
-            self.msgs = itf.Templates(m)
-            self.pub_sample = self.create_publisher(m.DynamicJointState, itf.TOPIC_SAMPLE,
-                                                    QOS_DATA)
-            self.pub_truth = self.create_publisher(m.DynamicJointState, itf.TOPIC_TRUTH,
-                                                   QOS_DATA)
-            self.pub_clock = self.create_publisher(m.Clock, itf.TOPIC_CLOCK, QOS_CLOCK)
-            wait = cfg.command_timeout_ms * 1e-3 if cfg.lockstep else REALTIME_WAIT * self.dt
-            self.remote = RemoteController(self._send, wait=wait,
-                                           max_age=0.0 if cfg.lockstep
-                                           else cfg.max_command_age_ms * 1e-3)
-            self.create_subscription(m.DynamicJointState, itf.TOPIC_VALVE_COMMAND,
-                                     self._on_command, QOS_LATEST)
-            if cfg.lockstep:
-                reference = ArrayReference(trajectory.sample_arrays(self.dt))
-                n = len(reference)
-                self.loop = ControlLoop(self.hardware, reference, self.remote, dt=self.dt)
-                mode = f'lockstep, {n} samples, command timeout {cfg.command_timeout_ms} ms'
-            else:
-                self.loop = ControlLoop(self.hardware, FreeRunning(), self.remote, dt=self.dt,
-                                        pacer=Pacer(self.dt))
-                mode = f'real time at {1.0 / self.dt:g} Hz, distributed'
+            self.loop = ControlLoop(self.hardware, FreeRunning(), self.remote, dt=self.dt,
+                                    pacer=Pacer(self.dt))
+            mode = f'real time at {1.0 / self.dt:g} Hz, distributed'
         self.start_gate = StartGate(cfg.expected_subscribers, cfg.start_delay_ms * 1e-3)
-        self._armed = hosted is None   # hosted: once the host has built every node
         #: The start check, cancelled once the loop runs (see the daq node).
         self.watch_timer = self.create_timer(WATCH_PERIOD, self._on_watch, clock=steady)
         self.thread = LoopThread(self.loop, self._on_loop_error, self._on_loop_end, n,
-                                 priority=cfg.loop_priority)
+                                 priority=cfg.loop_priority, cpu=cfg.loop_cpu)
         self.create_timer(STATUS_PERIOD, self._on_status, clock=steady)
         self.get_logger().info(
             f'{cfg.run.cylinder} with {cfg.run.mass:g} kg, seed {cfg.run.seed}, start at '
             f'{trajectory.initial_position * 1e3:.1f} mm ({cfg.run.trajectory}); {mode}')
 
     def _on_accept(self, config: PlantConfig) -> None:
-        if self.remote is not None and config.lockstep:
+        if config.lockstep:
             self.remote.wait = config.command_timeout_ms * 1e-3
         self.cfg = config
 
@@ -152,22 +137,15 @@ class PlantNode(SafeNode):
         self.remote.offer(stamp_ns(msg), itf.decode_command(msg)[1])
 
     def _on_watch(self) -> None:
-        if self.thread.started or not self._armed:
+        if self.thread.started:
             return
         n_sub = self.count_subscribers(itf.TOPIC_SAMPLE)
-        # hosted, the commands come from the controller core in this process
-        n_pub = 1 if self.remote is None else self.count_publishers(itf.TOPIC_VALVE_COMMAND)
+        n_pub = self.count_publishers(itf.TOPIC_VALVE_COMMAND)
         if self.start_gate.update(n_sub, n_pub, time.monotonic()):
             self.get_logger().info(f'starting: {n_sub} sample subscriber(s), {n_pub} '
                                    'command publisher(s)')
             self.watch_timer.cancel()
             self.thread.start()
-
-    # -- hosted ------------------------------------------------------------------------------
-    def start_loop(self, helpers=()) -> None:
-        """Hosted: start the loop once the graph is connected; helpers run just below it."""
-        self.thread.helpers.extend(helpers)
-        self._armed = True
 
     # -- the end ------------------------------------------------------------------------------
     def _on_loop_end(self) -> None:
@@ -183,15 +161,12 @@ class PlantNode(SafeNode):
         self.done = True
 
     def _counts(self) -> str:
-        if self.remote is None:
-            return f'{self.loop.late_updates} late update(s), {self.loop.overruns} overrun(s)'
         r = self.remote
         return f'{r.answered_in_time} answered in time, {r.missed} missed, {r.stale} stale'
 
     def _on_status(self) -> None:
-        values = {'scheduling': self.thread.scheduling or 'normal', **self.loop.report()}
-        if self.remote is not None:
-            values.update(self.remote.report())
+        values = {'scheduling': self.thread.scheduling or 'normal', **self.loop.report(),
+                  **self.remote.report()}
         fields = {'level': 0, 'name': STATUS_NAME, 'hardware_id': f'plant:{self.cfg.run.cylinder}',
                   'message': self._counts(),
                   'values': [(k, itf.diagnostic_value(v))
@@ -201,8 +176,7 @@ class PlantNode(SafeNode):
     def make_safe(self, why: str) -> None:
         """Stop the loop and hold the configured safe state (the simulated valves)."""
         self.thread.stop()
-        if self.remote is not None:
-            self.remote.force(SAFE_STATES[self.cfg.safe_state])
+        self.remote.force(SAFE_STATES[self.cfg.safe_state])
         self.hardware.hold(SAFE_STATES[self.cfg.safe_state])
         self._on_status()
         self.get_logger().info(f'{why}: valves to the safe state {self.cfg.safe_state} after '
@@ -210,5 +184,5 @@ class PlantNode(SafeNode):
 
 
 def main(args=None) -> int:
-    """Entry point of `ros2 run pneumatic_servo plant` (the distributed form)."""
+    """Entry point of `ros2 run pneumatic_servo plant` (the distributed forms)."""
     return run(PlantNode, args)

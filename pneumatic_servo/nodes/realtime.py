@@ -13,139 +13,305 @@
 # limitations under the License.
 
 """
-The `realtime` executable: the rig's (or real-time simulation's) nodes in one process.
+The `realtime` executable: the rig's (or real-time simulation's) nodes, the loop elsewhere.
 
     ros2 run pneumatic_servo realtime daq   --ros-args --params-file config/rig_params.yaml
     ros2 run pneumatic_servo realtime plant --ros-args --params-file config/sim_params.yaml
 
-One process hosts four separate nodes with their own names, parameters and services
-(`daq` or `plant`, `trajectory`, `controller`, `metrics`), as rclcpp composes nodes, and three
-threads: the control loop (the hardware node's `ControlLoop`: read -> the trajectory node's
-player -> the controller node's core -> write, never leaving the thread), the recording thread
-(draining the loop's bounded queue into the metrics node's scorer and, through a pipe, into the
-publishing process, `pneumatic_servo.nodes.publisher`, that publishes every period's topics in
-an interpreter of its own), and the executor (parameters, services, timers). A parameter change
-(`ros2 param set /controller controller smc7`) is built in the executor's thread and swapped in
-at the next sample. Should the publishing process exit (seen within `WATCH_PERIOD`, or at the
-next send), or a send to it stay blocked for `STALL_LIMIT` (it is then killed), the run ends:
-the nodes are made safe and the process exits with 1 (a run that is no longer recorded is not
-carried on).
+This ROS host process keeps the four nodes, with their names, parameters, services and
+refusals (`daq` or `plant`, `trajectory`, `controller`, `metrics`), and starts two processes:
+
+- the real-time process (`pneumatic_servo.rt.server`, through `rt.link.RtLink`), which never
+  imports rclpy: the hardware (the simulated plant, or the DAQ backend with its supervisor,
+  homing and card watchdog), the trajectory player, the controller core and `ControlLoop`, at
+  SCHED_FIFO `loop_priority` with its memory locked and optionally pinned to `loop_cpu`. The
+  hardware node starts its loop once the graph is connected (`go`); a validated parameter
+  change of the controller, a play of the trajectory node and the daq services are forwarded
+  to it and answered by it (a change succeeds only once the new controller has taken over);
+  its periods come back through a shared-memory ring that the loop never waits on;
+- the publishing process (`pneumatic_servo.nodes.publisher`), which publishes every period's
+  topics; the ring's reader thread hands each batch to it and to the metrics node's scorer.
+
+Failure: should the real-time process exit (seen within `WATCH_PERIOD`), the run ends: the
+nodes are made safe and this process exits with 1. Should this process die or its executor
+stop turning for `EXECUTOR_STALL`, the heartbeat stops and the real-time process puts the
+hardware in its safe state and exits within its `HOST_TIMEOUT`. Should the publishing process
+exit, or a send to it stay blocked for `STALL_LIMIT` (it is then killed), the run ends too (a
+run that is no longer recorded is not carried on).
 """
 
 from __future__ import annotations
 
 import sys
-from typing import Sequence
+import time
+from typing import Any, Optional, Sequence
 
 from rclpy.clock import Clock, ClockType
 from rclpy.utilities import remove_ros_args
+from std_srvs.srv import Trigger
 
-from pneumatic_servo.loop.recording import Drain, Forwarder, QueueRecorder
+from pneumatic_servo.graph.lockstep import StartGate
+from pneumatic_servo.graph.node_params import (
+    build_daq_config,
+    build_plant_config,
+    ControllerConfig,
+    daq_specs,
+    plant_specs,
+)
+from pneumatic_servo.loop.recording import Forwarder
 from pneumatic_servo.loop.reference import TrajectoryPlayer
+from pneumatic_servo.model.params import load_cylinder
 from pneumatic_servo.nodes.controller import ControllerNode
+from pneumatic_servo.nodes.messages import MESSAGES, QOS_LATCHED
 from pneumatic_servo.nodes.metrics import MetricsNode
 from pneumatic_servo.nodes.publisher import END_TIMEOUT, PublisherProcess
-from pneumatic_servo.nodes.runtime import run, SafeNode
+from pneumatic_servo.nodes.runtime import parameter_set, run, SafeNode
 from pneumatic_servo.nodes.trajectory import TrajectoryNode
+from pneumatic_servo.rt.link import RtLink
+from pneumatic_servo.rt.server import Play, RtSpec
 from pneumatic_servo.wire import interface as itf
 
 HARDWARE = ('daq', 'plant')
-#: Periods the recording queue holds (2 s at 1 kHz) before the oldest are dropped.
-QUEUE_CAPACITY = 2000
-#: A send to the publishing process blocked this long means it hangs (s): the queue's 2 s.
+#: A send to the publishing process blocked this long means it hangs (s).
 STALL_LIMIT = 2.0
-#: How often the executor checks the publishing process (s).
+#: How often the executor checks the two processes (s).
 WATCH_PERIOD = 0.1
+#: The executor not turning for this long (s) stops the heartbeat: the host counts as hung.
+EXECUTOR_STALL = 5.0
+#: Period of the start check of the hardware node (s).
+START_CHECK = 0.005
+#: Period of the plant's status on /diagnostics (s; the daq's is `status_period_ms`).
+PLANT_STATUS_PERIOD = 1.0
+
+
+class HostedHardware(SafeNode):
+    """
+    The hosted `daq` or `plant` node: its parameters, services, start gate and status.
+
+    The hardware itself is in the real-time process (`link`): the node starts the loop once
+    `expected_subscribers` follow the samples (and, for the plant, `start_delay_ms` later),
+    forwards `~/reset_safety` and `~/home` (daq), and publishes the process's status on
+    /diagnostics with the host's own figures (periods the ring lost).
+    """
+
+    def __init__(self, hardware: str, **kwargs: Any):
+        super().__init__(hardware, **kwargs)
+        self.hardware = hardware
+        self.link: Optional[RtLink] = None
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        if hardware == 'daq':
+            self.params = parameter_set(self, daq_specs(), build_daq_config, self._on_accept)
+            cfg = self.params.config
+            self.gate = StartGate(cfg.expected_subscribers, 0.0)
+            period = cfg.status_period_ms * 1e-3
+            self.create_service(Trigger, '~/reset_safety',
+                                lambda req, res: self._forward('reset_safety', res))
+            self.create_service(Trigger, '~/home', lambda req, res: self._forward('home', res))
+            what = f'rig {cfg.rig}'
+        else:
+            self.params = parameter_set(self, plant_specs(), build_plant_config, self._on_accept)
+            cfg = self.params.config
+            if cfg.lockstep:
+                raise ValueError('lockstep = true: a hosted (real-time) plant cannot run in '
+                                 'lockstep; set lockstep false or start the distributed graph')
+            self.gate = StartGate(cfg.expected_subscribers, cfg.start_delay_ms * 1e-3)
+            period = PLANT_STATUS_PERIOD
+            what = (f'{cfg.run.cylinder} with {cfg.run.mass:g} kg, seed {cfg.run.seed}, '
+                    f'{cfg.run.trajectory}')
+        self.pub_status = self.create_publisher(MESSAGES.DiagnosticArray, itf.TOPIC_DIAGNOSTICS,
+                                                QOS_LATCHED)
+        self.watch_timer = self.create_timer(START_CHECK, self._on_watch, clock=steady)
+        self.status_timer = self.create_timer(period, self._on_status, clock=steady)
+        self.started = False
+        self.get_logger().info(
+            f'{what}; the loop runs in the real-time process once '
+            f'{cfg.expected_subscribers} sample subscriber(s) are there')
+
+    def _on_accept(self, config: Any) -> None:
+        if self.hardware == 'daq':
+            self.status_timer.timer_period_ns = config.status_period_ms * 1_000_000
+
+    def _on_watch(self) -> None:
+        link = self.link
+        if link is None or self.started or self.done:
+            return
+        n_sub = self.count_subscribers(itf.TOPIC_SAMPLE)
+        if not self.gate.update(n_sub, 1, time.monotonic()):
+            return
+        self.watch_timer.cancel()
+        self.started = True
+        ok, why = link.request('go')
+        if not ok:
+            self.get_logger().error(f'the loop did not start: {why}')
+            self.exit_code, self.done = 1, True
+            return
+        self.get_logger().info(f'{n_sub} sample subscriber(s); the loop runs (real-time '
+                               f'process {link.pid})')
+
+    def _forward(self, kind: str, response):
+        ok, message = (False, 'the real-time process is not running') if self.link is None \
+            else self.link.request(kind)
+        response.success, response.message = bool(ok), str(message)
+        self.get_logger().info(f'{kind}: {response.message}')
+        return response
+
+    def _publish(self, fields: dict) -> None:
+        link = self.link
+        if link is not None:
+            fields['values'] = [*fields['values'], ('ring_dropped', str(link.ring.dropped)),
+                                ('periods_received', str(link.periods))]
+        self.pub_status.publish(itf.encode_diagnostics(MESSAGES, time.time(), [fields]))
+
+    def _on_status(self) -> None:
+        if self.link is None or self.link.exitcode is not None:
+            return
+        ok, fields = self.link.request('status', timeout=1.0)
+        if ok:
+            self._publish(fields)
+
+    def make_safe(self, why: str) -> None:
+        """Stop the loop: the real-time process writes the safe state and ends."""
+        if self.link is None:
+            return
+        final = self.link.stop(why)
+        if final is not None:
+            self._publish(final)
+            self.get_logger().info(f'{why}: {final["message"]}; the real-time process ended '
+                                   f'(exit code {self.link.exitcode})')
+        else:
+            self.get_logger().error(f'{why}: the real-time process was gone (exit code '
+                                    f'{self.link.exitcode}); no last status')
+
+
+class _ForwardingPlayer(TrajectoryPlayer):
+    """The trajectory node's copy of the player: each play is also sent to the loop's."""
+
+    def __init__(self, dt: float):
+        super().__init__(dt)
+        self.link: Optional[RtLink] = None
+
+    def schedule(self, trajectory, start_ns: int, params: str = '',
+                 generation: Optional[int] = None) -> None:
+        """Schedule here, then in the real-time process (once it runs)."""
+        super().schedule(trajectory, start_ns, params, generation)
+        if self.link is not None:
+            ok, why = self.link.request('play', self.play)
+            if not ok:
+                raise RuntimeError(f'the play did not reach the real-time process: {why}')
+
+    @property
+    def play(self) -> Play:
+        """Return the current play as the real-time process takes it."""
+        status = self.status()
+        return Play(self.trajectory, status.start_ns, status.params, status.generation)
 
 
 class _Host:
-    """Builds the nodes, wires the loop to them, and stops the recording after the loop."""
+    """Builds the nodes and both processes, wires them, and ends them after the nodes."""
 
     def __init__(self, hardware: str, args: Sequence[str]):
         """`args`: the command line; its ROS arguments also go to the publishing process."""
         self.hardware = hardware
         self.publisher = PublisherProcess(args)
-        self.drain: Drain | None = None
-        self.forwarder: Forwarder | None = None
-        self.node: SafeNode | None = None
+        self.forwarder: Optional[Forwarder] = None
+        self.link: Optional[RtLink] = None
+        self.node: Optional[HostedHardware] = None
+        self.metrics: Optional[MetricsNode] = None
+        self.player: Optional[_ForwardingPlayer] = None
+        self._turn: Optional[float] = None
         self._stopping = False
 
     def build(self) -> Sequence[SafeNode]:
         self.publisher.start()   # before the nodes: a host that cannot publish never runs
-        controller = ControllerNode(hosted=True)
-        player = TrajectoryPlayer(controller.cylinder.dt)
+        node = self.node = HostedHardware(self.hardware)
+        controller = ControllerNode(forward=self._swap)
+        config: ControllerConfig = controller.params.config
+        player = self.player = _ForwardingPlayer(load_cylinder(config.cylinder).dt)
         trajectory = TrajectoryNode(player=player)
-        metrics = MetricsNode(hosted=True)
-        queue = QueueRecorder(QUEUE_CAPACITY)
-        hosted = {'controller': controller.core, 'player': player, 'recorders': [queue]}
-        if self.hardware == 'daq':
-            from pneumatic_servo.nodes.daq import DaqNode
-            node = DaqNode(hosted=hosted)
-        else:
-            from pneumatic_servo.nodes.plant import PlantNode
-            node = PlantNode(hosted=hosted)
-        self.node = node
-        self.forwarder = Forwarder(
-            self.publisher.send, controller.core.controller_at,
-            lambda ref: player.in_play(itf.to_nanoseconds(ref.t)),
-            lambda exc: self._end_run(f'{type(exc).__name__}: {exc}'))
+        metrics = self.metrics = MetricsNode(hosted=True)
         log = node.get_logger()
-        self.drain = Drain(queue, [metrics.consume, self.forwarder],
-                           lambda exc: log.error(f'recording: {type(exc).__name__}: {exc}'))
-        self.drain.start()
-        node.create_timer(WATCH_PERIOD, self._watch_publisher,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
-        node.start_loop([self.drain])
-        log.info(f'{self.hardware}, trajectory, controller and metrics in one process, the '
-                 'control loop in its own thread; the topics are published by another process')
+        self.forwarder = Forwarder(self.publisher.send,
+                                   lambda exc: self._end_run('the publishing process is gone '
+                                                             f'({type(exc).__name__}: {exc})'))
+        cfg = node.params.config
+        spec = RtSpec(self.hardware, config, play=player.play if player.trajectory else None,
+                      **{self.hardware: cfg})
+        link = RtLink(spec, self._on_periods,
+                      lambda exc: log.error(f'recording: {type(exc).__name__}: {exc}'),
+                      alive=self._executor_alive)
+        link.start()
+        self.link = node.link = player.link = link
+        node.create_timer(WATCH_PERIOD, self._watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        log.info(f'{self.hardware}, trajectory, controller and metrics in this process; the '
+                 f'loop in real-time process {link.pid}, the topics published by another')
         return [node, trajectory, controller, metrics]
 
-    def _watch_publisher(self) -> None:
-        """Executor: end the run if the publishing process exited or hangs."""
-        code = self.publisher.exitcode
-        blocked = self.forwarder.blocked_for()
+    # -- the ring's reader thread ----------------------------------------------------------------
+    def _on_periods(self, batch: list) -> None:
+        last = batch[-1][0]
+        self.player.answer(itf.to_nanoseconds(last.t), last.t)   # the copy's newest sample
+        self.metrics.consume(batch)
+        self.forwarder(batch)
+
+    # -- the executor ----------------------------------------------------------------------------
+    def _swap(self, config: ControllerConfig) -> str:
+        """Apply a validated change in the real-time process; return when it took over."""
+        ok, value = self.link.request('controller', config)
+        if not ok:
+            raise ValueError(value)
+        if value['pending']:
+            return f'{value["controller"]} takes over at the next sample it answers'
+        return (f'now running {value["controller"]} (zoh {config.zoh_ms} ms) from the sample '
+                f'at t = {value["t"]:.3f} s; it observed {value["warmup_samples"]} samples '
+                'before taking over')
+
+    def _executor_alive(self) -> bool:
+        """Heartbeat thread: True until the executor has not turned for EXECUTOR_STALL."""
+        return self._turn is None or time.monotonic() - self._turn < EXECUTOR_STALL
+
+    def _watch(self) -> None:
+        """Executor: note the turn; end the run if either process is gone or hangs."""
+        self._turn = time.monotonic()
+        code = self.link.exitcode
         if code is not None:
-            self._end_run(f'it exited with code {code}')
-        elif blocked > STALL_LIMIT:
-            self._end_run(f'it took nothing for {blocked:.1f} s; killed')
+            ended = self.link.ended
+            self._end_run(f'the real-time process exited with code {code}'
+                          + (f' ({ended[0]})' if ended else ''))
+        elif self.publisher.exitcode is not None:
+            self._end_run(f'the publishing process exited with code {self.publisher.exitcode}')
+        elif self.forwarder.blocked_for() > STALL_LIMIT:
+            self._end_run(f'the publishing process took nothing for '
+                          f'{self.forwarder.blocked_for():.1f} s; killed')
             self.publisher.kill()   # the blocked send then fails
 
     def _end_run(self, why: str) -> None:
-        """End the run, the publishing process being gone (runtime.run makes every node safe)."""
+        """End the run (runtime.run makes every node safe, then exits with 1)."""
         node = self.node
         if self._stopping or node is None or node.done:
             return
-        node.get_logger().error(f'the publishing process is gone ({why}): the run is no '
-                                'longer recorded; ending it')
+        node.get_logger().error(f'{why}: ending the run')
         node.exit_code, node.done = 1, True
 
     def stop_recording(self) -> None:
-        """Forward what is still queued, end the recording thread, then the publishing process."""
+        """After the nodes are safe: the last periods, then the publishing process."""
         self._stopping = True
-        drain, forwarder, node = self.drain, self.forwarder, self.node
-        if drain is not None:
-            drain.stop()
-            if drain.alive and forwarder is not None and forwarder.blocked_for() > 0.0:
-                self.publisher.kill()   # a send blocked on a hung process: make it fail
-                drain.stop()
-        if drain is not None and drain.alive:   # still busy: the pipe is not closed under it
+        if self.link is not None:
+            self.link.stop('host ending')   # already stopped by the hardware node: the rest
+        if self.forwarder is not None and self.forwarder.blocked_for() > 0.0:
             self.publisher.kill()
-            complete = False
-        else:
-            complete = self.publisher.close()
-        if node is None:
+        complete = self.publisher.close()
+        if self.node is None:
             return
-        log = node.get_logger()
+        log = self.node.get_logger()
         if not complete:
-            log.error(f'the publishing process was killed (not ended within {END_TIMEOUT:g} s, '
-                      'or the recording thread still busy): its last periods may not have '
-                      'been published')
-        if forwarder is not None and forwarder.lost:
-            log.error(f'{forwarder.lost} periods were not published (the publishing process '
-                      'was gone)')
-        if drain is not None and drain.queue.dropped:
-            log.error(f'{drain.queue.dropped} periods were dropped from the full recording '
-                      'queue (not published, not scored)')
+            log.error(f'the publishing process was killed (not ended within {END_TIMEOUT:g} s):'
+                      ' its last periods may not have been published')
+        if self.forwarder is not None and self.forwarder.lost:
+            log.error(f'{self.forwarder.lost} periods were not published (the publishing '
+                      'process was gone)')
+        if self.link is not None and self.link.ring.dropped:
+            log.error(f'{self.link.ring.dropped} periods were lost from the ring (the host '
+                      'read too slowly: not published, not scored)')
 
 
 def main(args=None) -> int:

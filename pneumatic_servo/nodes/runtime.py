@@ -32,7 +32,6 @@ spun in slices of 0.1 s so that the flag is seen promptly even when no message a
 from __future__ import annotations
 
 import gc
-import os
 import signal
 import sys
 import threading
@@ -51,6 +50,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from pneumatic_servo.graph.params import ParamSet, ParamSpec
+from pneumatic_servo.rt.scheduling import pin_cpu, set_realtime_priority
 
 #: Executor slice (s): the longest a stop request waits to be noticed.
 SPIN_SLICE = 0.1
@@ -207,15 +207,14 @@ class LoopThread:
 
     def __init__(self, loop: Any, on_error: Callable[[BaseException], None],
                  on_end: Callable[[], None] = lambda: None, n: int | None = None,
-                 priority: int = 0):
+                 priority: int = 0, cpu: int = -1):
         self.loop = loop
         self.priority = priority
-        #: Threads that take the GIL beside the loop (the recording drain): they run just
-        #: below the loop's priority, so that a normal-priority process cannot pre-empt one of
-        #: them while it holds the GIL the loop waits for (priority inversion).
-        self.helpers: list[Any] = []
-        #: What became of the priority request: '' (none asked), 'SCHED_FIFO 80', or why not.
+        self.cpu = cpu
+        #: What became of the priority request: '' (none asked), 'SCHED_FIFO 80', or why not;
+        #: and of the CPU pinning ('any': none asked).
         self.scheduling = ''
+        self.pinned = 'any'
         self._on_error = on_error
         self._on_end = on_end
         self._n = n
@@ -251,10 +250,9 @@ class LoopThread:
             self._thread.join(timeout)
 
     def _run(self) -> None:
+        self.pinned = pin_cpu(self.cpu)
         if self.priority > 0:
             self.scheduling = set_realtime_priority(self.priority)
-            for thread in self.helpers:
-                thread.set_priority(self.priority - 1)
         try:
             self.loop.run(self._n, self._stop.is_set)
         except BaseException as exc:  # noqa: BLE001 - the loop's failure ends in the safe state
@@ -263,17 +261,3 @@ class LoopThread:
             return
         self.finished = True
         self._on_end()
-
-
-def set_realtime_priority(priority: int) -> str:
-    """
-    Give the calling thread SCHED_FIFO at `priority` (1-99), as ros2_control's loop asks.
-
-    Returns what was set, or why not (no permission: run as root or grant CAP_SYS_NICE /
-    an rtprio limit in /etc/security/limits.conf); the loop then runs at normal priority.
-    """
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-    except (AttributeError, OSError) as exc:
-        return f'normal (SCHED_FIFO {priority} refused: {exc})'
-    return f'SCHED_FIFO {priority}'

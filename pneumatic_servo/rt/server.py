@@ -52,7 +52,6 @@ from typing import Any, Optional
 
 from pneumatic_servo.graph.node_params import (
     build_controller,
-    build_trajectory,
     ControllerConfig,
     DaqConfig,
     PlantConfig,
@@ -81,9 +80,9 @@ PLANT_STATUS = f'{itf.PREFIX}/plant'
 
 @dataclass(frozen=True)
 class Play:
-    """A play to schedule: the trajectory's run config, its first sample's stamp, its count."""
+    """A play to schedule: the trajectory, its first sample's stamp, parameters and count."""
 
-    run: Any
+    trajectory: Any
     start_ns: int
     params: str
     generation: int
@@ -321,8 +320,7 @@ class RealtimeProcess:
                 'pending': False}
 
     def _schedule(self, play: Play) -> None:
-        self.player.schedule(build_trajectory(play.run), play.start_ns, play.params,
-                             play.generation)
+        self.player.schedule(play.trajectory, play.start_ns, play.params, play.generation)
 
     # -- to the host ---------------------------------------------------------------------------
     def _send(self, message: tuple) -> None:
