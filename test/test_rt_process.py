@@ -191,7 +191,7 @@ def test_a_swap_is_acknowledged_at_its_sample_boundary_and_a_refusal_keeps_the_c
         ok, status = link.request('status')
         assert ok and status['name'] == 'pneumatic_servo/plant'
         values = dict(status['values'])
-        assert values['process'].endswith('(no rclpy)') and 'gc_collections' in values
+        assert values['rclpy_imported'] == 'false' and 'gc_collections' in values
     finally:
         final = link.stop('test over')
     assert link.exitcode == 0 and final is not None

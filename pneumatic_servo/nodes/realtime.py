@@ -220,6 +220,8 @@ class _Host:
         self.player: Optional[_ForwardingPlayer] = None
         self._turn: Optional[float] = None
         self._stopping = False
+        #: The real-time process's answer to each controller change (when it took over).
+        self.swaps: list[dict] = []
 
     def build(self) -> Sequence[SafeNode]:
         self.publisher.start()   # before the nodes: a host that cannot publish never runs
@@ -259,6 +261,7 @@ class _Host:
         ok, value = self.link.request('controller', config)
         if not ok:
             raise ValueError(value)
+        self.swaps.append(value)
         if value['pending']:
             return f'{value["controller"]} takes over at the next sample it answers'
         return (f'now running {value["controller"]} (zoh {config.zoh_ms} ms) from the sample '

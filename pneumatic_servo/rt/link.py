@@ -35,8 +35,10 @@ import atexit
 import itertools
 import multiprocessing
 from multiprocessing.connection import wait
+import sys
 import threading
 import time
+import types
 from typing import Any, Callable, Optional
 
 from pneumatic_servo.loop.recording import Forwarded
@@ -90,7 +92,14 @@ class RtLink:
         process = self._process = ctx.Process(
             target=serve, args=(self.spec, self.ring.buffer, self._beat, req_theirs,
                                 evt_theirs), name=f'rt_{self.spec.hardware}', daemon=True)
-        process.start()
+        main = sys.modules['__main__']
+        # a blank main module while the child is prepared: spawn would import the host's
+        # (the `ros2 run` script, which imports rclpy) into the real-time process
+        sys.modules['__main__'] = types.ModuleType('__main__')
+        try:
+            process.start()
+        finally:
+            sys.modules['__main__'] = main
         atexit.register(self.kill)
         req_theirs.close()
         evt_theirs.close()

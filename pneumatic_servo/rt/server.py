@@ -336,7 +336,8 @@ class RealtimeProcess:
     def status(self) -> dict[str, Any]:
         """Return the status as diagnostic fields: the hardware's, the loop's, this process's."""
         values: dict[str, Any] = {
-            'process': f'real-time process {os.getpid()} (no rclpy)',
+            'process': f'real-time process {os.getpid()}',
+            'rclpy_imported': 'rclpy' in sys.modules,
             'scheduling': self.scheduling, 'memory_lock': self.memory, 'loop_cpu': self.cpu,
             **self.loop.report(), **self.gc.report(),
             'ring_capacity': self.ring.capacity, 'ring_backlog': self.ring.backlog,

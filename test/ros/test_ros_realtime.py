@@ -13,14 +13,16 @@
 # limitations under the License.
 
 """
-The one-process rig graph (rig_sim): every sample answered in its loop, no trip.
+The hosted rig graph (rig_sim): the loop in its own process, every sample answered, no trip.
 
-What this checks is function (every period calls the controller, a swap lands at a sample
-boundary, every period is recorded and published by the publishing process), not timing: the
-rig's timing guards (the 20 ms command watchdog, the card's 50 ms watchdog, the overrun count)
-are widened here so that a loaded CI machine's scheduling stall does not decide the test. How
-the loop keeps its period is a wall-time figure that benchmarks/realtime.py measures; the guards
-themselves are tested without ROS with injected clocks (test/test_hardware_*.py).
+What this checks is function (the loop runs in a process without rclpy, every period calls the
+controller, a swap is acknowledged once it landed at a sample boundary, every period comes back
+through the ring and is published by the publishing process, either process's death ends the
+run), not timing: the rig's timing guards (the 20 ms command watchdog, the card's 50 ms
+watchdog, the overrun count) are widened here so that a loaded CI machine's scheduling stall
+does not decide the test. How the loop keeps its period is a wall-time figure that
+benchmarks/realtime.py measures; the guards themselves are tested without ROS with injected
+clocks (test/test_hardware_*.py), the real-time process's IPC in test/test_rt_process.py.
 """
 
 import os
@@ -103,7 +105,11 @@ class RawRecorder(Node):
                 for b in self.raw[topic]]
 
 
-def test_the_hosted_rig_graph_answers_every_sample_in_its_own_thread():
+def _values(fields: dict) -> dict:
+    return dict(fields['values'])
+
+
+def test_the_hosted_rig_graph_runs_its_loop_in_a_process_without_rclpy():
     from pneumatic_servo.nodes.realtime import _Host
     recorder = RawRecorder()   # in this process: the topics cross processes
     host = _Host('daq', [])
@@ -113,13 +119,23 @@ def test_the_hosted_rig_graph_answers_every_sample_in_its_own_thread():
     try:
         nodes = host.build()
         daq, _, controller, _ = nodes
+        link = host.link
         assert Path(daq.params.config.rig).name == 'rig_sim_wide_guards.yaml'
         for n in nodes:
             executor.add_node(n)
-        ros_harness.spin_until(executor, lambda: daq.loop.k >= 1500, 120.0)
+        ros_harness.spin_until(executor, lambda: link.periods >= 1500, 120.0)
+        status = _values(link.request('status')[1])
+        assert status['rclpy_imported'] == 'false' and status['scheduling'] != 'not started'
+        # refused in the host with the words of the distributed form: nothing reaches the loop
+        refused = controller.set_parameters_atomically([Parameter('controller', value='dvmpc'),
+                                                        Parameter('zoh_ms', value=7)])
+        assert not refused.successful and 'no entry for a 7 ms hold' in refused.reason
+        # accepted: successful only once the real-time process has swapped it in
         result = controller.set_parameters([Parameter('controller', value='smc7')])[0]
         assert result.successful, result.reason
-        ros_harness.spin_until(executor, lambda: daq.loop.k >= 3000, 120.0)
+        swap = host.swaps[-1]
+        assert swap['controller'] == 'smc7' and not swap['pending']
+        ros_harness.spin_until(executor, lambda: link.periods >= 3000, 120.0)
         assert not daq.done, 'the host ended the run (see its log)'
     finally:
         for n in nodes:
@@ -131,31 +147,25 @@ def test_the_hosted_rig_graph_answers_every_sample_in_its_own_thread():
         for n in (recorder, *nodes):
             executor.remove_node(n)
             n.destroy_node()
-    loop = daq.loop
-    assert daq.rig.trip is not None and daq.rig.trip.fault.value == 'shutdown', \
-        'the rig tripped before the end: ' + str(daq.rig.trip)
-    # every period called the controller (the trajectory played from the first sample); how
-    # many of those updates came late is a wall-time figure: benchmarks/realtime.py reports it
-    assert loop.updates.count == loop.k >= 3000
-    # the switch landed at a sample boundary, after the request
-    switch = controller.core.switches[-1]
-    assert (switch.old.controller, switch.new.controller) == ('smc3', 'smc7')
-    assert round(switch.t * 1e3) * 1e-3 == pytest.approx(switch.t, abs=1e-9)
-    assert 1.5 <= switch.t
-    # every period reached the recording thread and none was dropped
-    queue = host.drain.queue
-    assert queue.recorded == loop.k and queue.dropped == 0
-    # the publishing process published them all: on each topic, from the first period the
-    # recorder was matched for (discovery takes a moment), every period's sample, command,
-    # controller state and reference, none missing, to the loop's last; the state names the
-    # controller that answered, the swap at its sample
-    assert host.forwarder.sent == loop.k and host.forwarder.lost == 0
-
-    k_switch = round(switch.t * 1e3)
+    final = link.ended[1]
+    values = _values(final)
+    # the rig ended in its safe state on the stop, not on a trip before it
+    assert values['fault'] == 'shutdown' and link.exitcode == 0, final['message']
+    # every period called the controller (the trajectory played from the first sample)
+    k = int(values['loop_periods'])
+    assert k == link.periods >= 3000 and link.ring.dropped == 0
+    # the switch landed at a sample boundary
+    k_switch = round(swap['t'] * 1e3)
+    assert k_switch * 1e-3 == pytest.approx(swap['t'], abs=1e-9) and 1.5 <= swap['t']
+    # the publishing process published every period read from the ring: on each topic, from
+    # the first period the recorder was matched for (discovery takes a moment), every period's
+    # sample, command, controller state and reference, none missing, to the loop's last; the
+    # state names the controller that answered, the swap at its sample
+    assert host.forwarder.sent == k and host.forwarder.lost == 0
 
     def periods(stamps):
         ks = [round(t * 1e3) for t in stamps]
-        assert ks and ks[0] < k_switch and ks == list(range(ks[0], loop.k))
+        assert ks and ks[0] < k_switch and ks == list(range(ks[0], k))
 
     periods(s.t for s in recorder.decoded(itf.TOPIC_SAMPLE, itf.decode_sample))
     periods(t for t, _ in recorder.decoded(itf.TOPIC_VALVE_COMMAND, itf.decode_command))
@@ -178,7 +188,7 @@ def _run_until_the_host_ends_it(fault) -> tuple:
         daq = nodes[0]
         for n in nodes:
             executor.add_node(n)
-        assert ros_harness.spin_until(executor, lambda: daq.loop.k >= 500, 120.0)
+        assert ros_harness.spin_until(executor, lambda: host.link.periods >= 500, 120.0)
         assert not daq.done
         fault(host)
         ended = time.monotonic()
@@ -194,11 +204,18 @@ def _run_until_the_host_ends_it(fault) -> tuple:
     return host, daq, ended
 
 
+def test_a_killed_real_time_process_ends_the_run():
+    host, daq, _ = _run_until_the_host_ends_it(lambda host: os.kill(host.link.pid,
+                                                                    signal.SIGKILL))
+    assert daq.exit_code == 1 and host.link.exitcode == -signal.SIGKILL
+
+
 def test_a_dead_publishing_process_ends_the_run():
     host, daq, _ = _run_until_the_host_ends_it(
         lambda host: os.kill(host.publisher._process.pid, signal.SIGKILL))
     assert daq.exit_code == 1 and host.publisher.exitcode == -signal.SIGKILL
-    assert host.forwarder.lost > 0 and host.forwarder.sent + host.forwarder.lost == daq.loop.k
+    fwd = host.forwarder
+    assert fwd.lost > 0 and fwd.sent + fwd.lost == host.link.periods
 
 
 def test_a_hung_publishing_process_is_killed_and_ends_the_run():
@@ -208,7 +225,9 @@ def test_a_hung_publishing_process_is_killed_and_ends_the_run():
     # the pipe fills, a send blocks for STALL_LIMIT, the host kills the process and ends
     assert daq.exit_code == 1 and host.publisher.exitcode == -signal.SIGKILL
     assert ended > STALL_LIMIT
-    # every period is accounted for: handed to the pipe, lost after the kill, or dropped from
-    # the full queue while the send was blocked
-    fwd, queue = host.forwarder, host.drain.queue
-    assert fwd.lost > 0 and fwd.sent + fwd.lost + queue.dropped == daq.loop.k
+    # every period is accounted for: handed to the pipe, lost after the kill, or lost from
+    # the ring while the send was blocked; the loop itself ended in the safe state on the stop
+    fwd, link = host.forwarder, host.link
+    assert fwd.lost > 0 and fwd.sent + fwd.lost == link.periods
+    assert link.ring.head == link.periods + link.ring.dropped
+    assert _values(link.ended[1])['fault'] == 'shutdown'
