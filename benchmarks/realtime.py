@@ -17,6 +17,8 @@ The rig path in real time, through the launch files with `ros2 bag record` runni
 
     . /opt/ros/jazzy/setup.bash && . install/setup.bash     # an installed pneumatic_servo
     python benchmarks/realtime.py [--repeat 8] [--forms rig,sim,rig-distributed,...]
+    python benchmarks/realtime.py --forms rig --cases smc3:0 --soak 1800   # one long run, RSS
+    python benchmarks/realtime.py --forms '' --swaps 20                    # swap latency only
 
 For each form (rig_sim in one process, real-time simulation in one process, and both
 distributed: one process per node) and each controller (smc3 and smci7 without a hold, dvmpc
@@ -28,11 +30,24 @@ sample-to-command latency in the loop (hosted: read to command; distributed: sam
 command received), watchdog trips; and the play's metrics (the metrics node's final report in
 the bag; `*`: none, the bag scored as `evaluate` scores it) beside the headless runner's for
 the same scenario, with the targets' verdicts.
+
+The machine's floor, in the same invocation: beside every run a bare reference process runs a
+`Pacer` alone at the same SCHED_FIFO priority (no ROS, no controller, no hardware), and its
+share of periods under 1.5 ms, its longest period and the form's shortfall against it in points
+are printed on the run's row, with the floor's stalls over 5 ms (when) beside the watchdog
+trips. `--soak SECONDS`: one long run of the first form and case with the RSS of the host and of
+the real-time process sampled every 10 s (growth after the first minute). `--swaps N`: a rig
+run with N controller changes (smc3 <-> smc7) through the controller's set_parameters service,
+each timed from the call to its answer, which comes only after the real-time process has swapped
+the new controller in (so: an upper bound of the time to the new controller's first sample).
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
+import json
+import math
 import os
 from pathlib import Path
 import shutil
@@ -58,22 +73,163 @@ def _targets(repeat: int) -> tuple[float, ...]:
     return MULTISTEP_PRESETS['hfc'].targets * repeat
 
 
-def _launch(form: str, controller: str, zoh: int, repeat: int, bag: Path, log: Path) -> int:
+#: The priority of the loop (config: loop_priority) that the floor process runs at.
+PRIORITY = 50
+#: A floor period longer than this is listed as a stall (s).
+STALL_S = 5e-3
+
+
+def floor(seconds: float, priority: int) -> dict:
+    """Run a bare `Pacer` at 1 kHz for `seconds` (or until SIGTERM); return its figures."""
+    from pneumatic_servo.loop.control_loop import OVERRUN_FACTOR, Pacer
+    from pneumatic_servo.loop.recording import Histogram
+    from pneumatic_servo.rt.scheduling import lock_memory, set_realtime_priority
+    memory = lock_memory()
+    gc.collect()
+    gc.freeze()
+    scheduling = set_realtime_priority(priority)
+    dt = 1e-3
+    pacer, hist = Pacer(dt), Histogram()
+    stalls: list[tuple[float, float]] = []
+    stop: list[int] = []
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    pacer.start()
+    last = time.monotonic()
+    end = last + seconds
+    overruns = 0
+    while last < end and not stop:
+        pacer.wait()
+        now = time.monotonic()
+        period = now - last
+        hist.add(period)
+        overruns += period > OVERRUN_FACTOR * dt
+        if period > STALL_S:
+            stalls.append((now, period))
+        last = now
+    return {'periods': hist.count, 'overruns': overruns, 'p99_ms': hist.percentile(99.0) * 1e3,
+            'max_ms': hist.max * 1e3, 'stalls': stalls, 'scheduling': scheduling,
+            'memory': memory}
+
+
+class _Floor:
+    """The floor process, run beside a launch for as long as it lasts."""
+
+    def __init__(self, seconds: float):
+        self.proc = subprocess.Popen(
+            [sys.executable, __file__, '--floor', f'{seconds:g}'], stdout=subprocess.PIPE,
+            text=True)
+
+    def result(self) -> dict:
+        out, _ = self.proc.communicate(timeout=600)
+        try:
+            return json.loads(out.strip().splitlines()[-1])
+        except (IndexError, ValueError):
+            return {}
+
+
+def _command(form: str, controller: str, zoh: int, repeat: int, bag: Path) -> list[str]:
     file, extra = FORMS[form]
     targets = ', '.join(f'{t:g}' for t in _targets(repeat))
-    cmd = ['ros2', 'launch', 'pneumatic_servo', file, f'controller:={controller}',
-           f'zoh_ms:={zoh}', f'trajectory_params:={{targets: [{targets}]}}', f'bag:={bag}',
-           'end_with_trajectory:=true', *extra]
+    return ['ros2', 'launch', 'pneumatic_servo', file, f'controller:={controller}',
+            f'zoh_ms:={zoh}', f'trajectory_params:={{targets: [{targets}]}}', f'bag:={bag}',
+            'end_with_trajectory:=true', *extra]
+
+
+def _launch(form: str, controller: str, zoh: int, repeat: int, bag: Path, log: Path,
+            during=None) -> int:
+    """Launch one run and wait for its end; `during(proc, log)` runs meanwhile (this thread)."""
+    cmd = _command(form, controller, zoh, repeat, bag)
     with open(log, 'w') as out:
         proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT,
                                 start_new_session=True, env={**os.environ,
                                                              'PYTHONUNBUFFERED': '1'})
         try:
+            if during is not None:
+                during(proc, log)
             return proc.wait(timeout=60 + 6 * repeat * 4)
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGINT)
             proc.wait(timeout=30)
             return -1
+
+
+def _pids(log: Path) -> tuple[int | None, int | None]:
+    """Return the host's and the real-time process's pids, as the launch log names them."""
+    import re
+    text = log.read_text(errors='replace')
+    host = re.search(r'\[realtime-\d+\]: process started with pid \[(\d+)\]', text)
+    rt = re.search(r'loop in real-time process (\d+)', text)
+    return (int(host.group(1)) if host else None, int(rt.group(1)) if rt else None)
+
+
+def _rss_mb(pid: int | None) -> float:
+    try:
+        with open(f'/proc/{pid}/status') as f:
+            for line in f:
+                if line.startswith('VmRSS:'):
+                    return int(line.split()[1]) / 1024.0
+    except (OSError, TypeError):
+        pass
+    return math.nan
+
+
+def _soak_sampler(samples: list, period: float = 10.0):
+    def during(proc, log: Path) -> None:
+        start = time.monotonic()
+        while proc.poll() is None:
+            host, rt = _pids(log)
+            if rt is not None:
+                samples.append((time.monotonic() - start, _rss_mb(host), _rss_mb(rt)))
+            time.sleep(period)
+    return during
+
+
+def _print_soak(samples: list) -> None:
+    print('soak: RSS (MB) every 10 s: t host real-time')
+    for t, host, rt in samples:
+        print(f'  {t:7.0f} {host:8.1f} {rt:8.1f}')
+    after = [s for s in samples if s[0] >= 60.0]
+    if len(after) >= 2:
+        print(f'soak: growth after the first minute: host {after[-1][1] - after[0][1]:+.1f} MB, '
+              f'real-time {after[-1][2] - after[0][2]:+.1f} MB (target: under 10 MB each)')
+
+
+def _swap_latencies(n: int, out: Path) -> list[float]:
+    """Launch the rig, change the controller n times by service; return each call's time."""
+    import rclpy
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    times: list[float] = []
+
+    def during(proc, log: Path) -> None:
+        rclpy.init()
+        node = rclpy.create_node('swap_latency_bench')
+        client = node.create_client(SetParameters, '/controller/set_parameters')
+        try:
+            if not client.wait_for_service(timeout_sec=120.0):
+                return
+            while _pids(log)[1] is None and proc.poll() is None:
+                time.sleep(0.5)
+            time.sleep(3.0)   # the loop runs, the play has started
+            for i in range(n):
+                name = 'smc7' if i % 2 == 0 else 'smc3'
+                req = SetParameters.Request(
+                    parameters=[Parameter('controller', value=name).to_parameter_msg()])
+                start = time.monotonic()
+                future = client.call_async(req)
+                rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
+                result = future.result()
+                if result is not None and result.results[0].successful:
+                    times.append(time.monotonic() - start)
+                time.sleep(0.5)
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown()
+            os.killpg(proc.pid, signal.SIGINT)
+
+    repeat = max(2, int(math.ceil((n * 0.6 + 20.0) / 4.0)))
+    _launch('rig', 'smc3', 0, repeat, out / 'swaps', out / 'swaps.log', during)
+    return times
 
 
 def _bag_figures(bag: Path) -> tuple[dict[str, str], dict[str, str], int]:
@@ -99,8 +255,17 @@ def _bag_figures(bag: Path) -> tuple[dict[str, str], dict[str, str], int]:
     return loop, final, trips
 
 
+def _floor_text(form_under: float, fl: dict) -> str:
+    if not fl.get('periods'):
+        return '   floor n/a'
+    under = 1.0 - fl['overruns'] / fl['periods']
+    stalls = ','.join(f'{p * 1e3:.1f}' for _, p in fl['stalls'][:4])
+    return (f'{under * 100:7.2f}% {fl["max_ms"]:6.2f} {(under - form_under) * 100:+6.2f} '
+            f'[{stalls}]')
+
+
 def _row(form: str, controller: str, zoh: int, loop: dict, final: dict, trips: int,
-         want, bag: Path | None = None) -> str:
+         want, bag: Path | None = None, fl: dict | None = None) -> str:
     f = {k: float(v) for k, v in loop.items() if _is_number(v)}
     periods = f.get('loop_periods', 0.0)
     overruns = f.get('overruns', 0.0)
@@ -127,7 +292,7 @@ def _row(form: str, controller: str, zoh: int, loop: dict, final: dict, trips: i
             f'{answered * 100:7.2f}% {_ms(lat[0])} {_ms(lat[1])} {_ms(lat[2])} | {trips:5d} | '
             f'{rmse * 1e3:6.2f}{mark}{want.rmse * 1e3:6.2f} {"ok" if ok_rmse else "NO":>2} '
             f'{sse * 1e3:5.2f} {want.sse * 1e3:5.2f} {"ok" if ok_sse else "NO":>2} | '
-            f'{loop.get("scheduling", "?")}')
+            f'{_floor_text(under, fl or {})} | {loop.get("scheduling", "?")}')
 
 
 def _ms(value) -> str:
@@ -149,7 +314,15 @@ def main() -> int:
     parser.add_argument('--cases', default='all',
                         help="comma-separated controller:zoh_ms, e.g. 'smc3:0,dvmpc:5'")
     parser.add_argument('--keep', default='', help='keep bags and logs in this directory')
+    parser.add_argument('--soak', type=float, default=0.0, metavar='SECONDS',
+                        help='one long run of the first form and case, RSS sampled every 10 s')
+    parser.add_argument('--swaps', type=int, default=20,
+                        help='controller changes timed in a rig run (0: none)')
+    parser.add_argument('--floor', type=float, default=0.0, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.floor:   # the floor process itself: one JSON line
+        print(json.dumps(floor(args.floor, PRIORITY)))
+        return 0
     if shutil.which('ros2') is None or subprocess.run(
             ['ros2', 'pkg', 'prefix', 'pneumatic_servo'], capture_output=True).returncode:
         print('benchmarks/realtime.py needs ROS 2 and an installed pneumatic_servo: source '
@@ -158,32 +331,55 @@ def main() -> int:
         return 2
     cases = CASES if args.cases == 'all' else tuple(
         (c.split(':')[0], int(c.split(':')[1])) for c in args.cases.split(','))
-    forms = args.forms.split(',')
+    forms = [f for f in args.forms.split(',') if f]
     out = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix='realtime_bench_'))
     out.mkdir(parents=True, exist_ok=True)
+    if args.soak:
+        args.repeat = max(1, int(math.ceil(args.soak / 4.0)))
     seconds = 4.0 * args.repeat
     print(f'{seconds:g} s per run (multistep x {args.repeat}); load average '
           f'{" ".join(f"{x:.2f}" for x in os.getloadavg())}; bags in {out}')
     print(f'{"form":<16} {"ctrl":<6} {"zoh":>3} | {"rate":>7} {"p50":>5} {"p99":>5} '
           f'{"max":>6} {"overr":>6} {"<1.5ms":>8} | {"in-prd":>8} {"lat50":>6} {"lat99":>6} '
           f'{"latmx":>6} | {"trips":>5} | {"RMSE":>6} {"runner":>6} {"":>2} {"SSE":>5} '
-          f'{"runnr":>5} {"":>2} | scheduling')
+          f'{"runnr":>5} {"":>2} | {"floor":>8} {"flmax":>6} {"short":>6} [stalls ms] | '
+          'scheduling')
     print(f'{"":<27} | {"Hz":>7} {"ms":>5} {"ms":>5} {"ms":>6} {"":>6} {"":>8} | '
           f'{"":>8} {"ms":>6} {"ms":>6} {"ms":>6} | {"":>5} | {"mm":>6} {"mm":>6} {"":>2} '
-          f'{"mm":>5} {"mm":>5}')
+          f'{"mm":>5} {"mm":>5}    | {"<1.5ms":>8} {"ms":>6} {"pts":>6}')
+    if args.soak:
+        cases, forms = cases[:1], forms[:1]
     for controller, zoh in cases:
         want = simulate(RunConfig(controller=controller, zoh_ms=zoh, trajectory_params={
             'targets': _targets(args.repeat)})).metrics
         for form in forms:
             bag = out / f'{form}_{controller}_{zoh}'
-            code = _launch(form, controller, zoh, args.repeat, bag, out / f'{bag.name}.log')
+            samples: list = []
+            fl = _Floor(seconds + 20.0)   # beside the whole launch (start-up included)
+            code = _launch(form, controller, zoh, args.repeat, bag, out / f'{bag.name}.log',
+                           _soak_sampler(samples) if args.soak else None)
+            fl.proc.terminate()
+            floor_result = fl.result()
+            if args.soak:
+                _print_soak(samples)
             if code != 0 or not bag.exists():
                 print(f'{form:<16} {controller:<6} {zoh:>3} | launch failed ({code}); see '
                       f'{bag.name}.log')
                 continue
             loop, final, trips = _bag_figures(bag)
-            print(_row(form, controller, zoh, loop, final, trips, want, bag), flush=True)
+            print(_row(form, controller, zoh, loop, final, trips, want, bag, floor_result),
+                  flush=True)
             time.sleep(1.0)
+    if args.swaps and not args.soak:
+        times = sorted(_swap_latencies(args.swaps, out))
+        if times:
+            p = [times[min(len(times) - 1, math.ceil(q * len(times)) - 1)] * 1e3
+                 for q in (0.5, 0.99)]
+            print(f'parameter swap (set_parameters answered after the swap), {len(times)} of '
+                  f'{args.swaps}: p50 {p[0]:.1f} ms, p99 {p[1]:.1f} ms, max {times[-1] * 1e3:.1f} '
+                  'ms (target p99 < 50 ms)')
+        else:
+            print('parameter swap: no successful change (see swaps.log)')
     return 0
 
 
