@@ -138,6 +138,24 @@ def test_long_periods_count_as_overruns_and_consecutive_ones_are_tracked():
     assert loop.stats().period_max == pytest.approx(2e-3)
 
 
+def test_a_rig_measures_the_periods_once_and_the_loop_counts_its_measurement():
+    from pneumatic_servo.hardware.config import load_rig
+    from pneumatic_servo.hardware.rig import RigHardware
+    from pneumatic_servo.hardware.sim import SimBackend
+    rig_clock, loop_clock = FakeClock(), FakeClock()   # two clocks: which one counts shows
+    cfg = load_rig('rig_sim')
+    rig = RigHardware(cfg, SimBackend(cfg, clock=rig_clock), clock=rig_clock)
+    rig.start()
+    loop = ControlLoop(rig, Always(), Scripted(loop_clock, [PUSH] * 4), dt=1e-3,
+                       clock=loop_clock)
+    for gap in (0.0, 1e-3, 3e-3, 1e-3):   # the third period took 3 ms on the rig's clock
+        rig_clock.t += gap
+        loop.cycle()
+    values = rig.status().values
+    assert loop.stats().period_max == pytest.approx(3e-3) == values['period_max_s']
+    assert loop.overruns == values['overruns'] == 1 and loop.periods.count == 3
+
+
 def test_no_reference_means_the_idle_command_and_no_controller_call():
     clock = FakeClock()
     hw = LogHardware(clock)

@@ -28,8 +28,10 @@ reported as failed).
 `Pacer` starts each period. Time is the rig's own steady clock (`clock`), never a caller's: a
 clock reading that is NaN or runs backwards trips CLOCK. `read()` also counts consecutive
 overrun periods (longer than `OVERRUN_FACTOR` periods; `safety.max_overruns` of them trip
-LOOP_OVERRUN) and feeds the card's watchdog timer (`safety.hardware_watchdog`), which drives
-the lines to the safe state on the card itself when the process stops feeding it.
+LOOP_OVERRUN; `last_period` is what `ControlLoop` counts too, so the status's recent window and
+the loop's whole-run figures are one measurement) and feeds the card's watchdog timer
+(`safety.hardware_watchdog`), which drives the lines to the safe state on the card itself when
+the process stops feeding it.
 """
 
 from __future__ import annotations
@@ -149,6 +151,9 @@ class RigHardware:
         self._sample: Optional[Sample] = None
         self._periods: collections.deque[float] = collections.deque(maxlen=PERIOD_WINDOW)
         self._last_read = math.nan
+        #: The period that ended at the last read() [s] (NaN: none), on the rig's clock: the
+        #: one measure of periods, which `ControlLoop` takes for its statistics.
+        self.last_period = math.nan
         self._next = math.nan
         self._samples = 0
         self._overruns = 0
@@ -251,6 +256,7 @@ class RigHardware:
         Feeds the card's watchdog first, every period, whether or not the read succeeds. On a
         failed read the Sample holds NaN (the safe state is already written).
         """
+        self.last_period = math.nan
         if self._state != 'running':
             return self._nan_sample()
         with self._lock:
@@ -265,7 +271,7 @@ class RigHardware:
             try:
                 now = self._now()
                 if not math.isnan(self._last_read):
-                    period = now - self._last_read
+                    period = self.last_period = now - self._last_read
                     self._periods.append(period)
                     if period > OVERRUN_FACTOR * self._dt:
                         self._overruns += 1

@@ -216,6 +216,9 @@ class ControlLoop:
         self.periods = Histogram()
         self.updates = Histogram()
         self._no_internals: dict[str, float] = {}
+        #: A hardware that measures its own periods (the rig: `last_period`, for its overrun
+        #: trip) is the one measure; others are timed here, on the loop's clock.
+        self._measured = hasattr(hardware, 'last_period')
         #: The command the hardware holds (what a held period applies), for the recorders.
         self.applied: Optional[ValveCommand] = idle
 
@@ -226,7 +229,7 @@ class ControlLoop:
         sample = self.hardware.read()
         start = self._clock()
         if not math.isnan(self._last_start):
-            period = start - self._last_start
+            period = self.hardware.last_period if self._measured else start - self._last_start
             self.periods.add(period)
             if period > OVERRUN_FACTOR * self.dt:
                 self.overruns += 1
