@@ -233,11 +233,14 @@ class RtLink:
             self._process.join(timeout)
         self.kill()
         self._stop.set()
+        busy = False
         for thread in self._threads:
             if thread is not threading.current_thread():
                 thread.join(2.0)
-        self._threads.clear()
-        self._drain()   # the last periods
+                busy = busy or thread.is_alive()
+        if not busy:   # the reader has ended (a consumer blocked in a send: it still reads)
+            self._threads.clear()
+            self._drain()   # the last periods
         if status is None and self.ended is not None:
             status = self.ended[1]
         return status
