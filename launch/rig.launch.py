@@ -17,10 +17,11 @@ The rig's graph: daq, trajectory, controller and metrics (and optionally a bag).
 
     ros2 launch pneumatic_servo rig.launch.py rig:=rig_ni_pcie6365 controller:=smci3
 
-By default the four nodes run in one process (the `realtime` executable): the daq node's
-control loop calls the controller and samples the trajectory in its own thread, so no sample
-leaves the process. `distributed:=true` starts them as separate processes instead (the
-controller answering over DDS; the daq's watchdog stays the last line of defence).
+By default the four nodes run in one ROS host process (the `realtime` executable), and the rig,
+trajectory player, controller and control loop in a real-time process of their own that never
+imports rclpy (no sample leaves it before its command is written). `distributed:=true` starts
+the nodes as separate processes instead (the controller answering over DDS; the daq's watchdog
+stays the last line of defence).
 
 Each argument left empty keeps the params file's value (default config/rig_params.yaml); the
 cylinder is the rig config's. If any process exits the launch shuts down; the daq node writes
@@ -46,7 +47,8 @@ ARGS = (
     ('trajectory_params', "the trajectory's parameters as a YAML mapping (SI units)"),
     ('bag', 'record the interface topics to this new bag directory; empty = no bag'),
     ('end_with_trajectory', 'true: shut the launch down when the trajectory has ended'),
-    ('distributed', 'true: one process per node; default false: one process, one loop thread'),
+    ('distributed', 'true: one process per node; default false: the ROS host and the real-time '
+                    'process of the loop'),
     ('params_file', 'ROS 2 params file; empty = config/rig_params.yaml of this package'),
 )
 

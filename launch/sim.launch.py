@@ -20,8 +20,8 @@ The simulated graph: plant, trajectory, controller and metrics (and optionally a
 
 Lockstep (the params file's default): one process per node, the plant owning /clock and
 waiting for each command, so the run equals the headless runner's. `lockstep:=false`: real time
-at 1 kHz with the four nodes in one process (the `realtime` executable), the plant's control
-loop calling the controller and sampling the trajectory in its own thread;
+at 1 kHz with the four nodes in one ROS host process (the `realtime` executable), the plant,
+player, controller and control loop in a real-time process of their own (no rclpy there);
 `distributed:=true` with it starts one process per node instead.
 
 Each argument left empty keeps the params file's value (default config/sim_params.yaml). `bag`
@@ -51,7 +51,8 @@ ARGS = (
     ('trajectory_params', "the trajectory's parameters as a YAML mapping (SI units)"),
     ('lockstep', 'true: the plant owns /clock and waits for each command; '
                  'false: real time at 1 kHz'),
-    ('distributed', 'real time only: true = one process per node (default false: one process)'),
+    ('distributed', 'real time only: true = one process per node (default false: the host '
+                    'and the real-time process)'),
     ('bag', 'record the interface topics to this new bag directory; empty = no bag'),
     ('end_with_trajectory', 'true: shut the launch down when the trajectory has ended'),
     ('use_sim_time', 'true: the trajectory, controller and metrics nodes follow /clock '
