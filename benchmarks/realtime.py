@@ -20,16 +20,17 @@ The rig path in real time, through the launch files with `ros2 bag record` runni
     python benchmarks/realtime.py --forms rig --cases smc3:0 --soak 1800   # one long run, RSS
     python benchmarks/realtime.py --forms '' --swaps 20                    # swap latency only
 
-For each form (rig_sim in one process, real-time simulation in one process, and both
-distributed: one process per node) and each controller (smc3 and smci7 without a hold, dvmpc
-at hold 5 ms and without), it launches the graph on the thesis multistep repeated `--repeat`
-times (8: 32 s), records a bag, and prints what the hardware node's loop measured (its last
-/diagnostics status): loop rate, period p50/p99/max, overruns (periods over 1.5 ms) and the
-share of periods under 1.5 ms, the share of samples answered within their own period, the
-sample-to-command latency in the loop (hosted: read to command; distributed: sample sent to
+For each form (rig_sim and real-time simulation, each a ROS host with the loop in its real-time
+process; both distributed: one process per node; `rt`: the real-time process alone with this
+process as its ROS-free host, no ROS needed) and each controller (smc3 and smci7 without a hold,
+dvmpc at hold 5 ms and without), it launches the graph on the thesis multistep repeated
+`--repeat` times (8: 32 s), records a bag, and prints what the hardware node's loop measured
+(its last /diagnostics status): loop rate, period p50/p99/max, overruns (periods over 1.5 ms)
+and the share of periods under 1.5 ms, the share of samples answered within their own period,
+the sample-to-command latency in the loop (hosted: read to command; distributed: sample sent to
 command received), watchdog trips; and the play's metrics (the metrics node's final report in
-the bag; `*`: none, the bag scored as `evaluate` scores it) beside the headless runner's for
-the same scenario, with the targets' verdicts.
+the bag; `*`: none, the bag scored as `evaluate` scores it) beside the headless runner's for the
+same scenario, with the targets' verdicts.
 
 The machine's floor, in the same invocation: beside every run a bare reference process runs a
 `Pacer` alone at the same SCHED_FIFO priority (no ROS, no controller, no hardware), and its
@@ -61,7 +62,9 @@ from pneumatic_servo.experiment.runner import RunConfig, simulate
 from pneumatic_servo.experiment.trajectories import MULTISTEP_PRESETS
 
 CASES = (('smc3', 0), ('smci7', 0), ('dvmpc', 5), ('dvmpc', 0))
+#: 'rt': the real-time process alone (plant), this process its ROS-free host: no ROS needed.
 FORMS = {
+    'rt': ('', []),
     'rig': ('rig.launch.py', []),
     'sim': ('sim.launch.py', ['lockstep:=false']),
     'rig-distributed': ('rig.launch.py', ['distributed:=true']),
@@ -151,6 +154,48 @@ def _launch(form: str, controller: str, zoh: int, repeat: int, bag: Path, log: P
             os.killpg(proc.pid, signal.SIGINT)
             proc.wait(timeout=30)
             return -1
+
+
+def _rt_alone(controller: str, zoh: int, repeat: int) -> tuple[dict, dict, int]:
+    """Run the real-time process (plant) with this process as its host; the bag's figures."""
+    import numpy as np
+
+    from pneumatic_servo.experiment.evaluation import score_arrays
+    from pneumatic_servo.graph.node_params import (
+        build_plant_config, build_trajectory, build_trajectory_config, controller_builder,
+        controller_specs, plant_specs, trajectory_specs)
+    from pneumatic_servo.graph.params import ParamSet
+    from pneumatic_servo.rt.link import RtLink
+    from pneumatic_servo.rt.server import Play, RtSpec
+    params = f'{{targets: [{", ".join(f"{t:g}" for t in _targets(repeat))}]}}'
+    specs = controller_specs()
+    ctrl = ParamSet(specs, controller_builder(specs), {'controller': controller,
+                                                       'zoh_ms': zoh}).config
+    plant = ParamSet(plant_specs(), build_plant_config, {
+        'lockstep': False, 'trajectory_params': params, 'loop_priority': PRIORITY}).config
+    run = ParamSet(trajectory_specs(), build_trajectory_config,
+                   {'trajectory_params': params}).config.run
+    trajectory = build_trajectory(run)
+    n = len(trajectory.sample_arrays(1e-3)[0])   # the HFC's 1 kHz
+    played: list = []
+    link = RtLink(RtSpec('plant', ctrl, plant=plant, play=Play(trajectory, 0, params, 1)),
+                  lambda batch: played.extend(p for p in batch if p[6]),
+                  lambda exc: print(f'{type(exc).__name__}: {exc}', file=sys.stderr))
+    link.start()
+    try:
+        if link.request('go')[0]:
+            end = time.monotonic() + 60 + 2 * n * 1e-3
+            while len(played) < n and time.monotonic() < end and link.exitcode is None:
+                time.sleep(0.1)
+    finally:
+        final = link.stop('benchmark run over') or {'values': []}
+    values = dict(final['values'])
+    values['ring_dropped'] = str(link.ring.dropped)
+    if not played:
+        return values, {}, 0
+    m = score_arrays(np.array([p[0].t for p in played]), np.array([p[0].y for p in played]),
+                     np.array([p[1].y for p in played]), np.array([p[2] for p in played]))
+    return values, {'rmse_m': str(m.rmse), 'sse_m': str(m.sse)}, 0
 
 
 def _pids(log: Path) -> tuple[int | None, int | None]:
@@ -323,15 +368,16 @@ def main() -> int:
     if args.floor:   # the floor process itself: one JSON line
         print(json.dumps(floor(args.floor, PRIORITY)))
         return 0
-    if shutil.which('ros2') is None or subprocess.run(
-            ['ros2', 'pkg', 'prefix', 'pneumatic_servo'], capture_output=True).returncode:
+    forms = [f for f in args.forms.split(',') if f]
+    ros = forms != ['rt']
+    if ros and (shutil.which('ros2') is None or subprocess.run(
+            ['ros2', 'pkg', 'prefix', 'pneumatic_servo'], capture_output=True).returncode):
         print('benchmarks/realtime.py needs ROS 2 and an installed pneumatic_servo: source '
-              '/opt/ros/<distro>/setup.bash and the install/setup.bash of a colcon build',
-              file=sys.stderr)
+              '/opt/ros/<distro>/setup.bash and the install/setup.bash of a colcon build '
+              '(or --forms rt: the real-time process alone, no ROS)', file=sys.stderr)
         return 2
     cases = CASES if args.cases == 'all' else tuple(
         (c.split(':')[0], int(c.split(':')[1])) for c in args.cases.split(','))
-    forms = [f for f in args.forms.split(',') if f]
     out = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix='realtime_bench_'))
     out.mkdir(parents=True, exist_ok=True)
     if args.soak:
@@ -355,7 +401,13 @@ def main() -> int:
         for form in forms:
             bag = out / f'{form}_{controller}_{zoh}'
             samples: list = []
-            fl = _Floor(seconds + 20.0)   # beside the whole launch (start-up included)
+            fl = _Floor(seconds + 60.0)   # beside the whole launch (start-up included)
+            if form == 'rt':
+                loop, final, trips = _rt_alone(controller, zoh, args.repeat)
+                fl.proc.terminate()
+                print(_row(form, controller, zoh, loop, final, trips, want, None, fl.result()),
+                      flush=True)
+                continue
             code = _launch(form, controller, zoh, args.repeat, bag, out / f'{bag.name}.log',
                            _soak_sampler(samples) if args.soak else None)
             fl.proc.terminate()
@@ -370,7 +422,7 @@ def main() -> int:
             print(_row(form, controller, zoh, loop, final, trips, want, bag, floor_result),
                   flush=True)
             time.sleep(1.0)
-    if args.swaps and not args.soak:
+    if args.swaps and not args.soak and ros:
         times = sorted(_swap_latencies(args.swaps, out))
         if times:
             p = [times[min(len(times) - 1, math.ceil(q * len(times)) - 1)] * 1e3
