@@ -195,7 +195,8 @@ def _rt_alone(controller: str, zoh: int, repeat: int) -> tuple[dict, dict, int]:
         return values, {}, 0
     m = score_arrays(np.array([p[0].t for p in played]), np.array([p[0].y for p in played]),
                      np.array([p[1].y for p in played]), np.array([p[2] for p in played]))
-    return values, {'rmse_m': str(m.rmse), 'sse_m': str(m.sse)}, 0
+    sse = m.sse if m.sse is not None else math.nan
+    return values, {'rmse_m': str(m.rmse), 'sse_m': str(sse)}, 0
 
 
 def _pids(log: Path) -> tuple[int | None, int | None]:
