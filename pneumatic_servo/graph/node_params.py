@@ -274,20 +274,40 @@ def warmup_samples(config: ControllerConfig, dt: float) -> int:
     return int(round(config.warmup_ms * 1e-3 / dt))
 
 
+def warm_up(config: ControllerConfig, samples: int = 20) -> None:
+    """
+    Run a fresh controller of the configuration through a few samples at mid-stroke, at rest.
+
+    Its first steps compile or load code (DVMPC: numba specialises and loads its search on the
+    first solve, tens of ms): done here, before a loop starts, not in its first period. A
+    controller that needs the simulation's truth is only built.
+    """
+    from pneumatic_servo.signals import Reference, Sample
+    cylinder = load_cylinder(config.cylinder)
+    controller = build_controller(config)
+    if controller.needs_truth:
+        return
+    controller.reset()
+    y, p = 0.5 * cylinder.geometry.stroke, 0.5 * (cylinder.ps + cylinder.gas.p0)
+    for k in range(samples):
+        t = k * cylinder.dt
+        controller.step(Sample(t, y, p, p, cylinder.ps), Reference(t, y + 0.01))
+
+
 def prebuild_others(config: ControllerConfig) -> dict[str, str]:
     """
-    Build each other runnable controller once, so that a switch at runtime does not stall.
+    Build and warm up each other runnable controller, so that a switch does not stall.
 
     DVMPC compiles (or loads from numba's cache) its search on its first build, about a
-    second: during a swap that would hold up the samples. Returns the controllers that cannot
-    be built with the current settings (no DVMPC table for this hold) with the reason;
-    selecting one later is refused with it.
+    second, and specialises it on its first solve: during a swap that would hold up the
+    samples. Returns the controllers that cannot be built with the current settings (no DVMPC
+    table for this hold) with the reason; selecting one later is refused with it.
     """
     skipped = {}
     for name in runnable():
         if name != config.controller:
             try:
-                build_controller(replace(config, controller=name))
+                warm_up(replace(config, controller=name))
             except ValueError as exc:
                 skipped[name] = str(exc)
     return skipped

@@ -56,6 +56,7 @@ from pneumatic_servo.graph.node_params import (
     DaqConfig,
     PlantConfig,
     prebuild_others,
+    warm_up,
     warmup_samples,
 )
 from pneumatic_servo.rt.periods import PERIOD, RingRecorder
@@ -143,6 +144,7 @@ class RealtimeProcess:
         config = spec.controller
         dt = load_cylinder(config.cylinder).dt
         self.core = ControllerCore(config, build_controller, lambda c: warmup_samples(c, dt))
+        warm_up(config)   # the active controller's first solve is not the loop's first period
         self.unbuildable = prebuild_others(config)
         self.player = TrajectoryPlayer(dt)
         if spec.play is not None:
