@@ -60,7 +60,7 @@ class RunScorer:
     A play ends at its last sample. `end_on_status` also ends it when the trajectory's status
     says so, for a stream that may never bring the last periods (the distributed form, whose
     last samples may go unanswered); a complete, ordered stream that lags the status (the
-    hosted recording thread) must not, or its last periods would be left out.
+    hosted ring reader) must not, or its last periods would be left out.
     """
 
     def __init__(self, settle_band: float = SETTLE_BAND, report_every: int = 100,

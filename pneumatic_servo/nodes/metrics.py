@@ -15,13 +15,13 @@
 """
 The `metrics` node: the thesis metrics (5.2.3) of the run, while it runs.
 
-A thin shell over `pneumatic_servo.graph.scorer.RunScorer`, fed with the trajectory's plays
-(the latched `trajectory` topic) and the periods: hosted (`realtime` executable) straight from
-the loop's recording thread, distributed from `sample`, `reference` and `valve_command` paired
-by stamp. Publishes on `metrics` (latched DiagnosticArray) the running RMSE and SPS every
-`report_every` samples and each step's SSE, ts and OS as soon as the step is over; logs the
-thesis table when the play has ended. The numbers are those of `pneumatic-servo evaluate` on a
-bag of the same run.
+A thin shell over `pneumatic_servo.graph.scorer.RunScorer`, fed with the trajectory's plays (the
+latched `trajectory` topic) and the periods: hosted (`realtime` executable) straight from the
+host's reader of the real-time process's ring, distributed from `sample`, `reference` and
+`valve_command` paired by stamp. Publishes on `metrics` (latched DiagnosticArray) the running
+RMSE and SPS every `report_every` samples and each step's SSE, ts and OS as soon as the step is
+over; logs the thesis table when the play has ended. The numbers are those of `pneumatic-servo
+evaluate` on a bag of the same run.
 """
 
 from __future__ import annotations
@@ -41,14 +41,14 @@ from pneumatic_servo.wire import interface as itf
 
 
 class MetricsNode(SafeNode):
-    """Thin shell over `RunScorer`; `hosted` takes the periods from the recording thread."""
+    """Thin shell over `RunScorer`; `hosted` takes the periods from the host's ring reader."""
 
     def __init__(self, hosted: bool = False, **kwargs: Any):
         super().__init__('metrics', **kwargs)
         self.params = parameter_set(self, metrics_specs(), build_metrics_config,
                                     self._on_accept)
         self.cfg: MetricsConfig = self.params.config
-        # hosted: every period comes, in order, from the recording thread, which may lag the
+        # hosted: every period comes, in order, from the ring reader, which may lag the
         # trajectory's status; the play ends at its own last sample
         self.scorer = RunScorer(self.cfg.settle_band, self.cfg.report_every,
                                 end_on_status=not hosted)

@@ -16,8 +16,8 @@
 The `realtime` executable's publishing process: every period's topics, in their own interpreter.
 
 rclpy publishes with the interpreter's lock held (message conversion, serialisation and the DDS
-write, which blocks while a reliable reader lags): from a thread of the loop's process that
-delayed the loop. So the loop's process only drains its queue into a pipe
+write, which blocks while a reliable reader lags): in the host that would hold up its executor
+(parameters, services). So the host's ring reader only sends each batch of periods into a pipe
 (`loop.recording.Forwarder`), and this process, started by the host with `multiprocessing`'s
 spawn (a fresh interpreter: no fork of a process with DDS threads), publishes `sample`,
 `truth` (simulation), `valve_command`, `controller_state` and `reference` from its node

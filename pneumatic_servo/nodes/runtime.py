@@ -200,7 +200,7 @@ class LoopThread:
     `on_error(exc)` runs in the loop's thread when the loop raises (the hardware node writes
     its safe state there); `on_end()` when it returns (a finite lockstep run). The interpreter's
     switch interval is lowered so that the loop waits at most that long for the GIL while the
-    executor or the recording thread holds it (Python's default, 5 ms, is five periods), and
+    executor holds it (Python's default, 5 ms, is five periods), and
     the start-up heap (numba, scipy, rclpy: a full collection of it held the GIL for 200 ms
     here) is collected once and frozen out of the collector's reach before the loop starts.
     """
