@@ -76,8 +76,9 @@ HARDWARE = ('daq', 'plant')
 STALL_LIMIT = 2.0
 #: How often the executor checks the two processes (s).
 WATCH_PERIOD = 0.1
-#: The executor not turning for this long (s) stops the heartbeat: the host counts as hung.
-EXECUTOR_STALL = 5.0
+#: The executor not turning for this long (s) stops the heartbeat: the host counts as hung
+#: (longer than any request it waits for: a swap, a DVMPC build on a loaded machine).
+EXECUTOR_STALL = 10.0
 #: Period of the start check of the hardware node (s).
 START_CHECK = 0.005
 #: Period of the plant's status on /diagnostics (s; the daq's is `status_period_ms`).
