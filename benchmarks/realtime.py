@@ -156,7 +156,8 @@ def _launch(form: str, controller: str, zoh: int, repeat: int, bag: Path, log: P
             return -1
 
 
-def _rt_alone(controller: str, zoh: int, repeat: int) -> tuple[dict, dict, int]:
+def _rt_alone(controller: str, zoh: int, repeat: int, samples: list | None = None
+              ) -> tuple[dict, dict, int]:
     """Run the real-time process (plant) with this process as its host; the bag's figures."""
     import numpy as np
 
@@ -184,9 +185,14 @@ def _rt_alone(controller: str, zoh: int, repeat: int) -> tuple[dict, dict, int]:
     link.start()
     try:
         if link.request('go')[0]:
-            end = time.monotonic() + 60 + 2 * n * 1e-3
+            start = time.monotonic()
+            end, beat = start + 60 + 2 * n * 1e-3, start
             while len(played) < n and time.monotonic() < end and link.exitcode is None:
                 time.sleep(0.1)
+                if samples is not None and time.monotonic() >= beat:   # every 10 s: RSS
+                    beat += 10.0
+                    samples.append((beat - 10.0 - start, _rss_mb(os.getpid()),
+                                    _rss_mb(link.pid)))
     finally:
         final = link.stop('benchmark run over') or {'values': []}
     values = dict(final['values'])
@@ -404,8 +410,11 @@ def main() -> int:
             samples: list = []
             fl = _Floor(seconds + 60.0)   # beside the whole launch (start-up included)
             if form == 'rt':
-                loop, final, trips = _rt_alone(controller, zoh, args.repeat)
+                loop, final, trips = _rt_alone(controller, zoh, args.repeat,
+                                               samples if args.soak else None)
                 fl.proc.terminate()
+                if args.soak:
+                    _print_soak(samples)
                 print(_row(form, controller, zoh, loop, final, trips, want, None, fl.result()),
                       flush=True)
                 continue
