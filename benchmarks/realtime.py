@@ -180,7 +180,8 @@ def _rt_alone(controller: str, zoh: int, repeat: int, samples: list | None = Non
     n = len(trajectory.sample_arrays(1e-3)[0])   # the HFC's 1 kHz
     played: list = []
     link = RtLink(RtSpec('plant', ctrl, plant=plant, play=Play(trajectory, 0, params, 1)),
-                  lambda batch: played.extend(p for p in batch if p[6]),
+                  lambda batch: played.extend((p[0].t, p[0].y, p[1].y, p[2])
+                                              for p in batch if p[6]),
                   lambda exc: print(f'{type(exc).__name__}: {exc}', file=sys.stderr))
     link.start()
     try:
@@ -199,8 +200,8 @@ def _rt_alone(controller: str, zoh: int, repeat: int, samples: list | None = Non
     values['ring_dropped'] = str(link.ring.dropped)
     if not played:
         return values, {}, 0
-    m = score_arrays(np.array([p[0].t for p in played]), np.array([p[0].y for p in played]),
-                     np.array([p[1].y for p in played]), np.array([p[2] for p in played]))
+    t, y, y_ref, u = (np.array(column) for column in zip(*played))
+    m = score_arrays(t, y, y_ref, u)
     sse = m.sse if m.sse is not None else math.nan
     return values, {'rmse_m': str(m.rmse), 'sse_m': str(sse)}, 0
 

@@ -64,8 +64,9 @@ from pneumatic_servo.rt.ring import Ring
 from pneumatic_servo.rt.scheduling import GcTimer, lock_memory, pin_cpu, set_realtime_priority
 from pneumatic_servo.wire import interface as itf
 
-#: The host's heartbeat older than this (s) means it hung or died: the loop ends safe.
-HOST_TIMEOUT = 0.5
+#: The host's heartbeat older than this (s) means it hung or died: the loop ends safe. A Python
+#: host can stall this long for itself (a full collection of a large heap); the ring holds 4 s.
+HOST_TIMEOUT = 2.0
 #: Longest wait of a `controller` request for its swap at a sample boundary (s).
 SWAP_WAIT = 1.0
 #: Longest wait of a `stop` request for the loop's end and the safe state (s).
