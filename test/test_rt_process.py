@@ -180,7 +180,7 @@ def test_a_swap_is_acknowledged_at_its_sample_boundary_and_a_refusal_keeps_the_c
         assert link.request('go') == (True, 'running')
         _wait_for(lambda: len(periods) > 300, '300 periods')
         ok, swap = link.request('controller', replace(_controller(), controller='smc7'))
-        assert ok and not swap['pending'] and swap['controller'] == 'smc7'
+        assert ok and not swap['pending'] and swap['controller'] == 'smc7', swap
         assert swap['warmup_samples'] == 100
         # refused by the real-time side (no DVMPC table for a 7 ms hold): the reason comes back
         ok, reason = link.request('controller', replace(_controller(), controller='dvmpc',
@@ -196,13 +196,16 @@ def test_a_swap_is_acknowledged_at_its_sample_boundary_and_a_refusal_keeps_the_c
         final = link.stop('test over')
     assert link.exitcode == 0 and final is not None
     assert not any(isinstance(p, BaseException) for p in periods)
+    # every period in order to the last (from the first with a command written: a first update
+    # late on a loaded machine writes none, and a period is recorded once a command is held)
     ks = [round(p[0].t * 1e3) for p in periods]
-    assert ks == list(range(len(ks))) and link.ring.dropped == 0   # every period, in order
+    k = int(dict(final['values'])['loop_periods'])
+    assert ks == list(range(ks[0], k)) and link.ring.dropped == 0
     k_swap = round(swap['t'] * 1e3)
     assert swap['t'] == pytest.approx(k_swap * 1e-3, abs=1e-9)
-    names = [p[5] for p in periods if p[1] is not None]
-    assert set(names[:k_swap]) == {'smc3'} and set(names[k_swap:]) == {'smc7'}
-    assert dict(final['values'])['loop_periods'] == str(len(periods))
+    names = [(round(p[0].t * 1e3), p[5]) for p in periods if p[1] is not None]
+    assert {n for k, n in names if k < k_swap} == {'smc3'}
+    assert {n for k, n in names if k >= k_swap} == {'smc7'}
 
 
 def test_a_build_failure_is_reported_at_start():

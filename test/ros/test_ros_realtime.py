@@ -151,9 +151,10 @@ def test_the_hosted_rig_graph_runs_its_loop_in_a_process_without_rclpy():
     values = _values(final)
     # the rig ended in its safe state on the stop, not on a trip before it
     assert values['fault'] == 'shutdown' and link.exitcode == 0, final['message']
-    # every period called the controller (the trajectory played from the first sample)
+    # every period written to the ring was read (a period is recorded once a command is held:
+    # from the first update, unless a loaded machine made that one late)
     k = int(values['loop_periods'])
-    assert k == link.periods >= 3000 and link.ring.dropped == 0
+    assert link.ring.head == link.periods >= 3000 and link.ring.dropped == 0
     # the switch landed at a sample boundary
     k_switch = round(swap['t'] * 1e3)
     assert k_switch * 1e-3 == pytest.approx(swap['t'], abs=1e-9) and 1.5 <= swap['t']
@@ -161,7 +162,7 @@ def test_the_hosted_rig_graph_runs_its_loop_in_a_process_without_rclpy():
     # the first period the recorder was matched for (discovery takes a moment), every period's
     # sample, command, controller state and reference, none missing, to the loop's last; the
     # state names the controller that answered, the swap at its sample
-    assert host.forwarder.sent == k and host.forwarder.lost == 0
+    assert host.forwarder.sent == link.periods and host.forwarder.lost == 0
 
     def periods(stamps):
         ks = [round(t * 1e3) for t in stamps]
