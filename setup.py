@@ -30,6 +30,7 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/config/studies', glob('config/studies/*.yaml')),
         ('share/' + package_name + '/config/tuned', glob('config/tuned/*.yaml')),
+        ('share/' + package_name + '/config/views', glob('config/views/*')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     python_requires='>=3.10',
