@@ -36,12 +36,16 @@ setup(
     python_requires='>=3.10',
     install_requires=[
         'setuptools',
-        'numpy>=1.21',
+        # numba 0.59 is the oldest release that imports with numpy 1.22-1.26 on Python
+        # 3.10-3.12 (0.58.0 accepts numpy 1.21 in its metadata but refuses it at import)
+        'numpy>=1.22',
         'scipy>=1.8',
         'pyyaml>=5.4',
         'rosbags>=0.11,<0.12',
         'matplotlib>=3.5',
-        'numba>=0.57',
+        'numba>=0.59',
+        # the progress bars of study, tune, compare and long simulate runs (tqdm's delay)
+        'tqdm>=4.60',
     ],
     extras_require={
         # pytest-timeout: a test that hangs (a wedged child process, a lost message) fails
