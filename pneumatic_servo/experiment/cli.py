@@ -137,7 +137,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     try:
         with BagRecorder(args.bag, controller=cfg.controller, metadata=cfg.describe(),
                          storage=args.storage, scorer=scorer) as bag:
-            result = simulate(cfg, recorders=[scorer, bag])
+            result = simulate(cfg, recorders=[scorer, bag], progress=cfg.controller)
     except BagError as exc:
         raise UsageError(str(exc)) from None
     except RunError as exc:
@@ -235,7 +235,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         results, skipped = [], []
         for cfg in configs:
             try:
-                results.append(simulate(cfg))
+                results.append(simulate(cfg, progress=cfg.controller))
             except (ValueError, ConfigError) as exc:
                 skipped.append(f'{cfg.controller}: skipped ({exc})')
         if not results:

@@ -38,6 +38,7 @@ from pneumatic_servo.loop.control_loop import ArrayReference, ControlLoop
 from pneumatic_servo.loop.switching import ControllerCore
 from pneumatic_servo.model.params import CylinderParams, CYLINDERS, load_cylinder
 from pneumatic_servo.model.plant import Plant
+from pneumatic_servo.progress import RunProgress
 from pneumatic_servo.record import Recorder, Run
 
 #: The zero-order hold's range [ms] (0 = none): the one home of it (CLI, nodes, runner).
@@ -159,9 +160,12 @@ def build(config: RunConfig, cylinder: CylinderParams | None = None,
 
 def simulate(config: RunConfig, cylinder: CylinderParams | None = None,
              recorders: Sequence[Recorder] | None = None,
-             plant_cylinder: CylinderParams | None = None) -> RunResult:
+             plant_cylinder: CylinderParams | None = None, progress: str = ''
+             ) -> RunResult:
     """
     Run one closed-loop simulation over the trajectory's duration (see `build`).
+
+    A `progress` label draws a bar of the simulated seconds on a terminal (`RunProgress`).
 
     Every sample goes to each of `recorders` (a bag written as it comes, say) and is scored on
     the way; without recorders the run is kept in memory as `RunResult.run` and scored at the
@@ -181,6 +185,9 @@ def simulate(config: RunConfig, cylinder: CylinderParams | None = None,
             scorer = StreamingScorer()
             recorders = [scorer, *recorders]
         sinks = list(recorders)
+    if progress:
+        sinks.append(RunProgress(len(reference) * cylinder.dt, round(1 / cylinder.dt),
+                                 progress))
     controller.reset()
     loop = ControlLoop(PlantHardware(plant, trajectory.initial_position), reference,
                        ControllerCore(config, lambda _: controller, lambda _: 0, history=1),

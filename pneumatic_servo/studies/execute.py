@@ -30,12 +30,12 @@ from dataclasses import dataclass
 from functools import lru_cache
 import os
 from pathlib import Path
-import sys
 import time
 from typing import Any, Iterator, Sequence, TextIO
 
 from pneumatic_servo.experiment.runner import resolved, simulate
 from pneumatic_servo.model.params import CylinderParams, load_cylinder
+from pneumatic_servo.progress import Progress
 from pneumatic_servo.studies.perturb import GROUPS, perturb
 from pneumatic_servo.studies.spec import RunTask
 from pneumatic_servo.studies.table import metric_cells, package_version, Table
@@ -145,30 +145,6 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
         yield client
 
 
-class Progress:
-    """A one-line text progress bar on a stream (rewritten in place on a terminal)."""
-
-    def __init__(self, total: int, stream: TextIO | None = None, label: str = 'runs') -> None:
-        self.total, self.done, self.failed, self.label = total, 0, 0, label
-        self.stream = sys.stderr if stream is None else stream
-        self.start = time.perf_counter()
-        self._tty = hasattr(self.stream, 'isatty') and self.stream.isatty()
-
-    def update(self, failed: bool = False) -> None:
-        """Count one finished item and redraw."""
-        self.done += 1
-        self.failed += int(failed)
-        elapsed = time.perf_counter() - self.start
-        width = 30
-        filled = width * self.done // max(self.total, 1)
-        eta = elapsed / self.done * (self.total - self.done)
-        line = (f'[{"#" * filled}{"." * (width - filled)}] {self.done}/{self.total} '
-                f'{self.label}, {self.failed} failed, {elapsed:.1f} s, ETA {eta:.0f} s')
-        end = '' if self._tty and self.done < self.total else '\n'
-        if self._tty or self.done == self.total or self.done % max(self.total // 20, 1) == 0:
-            print(('\r' if self._tty else '') + line, end=end, file=self.stream, flush=True)
-
-
 def _priority(task: RunTask) -> int:
     """
     Return a task's Dask priority: DVMPC first, the shorter its period the earlier.
@@ -188,7 +164,7 @@ def run_study(tasks: Sequence[RunTask], table: Table, client: Any, *,
     start = time.perf_counter()
     done = table.done()
     todo = [t for t in tasks if t.run_id not in done]
-    bar = Progress(len(todo), stream)
+    bar = Progress(len(todo), 'runs', stream)
     # the futures of finished runs are dropped at once, so that workers free their rows
     pending = {}
     for t in todo:
@@ -204,6 +180,7 @@ def run_study(tasks: Sequence[RunTask], table: Table, client: Any, *,
             failed += row['status'] != 'ok'
             bar.update(row['status'] != 'ok')
     finally:
+        bar.close()
         client.cancel(list(pending.values()))
     return Outcome(len(tasks), len(tasks) - len(todo), len(todo), failed,
                    time.perf_counter() - start)

@@ -36,8 +36,8 @@ from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.experiment.gains import check_gains
 from pneumatic_servo.experiment.runner import RunConfig
 from pneumatic_servo.model.params import check_keys, load_yaml, read_quantity
+from pneumatic_servo.progress import Progress
 from pneumatic_servo.resources import config_path
-from pneumatic_servo.studies.execute import Progress
 from pneumatic_servo.studies.perturb import draw_factors, GROUPS, read_distribution
 from pneumatic_servo.studies.spec import RunTask
 
@@ -258,7 +258,7 @@ def optimize(study: Any, space: Sequence[Range], client: Any, n_trials: int, par
     distributed = import_distributed()
     complete = (optuna.trial.TrialState.COMPLETE,)
     todo = max(0, n_trials - len(study.get_trials(deepcopy=False, states=complete)))
-    bar = Progress(todo, stream, 'trials')
+    bar = Progress(todo, 'trials', stream)
     pending = distributed.as_completed()
     trials: dict[int, tuple[Any, list[Any]]] = {}
     owner: dict[str, int] = {}
@@ -291,6 +291,7 @@ def optimize(study: Any, space: Sequence[Range], client: Any, n_trials: int, par
             if asked < todo:
                 ask()
     finally:
+        bar.close()
         for trial, futures in trials.values():
             client.cancel(futures)
             study.tell(trial, state=optuna.trial.TrialState.FAIL)
