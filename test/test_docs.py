@@ -46,8 +46,8 @@ def _commands(text: str) -> list[str]:
     for block in re.findall(r'```(?:bash|sh|console)\n(.*?)```', text, re.S):
         for line in block.replace('\\\n', ' ').splitlines():
             found += re.split(r'\s(?:&&|\|\||;|\|)\s', line.strip().removeprefix('$ '))
-    for span in re.findall(r'`([^`\n]+)`', re.sub(r'```.*?```', '', text, flags=re.S)):
-        found.append(span)
+    for span in re.findall(r'`([^`]+)`', re.sub(r'```.*?```', '', text, flags=re.S)):
+        found.append(' '.join(span.split()))  # a span may wrap onto the next line
     words = []
     for command in found:
         command = command.strip()
