@@ -264,7 +264,7 @@ ODD_VALUES = (0, -1, 1e-300, 5e-324, 1e300, -1e300, 10 ** 400, 2 ** 63, '.nan', 
 def _odd_value(rng: random.Random) -> object:
     if rng.random() < 0.5:
         return rng.choice(ODD_VALUES)
-    return rng.choice((1.0, -1.0)) * 10.0 ** rng.uniform(-320, 310)
+    return rng.choice((1.0, -1.0)) * 10.0 ** rng.uniform(-320, 308)
 
 
 def _leaves(node: object, path: tuple = ()) -> list[tuple]:
