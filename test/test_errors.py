@@ -346,3 +346,23 @@ def test_the_yaml_reader_reads_what_the_package_ships():
     root = Path(__file__).parent.parent / 'config'
     for path in sorted(root.rglob('*.yaml')):
         assert isinstance(parse_yaml(path.read_bytes(), path), dict), path
+
+
+def test_a_fit_against_a_position_that_never_moves_is_na_not_inf(tmp_path, capsys):
+    # found by benchmarks/fuzz.py (seed 2, case 115): validate printed -inf, --json would not
+    # have been JSON
+    import json
+    from dataclasses import replace
+    from pneumatic_servo.experiment import cli
+    from pneumatic_servo.experiment.runner import RunConfig, simulate
+    from pneumatic_servo.wire.bag import write_run
+    run = simulate(RunConfig(controller='smc3', trajectory='sine',
+                             trajectory_params={'duration': 0.1})).run
+    run.samples[:] = [replace(s, y=0.3) for s in run.samples]
+    bag = write_run(tmp_path / 'still', run)
+    assert cli.main(['validate', 'hfc', str(bag), '--json']) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report['fit_y_pct'] is None
+    assert cli.main(['validate', 'hfc', str(bag)]) == 0
+    row = capsys.readouterr().out.splitlines()[2].split()
+    assert row[1] == 'N/A' and 'inf' not in ' '.join(row)

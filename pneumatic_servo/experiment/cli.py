@@ -433,7 +433,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
     figures = _new_path(Path(args.figures), 'figure directory') if args.figures else None
     cylinder = load_cylinder(cylinder_file(args.cylinder))
     bags = _read_bags(args.bags, cylinder)
-    results = [validate(cylinder, bag) for bag in bags]
+    # A fit against a measurement that never moves is undefined (0/0): N/A, never inf or nan.
+    results = [({k: None if isinstance(v, float) and not math.isfinite(v) else v
+                 for k, v in report.items()}, rep)
+               for report, rep in (validate(cylinder, bag) for bag in bags)]
     if figures is not None:
         try:
             figures.mkdir()
@@ -449,10 +452,11 @@ def cmd_validate(args: argparse.Namespace) -> int:
     print(f'{"bag":<30} {"fit y":>7} {"fit Pa":>7} {"fit Pb":>7} {"R2 +":>6} {"R2 -":>6}')
     print(f'{"":<30} {"[%]":>7} {"[%]":>7} {"[%]":>7} {"":>6} {"":>6}')
     for report, _ in results:
+        fits = [format_value(report[k], 1.0, 1) for k in ('fit_y_pct', 'fit_pa_pct', 'fit_pb_pct')]
         r2 = [format_value(report[k], 1.0, 3)
               for k in ('friction_r2_positive', 'friction_r2_negative')]
-        print(f'{Path(report["bag"]).name:<30} {report["fit_y_pct"]:>7.1f} '
-              f'{report["fit_pa_pct"]:>7.1f} {report["fit_pb_pct"]:>7.1f} {r2[0]:>6} {r2[1]:>6}')
+        print(f'{Path(report["bag"]).name:<30} {fits[0]:>7} {fits[1]:>7} {fits[2]:>7} '
+              f'{r2[0]:>6} {r2[1]:>6}')
     if figures is not None:
         print(f'figures: {figures}/')
     return 0
