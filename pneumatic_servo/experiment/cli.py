@@ -476,7 +476,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
     cylinder = load_cylinder(cylinder_file(args.cylinder))
     # a bag recorded in another frame (another dead volume) reads shifted: a wider margin
     bags = _read_bags(args.bags, cylinder, STROKE_MARGIN + 0.1 * cylinder.geometry.stroke)
-    results = [validate(cylinder, bag) for bag in bags]
+    # A fit against a measurement that never moves is undefined (0/0): N/A, never inf or nan.
+    results = [({k: None if isinstance(v, float) and not math.isfinite(v) else v
+                 for k, v in report.items()}, rep)
+               for report, rep in (validate(cylinder, bag) for bag in bags)]
     if figures is not None:
         try:
             figures.mkdir()
@@ -492,10 +495,11 @@ def cmd_validate(args: argparse.Namespace) -> int:
     print(f'{"bag":<30} {"fit y":>7} {"fit Pa":>7} {"fit Pb":>7} {"R2 +":>6} {"R2 -":>6}')
     print(f'{"":<30} {"[%]":>7} {"[%]":>7} {"[%]":>7} {"":>6} {"":>6}')
     for report, _ in results:
+        fits = [format_value(report[k], 1.0, 1) for k in ('fit_y_pct', 'fit_pa_pct', 'fit_pb_pct')]
         r2 = [format_value(report[k], 1.0, 3)
               for k in ('friction_r2_positive', 'friction_r2_negative')]
-        print(f'{Path(report["bag"]).name:<30} {report["fit_y_pct"]:>7.1f} '
-              f'{report["fit_pa_pct"]:>7.1f} {report["fit_pb_pct"]:>7.1f} {r2[0]:>6} {r2[1]:>6}')
+        print(f'{Path(report["bag"]).name:<30} {fits[0]:>7} {fits[1]:>7} {fits[2]:>7} '
+              f'{r2[0]:>6} {r2[1]:>6}')
     for report, _ in results:
         if report['frame_offset_mm'] or not report['frame'].startswith('recorded'):
             print(f'{Path(report["bag"]).name}: positions read {report["frame_offset_mm"]:+.2f} '
