@@ -310,15 +310,17 @@ class RealtimeProcess:
     def _swap(self, config: ControllerConfig) -> dict[str, Any]:
         """Build (here, outside the loop), hand to the core, wait for its sample boundary."""
         core = self.core
+        done = len(core.switches)
         core.request(config)
         if not (self.running and self.recorder.answering):
             return {'controller': config.controller, 'pending': True}
         end = self._clock() + SWAP_WAIT
-        while core.pending is not None and self._clock() < end and self.running:
+        # the swap is over once recorded (the core clears its pending request before that)
+        while len(core.switches) == done and self._clock() < end and self.running:
             time.sleep(2e-4)
-        if core.pending is not None:
+        if len(core.switches) == done:
             return {'controller': config.controller, 'pending': True}
-        sw = core.switches[-1]
+        sw = core.switches[done]
         return {'controller': sw.controller, 't': sw.t, 'warmup_samples': sw.warmup_samples,
                 'pending': False}
 
