@@ -264,10 +264,11 @@ def test_14_values_that_cannot_run_are_out_of_range(tmp_path, field):
             tmp_path, cyl, field, 'out of range', outputs=[tmp_path / 'o'])
 
 
-@pytest.mark.parametrize('flag', ['--mass-kg=nan', '--model-mass-kg=inf', '--gain=eps=nan'])
+@pytest.mark.parametrize('flag', ['--mass-kg=nan', '--model-mass-kg=inf', '--gain=eps=nan',
+                                  '--mass-kg=5e-324'])
 def test_non_finite_flags_are_refused(tmp_path, flag):
     refused(['simulate', '--controller', 'smc3', flag, '--bag', tmp_path / 'o'], tmp_path,
-            'finite', outputs=[tmp_path / 'o'])
+            'finite' if 'e-324' not in flag else 'out of range', outputs=[tmp_path / 'o'])
 
 
 # -- output paths: checked before the work ---------------------------------------------------

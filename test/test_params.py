@@ -100,7 +100,7 @@ BROKEN = [
     ('hfc', 'supply.ps', _set_value(90000.0), ['supply.ps', '90000', '(101325, 2e+06]']),
     ('hfc', 'supply.ps', _set_unit('kPa'), ['supply.ps', "'kPa'", "expected 'Pa'"]),
     ('hfc', 'valves.b.c_dis', _set_unit('m*s'), ['valves.b.c_dis', "expected 'm s'"]),
-    ('hfc', 'cylinder.mass', _set_value(0.0), ['cylinder.mass', '(0, 1000]']),
+    ('hfc', 'cylinder.mass', _set_value(0.0), ['cylinder.mass', '[0.001, 1000]']),
     ('hfc', 'cylinder.mass', _set_value(-2.14), ['cylinder.mass', '-2.14']),
     ('hfc', 'cylinder.mass', _set_value('heavy'), ['cylinder.mass', "'heavy'", 'not a number']),
     ('hfc', 'cylinder.mass', _set_value(True), ['cylinder.mass', 'not a number']),

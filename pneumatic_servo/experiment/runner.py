@@ -43,7 +43,7 @@ from pneumatic_servo.record import Recorder, Run
 #: The zero-order hold's range [ms] (0 = none): the one home of it (CLI, nodes, runner).
 ZOH_MS_RANGE = (0, 1000)
 #: The masses' range [kg], open at 0: the payload and the controllers' model mass.
-MASS_KG_RANGE = (0.0, 100.0)
+MASS_KG_RANGE = (1e-3, 100.0)  # kg; below a gram the plant's step (F/m) cannot run
 ESTIMATORS = ('filtered', 'ideal')
 
 

@@ -509,7 +509,7 @@ def _load_cylinder(file: Path) -> CylinderParams:
     return CylinderParams(
         name=name, gas=gas, geometry=geometry, valves=valves,
         friction=_read_friction(doc, file), sensors=_read_sensors(doc, file),
-        mass=read_quantity(doc, 'cylinder.mass', 'kg', 0.0, 1000.0, file, low_open=True),
+        mass=read_quantity(doc, 'cylinder.mass', 'kg', 1e-3, 1000.0, file),
         ps=ps,
         dt=_read_dt(doc, file),
         substeps=read_int(doc, 'simulation.substeps', 1, 1000, file))
