@@ -16,13 +16,13 @@
 The DVMPC kernels compiled into numba's cache before a node starts, said, and interruptible.
 
 The controller node builds every controller at start, DVMPC included, whose compiled search
-takes about a minute to compile on a loaded machine (numba, LLVM). Inside LLVM the interpreter
-runs no signal handler, so a node compiling in its own process ignores SIGINT and SIGTERM
-until it is done. `ensure_compiled` compiles in a child process instead (the kernels are
-`cache=True`: the child's compilation lands in numba's on-disk cache, beside the installed
-sources or in numba's user-wide cache), says so when the child is not done at once, and ends
-the child at once on SIGINT or SIGTERM: the node has opened nothing yet, so its outputs are in
-their safe state. Later starts load the cache (about a second).
+takes about three minutes of one core to compile (numba, LLVM; 159 s of CPU measured). Inside
+LLVM the interpreter runs no signal handler, so a node compiling in its own process ignores
+SIGINT and SIGTERM until it is done. `ensure_compiled` compiles in a child process instead (the
+kernels are `cache=True`: the child's compilation lands in numba's on-disk cache, beside the
+installed sources or in numba's user-wide cache), says so when the child is not done at once,
+and ends the child at once on SIGINT or SIGTERM: the node has opened nothing yet, so its
+outputs are in their safe state. Later starts load the cache (about a second).
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ import time
 from typing import Callable
 
 #: What a node says before it waits for the compilation.
-MESSAGE = 'compiling DVMPC kernels once, about a minute'
+MESSAGE = 'compiling DVMPC kernels once, about three minutes on two cores'
 #: How long [s] loading from the cache may take, once imported, before the compilation is said.
 PATIENCE_S = 5.0
 #: What the child prints once imported: the patience counts from there (imports take seconds).
@@ -69,7 +69,7 @@ def ensure_compiled(log: Callable[[str], None], patience: float = PATIENCE_S,
     Compile the DVMPC kernels into numba's cache in a child process; return whether it said so.
 
     `log` gets MESSAGE if the child is still at work `patience` s after its imports (a load
-    from the cache takes about a second on a loaded machine; compiling, a minute or more).
+    from the cache takes about a second on a loaded machine; compiling, minutes).
     SIGINT and SIGTERM kill the child and raise Interrupted within a poll period (0.1 s). A
     child that fails (numba missing, a read-only cache) is not fatal: the node then compiles
     as before, in its own process, and the failure is logged.

@@ -185,7 +185,7 @@ def test_a_swap_is_acknowledged_at_its_sample_boundary_and_a_refusal_keeps_the_c
         # refused by the real-time side (no DVMPC table for a 7 ms hold): the reason comes back
         ok, reason = link.request('controller', replace(_controller(), controller='dvmpc',
                                                         zoh_ms=7))
-        assert not ok and 'no entry for a 7 ms hold' in reason
+        assert ok is False and 'no entry for a 7 ms hold' in reason  # a refusal
         n = len(periods)
         _wait_for(lambda: len(periods) > n + 200, '200 more periods')
         ok, status = link.request('status')
@@ -232,7 +232,7 @@ def test_a_killed_real_time_process_is_reported_and_the_card_makes_the_rig_safe(
         _wait_for(lambda: _commanded(card), 'a valve command')
         os.kill(link.pid, signal.SIGKILL)
         ok, why = link.request('status')
-        assert not ok and 'code -9' in why
+        assert ok is None and 'code -9' in why   # no answer: unknown, not refused
         assert link.exitcode == -signal.SIGKILL
         _wait_for(lambda: card.lines == HOLD, "the card's watchdog")
         assert card.expired   # the card, not software, put the lines in the safe state

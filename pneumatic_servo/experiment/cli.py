@@ -136,6 +136,17 @@ def _write_error(path: Any, exc: BaseException) -> UsageError:
     return UsageError(f'{path}: writing failed ({text}); nothing was written')
 
 
+def _compile_dvmpc(names: Sequence[str]) -> None:
+    """Before a run with DVMPC: compile its kernels into numba's cache, said when it takes long."""
+    if 'dvmpc' not in names:
+        return
+    from pneumatic_servo.kernels import ensure_compiled, Interrupted
+    try:
+        ensure_compiled(lambda text: print(f'{PROG}: {text}', file=sys.stderr, flush=True))
+    except Interrupted:
+        raise KeyboardInterrupt from None
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Run one controller, streaming its bag to disk and its metrics on the way."""
     file = _gains_file(args)
@@ -143,6 +154,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         raise UsageError(f'--gains {args.gains_path}: the file holds {file.controller} gains, '
                          f'--controller is {args.controller}')
     cfg = _config(args, args.controller)
+    _compile_dvmpc([cfg.controller])
     scorer = StreamingScorer()  # one scorer for the printed table and the bag's report
     try:
         with BagRecorder(args.bag, controller=cfg.controller, metadata=cfg.describe(),
@@ -242,6 +254,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
                          f'was written)') from None
     keep = False
     try:
+        _compile_dvmpc(names)
         results, skipped = [], []
         for cfg in configs:
             try:
@@ -348,17 +361,21 @@ def cmd_excite(args: argparse.Namespace) -> int:
     return 0
 
 
-def _read_bags(names: Sequence[str], cylinder: Any, margin: float = STROKE_MARGIN,
+def _read_bags(names: Sequence[str], base: Any = None,
                added_masses: Sequence[float] | None = None) -> list:
     """
     Read every bag before anything is computed; a bad one is a UsageError naming it.
 
-    A sample more than `margin` [m] beyond `cylinder`'s end stops, or a pressure outside
-    [0, 2 Ps], is refused: the bag is not of that cylinder. `added_masses` [kg]: one per bag.
+    A sample beyond the end stops of the cylinder its bag names (see `wire.bag.read_run`), or
+    with a `base` file beyond the base's stops by 10 mm and a tenth of its stroke (the dead
+    volumes that place them are what identify estimates), or a pressure outside [0, 2 Ps], is
+    refused. `added_masses` [kg]: one per bag.
     """
     from pneumatic_servo.experiment.identification import IdentificationError, read_bags
+    bounds = None if base is None else \
+        Bounds.of(base, STROKE_MARGIN + 0.1 * base.geometry.stroke)
     try:
-        return read_bags(names, added_masses, Bounds.of(cylinder, margin))
+        return read_bags(names, added_masses, bounds)
     except (BagError, IdentificationError) as exc:
         raise UsageError(str(exc)) from None
 
@@ -413,15 +430,13 @@ def cmd_identify(args: argparse.Namespace) -> int:
     named = [(bag, 0.0) for bag in args.bags] + list(args.added_mass)
     if not named:
         raise UsageError('identify: name at least one bag')
-    # The base's dead volumes set its end stops, and are what is identified: a wider margin.
-    bags = _read_bags([b for b, _ in named], base, STROKE_MARGIN + 0.1 * base.geometry.stroke,
-                      [m for _, m in named])
     groups = ['friction', 'valves'] if args.only is None else [args.only]
     if args.mass:
         if args.only == 'valves':
             raise UsageError('--mass comes from the friction fit: it cannot go with '
                              '--only valves')
         groups.append('mass')
+    bags = _read_bags([b for b, _ in named], base, [m for _, m in named])
     try:
         result = idf.identify(bags, base, groups=groups, friction_model=args.friction,
                               cutoff_hz=args.cutoff_hz, strict=args.strict)
@@ -442,6 +457,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
                 f.write(f'# {frame}.\n')
             yaml.safe_dump(doc, f, sort_keys=False, width=10_000, default_flow_style=None)
         os.replace(tmp, out)
+    except _WRITE_ERRORS as exc:
+        raise _write_error(out, exc) from None
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
@@ -474,8 +491,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
     from pneumatic_servo.experiment.validation import plot_replay, validate
     figures = _new_path(Path(args.figures), 'figure directory') if args.figures else None
     cylinder = load_cylinder(cylinder_file(args.cylinder))
-    # a bag recorded in another frame (another dead volume) reads shifted: a wider margin
-    bags = _read_bags(args.bags, cylinder, STROKE_MARGIN + 0.1 * cylinder.geometry.stroke)
+    # each bag is checked against the cylinder that recorded it: it may be in another frame
+    bags = _read_bags(args.bags)
     # A fit against a measurement that never moves is undefined (0/0): N/A, never inf or nan.
     results = [({k: None if isinstance(v, float) and not math.isfinite(v) else v
                  for k, v in report.items()}, rep)
@@ -485,9 +502,12 @@ def cmd_validate(args: argparse.Namespace) -> int:
             figures.mkdir()
         except OSError as exc:
             raise _write_error(figures, exc) from None
-        for k, (report, rep) in enumerate(results):
-            plot_replay(rep, figures / f'{k:02d}_{Path(report["bag"]).name}.png',
-                        f'{Path(report["bag"]).name}: measured and {cylinder.name} replay')
+        try:
+            for k, (report, rep) in enumerate(results):
+                plot_replay(rep, figures / f'{k:02d}_{Path(report["bag"]).name}.png',
+                            f'{Path(report["bag"]).name}: measured and {cylinder.name} replay')
+        except _WRITE_ERRORS as exc:
+            raise _write_error(figures, exc) from None
     if args.json:
         for report, _ in results:
             print(_json(report))

@@ -260,6 +260,9 @@ class _Host:
     def _swap(self, config: ControllerConfig) -> str:
         """Apply a validated change in the real-time process; return when it took over."""
         ok, value = self.link.request('controller', config)
+        if ok is None:   # no answer: the process may still swap, the parameter cannot say
+            self._end_run(f'controller change to {config.controller}: {value}')
+            raise ValueError(f'{value}; the run ends, since which controller runs is unknown')
         if not ok:
             raise ValueError(value)
         self.swaps.append(value)

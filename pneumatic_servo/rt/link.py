@@ -178,8 +178,13 @@ class RtLink:
 
     # -- requests ------------------------------------------------------------------------------
     def request(self, kind: str, payload: Any = None, timeout: float = REQUEST_TIMEOUT
-                ) -> tuple[bool, Any]:
-        """Ask the process; return (ok, value), or (False, why) if it is gone or silent."""
+                ) -> tuple[bool | None, Any]:
+        """
+        Ask the process; return (ok, value): its answer, or (None, why) if it gave none.
+
+        None (falsy like a refusal) says that the process is gone or did not answer in time,
+        so whether it acted on the request is unknown.
+        """
         with self._lock:
             conn, process = self._requests, self._process
             if conn is None or process is None:
@@ -188,23 +193,23 @@ class RtLink:
             try:
                 conn.send((rid, kind, payload))
             except (EOFError, OSError) as exc:
-                return False, self._gone(exc)
+                return None, self._gone(exc)
             end = time.monotonic() + timeout
             while True:
                 left = end - time.monotonic()
                 if left <= 0.0:
-                    return False, f'the real-time process did not answer {kind} within ' \
-                                  f'{timeout:g} s'
+                    return None, f'the real-time process did not answer {kind} within ' \
+                                 f'{timeout:g} s'
                 if conn.poll(min(left, 0.05)):
                     try:
                         got, ok, value = conn.recv()
                     except (EOFError, OSError) as exc:
-                        return False, self._gone(exc)
+                        return None, self._gone(exc)
                     if got == rid:
                         return ok, value
                 elif not process.is_alive():
-                    return False, (f'the real-time process exited with code '
-                                   f'{process.exitcode}')
+                    return None, (f'the real-time process exited with code '
+                                  f'{process.exitcode}')
 
     def _gone(self, exc: BaseException) -> str:
         process = self._process
