@@ -506,6 +506,16 @@ def warm_up(seeds: Path) -> None:
                 out.unlink()
 
 
+def mutant(rng: random.Random, source: Path, target: Path) -> Path:
+    """Write a mutation of YAML file `source` to `target`: of its document (70 %) or bytes."""
+    if rng.random() < 0.7:
+        target.write_text(mutate_doc(rng, yaml.safe_load(source.read_text(encoding='utf-8'))),
+                          encoding='utf-8')
+    else:
+        target.write_bytes(mutate_text(rng, source.read_bytes()))
+    return target
+
+
 def make_case(family: str, rng: random.Random, seeds: Path,
               work: Path) -> tuple[list[str], list[Path]]:
     """Write one mutated input of `family` under `work`; return its command and outputs."""
@@ -516,30 +526,14 @@ def make_case(family: str, rng: random.Random, seeds: Path,
         mutate_bag(rng, bag)
         return bag_command(rng, bag, out)
     if family == 'cylinder file':
-        cyl = work / 'cyl.yaml'
-        if rng.random() < 0.7:
-            cyl.write_text(mutate_doc(rng, yaml.safe_load(
-                (seeds / 'cyl.yaml').read_text(encoding='utf-8'))), encoding='utf-8')
-        else:
-            cyl.write_bytes(mutate_text(rng, (seeds / 'cyl.yaml').read_bytes()))
+        cyl = mutant(rng, seeds / 'cyl.yaml', work / 'cyl.yaml')
         return cylinder_command(rng, cyl, out)
     if family == 'gains file':
         controller = rng.choice(('smc3', 'smci7'))
         source = seeds / f'{controller}_gains.yaml'
-        gains = work / 'gains.yaml'
-        if rng.random() < 0.7:
-            gains.write_text(mutate_doc(rng, yaml.safe_load(source.read_text(encoding='utf-8'))),
-                             encoding='utf-8')
-        else:
-            gains.write_bytes(mutate_text(rng, source.read_bytes()))
+        gains = mutant(rng, source, work / 'gains.yaml')
         return gains_command(gains, out, controller)
     if family == 'study spec':
-        spec = work / 'spec.yaml'
-        source = seeds / 'spec.yaml'
-        if rng.random() < 0.7:
-            spec.write_text(mutate_doc(rng, yaml.safe_load(source.read_text(encoding='utf-8'))),
-                            encoding='utf-8')
-        else:
-            spec.write_bytes(mutate_text(rng, source.read_bytes()))
+        spec = mutant(rng, seeds / 'spec.yaml', work / 'spec.yaml')
         return ['load-spec', str(spec)], []
     return flag_command(rng, out)
