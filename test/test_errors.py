@@ -142,6 +142,18 @@ def test_5_a_position_far_beyond_the_stroke_is_refused_with_its_stamp(tmp_path):
     refused(['validate', 'hfc', near], tmp_path, near, 'position 0.6404 m', '0.630372] m')
 
 
+def test_a_recorded_frame_outside_the_cylinders_positions_is_refused(tmp_path):
+    """A bag's y_a0_m must lie where its cylinder can read: else validate would shift by it."""
+    from pneumatic_servo.experiment.runner import RunConfig, simulate
+    from pneumatic_servo.wire.bag import write_run
+    run = simulate(RunConfig(controller='smc3', trajectory='sine',
+                             trajectory_params={'duration': 0.1})).run
+    bag = write_run(tmp_path / 'far', run, frame=5.0)
+    refused(['validate', 'hfc', bag], tmp_path, bag, 'y_a0_m = 5 m', 'outside')
+    ok = write_run(tmp_path / 'ok', run, frame=0.0204)
+    assert outcome(['validate', 'hfc', str(ok)], tmp_path, ()).code == 0
+
+
 def test_5_a_pressure_outside_twice_the_supply(tmp_path):
     bag, _ = _run_with(tmp_path, 'p', 3, pa=5e6)
     refused(['evaluate', bag], tmp_path, 'pressure 5e+06 Pa', '[0, 1.2e+06] Pa')

@@ -89,7 +89,7 @@ from pneumatic_servo.model.params import (
 )
 from pneumatic_servo.model.sensors import rc_alpha
 from pneumatic_servo.record import Run
-from pneumatic_servo.wire.bag import Bounds, FRAME_KEY, read_run
+from pneumatic_servo.wire.bag import Bounds, bounds_of_bag, FRAME_KEY, read_run
 
 FRICTION_MODELS = ('hfc', 'classical')
 #: What `identify` may estimate; 'mass' is optional.
@@ -234,8 +234,16 @@ def read_bags(paths: Iterable[str | Path], added_masses: Sequence[float] | None 
     """
     paths = list(paths)
     masses = [0.0] * len(paths) if added_masses is None else list(added_masses)
-    return [bag_data(str(p), read_run(p, bounds), m)
-            for p, m in zip(paths, masses, strict=True)]
+    bags = []
+    for path, mass in zip(paths, masses, strict=True):
+        limits = bounds or bounds_of_bag(path)
+        bag = bag_data(str(path), read_run(path, limits), mass)
+        if bag.frame is not None and not limits.y_low <= bag.frame <= limits.y_high:
+            raise IdentificationError(
+                f'{path}: its recorded frame {FRAME_KEY} = {bag.frame:g} m lies outside the '
+                f'positions it could read, [{limits.y_low:g}, {limits.y_high:g}] m')
+        bags.append(bag)
+    return bags
 
 
 def _label(bag: BagData) -> str:
