@@ -50,6 +50,7 @@ import time
 import traceback
 from typing import Any, Optional
 
+from pneumatic_servo.errors import one_line
 from pneumatic_servo.graph.node_params import (
     build_controller,
     ControllerConfig,
@@ -113,7 +114,7 @@ class RtSpec:
 
 
 def _one_line(exc: BaseException) -> str:
-    return ' '.join(f'{type(exc).__name__}: {exc}'.split())
+    return one_line(f'{type(exc).__name__}: {exc}')
 
 
 class RealtimeProcess:
@@ -216,7 +217,7 @@ class RealtimeProcess:
                 # after start(): an 'auto' backend knows only now whether it has a sample clock
                 self.loop.pacer = None if self.rig.hardware_timed else Pacer(self.loop.dt)
         except Exception as exc:  # noqa: BLE001 - e.g. HardwareUnavailable: the host says why
-            self._start_reply = (False, ' '.join(str(exc).split()))
+            self._start_reply = (False, one_line(exc))
             self.exit_code = EXIT_FAILED
             self._started.set()
             return f'the rig did not start: {_one_line(exc)}'
@@ -272,7 +273,7 @@ class RealtimeProcess:
             try:
                 ok, value = self._handle(kind, payload)
             except Exception as exc:  # noqa: BLE001 - a refusal, with the reason
-                ok, value = False, ' '.join(str(exc).split()) if isinstance(exc, ValueError) \
+                ok, value = False, one_line(exc) if isinstance(exc, ValueError) \
                     else _one_line(exc)
             try:
                 conn.send((rid, ok, value))

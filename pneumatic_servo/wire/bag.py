@@ -525,9 +525,10 @@ def _bounds_of(info: dict) -> Bounds:
     return WIDE
 
 
-def _open(path: Path) -> AnyReader:
-    """Open a bag with rosbags; BagError naming the bag if it cannot be."""
-    _metadata(path)
+def _open(path: Path, info: dict | None = None) -> AnyReader:
+    """Open a bag with rosbags (`info`: its metadata, if already checked); BagError if not."""
+    if info is None:
+        _metadata(path)
     try:
         reader = AnyReader([path], default_typestore=TYPESTORE)
         reader.open()
@@ -643,9 +644,10 @@ def read_run(path: Path | str, bounds: Bounds | None = None) -> Run:
     which keeps no per-message objects.
     """
     path = Path(path)
-    bounds = bounds or bounds_of_bag(path)
-    reader = _open(path)
-    custom = _metadata(path).get('custom_data')
+    info = _metadata(path)
+    bounds = bounds or _bounds_of(info)
+    reader = _open(path, info)
+    custom = info.get('custom_data')
     custom = custom.get('pneumatic_servo') if isinstance(custom, dict) else None
     try:
         conns = _interface_connections(path, reader.connections)
