@@ -59,7 +59,7 @@ class Series:
 
     @property
     def bag_topic(self) -> str:
-        """The fully qualified topic name a root-namespace graph publishes and records."""
+        """Return the fully qualified topic name a root-namespace graph publishes and records."""
         return '/' + self.topic
 
 
