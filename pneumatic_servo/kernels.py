@@ -27,6 +27,7 @@ outputs are in their safe state. Later starts load the cache (about a second).
 
 from __future__ import annotations
 
+from pathlib import Path
 import signal
 import subprocess
 import sys
@@ -40,6 +41,10 @@ MESSAGE = 'compiling DVMPC kernels once, about three minutes on two cores'
 PATIENCE_S = 5.0
 #: What the child prints once imported: the patience counts from there (imports take seconds).
 IMPORTED = b'imported\n'
+#: The child's working directory: the folder that holds this package. `python -m` puts the
+#: working directory first on the path, so a node started in a source checkout would otherwise
+#: warm the checkout's cache while it imports (and compiles) the installed package itself.
+CHILD_CWD = str(Path(__file__).resolve().parent.parent)
 
 
 class Interrupted(Exception):
@@ -75,7 +80,7 @@ def ensure_compiled(log: Callable[[str], None], patience: float = PATIENCE_S,
     as before, in its own process, and the failure is logged.
     """
     child = subprocess.Popen(command or [sys.executable, '-m', 'pneumatic_servo.kernels'],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=CHILD_CWD)
     imported: list[float] = []
 
     def watch() -> None:

@@ -58,6 +58,20 @@ def test_a_quick_load_from_the_cache_says_nothing():
     assert said == []
 
 
+def test_the_child_compiles_the_package_the_node_runs_from_any_working_directory(
+        tmp_path, monkeypatch):
+    # a decoy package in the node's working directory (a source checkout beside an install)
+    (tmp_path / 'pneumatic_servo').mkdir()
+    (tmp_path / 'pneumatic_servo' / '__init__.py').write_text('')
+    monkeypatch.chdir(tmp_path)
+    said = []
+    where = tmp_path / 'where'
+    report = [sys.executable, '-c', 'import pathlib, pneumatic_servo, sys; '
+              f'pathlib.Path({str(where)!r}).write_text(pneumatic_servo.__file__)']
+    assert kernels.ensure_compiled(said.append, command=report) is False
+    assert where.read_text() == kernels.__file__.replace('kernels.py', '__init__.py')
+
+
 def test_a_failed_compilation_is_logged_and_not_fatal():
     said = []
     failing = [sys.executable, '-c', 'raise SystemExit("no numba here")']
