@@ -112,6 +112,32 @@ def test_packed_messages_are_the_type_stores_bytes():
                                                          itf.CLOCK))
 
 
+def test_the_publishing_encoder_gives_the_serialized_messages_bytes():
+    # what the publishing process hands rclpy as bytes must be what rclpy would serialize
+    rng = np.random.default_rng(4)
+    store, djs = wbag.TYPESTORE, itf.DYNAMIC_JOINT_STATE
+    cdr = wbag.CdrEncoder()
+    for k in range(30):
+        t = float(rng.uniform(0, 3600))
+        s = Sample(t, *rng.normal(size=4))
+        ref = Reference(t, *rng.normal(size=3))
+        u = tuple(bool(b) for b in rng.integers(0, 2, 4))
+        # a swap: another controller, other internal names, then back
+        controller, names = [('smc7', ('s', 'mode')), ('dvmpc', ('cost', 'nodes', 'held')),
+                             ('smc7', ('s', 'mode'))][k % 3]
+        internals = dict(zip(names, rng.normal(size=len(names))))
+        want = [(cdr.sample(s), itf.encode_sample(MESSAGES, s)),
+                (cdr.reference(t, ref), itf.encode_reference(MESSAGES, ref)),
+                (cdr.command(t, u), itf.encode_command(MESSAGES, t, u)),
+                (cdr.controller_state(t, controller, internals),
+                 itf.encode_controller_state(MESSAGES, t, controller, internals))]
+        for got, msg in want:
+            assert isinstance(got, bytes)
+            assert got == bytes(store.serialize_cdr(msg, djs))
+        assert itf.decode_controller_state(store.deserialize_cdr(
+            cdr.controller_state(t, controller, internals), djs))[1] == controller
+
+
 def test_messages_of_another_layout_are_still_read(tmp_path):
     # Another writer's sample messages carry a frame_id: the template does not match them, so
     # they take the type store's path, and the run reads the same.

@@ -275,17 +275,8 @@ class BagRecorder:
         self._closed = False
 
     def _prepare(self) -> None:
-        """Build the message packers and add the connections every run has."""
-        m = MESSAGES
-        self._packers = {
-            itf.TOPIC_CLOCK: _Packer(itf.encode_clock(m, 0.0), itf.CLOCK),
-            itf.TOPIC_SAMPLE: _Packer(itf.encode_sample(m, Sample(0.0, 0.0, 0.0, 0.0, 0.0))),
-            itf.TOPIC_REFERENCE: _Packer(itf.encode_reference(m, Reference(0.0, 0.0))),
-            itf.TOPIC_VALVE_COMMAND: _Packer(itf.encode_command(m, 0.0, (False,) * 4)),
-            itf.TOPIC_TRUTH: _Packer(itf.encode_truth(m, Truth(0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                                                               (0.0,) * 4))),
-        }
-        self._state_packers: dict[tuple[str, ...], _Packer] = {}
+        """Build the message encoder and add the connections every run has."""
+        self._cdr = CdrEncoder()
         self._conn: dict[str, object] = {}
         for name, msgtype, qos in ((itf.TOPIC_SAMPLE, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA),
                                    (itf.TOPIC_VALVE_COMMAND, itf.DYNAMIC_JOINT_STATE,
@@ -305,15 +296,6 @@ class BagRecorder:
         assert self._writer is not None
         self._writer.write(self._conn[topic], ns, raw)
 
-    def _state(self, t: float, internals: Mapping[str, float]) -> bytearray:
-        names = tuple(internals)
-        packer = self._state_packers.get(names)
-        if packer is None:
-            probe = itf.encode_controller_state(MESSAGES, 0.0, self._controller,
-                                                dict.fromkeys(names, 0.0))
-            packer = self._state_packers[names] = _Packer(probe)
-        return packer.pack(t, (tuple(internals.values()),))
-
     def record(self, sample: Sample, reference: Reference | None, command: ValveCommand | None,
                internals: Mapping[str, float], truth: Truth | None) -> None:
         """
@@ -322,23 +304,21 @@ class BagRecorder:
         A reference or command of None, or empty internals, is not written (a recording that
         lost that message), and the sample is then not scored.
         """
-        pk, t = self._packers, sample.t
+        cdr, t = self._cdr, sample.t
         ns = itf.to_nanoseconds(t)
-        self._write(itf.TOPIC_CLOCK, ns, pk[itf.TOPIC_CLOCK].pack(t))
-        self._write(itf.TOPIC_SAMPLE, ns, pk[itf.TOPIC_SAMPLE].pack(t, itf.sample_values(sample)))
+        self._write(itf.TOPIC_CLOCK, ns, cdr.clock(t))
+        self._write(itf.TOPIC_SAMPLE, ns, cdr.sample(sample))
         if reference is not None:
-            self._write(itf.TOPIC_REFERENCE, ns,
-                        pk[itf.TOPIC_REFERENCE].pack(t, itf.reference_values(reference)))
+            self._write(itf.TOPIC_REFERENCE, ns, cdr.reference(t, reference))
         if internals:
-            self._write(itf.TOPIC_CONTROLLER_STATE, ns, self._state(t, internals))
+            self._write(itf.TOPIC_CONTROLLER_STATE, ns,
+                        cdr.controller_state(t, self._controller, internals))
         if command is not None:
-            self._write(itf.TOPIC_VALVE_COMMAND, ns,
-                        pk[itf.TOPIC_VALVE_COMMAND].pack(t, itf.command_values(command)))
+            self._write(itf.TOPIC_VALVE_COMMAND, ns, cdr.command(t, command))
         if truth is not None:
             if itf.TOPIC_TRUTH not in self._conn:
                 self._connect(itf.TOPIC_TRUTH, itf.DYNAMIC_JOINT_STATE, itf.QOS_DATA)
-            self._write(itf.TOPIC_TRUTH, ns,
-                        pk[itf.TOPIC_TRUTH].pack(truth.t, itf.truth_values(truth)))
+            self._write(itf.TOPIC_TRUTH, ns, cdr.truth(truth))
         if self._feeds_scorer and reference is not None and command is not None:
             self._scorer.record(sample, reference, command, internals, truth)
         self._last_t = t
@@ -776,6 +756,58 @@ class _Packer:
             for v in group:
                 _F64.pack_into(buf, next(offsets), v)
         return buf
+
+
+class CdrEncoder:
+    """
+    The interface's 1 kHz messages as CDR bytes, each by patching its layout's probe (`_Packer`).
+
+    What `rclpy`'s `Publisher.publish(bytes)` sends as it is and a bag stores: the same bytes
+    as building each message and serializing it (a test checks it), a few times cheaper, which
+    is what lets one process publish every topic of a 1 kHz loop. A controller's state has a
+    layout per controller name and internal names (a swap brings new ones).
+    """
+
+    def __init__(self) -> None:
+        m = MESSAGES
+        self._clock = _Packer(itf.encode_clock(m, 0.0), itf.CLOCK)
+        self._sample = _Packer(itf.encode_sample(m, Sample(0.0, 0.0, 0.0, 0.0, 0.0)))
+        self._reference = _Packer(itf.encode_reference(m, Reference(0.0, 0.0)))
+        self._command = _Packer(itf.encode_command(m, 0.0, (False,) * 4))
+        self._truth = _Packer(itf.encode_truth(m, Truth(0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                                        (0.0,) * 4)))
+        self._states: dict[tuple[str, tuple[str, ...]], _Packer] = {}
+
+    def clock(self, t: float) -> bytes:
+        """Return the /clock message at t."""
+        return bytes(self._clock.pack(t))
+
+    def sample(self, s: Sample) -> bytes:
+        """Return the `sample` message of s."""
+        return bytes(self._sample.pack(s.t, itf.sample_values(s)))
+
+    def reference(self, t: float, r: Reference) -> bytes:
+        """Return the `reference` message of r, stamped t (the sample it belongs to)."""
+        return bytes(self._reference.pack(t, itf.reference_values(r)))
+
+    def command(self, t: float, u: ValveCommand) -> bytes:
+        """Return the `valve_command` message answering the sample taken at t."""
+        return bytes(self._command.pack(t, itf.command_values(u)))
+
+    def truth(self, tr: Truth) -> bytes:
+        """Return the `truth` message of tr."""
+        return bytes(self._truth.pack(tr.t, itf.truth_values(tr)))
+
+    def controller_state(self, t: float, controller: str,
+                         internals: Mapping[str, float]) -> bytes:
+        """Return the `controller_state` message of `controller`'s internals at t."""
+        key = (controller, tuple(internals))
+        packer = self._states.get(key)
+        if packer is None:
+            probe = itf.encode_controller_state(MESSAGES, 0.0, controller,
+                                                dict.fromkeys(key[1], 0.0))
+            packer = self._states[key] = _Packer(probe)
+        return bytes(packer.pack(t, (tuple(internals.values()),)))
 
 
 class _Column:
