@@ -31,26 +31,43 @@ class StartGate:
     """
     Holds the first sample until the graph is connected and has had `delay` s to settle.
 
-    Connected means at least `subscribers` subscriptions on the sample topic and at least one
-    publisher on the command topic; `delay` covers the other links (trajectory -> controller)
-    that the plant cannot see. The settle delay restarts whenever the condition drops.
+    Connected means at least `subscribers` subscriptions on the sample topic and at least
+    `publishers` publishers on the command topic (the daq waits for its recorders only: 0);
+    `delay` covers the other links (trajectory -> controller) that the plant cannot see. The
+    settle delay restarts whenever the condition drops; `reset()` closes the gate again (a
+    managed node's next activation).
     """
 
-    def __init__(self, subscribers: int, delay: float):
+    def __init__(self, subscribers: int, delay: float, publishers: int = 1):
         if subscribers < 0:
             raise ValueError(f'subscribers = {subscribers} must be >= 0')
+        if publishers < 0:
+            raise ValueError(f'publishers = {publishers} must be >= 0')
         if not (math.isfinite(delay) and delay >= 0.0):
             raise ValueError(f'start delay = {delay!r} s must be finite and >= 0')
         self.subscribers = int(subscribers)
+        self.publishers = int(publishers)
         self.delay = float(delay)
         self._since: float | None = None
         self.open = False
+
+    def reset(self) -> None:
+        """Close the gate: the next start waits for the graph (and the delay) again."""
+        self._since = None
+        self.open = False
+
+    def describe(self) -> str:
+        """Return what the gate waits for, in words."""
+        wants = [f'{self.subscribers} sample subscriber(s)']
+        if self.publishers:
+            wants.append(f'{self.publishers} command publisher(s)')
+        return ' and '.join(wants) + (f', then {self.delay:g} s' if self.delay else '')
 
     def update(self, n_subscribers: int, n_command_publishers: int, now: float) -> bool:
         """Update with the current graph counts at steady time now; return True once open."""
         if self.open:
             return True
-        if n_subscribers >= self.subscribers and n_command_publishers >= 1:
+        if n_subscribers >= self.subscribers and n_command_publishers >= self.publishers:
             if self._since is None:
                 self._since = now
             self.open = now - self._since >= self.delay

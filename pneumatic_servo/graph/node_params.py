@@ -105,6 +105,10 @@ def _loop_specs() -> list[ParamSpec]:
                   'CPU the control loop is pinned to (its process, in the rig and real-time '
                   'simulation); -1 = not pinned. If refused the status says why',
                   read_only=True, low=-1, high=1023),
+        ParamSpec('autostart', True,
+                  'Managed (lifecycle) node: configure and activate at start (the loop then '
+                  'starts once the graph is connected); false = stay unconfigured until `ros2 '
+                  'lifecycle set` (the outputs stay in the safe state)', read_only=True),
     ]
 
 
@@ -330,6 +334,7 @@ class PlantConfig:
     expected_subscribers: int
     start_delay_ms: int
     safe_state: str
+    autostart: bool = True
 
 
 def plant_specs() -> list[ParamSpec]:
@@ -378,7 +383,7 @@ def build_plant_config(values: Mapping[str, Any]) -> PlantConfig:
                        loop_cpu=int(values['loop_cpu']),
                        expected_subscribers=int(values['expected_subscribers']),
                        start_delay_ms=int(values['start_delay_ms']),
-                       safe_state=values['safe_state'])
+                       safe_state=values['safe_state'], autostart=bool(values['autostart']))
 
 
 def build_trajectory(run: RunConfig) -> Trajectory:
@@ -474,6 +479,7 @@ class DaqConfig:
     max_command_age_ms: int
     loop_priority: int
     loop_cpu: int
+    autostart: bool = True
 
 
 def daq_specs() -> list[ParamSpec]:
@@ -504,4 +510,4 @@ def build_daq_config(values: Mapping[str, Any]) -> DaqConfig:
                      expected_subscribers=int(values['expected_subscribers']),
                      max_command_age_ms=int(values['max_command_age_ms']),
                      loop_priority=int(values['loop_priority']),
-                     loop_cpu=int(values['loop_cpu']))
+                     loop_cpu=int(values['loop_cpu']), autostart=bool(values['autostart']))

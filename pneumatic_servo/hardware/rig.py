@@ -17,6 +17,7 @@ The rig as the control loop's hardware: backend + calibration + safety, behind r
 
 `RigHardware` is what `pneumatic_servo.loop.control_loop.ControlLoop` reads samples from and
 writes commands to on a rig (the DAQ backends) and with the simulated DAQ (`hardware.sim`).
+`configure()` (a managed node's configure: card acquired, outputs safe, one reading checked) and
 `start()` once (it raises `HardwareUnavailable` with what is missing), then per period `read()`
 -> Sample and `write(command or None)` (None: no fresh command this period, which feeds the
 watchdog), `status()` at a low rate, `reset_safety()` from a std_srvs/Trigger service, and
@@ -198,12 +199,53 @@ class RigHardware:
 
     # -- lifecycle ---------------------------------------------------------------------------
 
-    def start(self) -> None:
-        """Open the backend and write the safe state; raises HardwareUnavailable if it cannot."""
+    def configure(self) -> str:
+        """
+        Open the backend, write the safe state and check one reading; return what was found.
+
+        The configure step of a managed node: the card is acquired and its outputs are in the
+        safe state, the sensors are read once and checked for plausibility (NaN, the sensors'
+        valid volts, the supply, the stroke when the zero is known), and the card's watchdog is
+        not armed yet (only the running loop feeds it). Raises HardwareUnavailable with the
+        reason, the card released and its lines in the safe state, if any of it fails.
+        """
         with self._lock:
             if self._state != 'stopped':
-                raise RuntimeError(f'RigHardware.start() called twice (state {self._state})')
+                raise RuntimeError(f'RigHardware.configure() called twice (state {self._state})')
             self._backend.connect()
+            self._state = 'configured'
+            try:
+                self._write(self._cfg.safety.safe_state)
+                raw = self._backend.read()
+                cal = self._cals
+                sample = Sample(t=raw.t, y=self._enc.to_position(raw.counts),
+                                pa=cal[0].to_pascal(raw.volts[0]),
+                                pb=cal[1].to_pascal(raw.volts[1]),
+                                ps=cal[2].to_pascal(raw.volts[2]))
+                bad = self._safety.plausibility(raw, sample)
+            except Exception as exc:  # noqa: BLE001 - the check failed: release, say why
+                bad = f'{type(exc).__name__}: {exc}'
+            if bad is not None:
+                self.shutdown()
+                self._state = 'stopped'
+                raise HardwareUnavailable(f'{self._cfg.file}: the configure check failed: '
+                                          f'{bad}; outputs in the safe state '
+                                          f'{self._cfg.safety.safe_state_name}, card released')
+            self._raw, self._sample = raw, sample
+            homing = self._cfg.safety.homing
+            return (f'{self._backend.hardware_id}: outputs in the safe state '
+                    f'{self._cfg.safety.safe_state_name}, y = {sample.y * 1e3:.1f} mm, '
+                    f'supply {sample.ps * 1e-5:.2f} bar abs; homing '
+                    + (f'required (~/home once active, towards end {homing.end})'
+                       if homing.required else 'available (~/home once active)'))
+
+    def start(self) -> None:
+        """Open the backend (unless `configure()` did), arm the card's watchdog and run."""
+        with self._lock:
+            if self._state == 'stopped':
+                self._backend.connect()
+            elif self._state != 'configured':
+                raise RuntimeError(f'RigHardware.start() called twice (state {self._state})')
             self._state = 'running'
             self._write(self._cfg.safety.safe_state)
             timeout = self._cfg.safety.hardware_watchdog_timeout
@@ -233,6 +275,7 @@ class RigHardware:
             if self._state in ('shutdown', 'stopped'):
                 self._state = 'shutdown'
                 return
+            # from 'configured' or 'running': the safe state is written, the card released
             now = self._now()
             self._safety.trip(Fault.SHUTDOWN, 'loop shut down', now)
             if self._wd_armed and not self._wd_expired:
@@ -560,6 +603,9 @@ class RigHardware:
             return HardwareStatus(level, message, hardware_id, trip.fault.value, values)
         if self._homing_note:
             values['homing'] = self._homing_note
+        if self._state == 'configured':
+            return HardwareStatus(Level.OK, 'configured: outputs in the safe state, the loop '
+                                  'not running', hardware_id, None, values)
         if self._state != 'running':
             return HardwareStatus(Level.WARN, f'loop {self._state}', hardware_id, None, values)
         if self._homing is not None:

@@ -168,6 +168,16 @@ class SafetySupervisor:
                     {'supply_pa': sample.ps})
         return None
 
+    def plausibility(self, raw: RawSample, sample: Sample) -> Optional[str]:
+        """
+        Return why a single reading is implausible (a fault name and reason), or None.
+
+        Checks what one reading can show (NaN, the stroke once the position is known, the
+        sensors' valid volts, the supply), latching nothing: the configure check of a rig.
+        """
+        bad = self._measurement_fault(raw, sample)
+        return None if bad is None else f'{bad[0].value}: {bad[1]}'
+
     def check_sample(self, raw: RawSample, sample: Sample, held: ValveCommand,
                      now: float) -> Optional[Trip]:
         """Check a new sample (and the command still applied); return a new trip, if any."""

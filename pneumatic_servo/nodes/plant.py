@@ -32,14 +32,16 @@ plant and loop in a process of their own with the controller in the loop:
 Both wait until the graph is connected (`expected_subscribers` on `sample`: the distributed
 nodes and a bag recorder; a `valve_command` publisher; then `start_delay_ms`) before the first
 sample.
+
+A managed node like the daq (`nodes.managed`), so that simulation and rig are driven alike:
+configure builds the plant at its initial position (valves in the safe state), activate starts
+the run once the graph is connected, deactivate stops it in the safe state and builds the plant
+afresh (a later activate starts a new run), cleanup and shutdown release it.
 """
 
 from __future__ import annotations
 
-import time
-from typing import Any
-
-from rclpy.clock import Clock, ClockType
+from typing import Any, Optional
 
 from pneumatic_servo.experiment.runner import build_plant
 from pneumatic_servo.graph.lockstep import StartGate
@@ -48,19 +50,11 @@ from pneumatic_servo.hardware.config import SAFE_STATES
 from pneumatic_servo.hardware.mock import PlantHardware
 from pneumatic_servo.loop.control_loop import ArrayReference, ControlLoop, Pacer
 from pneumatic_servo.loop.remote import FreeRunning, RemoteController
-from pneumatic_servo.nodes.messages import (
-    MESSAGES,
-    QOS_CLOCK,
-    QOS_DATA,
-    QOS_LATCHED,
-    QOS_LATEST,
-    stamp_ns,
-)
-from pneumatic_servo.nodes.runtime import LoopThread, parameter_set, run, SafeNode
+from pneumatic_servo.nodes.managed import ManagedHardwareNode
+from pneumatic_servo.nodes.messages import MESSAGES, QOS_CLOCK, QOS_DATA, QOS_LATEST, stamp_ns
+from pneumatic_servo.nodes.runtime import LoopThread, run
 from pneumatic_servo.wire import interface as itf
 
-#: Graph check period (s) before the start of a distributed run.
-WATCH_PERIOD = 0.005
 #: Share of the period a distributed real-time loop waits for the command of its sample.
 REALTIME_WAIT = 0.5
 #: Period of the status on /diagnostics (s).
@@ -69,63 +63,98 @@ STATUS_PERIOD = 1.0
 STATUS_NAME = f'{itf.PREFIX}/plant'
 
 
-class PlantNode(SafeNode):
-    """Thin shell over `ControlLoop` with the plant as its hardware."""
+class PlantNode(ManagedHardwareNode):
+    """Thin shell over `ControlLoop` with the plant as its hardware, built at each configure."""
+
+    STATUS_NAME = STATUS_NAME
 
     def __init__(self, **kwargs: Any):
-        super().__init__('plant', **kwargs)
-        self.params = parameter_set(self, plant_specs(), build_plant_config, self._on_accept)
-        cfg: PlantConfig = self.params.config
-        self.cfg = cfg
-        cylinder, plant, trajectory = build_plant(cfg.run)
-        self.dt = cylinder.dt
-        self.hardware = PlantHardware(plant, trajectory.initial_position)
+        super().__init__('plant', plant_specs(), build_plant_config, **kwargs)
+        self.cfg: PlantConfig = self.params.config
         m = MESSAGES
-        self.pub_status = self.create_publisher(m.DiagnosticArray, itf.TOPIC_DIAGNOSTICS,
-                                                QOS_LATCHED)
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        n = None
         #: Messages refilled in place by the loop's thread.
         self.msgs = itf.Templates(m)
         self.pub_sample = self.create_publisher(m.DynamicJointState, itf.TOPIC_SAMPLE, QOS_DATA)
         self.pub_truth = self.create_publisher(m.DynamicJointState, itf.TOPIC_TRUTH, QOS_DATA)
         self.pub_clock = self.create_publisher(m.Clock, itf.TOPIC_CLOCK, QOS_CLOCK)
-        wait = cfg.command_timeout_ms * 1e-3 if cfg.lockstep else REALTIME_WAIT * self.dt
-        self.remote = RemoteController(self._send, wait=wait,
-                                       max_age=0.0 if cfg.lockstep
-                                       else cfg.max_command_age_ms * 1e-3)
+        self.hardware: Optional[PlantHardware] = None
+        self.remote: Optional[RemoteController] = None
+        self.loop: Optional[ControlLoop] = None
+        self.thread: Optional[LoopThread] = None
+        self._live = False
         self.create_subscription(m.DynamicJointState, itf.TOPIC_VALVE_COMMAND,
                                  self._on_command, QOS_LATEST)
-        if cfg.lockstep:
-            reference = ArrayReference(trajectory.sample_arrays(self.dt))
-            n = len(reference)
-            self.loop = ControlLoop(self.hardware, reference, self.remote, dt=self.dt)
-            mode = f'lockstep, {n} samples, command timeout {cfg.command_timeout_ms} ms'
-        else:
-            self.loop = ControlLoop(self.hardware, FreeRunning(), self.remote, dt=self.dt,
-                                    pacer=Pacer(self.dt))
-            mode = f'real time at {1.0 / self.dt:g} Hz, distributed'
-        self.start_gate = StartGate(cfg.expected_subscribers, cfg.start_delay_ms * 1e-3)
-        #: The start check, cancelled once the loop runs (see the daq node).
-        self.watch_timer = self.create_timer(WATCH_PERIOD, self._on_watch, clock=steady)
-        self.thread = LoopThread(self.loop, self._on_loop_error, self._on_loop_end, n,
-                                 priority=cfg.loop_priority, cpu=cfg.loop_cpu)
-        self.create_timer(STATUS_PERIOD, self._on_status, clock=steady)
-        self.get_logger().info(
-            f'{cfg.run.cylinder} with {cfg.run.mass:g} kg, seed {cfg.run.seed}, start at '
-            f'{trajectory.initial_position * 1e3:.1f} mm ({cfg.run.trajectory}); {mode}')
+        self.autostart()
 
-    def _on_accept(self, config: PlantConfig) -> None:
-        if config.lockstep:
+    def make_gate(self, config: PlantConfig) -> StartGate:
+        """Wait for the sample subscribers and a command publisher, then `start_delay_ms`."""
+        return StartGate(config.expected_subscribers, config.start_delay_ms * 1e-3)
+
+    def status_period(self, config: PlantConfig) -> float:
+        """Return `STATUS_PERIOD`."""
+        return STATUS_PERIOD
+
+    def on_accept(self, config: PlantConfig) -> None:
+        """Apply a new `command_timeout_ms` (lockstep) to the loop."""
+        if config.lockstep and self.remote is not None:
             self.remote.wait = config.command_timeout_ms * 1e-3
         self.cfg = config
 
     @property
+    def hardware_id(self) -> str:
+        """Return `plant:<cylinder>`."""
+        return f'plant:{self.cfg.run.cylinder}'
+
+    @property
     def finished(self) -> bool:
         """Return True once a finite (lockstep) run has ended."""
-        return self.thread.finished
+        return self.thread is not None and self.thread.finished
 
-    # -- the distributed forms ------------------------------------------------------------
+    # -- the lifecycle's steps -------------------------------------------------------------------
+    def configure(self) -> str:
+        """Build the plant at its initial position, valves safe, and the loop around it."""
+        cfg = self.cfg
+        cylinder, plant, trajectory = build_plant(cfg.run)
+        dt = cylinder.dt
+        wait = cfg.command_timeout_ms * 1e-3 if cfg.lockstep else REALTIME_WAIT * dt
+        remote = RemoteController(self._send, wait=wait,
+                                  max_age=0.0 if cfg.lockstep else cfg.max_command_age_ms * 1e-3)
+        hardware = PlantHardware(plant, trajectory.initial_position)
+        hardware.lines = SAFE_STATES[cfg.safe_state]   # until the first command (no step yet)
+        n = None
+        if cfg.lockstep:
+            reference = ArrayReference(trajectory.sample_arrays(dt))
+            n = len(reference)
+            loop = ControlLoop(hardware, reference, remote, dt=dt)
+            mode = f'lockstep, {n} samples, command timeout {cfg.command_timeout_ms} ms'
+        else:
+            loop = ControlLoop(hardware, FreeRunning(), remote, dt=dt, pacer=Pacer(dt))
+            mode = f'real time at {1.0 / dt:g} Hz, distributed'
+        self.hardware, self.remote, self.loop = hardware, remote, loop
+        self.thread = LoopThread(loop, self._on_loop_error, self._on_loop_end, n,
+                                 priority=cfg.loop_priority, cpu=cfg.loop_cpu)
+        self._live = True
+        return (f'{cfg.run.cylinder} with {cfg.run.mass:g} kg, seed {cfg.run.seed}, start at '
+                f'{trajectory.initial_position * 1e3:.1f} mm ({cfg.run.trajectory}); {mode}; '
+                f'valves in the safe state {cfg.safe_state} until active')
+
+    def start(self) -> str:
+        """Start the run."""
+        self.thread.start()
+        return 'the run starts'
+
+    def release(self, why: str) -> None:
+        """Stop the loop and hold the configured safe state (the simulated valves)."""
+        if not self._live:
+            return
+        self._live = False
+        self.thread.stop()
+        self.remote.force(SAFE_STATES[self.cfg.safe_state])
+        self.hardware.hold(SAFE_STATES[self.cfg.safe_state])
+        self.get_logger().info(f'{why}: valves to the safe state {self.cfg.safe_state} after '
+                               f'{self.loop.k} samples ({self._counts()})')
+
+    # -- the loop's thread -----------------------------------------------------------------------
     def _send(self, sample, truth) -> None:
         """Publish a sample for the remote controller (the loop's thread)."""
         m = MESSAGES
@@ -134,20 +163,10 @@ class PlantNode(SafeNode):
         self.pub_sample.publish(self.msgs.encode_sample(sample))
 
     def _on_command(self, msg) -> None:
-        self.remote.offer(stamp_ns(msg), itf.decode_command(msg)[1])
+        remote = self.remote
+        if remote is not None:
+            remote.offer(stamp_ns(msg), itf.decode_command(msg)[1])
 
-    def _on_watch(self) -> None:
-        if self.thread.started:
-            return
-        n_sub = self.count_subscribers(itf.TOPIC_SAMPLE)
-        n_pub = self.count_publishers(itf.TOPIC_VALVE_COMMAND)
-        if self.start_gate.update(n_sub, n_pub, time.monotonic()):
-            self.get_logger().info(f'starting: {n_sub} sample subscriber(s), {n_pub} '
-                                   'command publisher(s)')
-            self.watch_timer.cancel()
-            self.thread.start()
-
-    # -- the end ------------------------------------------------------------------------------
     def _on_loop_end(self) -> None:
         self.hardware.hold(SAFE_STATES[self.cfg.safe_state])
         self.get_logger().info(f'run complete: {self.loop.k} samples; {self._counts()}; '
@@ -164,23 +183,15 @@ class PlantNode(SafeNode):
         r = self.remote
         return f'{r.answered_in_time} answered in time, {r.missed} missed, {r.stale} stale'
 
-    def _on_status(self) -> None:
+    def status_fields(self) -> Optional[dict]:
+        """Return the plant loop's status: its timing and the remote controller's counts."""
+        if self.loop is None:
+            return None
         values = {'scheduling': self.thread.scheduling or 'normal', **self.loop.report(),
                   **self.remote.report()}
-        fields = {'level': 0, 'name': STATUS_NAME, 'hardware_id': f'plant:{self.cfg.run.cylinder}',
-                  'message': self._counts(),
-                  'values': [(k, itf.diagnostic_value(v))
-                             for k, v in values.items()]}
-        self.pub_status.publish(itf.encode_diagnostics(MESSAGES, time.time(), [fields]))
-
-    def make_safe(self, why: str) -> None:
-        """Stop the loop and hold the configured safe state (the simulated valves)."""
-        self.thread.stop()
-        self.remote.force(SAFE_STATES[self.cfg.safe_state])
-        self.hardware.hold(SAFE_STATES[self.cfg.safe_state])
-        self._on_status()
-        self.get_logger().info(f'{why}: valves to the safe state {self.cfg.safe_state} after '
-                               f'{self.loop.k} samples ({self._counts()})')
+        return {'level': 0, 'name': STATUS_NAME, 'hardware_id': self.hardware_id,
+                'message': self._counts(),
+                'values': [(k, itf.diagnostic_value(v)) for k, v in values.items()]}
 
 
 def main(args=None) -> int:

@@ -25,10 +25,13 @@ refusals (`daq` or `plant`, `trajectory`, `controller`, `metrics`), and starts t
   imports rclpy: the hardware (the simulated plant, or the DAQ backend with its supervisor,
   homing and card watchdog), the trajectory player, the controller core and `ControlLoop`, at
   SCHED_FIFO `loop_priority` with its memory locked and optionally pinned to `loop_cpu`. The
-  hardware node starts its loop once the graph is connected (`go`); a validated parameter
-  change of the controller, a play of the trajectory node and the daq services are forwarded
-  to it and answered by it (a change succeeds only once the new controller has taken over);
-  its periods come back through a shared-memory ring that the loop never waits on;
+  hardware node is a managed node (`nodes.managed`): configure starts this process (it builds
+  and checks the hardware, outputs safe), activate starts its loop once the graph is connected
+  (`go`), deactivate stops it in the safe state and starts a new one configured, cleanup and
+  shutdown stop it (`autostart`, the default, configures and activates at start); a validated
+  parameter change of the controller, a play of the trajectory node and the daq services are
+  forwarded to it and answered by it (a change succeeds only once the new controller has taken
+  over); its periods come back through a shared-memory ring that the loop never waits on;
 - the publishing process (`pneumatic_servo.nodes.publisher`), which publishes every period's
   topics; the ring's reader thread hands each batch to it and to the metrics node's scorer.
 
@@ -44,7 +47,7 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import Any, Optional, Sequence
+from typing import Any, Callable, Optional, Sequence
 
 from rclpy.clock import Clock, ClockType
 from rclpy.utilities import remove_ros_args
@@ -62,10 +65,10 @@ from pneumatic_servo.loop.recording import Forwarder
 from pneumatic_servo.loop.reference import TrajectoryPlayer
 from pneumatic_servo.model.params import load_cylinder
 from pneumatic_servo.nodes.controller import ControllerNode
-from pneumatic_servo.nodes.messages import MESSAGES, QOS_LATCHED
+from pneumatic_servo.nodes.managed import ManagedHardwareNode
 from pneumatic_servo.nodes.metrics import MetricsNode
 from pneumatic_servo.nodes.publisher import END_TIMEOUT, PublisherProcess
-from pneumatic_servo.nodes.runtime import parameter_set, run, SafeNode
+from pneumatic_servo.nodes.runtime import run, Stoppable
 from pneumatic_servo.nodes.trajectory import TrajectoryNode
 from pneumatic_servo.rt.link import RtLink
 from pneumatic_servo.rt.server import Play, RtSpec
@@ -79,109 +82,108 @@ WATCH_PERIOD = 0.1
 #: The executor not turning for this long (s) stops the heartbeat: the host counts as hung
 #: (longer than any request it waits for: a swap, a DVMPC build on a loaded machine).
 EXECUTOR_STALL = 10.0
-#: Period of the start check of the hardware node (s).
-START_CHECK = 0.005
 #: Period of the plant's status on /diagnostics (s; the daq's is `status_period_ms`).
 PLANT_STATUS_PERIOD = 1.0
 
 
-class HostedHardware(SafeNode):
+class HostedHardware(ManagedHardwareNode):
     """
-    The hosted `daq` or `plant` node: its parameters, services, start gate and status.
+    The hosted `daq` or `plant` node: its parameters, lifecycle, services, start gate, status.
 
-    The hardware itself is in the real-time process (`link`): the node starts the loop once
+    The hardware itself is in the real-time process: configure starts it (`open_link`: it
+    builds everything, opens and checks the card, outputs safe), activate sends `go` once
     `expected_subscribers` follow the samples (and, for the plant, `start_delay_ms` later),
-    forwards `~/reset_safety` and `~/home` (daq), and publishes the process's status on
-    /diagnostics with the host's own figures (periods the ring lost).
+    deactivate stops it in the safe state (`close_link`) and starts a new one configured, cleanup
+    and shutdown stop it. `~/reset_safety` and `~/home` (daq) are forwarded to it, and its status
+    goes to /diagnostics with the host's own figures (periods the ring lost).
     """
 
-    def __init__(self, hardware: str, **kwargs: Any):
-        super().__init__(hardware, **kwargs)
+    def __init__(self, hardware: str, open_link: Callable[[], RtLink],
+                 close_link: Callable[[str], Optional[dict]], **kwargs: Any):
         self.hardware = hardware
+        specs, build = (daq_specs(), build_daq_config) if hardware == 'daq' \
+            else (plant_specs(), build_plant_config)
+        self.STATUS_NAME = f'{itf.PREFIX}/{hardware}'
+        super().__init__(hardware, specs, build, **kwargs)
         self.link: Optional[RtLink] = None
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._open_link, self._close_link = open_link, close_link
+        self._final: Optional[dict] = None
+        cfg = self.params.config
         if hardware == 'daq':
-            self.params = parameter_set(self, daq_specs(), build_daq_config, self._on_accept)
-            cfg = self.params.config
-            self.gate = StartGate(cfg.expected_subscribers, 0.0)
-            period = cfg.status_period_ms * 1e-3
             self.create_service(Trigger, '~/reset_safety',
                                 lambda req, res: self._forward('reset_safety', res))
             self.create_service(Trigger, '~/home', lambda req, res: self._forward('home', res))
             what = f'rig {cfg.rig}'
         else:
-            self.params = parameter_set(self, plant_specs(), build_plant_config, self._on_accept)
-            cfg = self.params.config
             if cfg.lockstep:
                 raise ValueError('lockstep = true: a hosted (real-time) plant cannot run in '
                                  'lockstep; set lockstep false or start the distributed graph')
-            self.gate = StartGate(cfg.expected_subscribers, cfg.start_delay_ms * 1e-3)
-            period = PLANT_STATUS_PERIOD
             what = (f'{cfg.run.cylinder} with {cfg.run.mass:g} kg, seed {cfg.run.seed}, '
                     f'{cfg.run.trajectory}')
-        self.pub_status = self.create_publisher(MESSAGES.DiagnosticArray, itf.TOPIC_DIAGNOSTICS,
-                                                QOS_LATCHED)
-        self.watch_timer = self.create_timer(START_CHECK, self._on_watch, clock=steady)
-        self.status_timer = self.create_timer(period, self._on_status, clock=steady)
-        self.started = False
-        self.get_logger().info(
-            f'{what}; the loop runs in the real-time process once '
-            f'{cfg.expected_subscribers} sample subscriber(s) are there')
+        self.get_logger().info(f'{what}; once active the loop runs in the real-time process '
+                               f'with {self.lifecycle.gate.describe()}')
 
-    def _on_accept(self, config: Any) -> None:
-        if self.hardware == 'daq':
-            self.status_timer.timer_period_ns = config.status_period_ms * 1_000_000
+    def make_gate(self, config: Any) -> StartGate:
+        """Wait for the sample subscribers (the controller is in the loop: no publisher)."""
+        delay = 0.0 if self.hardware == 'daq' else config.start_delay_ms * 1e-3
+        return StartGate(config.expected_subscribers, delay, publishers=0)
 
-    def _on_watch(self) -> None:
-        link = self.link
-        if link is None or self.started or self.done:
-            return
-        n_sub = self.count_subscribers(itf.TOPIC_SAMPLE)
-        if not self.gate.update(n_sub, 1, time.monotonic()):
-            return
-        self.watch_timer.cancel()
-        self.started = True
-        ok, why = link.request('go')
+    def status_period(self, config: Any) -> float:
+        """Return the daq's `status_period_ms`, the plant's `PLANT_STATUS_PERIOD` (s)."""
+        return config.status_period_ms * 1e-3 if self.hardware == 'daq' \
+            else PLANT_STATUS_PERIOD
+
+    # -- the lifecycle's steps -------------------------------------------------------------------
+    def configure(self) -> str:
+        """Start the real-time process: it builds, opens and checks the hardware, outputs safe."""
+        link = self.link = self._open_link()
+        self._final = None
+        return f'real-time process {link.pid} ready: {link.info.get("configured", "")}'
+
+    def start(self) -> str:
+        """Send `go`: the real-time process starts the rig (its card's watchdog) and the loop."""
+        ok, why = self.link.request('go')
         if not ok:
-            self.get_logger().error(f'the loop did not start: {why}')
-            self.exit_code, self.done = 1, True
-            return
-        self.get_logger().info(f'{n_sub} sample subscriber(s); the loop runs (real-time '
-                               f'process {link.pid})')
+            raise RuntimeError(why)
+        return f'the loop runs (real-time process {self.link.pid})'
 
+    def release(self, why: str) -> None:
+        """Stop the real-time process: it writes the safe state and ends; keep its last status."""
+        link = self.link
+        if link is None:
+            return
+        self.link = None
+        final = self._close_link(why)
+        if final is not None:
+            self._final = self._with_ring(final, link)
+            self.get_logger().info(f'{why}: {final["message"]}; the real-time process ended '
+                                   f'(exit code {link.exitcode})')
+        else:
+            self.get_logger().error(f'{why}: the real-time process was gone (exit code '
+                                    f'{link.exitcode}); no last status')
+
+    # -- services and status ---------------------------------------------------------------------
     def _forward(self, kind: str, response):
-        ok, message = (False, 'the real-time process is not running') if self.link is None \
-            else self.link.request(kind)
+        link = self.link
+        ok, message = (False, f'the {self.hardware} is {self.lifecycle.state.value}: no '
+                       'real-time process') if link is None else link.request(kind)
         response.success, response.message = bool(ok), str(message)
         self.get_logger().info(f'{kind}: {response.message}')
         return response
 
-    def _publish(self, fields: dict) -> None:
+    @staticmethod
+    def _with_ring(fields: dict, link: RtLink) -> dict:
+        fields['values'] = [*fields['values'], ('ring_dropped', str(link.ring.dropped)),
+                            ('periods_received', str(link.periods))]
+        return fields
+
+    def status_fields(self) -> Optional[dict]:
+        """Return the real-time process's status with the ring's counts (or its last one)."""
         link = self.link
-        if link is not None:
-            fields['values'] = [*fields['values'], ('ring_dropped', str(link.ring.dropped)),
-                                ('periods_received', str(link.periods))]
-        self.pub_status.publish(itf.encode_diagnostics(MESSAGES, time.time(), [fields]))
-
-    def _on_status(self) -> None:
-        if self.link is None or self.link.exitcode is not None:
-            return
-        ok, fields = self.link.request('status', timeout=1.0)
-        if ok:
-            self._publish(fields)
-
-    def make_safe(self, why: str) -> None:
-        """Stop the loop: the real-time process writes the safe state and ends."""
-        if self.link is None:
-            return
-        final = self.link.stop(why)
-        if final is not None:
-            self._publish(final)
-            self.get_logger().info(f'{why}: {final["message"]}; the real-time process ended '
-                                   f'(exit code {self.link.exitcode})')
-        else:
-            self.get_logger().error(f'{why}: the real-time process was gone (exit code '
-                                    f'{self.link.exitcode}); no last status')
+        if link is None or link.exitcode is not None:
+            return None if self._final is None else dict(self._final)
+        ok, fields = link.request('status', timeout=1.0)
+        return self._with_ring(fields, link) if ok else None
 
 
 class _ForwardingPlayer(TrajectoryPlayer):
@@ -215,8 +217,10 @@ class _Host:
         self.hardware = hardware
         self.publisher = PublisherProcess(args)
         self.forwarder: Optional[Forwarder] = None
+        #: The newest real-time process (kept once stopped, for its counts).
         self.link: Optional[RtLink] = None
         self.node: Optional[HostedHardware] = None
+        self.controller: Optional[ControllerNode] = None
         self.metrics: Optional[MetricsNode] = None
         self.player: Optional[_ForwardingPlayer] = None
         self._turn: Optional[float] = None
@@ -224,30 +228,43 @@ class _Host:
         #: The real-time process's answer to each controller change (when it took over).
         self.swaps: list[dict] = []
 
-    def build(self) -> Sequence[SafeNode]:
+    def build(self) -> Sequence[Stoppable]:
         self.publisher.start()   # before the nodes: a host that cannot publish never runs
-        node = self.node = HostedHardware(self.hardware)
-        controller = ControllerNode(forward=self._swap)
+        node = self.node = HostedHardware(self.hardware, self.open_link, self.close_link)
+        controller = self.controller = ControllerNode(forward=self._swap)
         config: ControllerConfig = controller.params.config
         player = self.player = _ForwardingPlayer(load_cylinder(config.cylinder).dt)
         trajectory = TrajectoryNode(player=player)
         metrics = self.metrics = MetricsNode(hosted=True)
-        log = node.get_logger()
         self.forwarder = Forwarder(self.publisher.send,
                                    lambda exc: self._end_run('the publishing process is gone '
                                                              f'({type(exc).__name__}: {exc})'))
-        cfg = node.params.config
-        spec = RtSpec(self.hardware, config, play=player.play if player.trajectory else None,
-                      **{self.hardware: cfg})
+        node.create_timer(WATCH_PERIOD, self._watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        node.get_logger().info(f'{self.hardware}, trajectory, controller and metrics in this '
+                               'process; the loop in a real-time process (started by configure), '
+                               'the topics published by another')
+        node.autostart()
+        return [node, trajectory, controller, metrics]
+
+    def open_link(self) -> RtLink:
+        """Start a real-time process with the nodes' present configuration (configure)."""
+        node = self.node
+        log = node.get_logger()
+        spec = RtSpec(self.hardware, self.controller.params.config,
+                      play=self.player.play if self.player.trajectory else None,
+                      **{self.hardware: node.params.config})
         link = RtLink(spec, self._on_periods,
                       lambda exc: log.error(f'recording: {type(exc).__name__}: {exc}'),
                       alive=self._executor_alive)
+        self._turn = None   # the executor is busy with this transition, not hung
         link.start()
-        self.link = node.link = player.link = link
-        node.create_timer(WATCH_PERIOD, self._watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        log.info(f'{self.hardware}, trajectory, controller and metrics in this process; the '
-                 f'loop in real-time process {link.pid}, the topics published by another')
-        return [node, trajectory, controller, metrics]
+        self.link = self.player.link = link
+        return link
+
+    def close_link(self, why: str) -> Optional[dict]:
+        """Stop the real-time process (safe state); return its last status (None if lost)."""
+        self.player.link = None
+        return self.link.stop(why)
 
     # -- the ring's reader thread ----------------------------------------------------------------
     def _on_periods(self, batch: list) -> None:
@@ -259,7 +276,10 @@ class _Host:
     # -- the executor ----------------------------------------------------------------------------
     def _swap(self, config: ControllerConfig) -> str:
         """Apply a validated change in the real-time process; return when it took over."""
-        ok, value = self.link.request('controller', config)
+        link = self.node.link
+        if link is None:   # not configured: the next real-time process starts with it
+            return f'{config.controller} runs from the next configure'
+        ok, value = link.request('controller', config)
         if ok is None:   # no answer: the process may still swap, the parameter cannot say
             self._end_run(f'controller change to {config.controller}: {value}')
             raise ValueError(f'{value}; the run ends, since which controller runs is unknown')
@@ -279,9 +299,10 @@ class _Host:
     def _watch(self) -> None:
         """Executor: note the turn; end the run if either process is gone or hangs."""
         self._turn = time.monotonic()
-        code = self.link.exitcode
+        link = self.node.link   # None while the node has no real-time process (not configured)
+        code = None if link is None else link.exitcode
         if code is not None:
-            ended = self.link.ended
+            ended = link.ended
             self._end_run(f'the real-time process exited with code {code}'
                           + (f' ({ended[0]})' if ended else ''))
         elif self.publisher.exitcode is not None:

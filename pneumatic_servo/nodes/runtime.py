@@ -121,19 +121,27 @@ def parameter_set(node: Node, specs: Sequence[ParamSpec], build: Callable[[dict]
     return params
 
 
-class SafeNode(Node):
-    """A node that can be asked to stop, and that makes its outputs safe before it goes."""
+class Stoppable:
+    """
+    What `run` asks of a node: whether it is done, its exit code, and its safe state.
 
-    def __init__(self, name: str, **kwargs: Any):
-        super().__init__(name, **kwargs)
-        self.done = False
-        self.exit_code = 0
+    A mixin (no constructor), so that a plain node (`SafeNode`) and a managed one
+    (`nodes.managed.ManagedHardwareNode`, whose rclpy base initialises `Node` itself) share it.
+    """
+
+    #: Set to end the process (runtime.run's loop); `exit_code` is then its exit status.
+    done = False
+    exit_code = 0
 
     def make_safe(self, why: str) -> None:
         """Put what the node drives in its safe state; the context is still valid here."""
 
 
-def run(factory: Callable[[], SafeNode | Sequence[SafeNode]],
+class SafeNode(Stoppable, Node):
+    """A node that can be asked to stop, and that makes its outputs safe before it goes."""
+
+
+def run(factory: Callable[[], Stoppable | Sequence[Stoppable]],
         args: Sequence[str] | None = None,
         after_safe: Callable[[], None] = lambda: None) -> int:
     """
@@ -153,11 +161,11 @@ def run(factory: Callable[[], SafeNode | Sequence[SafeNode]],
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    nodes: list[SafeNode] = []
+    nodes: list[Any] = []
     code = 0
     try:
         made = factory()
-        nodes = [made] if isinstance(made, SafeNode) else list(made)
+        nodes = [made] if isinstance(made, Stoppable) else list(made)
         executor = SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)

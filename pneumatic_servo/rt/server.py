@@ -23,6 +23,8 @@ main thread runs `ControlLoop` (read -> the player's reference -> the core's upd
 -> one ring record) and nothing else; it shares the interpreter only with the command thread,
 which sleeps in `recv` until the host asks something:
 
+- (before `ready`, the host's configure) build everything; a rig's card is opened, its outputs
+  set safe and one reading checked (`RigHardware.configure`): a failure is the `failed` reason;
 - `go`: lock memory (mlockall), pin the CPU (`loop_cpu`), collect and freeze the start-up heap,
   SCHED_FIFO at `loop_priority`, start the rig (which arms the card's watchdog), run the loop;
 - `controller` (a validated `ControllerConfig`): the new controller is built in the command
@@ -162,6 +164,9 @@ class RealtimeProcess:
             cylinder, plant, trajectory = build_plant(cfg.run)
             self.hardware = PlantHardware(plant, trajectory.initial_position)
             self._safe = SAFE_STATES[cfg.safe_state]
+            self.hardware.lines = self._safe   # until the first command (no step yet)
+            self.configured = (f'{cfg.run.cylinder} at {trajectory.initial_position * 1e3:.1f} '
+                               f'mm, valves in the safe state {cfg.safe_state}')
             self.hardware_id = f'plant:{cfg.run.cylinder}'
             self.loop = ControlLoop(self.hardware, self.player, self.core, [self.recorder],
                                     dt=cylinder.dt, pacer=Pacer(cylinder.dt), budget=cylinder.dt,
@@ -178,6 +183,8 @@ class RealtimeProcess:
             self.rig = self.hardware = RigHardware(rig, backend)
             self.loop = ControlLoop(self.rig, self.player, self.core, [self.recorder],
                                     dt=rig.dt, budget=rig.dt)
+            #: The configure check: card open, outputs safe, a reading checked (or it raises).
+            self.configured = self.rig.configure()
 
     # -- the main thread -----------------------------------------------------------------------
     def run(self, requests: Any) -> int:
@@ -185,7 +192,8 @@ class RealtimeProcess:
         server = threading.Thread(target=self._serve, args=(requests,), name='rt_requests',
                                   daemon=True)
         server.start()
-        self._send(('ready', {'pid': os.getpid(), 'unbuildable': self.unbuildable}))
+        self._send(('ready', {'pid': os.getpid(), 'unbuildable': self.unbuildable,
+                              'configured': self.configured}))
         while not self._go.wait(0.05):
             self._host_silent()
         reason = self._stop_reason
