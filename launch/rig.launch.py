@@ -23,9 +23,11 @@ imports rclpy (no sample leaves it before its command is written). `distributed:
 the nodes as separate processes instead (the controller answering over DDS; the daq's watchdog
 stays the last line of defence).
 
-Each argument left empty keeps the params file's value (default config/rig_params.yaml); the
-cylinder is the rig config's. If any process exits the launch shuts down; the daq node writes
-the rig config's safe state before it goes, and its watchdog does the same when commands stop.
+`autostart:=false` leaves the daq node unconfigured, outputs safe, for `ros2 lifecycle set /daq
+configure` and `activate` (docs/rig.md). Each argument left empty keeps the params file's value
+(default config/rig_params.yaml); the cylinder is the rig config's. If any process exits the
+launch shuts down; the daq node writes the rig config's safe state before it goes, and its
+watchdog does the same when commands stop.
 """
 
 from pathlib import Path
@@ -49,6 +51,8 @@ ARGS = (
     ('end_with_trajectory', 'true: shut the launch down when the trajectory has ended'),
     ('distributed', 'true: one process per node; default false: the ROS host and the real-time '
                     'process of the loop'),
+    ('autostart', 'true (default): the daq node configures and activates itself; false: it '
+                  'waits unconfigured for `ros2 lifecycle set /daq configure`'),
     ('params_file', 'ROS 2 params file; empty = config/rig_params.yaml of this package'),
 )
 
@@ -60,7 +64,7 @@ def _graph(context):
     params_file = c['params_file'] or str(config_path('rig_params'))
     args = given(c, {'rig': str, 'controller': str, 'zoh_ms': int, 'trajectory': str,
                      'trajectory_params': str, 'end_with_trajectory': parse_bool,
-                     'distributed': parse_bool})
+                     'distributed': parse_bool, 'autostart': parse_bool})
     rig = load_rig(args.get('rig') or param_value(params_file, 'daq', 'rig', 'rig_sim'))
     bag = c['bag'].strip()
     if bag and Path(bag).exists():
@@ -71,7 +75,7 @@ def _graph(context):
     watchers = (3 if distributed else 0) + (1 if bag else 0)   # trajectory, controller, metrics
     overrides = {
         'daq': {'expected_subscribers': watchers,
-                **({'rig': args['rig']} if 'rig' in args else {})},
+                **{k: args[k] for k in ('rig', 'autostart') if k in args}},
         'trajectory': {**common, **({'exit_on_end': args['end_with_trajectory']}
                                     if 'end_with_trajectory' in args else {})},
         'controller': {**common, **{k: args[k] for k in ('controller', 'zoh_ms') if k in args}},

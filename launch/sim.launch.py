@@ -24,11 +24,12 @@ at 1 kHz with the four nodes in one ROS host process (the `realtime` executable)
 player, controller and control loop in a real-time process of their own (no rclpy there);
 `distributed:=true` with it starts one process per node instead.
 
-Each argument left empty keeps the params file's value (default config/sim_params.yaml). `bag`
-records every topic of the interface with `ros2 bag record` (sqlite3, readable by
-`pneumatic-servo evaluate`). With `end_with_trajectory:=true` the trajectory node exits after the
-run and the launch shuts down; any process that exits (an error included) shuts the launch
-down, so the plant never runs without its controller.
+`autostart:=false` leaves the plant node unconfigured for `ros2 lifecycle set /plant configure`
+and `activate`. Each argument left empty keeps the params file's value (default
+config/sim_params.yaml). `bag` records every topic of the interface with `ros2 bag record`
+(sqlite3, readable by `pneumatic-servo evaluate`). With `end_with_trajectory:=true` the
+trajectory node exits after the run and the launch shuts down; any process that exits (an error
+included) shuts the launch down, so the plant never runs without its controller.
 """
 
 from pathlib import Path
@@ -57,6 +58,8 @@ ARGS = (
     ('end_with_trajectory', 'true: shut the launch down when the trajectory has ended'),
     ('use_sim_time', 'true: the trajectory, controller and metrics nodes follow /clock '
                      '(their logic uses sample stamps only; off saves CPU)'),
+    ('autostart', 'true (default): the plant node configures and activates itself; false: it '
+                  'waits unconfigured for `ros2 lifecycle set /plant configure`'),
     ('params_file', 'ROS 2 params file; empty = config/sim_params.yaml of this package'),
 )
 
@@ -68,7 +71,8 @@ def _graph(context):
     args = given(c, {'cylinder': str, 'controller': str, 'zoh_ms': int, 'mass_kg': float,
                      'seed': int, 'trajectory': str, 'trajectory_params': str,
                      'lockstep': parse_bool, 'distributed': parse_bool,
-                     'end_with_trajectory': parse_bool, 'use_sim_time': parse_bool})
+                     'end_with_trajectory': parse_bool, 'use_sim_time': parse_bool,
+                     'autostart': parse_bool})
     lockstep = args.get('lockstep', param_value(params_file, 'plant', 'lockstep', True))
     bag = c['bag'].strip()
     if bag and Path(bag).exists():
@@ -76,7 +80,7 @@ def _graph(context):
     common = {k: args[k] for k in ('cylinder', 'trajectory', 'trajectory_params') if k in args}
     sim_time = {'use_sim_time': args['use_sim_time']} if 'use_sim_time' in args else {}
     plant = {**common, 'lockstep': lockstep,
-             **{k: args[k] for k in ('mass_kg', 'seed') if k in args}}
+             **{k: args[k] for k in ('mass_kg', 'seed', 'autostart') if k in args}}
     distributed = lockstep or args.get('distributed', False)
     if not distributed:   # hosted: only a recorder subscribes to the samples
         plant['expected_subscribers'] = 1 if bag else 0

@@ -17,8 +17,9 @@ Every command the README and docs/ show still parses against what it names.
 
 `pneumatic-servo ...` lines go through the CLI's own parser; `ros2 run` names an executable
 of setup.py; `ros2 launch` a launch file and arguments it declares; `ros2 param set` a node's
-declared parameter; `python benchmarks/...` a benchmark and flags it defines. Commands are taken
-from fenced shell blocks (continuation lines joined) and from inline code spans.
+declared parameter; `ros2 lifecycle set` a managed node and a transition of the ROS 2
+lifecycle; `python benchmarks/...` a benchmark and flags it defines. Commands are taken from
+fenced shell blocks (continuation lines joined) and from inline code spans.
 """
 
 import argparse
@@ -30,14 +31,17 @@ import pytest
 
 from pneumatic_servo.experiment.cli import parser
 from pneumatic_servo.graph import node_params
+from pneumatic_servo.graph.lifecycle import TRANSITIONS
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = [ROOT / 'README.md', *sorted((ROOT / 'docs').glob('*.md'))]
 PREFIXES = ('pneumatic-servo ', 'ros2 run pneumatic_servo ', 'ros2 launch pneumatic_servo ',
-            'ros2 param set ', 'python benchmarks/')
+            'ros2 param set ', 'ros2 lifecycle ', 'python benchmarks/')
 NODE_SPECS = {'/controller': node_params.controller_specs, '/plant': node_params.plant_specs,
               '/trajectory': node_params.trajectory_specs, '/daq': node_params.daq_specs,
               '/metrics': node_params.metrics_specs}
+#: The managed (lifecycle) nodes.
+MANAGED = ('/daq', '/plant')
 
 
 def _commands(text: str) -> list[str]:
@@ -91,6 +95,12 @@ def test_a_shown_command_parses(page, command):
         for arg in words[4:]:
             name = arg.split(':=', 1)[0]
             assert ':=' in arg and f"'{name}'" in source, f'{page}: {words[3]} has no {name}'
+    elif words[:2] == ['ros2', 'lifecycle']:
+        assert words[2] in ('set', 'get', 'list', 'nodes'), f'{page}: ros2 lifecycle {words[2]}?'
+        if words[2] != 'nodes':
+            assert words[3] in MANAGED, f'{page}: {words[3]} is not a managed node'
+        if words[2] == 'set':
+            assert words[4] in TRANSITIONS, f'{page}: no lifecycle transition {words[4]}'
     elif words[:3] == ['ros2', 'param', 'set']:
         names = {spec.name for spec in NODE_SPECS[words[3]]()}
         assert words[4] in names, f'{page}: {words[3]} declares no parameter {words[4]}'
