@@ -164,7 +164,10 @@ def test_a_failed_configure_stays_unconfigured_safe_and_says_why(monkeypatch):
     from pneumatic_servo.hardware.sim import SimBackend
     from pneumatic_servo.nodes.daq import DaqNode
 
+    tried = []
+
     def broken(self):
+        tried.append(self)
         raise OSError('DAQ read timed out')
 
     monkeypatch.setattr(SimBackend, 'read', broken)
@@ -174,7 +177,7 @@ def test_a_failed_configure_stays_unconfigured_safe_and_says_why(monkeypatch):
     try:
         assert not op.transition(executor, 'configure')
         assert op.state(executor) == 'unconfigured'
-        assert daq.rig.backend.card.lines == SAFE
+        assert daq.rig is None and tried and tried[0].card.lines == SAFE
         assert ros_harness.spin_until(
             executor, lambda: 'configure failed' in op.status('pneumatic_servo/daq').get(
                 'message', ''), 10.0)
