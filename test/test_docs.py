@@ -97,9 +97,9 @@ def test_a_shown_command_parses(page, command):
             assert ':=' in arg and f"'{name}'" in source, f'{page}: {words[3]} has no {name}'
     elif words[:2] == ['ros2', 'lifecycle']:
         assert words[2] in ('set', 'get', 'list', 'nodes'), f'{page}: ros2 lifecycle {words[2]}?'
-        if words[2] != 'nodes':
+        if len(words) > 3:   # not only the prose naming the command
             assert words[3] in MANAGED, f'{page}: {words[3]} is not a managed node'
-        if words[2] == 'set':
+        if words[2] == 'set' and len(words) > 3:
             assert words[4] in TRANSITIONS, f'{page}: no lifecycle transition {words[4]}'
     elif words[:3] == ['ros2', 'param', 'set']:
         names = {spec.name for spec in NODE_SPECS[words[3]]()}
