@@ -161,8 +161,8 @@ class Lifecycle:
         hw.release(transition)
         self.running = False
         if transition == 'deactivate':
-            return f'deactivated, outputs safe; {hw.configure()}'
-        return f'{transition}: outputs safe, hardware released'
+            return f'loop stopped, outputs safe; configured afresh: {hw.configure()}'
+        return 'outputs safe, hardware released'
 
     def _fail(self, began: State, reason: str) -> Outcome:
         self.release(reason)
