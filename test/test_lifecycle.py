@@ -204,6 +204,18 @@ def test_configure_opens_the_card_in_the_safe_state_checks_a_reading_and_arms_no
         backend.read()
 
 
+def test_the_configure_check_leaves_the_simulated_runs_first_sample_at_its_start(rig):
+    # the check reads the card's current state: the sim's plant does not step for it, so the
+    # loop's first sample is still t = 0 (the headless runner's run, period for period)
+    config, backend, hw = rig
+    hw.configure()
+    hw.start()
+    try:
+        assert backend.read().t == 0.0 and backend.read().t == pytest.approx(config.dt)
+    finally:
+        hw.shutdown()
+
+
 @pytest.mark.parametrize('inject, fault', [
     (lambda b: b.inject_supply_drop(1.0e5), 'supply_low'),
     (lambda b: b.inject_volts('chamber_a', math.nan), 'sensor_nan'),

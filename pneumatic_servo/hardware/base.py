@@ -84,6 +84,15 @@ class HardwareBackend(abc.ABC):
     def read(self) -> RawSample:
         """Return the next raw sample (blocking until it is due on a hardware-timed backend)."""
 
+    def check_read(self) -> RawSample:
+        """
+        Return a reading for the configure step's plausibility check.
+
+        A card's is simply its next reading; a simulated card's does not advance its plant,
+        so that the loop's first sample is still the start state (as the headless runner's).
+        """
+        return self.read()
+
     @abc.abstractmethod
     def write(self, lines: ValveCommand) -> None:
         """Drive the four valve lines V1..V4 (True = energised) now."""

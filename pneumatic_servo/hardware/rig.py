@@ -216,7 +216,7 @@ class RigHardware:
             self._state = 'configured'
             try:
                 self._write(self._cfg.safety.safe_state)
-                raw = self._backend.read()
+                raw = self._backend.check_read()
                 cal = self._cals
                 sample = Sample(t=raw.t, y=self._enc.to_position(raw.counts),
                                 pa=cal[0].to_pascal(raw.volts[0]),

@@ -287,12 +287,22 @@ class SimBackend(HardwareBackend):
 
     def read(self) -> RawSample:
         """Return the next sample: the first is the reset state, then one plant step each."""
+        return self._reading(step=True)
+
+    def check_read(self) -> RawSample:
+        """Return the current state as a reading, without a plant step (the configure check)."""
+        return self._reading(step=False)
+
+    def _reading(self, step: bool) -> RawSample:
         if not self._open:
             raise RuntimeError('sim backend read before connect()')
         if self._read_error is not None:
             raise self._read_error
-        sample = self._plant.sample if self._k < 0 else self._plant.step(self.card.lines)
-        self._k += 1
+        if not step:
+            sample = self._plant.sample
+        else:
+            sample = self._plant.sample if self._k < 0 else self._plant.step(self.card.lines)
+            self._k += 1
         cal = self._cfg.encoder.calibration
         counts = math.nan if self._count_nan else float(cal.to_counts(sample.y)
                                                         + self._count_offset)

@@ -121,9 +121,15 @@ def _spin(executor, seconds):
     ros_harness.spin_until(executor, lambda: False, seconds)
 
 
+#: The test's controller answers through this process's executor, which a loaded machine
+#: delays by more than the 2 ms default: a late command would be dropped as stale, and the
+#: card never driven. The states, not staleness, are under test here.
+PATIENT = {'loop_priority': 0, 'max_command_age_ms': 1000}
+
+
 def test_the_distributed_daq_drives_the_card_only_when_active():
     from pneumatic_servo.nodes.daq import DaqNode
-    daq = DaqNode(parameter_overrides=ros_harness.overrides(loop_priority=0))
+    daq = DaqNode(parameter_overrides=ros_harness.overrides(**PATIENT))
     op = Operator('daq')
     executor = _executor(daq, op)
     try:
@@ -171,7 +177,7 @@ def test_a_failed_configure_stays_unconfigured_safe_and_says_why(monkeypatch):
         raise OSError('DAQ read timed out')
 
     monkeypatch.setattr(SimBackend, 'read', broken)
-    daq = DaqNode(parameter_overrides=ros_harness.overrides(loop_priority=0))
+    daq = DaqNode(parameter_overrides=ros_harness.overrides(**PATIENT))
     op = Operator('daq')
     executor = _executor(daq, op)
     try:
@@ -199,7 +205,7 @@ def test_a_failed_configure_stays_unconfigured_safe_and_says_why(monkeypatch):
 def test_the_real_time_plant_follows_the_same_states():
     from pneumatic_servo.nodes.plant import PlantNode
     plant = PlantNode(parameter_overrides=ros_harness.overrides(
-        lockstep=False, expected_subscribers=1, start_delay_ms=0, loop_priority=0))
+        lockstep=False, expected_subscribers=1, start_delay_ms=0, **PATIENT))
     op = Operator('plant')
     executor = _executor(plant, op)
     try:
