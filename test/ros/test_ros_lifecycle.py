@@ -177,6 +177,7 @@ def test_a_failed_configure_stays_unconfigured_safe_and_says_why(monkeypatch):
         raise OSError('DAQ read timed out')
 
     monkeypatch.setattr(SimBackend, 'read', broken)
+    monkeypatch.setattr(SimBackend, 'check_read', broken)   # the configure step's reading
     daq = DaqNode(parameter_overrides=ros_harness.overrides(**PATIENT))
     op = Operator('daq')
     executor = _executor(daq, op)
