@@ -43,6 +43,7 @@ from __future__ import annotations
 import bisect
 from collections import deque
 from dataclasses import dataclass
+import itertools
 from typing import Callable, Generic, TypeVar
 
 from pneumatic_servo.control.base import Controller
@@ -61,6 +62,8 @@ class Switch(Generic[C]):
     warmup_samples: int
     #: The name of the controller that took over (answers the sample at t on).
     controller: str
+    #: The number `ControllerCore.request` returned for the configuration that took over.
+    request: int = 0
 
 
 class ControllerCore(Generic[C]):
@@ -78,7 +81,11 @@ class ControllerCore(Generic[C]):
         self.config = config
         self.controller = build(config)
         self.controller.reset()
-        self._pending: tuple[C, Controller] | None = None
+        #: The pending request, at most one: a list, since its pop (the loop) and slice
+        #: assignment (a request) are each atomic, so a request made while the loop takes
+        #: the previous one is never lost.
+        self._pending: list[tuple[C, Controller, int]] = []
+        self._numbers = itertools.count(1)
         self._history: deque[tuple[Sample, Reference, Truth | None]] = deque(maxlen=history)
         self.switches: list[Switch[C]] = []
         self._first_name = self.controller.name
@@ -86,15 +93,31 @@ class ControllerCore(Generic[C]):
     @property
     def pending(self) -> C | None:
         """Return the configuration waiting for the next sample boundary, if any."""
-        return None if self._pending is None else self._pending[0]
+        pending = self._pending[:]
+        return pending[0][0] if pending else None
 
-    def request(self, config: C) -> None:
-        """Take effect at the next sample: build now (so errors surface here), swap then."""
-        self._pending = (config, self._build(config))
+    def request(self, config: C) -> int:
+        """
+        Take effect at the next sample: build now (so errors surface here), swap then.
+
+        Returns the request's number, which its `Switch` carries (`switch_for`): a swap of an
+        earlier request that ends while this one is made is not this one's.
+        """
+        controller = self._build(config)
+        number = next(self._numbers)
+        self._pending[:] = [(config, controller, number)]
+        return number
+
+    def switch_for(self, number: int, since: int = 0) -> Switch[C] | None:
+        """Return the swap of request `number` (from `switches[since]` on), None if not yet."""
+        for sw in self.switches[since:]:
+            if sw.request == number:
+                return sw
+        return None
 
     def step(self, sample: Sample, ref: Reference, truth: Truth | None = None) -> ValveCommand:
         """Answer one sample; a pending configuration takes over first, warmed up."""
-        if self._pending is not None:
+        if self._pending:
             self._swap(sample.t)
         controller = self.controller
         if truth is not None and controller.needs_truth:
@@ -124,9 +147,7 @@ class ControllerCore(Generic[C]):
         self._history.clear()
 
     def _swap(self, t: float) -> None:
-        assert self._pending is not None
-        config, controller = self._pending
-        self._pending = None
+        config, controller, number = self._pending.pop()   # only this thread pops
         controller.reset()
         n = min(self._warmup(config), len(self._history))
         past = list(self._history)[len(self._history) - n:]
@@ -136,6 +157,6 @@ class ControllerCore(Generic[C]):
                     continue
                 controller.observe_truth(truth)
             controller.observe(sample, ref)
-        self.switches.append(Switch(t, self.config, config, n, controller.name))
+        self.switches.append(Switch(t, self.config, config, n, controller.name, number))
         self.config = config
         self.controller = controller

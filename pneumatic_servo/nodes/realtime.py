@@ -59,7 +59,6 @@ from pneumatic_servo.graph.node_params import (
     plant_specs,
 )
 from pneumatic_servo.loop.recording import Forwarder
-from pneumatic_servo.loop.reference import TrajectoryPlayer
 from pneumatic_servo.model.params import load_cylinder
 from pneumatic_servo.nodes.controller import ControllerNode
 from pneumatic_servo.nodes.messages import MESSAGES, QOS_LATCHED
@@ -67,8 +66,8 @@ from pneumatic_servo.nodes.metrics import MetricsNode
 from pneumatic_servo.nodes.publisher import END_TIMEOUT, PublisherProcess
 from pneumatic_servo.nodes.runtime import parameter_set, run, SafeNode
 from pneumatic_servo.nodes.trajectory import TrajectoryNode
-from pneumatic_servo.rt.link import RtLink
-from pneumatic_servo.rt.server import Play, RtSpec
+from pneumatic_servo.rt.link import ForwardingPlayer, RtLink
+from pneumatic_servo.rt.server import RtSpec
 from pneumatic_servo.wire import interface as itf
 
 HARDWARE = ('daq', 'plant')
@@ -184,29 +183,6 @@ class HostedHardware(SafeNode):
                                     f'{self.link.exitcode}); no last status')
 
 
-class _ForwardingPlayer(TrajectoryPlayer):
-    """The trajectory node's copy of the player: each play is also sent to the loop's."""
-
-    def __init__(self, dt: float):
-        super().__init__(dt)
-        self.link: Optional[RtLink] = None
-
-    def schedule(self, trajectory, start_ns: int, params: str = '',
-                 generation: Optional[int] = None) -> None:
-        """Schedule here, then in the real-time process (once it runs)."""
-        super().schedule(trajectory, start_ns, params, generation)
-        if self.link is not None:
-            ok, why = self.link.request('play', self.play)
-            if not ok:
-                raise RuntimeError(f'the play did not reach the real-time process: {why}')
-
-    @property
-    def play(self) -> Play:
-        """Return the current play as the real-time process takes it."""
-        status = self.status()
-        return Play(self.trajectory, status.start_ns, status.params, status.generation)
-
-
 class _Host:
     """Builds the nodes and both processes, wires them, and ends them after the nodes."""
 
@@ -218,7 +194,7 @@ class _Host:
         self.link: Optional[RtLink] = None
         self.node: Optional[HostedHardware] = None
         self.metrics: Optional[MetricsNode] = None
-        self.player: Optional[_ForwardingPlayer] = None
+        self.player: Optional[ForwardingPlayer] = None
         self._turn: Optional[float] = None
         self._stopping = False
         #: The real-time process's answer to each controller change (when it took over).
@@ -229,7 +205,7 @@ class _Host:
         node = self.node = HostedHardware(self.hardware)
         controller = ControllerNode(forward=self._swap)
         config: ControllerConfig = controller.params.config
-        player = self.player = _ForwardingPlayer(load_cylinder(config.cylinder).dt)
+        player = self.player = ForwardingPlayer(load_cylinder(config.cylinder).dt)
         trajectory = TrajectoryNode(player=player)
         metrics = self.metrics = MetricsNode(hosted=True)
         log = node.get_logger()

@@ -42,9 +42,10 @@ import types
 from typing import Any, Callable, Optional
 
 from pneumatic_servo.loop.recording import Forwarded
+from pneumatic_servo.loop.reference import TrajectoryPlayer
 from pneumatic_servo.rt.periods import PERIOD, PeriodReader
 from pneumatic_servo.rt.ring import Ring
-from pneumatic_servo.rt.server import RtSpec, serve
+from pneumatic_servo.rt.server import Play, RtSpec, serve
 
 #: How often the host's heartbeat is written (s); the process's bound is `HOST_TIMEOUT`.
 BEAT_PERIOD = 0.05
@@ -54,6 +55,9 @@ START_TIMEOUT = 120.0
 REQUEST_TIMEOUT = 5.0
 #: How often the reader looks at the ring (s): a batch is at most this many periods late.
 READ_PERIOD = 0.01
+#: Longest wait of the reader for the announcement of a name a record refers to (s): the
+#: real-time process announces a name first met in its loop from another thread.
+NAME_WAIT = 1.0
 
 
 class RtLink:
@@ -68,7 +72,7 @@ class RtLink:
         self._alive = alive
         ctx = self._ctx = multiprocessing.get_context('spawn')
         self.ring = Ring(PERIOD, spec.ring_capacity, ctx=ctx)
-        self.reader = PeriodReader(self.ring, self._take_events)
+        self.reader = PeriodReader(self.ring, self._take_events, NAME_WAIT)
         self._beat = ctx.RawArray('d', 1)
         self._lock = threading.Lock()
         self._ids = itertools.count()
@@ -84,14 +88,29 @@ class RtLink:
 
     # -- start ---------------------------------------------------------------------------------
     def start(self, timeout: float = START_TIMEOUT) -> None:
-        """Start the process and wait until it is built; RuntimeError with why if not."""
+        """
+        Start the process and wait until it is built; RuntimeError with why if not.
+
+        On any failure or interruption (Ctrl-C: KeyboardInterrupt) the process is killed
+        (it has not run the loop: no valve was commanded) and the heartbeat thread ended
+        before the exception leaves.
+        """
+        try:
+            self._start(timeout)
+        except BaseException:
+            self._abort()
+            raise
+
+    def _start(self, timeout: float) -> None:
         ctx = self._ctx
         req_ours, req_theirs = ctx.Pipe()
         evt_ours, evt_theirs = ctx.Pipe(duplex=False)
+        self._requests, self._events = req_ours, evt_ours
         self._beat[0] = time.monotonic()
         process = self._process = ctx.Process(
             target=serve, args=(self.spec, self.ring.buffer, self._beat, req_theirs,
                                 evt_theirs), name=f'rt_{self.spec.hardware}', daemon=True)
+        atexit.register(self.kill)   # before the spawn: an interrupted start leaves no child
         main = sys.modules['__main__']
         # a blank main module while the child is prepared: spawn would import the host's
         # (the `ros2 run` script, which imports rclpy) into the real-time process
@@ -100,13 +119,11 @@ class RtLink:
             process.start()
         finally:
             sys.modules['__main__'] = main
-        atexit.register(self.kill)
-        req_theirs.close()
-        evt_theirs.close()
-        self._requests, self._events = req_ours, evt_ours
+            req_theirs.close()
+            evt_theirs.close()
         beat = threading.Thread(target=self._run_beat, name='rt_heartbeat', daemon=True)
-        beat.start()   # from now on: the process builds for as long as it needs
         self._threads.append(beat)
+        beat.start()   # from now on: the process builds for as long as it needs
         end = time.monotonic() + timeout
         why = ''
         while not why:
@@ -125,11 +142,23 @@ class RtLink:
                     why = f'could not build: {message[1]}'
         if why:
             process.join(2.0)   # a process that failed exits by itself
-            self.kill()
             raise RuntimeError(f'the real-time process {why}')
         reader = threading.Thread(target=self._run_reader, name='rt_reader', daemon=True)
-        reader.start()
         self._threads.append(reader)
+        reader.start()
+
+    def _abort(self) -> None:
+        """After a failed start: kill the process, end the heartbeat, close the pipes."""
+        self.kill()
+        self._stop.set()
+        for thread in self._threads:
+            if thread.ident is not None:
+                thread.join(2.0)
+        self._threads.clear()
+        for conn in (self._requests, self._events):
+            if conn is not None:
+                conn.close()
+        self._requests = self._events = None
 
     # -- threads -------------------------------------------------------------------------------
     def _run_beat(self) -> None:
@@ -148,10 +177,13 @@ class RtLink:
             self.ended = (message[1], message[2])
         return message
 
-    def _take_events(self) -> None:
-        """Take every event already sent (an interned name a record refers to)."""
-        while self._events.poll(0.0) and self._recv_event() is not None:
-            pass
+    def _take_events(self, timeout: float = 0.0) -> None:
+        """Take every event already sent, waiting up to `timeout` (s) for the first one."""
+        events = self._events
+        if events is None:
+            return
+        while events.poll(timeout) and self._recv_event() is not None:
+            timeout = 0.0
 
     def _run_reader(self) -> None:
         process = self._process
@@ -256,3 +288,34 @@ class RtLink:
         if process is not None and process.is_alive():
             process.kill()
             process.join(1.0)
+
+
+class ForwardingPlayer(TrajectoryPlayer):
+    """
+    The host's copy of the loop's trajectory player: a play goes to the loop's first.
+
+    Once `link` is set (the real-time process runs), a play is scheduled here only after the
+    real-time process accepted it: a refusal, or no answer, leaves this copy as it was (and
+    raises), so the host never reports a play its loop does not run.
+    """
+
+    def __init__(self, dt: float):
+        super().__init__(dt)
+        self.link: Optional[RtLink] = None
+
+    def schedule(self, trajectory, start_ns: int, params: str = '',
+                 generation: Optional[int] = None) -> None:
+        """Schedule in the real-time process (once it runs), then here."""
+        if self.link is not None:
+            number = self.generation + 1 if generation is None else int(generation)
+            ok, why = self.link.request('play', Play(trajectory, int(start_ns), params, number))
+            if not ok:
+                raise RuntimeError(f'the play did not reach the real-time process: {why}')
+            generation = number
+        super().schedule(trajectory, start_ns, params, generation)
+
+    @property
+    def play(self) -> Play:
+        """Return the current play as the real-time process takes it."""
+        status = self.status()
+        return Play(self.trajectory, status.start_ns, status.params, status.generation)

@@ -17,16 +17,24 @@ One period as a fixed-size ring record, and back: what the loop hands the host.
 
 A record holds the sample, the reference (if one played), the command the hardware holds, the
 controller's internals (values only: their names, and the controller's name, are interned as
-small numbers and announced once through `announce`, before the first record that uses them),
-the simulated truth (if any) and whether the reference belongs to the play being recorded. At
-most `MAX_INTERNALS` internals are carried; a controller with more has the rest cut (counted).
+small numbers and announced once through `announce`), the simulated truth (if any) and
+whether the reference belongs to the play being recorded. At most `MAX_INTERNALS` internals
+are carried; a controller with more has the rest cut (counted).
+
+The loop never announces: names are interned (`RingRecorder.intern`, which announces) where a
+controller is built, outside the loop; a name the loop meets first (an internals set no build
+foresaw) gets its number at once and waits in `unannounced` for another thread to announce it
+(`announce_pending`), and the host's reader waits for it (`PeriodReader`).
 """
 
 from __future__ import annotations
 
+import itertools
 import math
+import queue
 import struct
-from typing import Callable, Hashable, Mapping, Optional
+import time
+from typing import Any, Callable, Hashable, Mapping, Optional
 
 from pneumatic_servo.loop.recording import Forwarded
 from pneumatic_servo.rt.ring import Ring
@@ -64,16 +72,43 @@ class RingRecorder:
         self._in_play = in_play
         self._announce = announce
         self._ids: dict[Hashable, int] = {}
+        self._numbers = itertools.count()   # next() is atomic: two threads never share one
+        #: (number, name) met first in the loop, for `announce_pending` (another thread).
+        self.unannounced: queue.SimpleQueue = queue.SimpleQueue()
         self.recorded = 0
         self.truncated = 0
         #: True while the last period's reference played (the controller was called).
         self.answering = False
 
-    def _id(self, value: Hashable) -> int:
+    def intern(self, value: Hashable) -> int:
+        """Give `value` a number and announce it now (outside the loop: at a build)."""
         i = self._ids.get(value)
         if i is None:
-            i = self._ids[value] = len(self._ids)
+            i = next(self._numbers)
             self._announce(i, value)
+            self._ids[value] = i   # only once announced: the loop then never queues it
+        return i
+
+    def intern_controller(self, controller: Any) -> None:
+        """Intern a controller's name and internals' names before the loop meets them."""
+        self.intern(controller.name)
+        self.intern(tuple(controller.internal_names)[:MAX_INTERNALS])
+
+    def announce_pending(self, timeout: Optional[float] = None) -> bool:
+        """Announce one name the loop met first (waiting up to `timeout`); False if none."""
+        try:
+            i, value = self.unannounced.get(timeout=timeout)
+        except queue.Empty:
+            return False
+        self._announce(i, value)
+        return True
+
+    def _id(self, value: Hashable) -> int:
+        """Return the number of `value` (the loop: a look-up, or a new one queued, no I/O)."""
+        i = self._ids.get(value)
+        if i is None:
+            i = self._ids[value] = next(self._numbers)
+            self.unannounced.put((i, value))
         return i
 
     def record(self, sample: Sample, ref: Optional[Reference], command: ValveCommand,
@@ -109,15 +144,24 @@ class RingRecorder:
 class PeriodReader:
     """The host's side: turn ring records back into periods, with the announced names."""
 
-    def __init__(self, ring: Ring, refresh: Callable[[], None]):
-        """`refresh()` takes in the announcements sent so far (a record may overtake one)."""
+    def __init__(self, ring: Ring, refresh: Callable[[float], None], wait: float = 0.0):
+        """
+        `refresh(timeout)` takes in the announcements sent so far, waiting up to timeout (s).
+
+        A record may overtake its name's announcement: the reader then waits up to `wait`
+        seconds for it (KeyError after that).
+        """
         self.ring = ring
         self.names: dict[int, Hashable] = {}
         self._refresh = refresh
+        self._wait = wait
 
     def _name(self, i: int) -> Hashable:
         if i not in self.names:
-            self._refresh()
+            self._refresh(0.0)
+            end = time.monotonic() + self._wait
+            while i not in self.names and time.monotonic() < end:
+                self._refresh(min(0.05, max(0.0, end - time.monotonic())))
         return self.names[i]
 
     def read(self, limit: Optional[int] = None) -> list[Forwarded]:

@@ -20,11 +20,14 @@ The ROS host (`pneumatic_servo.nodes.realtime`) starts it through `rt.link.RtLin
 `RtSpec`: which hardware (the simulated plant, or the rig config with its DAQ backend, safety
 supervisor, homing and card watchdog), the controller's configuration and the first play. Its
 main thread runs `ControlLoop` (read -> the player's reference -> the core's update -> write
--> one ring record) and nothing else; it shares the interpreter only with the command thread,
-which sleeps in `recv` until the host asks something:
+-> one ring record) and nothing else, no pipe I/O; it shares the interpreter with the command
+thread, which sleeps in `recv` until the host asks something, and a thread that announces the
+names of records that no build interned (`rt.periods`):
 
-- `go`: lock memory (mlockall), pin the CPU (`loop_cpu`), collect and freeze the start-up heap,
-  SCHED_FIFO at `loop_priority`, start the rig (which arms the card's watchdog), run the loop;
+- `go`: lock memory (mlockall), start the thread of DVMPC's solves ahead (`solve_ahead`, at
+  `loop_priority` - 1; the command thread runs at - 2), pin the CPU (`loop_cpu`), collect and
+  freeze the start-up heap, SCHED_FIFO at `loop_priority`, start the rig (which arms the
+  card's watchdog), run the loop;
 - `controller` (a validated `ControllerConfig`): the new controller is built in the command
   thread, swapped in by the core at the next sample (bumpless, `loop.switching`), and the reply
   names the sample it took over at (a refusal carries the reason);
@@ -145,14 +148,18 @@ class RealtimeProcess:
         self.gc = GcTimer()
         config = spec.controller
         dt = load_cylinder(config.cylinder).dt
-        self.core = ControllerCore(config, build_controller, lambda c: warmup_samples(c, dt))
-        warm_up(config)   # the active controller's first solve is not the loop's first period
-        self.unbuildable = prebuild_others(config)
         self.player = TrajectoryPlayer(dt)
-        if spec.play is not None:
-            self._schedule(spec.play)
         self.recorder = RingRecorder(ring, lambda: self.core.controller.name,
                                      self.player.in_play, self._announce)
+        self.recorder.intern(())   # the internals of a period without a reference
+        from pneumatic_servo.control.dvmpc.ahead import Worker
+        #: the thread of DVMPC's solves ahead (started with the loop, just below its priority)
+        self.solves = Worker(self._solves_setup, lambda exc: traceback.print_exc())
+        self.core = ControllerCore(config, self._build, lambda c: warmup_samples(c, dt))
+        warm_up(config)   # the active controller's first solve is not the loop's first period
+        self.unbuildable = prebuild_others(config)
+        if spec.play is not None:
+            self._schedule(spec.play)
         cfg = spec.loop
         self.rig = None
         if spec.hardware == 'plant':
@@ -185,6 +192,7 @@ class RealtimeProcess:
         server = threading.Thread(target=self._serve, args=(requests,), name='rt_requests',
                                   daemon=True)
         server.start()
+        threading.Thread(target=self._announce_pending, name='rt_names', daemon=True).start()
         self._send(('ready', {'pid': os.getpid(), 'unbuildable': self.unbuildable}))
         while not self._go.wait(0.05):
             self._host_silent()
@@ -206,6 +214,7 @@ class RealtimeProcess:
         from pneumatic_servo.loop.control_loop import Pacer
         cfg = self.spec.loop
         self.memory = lock_memory()
+        self.solves.start()   # before the pin: the solves run on another CPU than the loop
         self.cpu = pin_cpu(cfg.loop_cpu)
         sys.setswitchinterval(SWITCH_INTERVAL)
         self.gc.start()
@@ -262,8 +271,8 @@ class RealtimeProcess:
     # -- the command thread --------------------------------------------------------------------
     def _serve(self, conn: Any) -> None:
         priority = self.spec.loop.loop_priority
-        if priority > 1:   # just below the loop: a normal process cannot hold it up with the GIL
-            set_realtime_priority(priority - 1)
+        if priority > 2:   # below the loop and its solves: no normal process holds the GIL up
+            set_realtime_priority(priority - 2)
         while True:
             try:
                 rid, kind, payload = conn.recv()
@@ -308,20 +317,35 @@ class RealtimeProcess:
             return True, getattr(self, '_final', None) or self.status()
         raise ValueError(f'unknown request {kind!r}')
 
+    def _build(self, config: ControllerConfig) -> Any:
+        """Build a controller (outside the loop) and intern its names for the records."""
+        controller = build_controller(config)
+        self.recorder.intern_controller(controller)
+        ahead = _solving_ahead(controller)
+        if ahead is not None:
+            ahead.solves = self.solves   # its solve for the next hold runs beside the loop
+        return controller
+
+    def _solves_setup(self) -> None:
+        priority = self.spec.loop.loop_priority
+        if priority > 1:
+            set_realtime_priority(priority - 1)
+
     def _swap(self, config: ControllerConfig) -> dict[str, Any]:
         """Build (here, outside the loop), hand to the core, wait for its sample boundary."""
         core = self.core
-        done = len(core.switches)
-        core.request(config)
+        since = len(core.switches)
+        number = core.request(config)
         if not (self.running and self.recorder.answering):
             return {'controller': config.controller, 'pending': True}
         end = self._clock() + SWAP_WAIT
-        # the swap is over once recorded (the core clears its pending request before that)
-        while len(core.switches) == done and self._clock() < end and self.running:
+        # this request's swap, not an earlier one's that ends meanwhile
+        sw = core.switch_for(number, since)
+        while sw is None and self._clock() < end and self.running:
             time.sleep(2e-4)
-        if len(core.switches) == done:
+            sw = core.switch_for(number, since)
+        if sw is None:
             return {'controller': config.controller, 'pending': True}
-        sw = core.switches[done]
         return {'controller': sw.controller, 't': sw.t, 'warmup_samples': sw.warmup_samples,
                 'pending': False}
 
@@ -339,6 +363,18 @@ class RealtimeProcess:
     def _announce(self, i: int, value: Any) -> None:
         self._send(('name', i, value))
 
+    def _announce_pending(self) -> None:
+        """Announce the names the loop met first (it only queues them: no pipe I/O there)."""
+        while not self._ended.is_set():
+            self.recorder.announce_pending(0.1)
+
+    def _ahead_report(self) -> dict[str, int]:
+        """Return the active DVMPC's solves ahead: taken in time, and deadline misses."""
+        ahead = _solving_ahead(self.core.controller)
+        if ahead is None:
+            return {}
+        return {'solves_ahead': ahead.ahead_solves, 'solves_ahead_late': ahead.late_solves}
+
     def status(self) -> dict[str, Any]:
         """Return the status as diagnostic fields: the hardware's, the loop's, this process's."""
         values: dict[str, Any] = {
@@ -347,7 +383,7 @@ class RealtimeProcess:
             'scheduling': self.scheduling, 'memory_lock': self.memory, 'loop_cpu': self.cpu,
             **self.loop.report(), **self.gc.report(),
             'ring_capacity': self.ring.capacity, 'ring_backlog': self.ring.backlog,
-            'internals_cut': self.recorder.truncated}
+            'internals_cut': self.recorder.truncated, **self._ahead_report()}
         pairs = [(k, itf.diagnostic_value(v)) for k, v in values.items()]
         if self.rig is not None:
             from pneumatic_servo.hardware.rig import hardware_status_to_fields
@@ -358,6 +394,14 @@ class RealtimeProcess:
         return {'level': 0, 'name': PLANT_STATUS, 'hardware_id': self.hardware_id,
                 'message': f'{loop.late_updates} late update(s), {loop.overruns} overrun(s)',
                 'values': pairs}
+
+
+def _solving_ahead(controller: Any) -> Any:
+    """Return the DVMPC (inside its hold) that solves ahead, else None."""
+    inner = getattr(controller, 'inner', controller)
+    settings = getattr(inner, 'settings', None)
+    return inner if getattr(settings, 'solve_ahead', False) and hasattr(inner, 'solves') \
+        else None
 
 
 def serve(spec: RtSpec, ring_buffer: Any, beat: Any, requests: Any, events: Any) -> None:
