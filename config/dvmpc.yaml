@@ -15,6 +15,12 @@ common:
   substeps: {value: 1, unit: '1', source: 'thesis 4.4.2: one Verlet/Euler step per prediction step (the search''s next-step bound needs it); against the plant over 75 ms of random HFC mode sequences (30 states, equal mass) the position error was 0.34 mm mean / 5.1 mm max, 0.15 / 2.3 mm with 5 substeps'}
   valve_delays: true
   local_search: true
+  # solve_ahead: at the sample where a hold's command is applied, solve the next hold's problem
+  # from the state the model predicts at its start (under that command), and apply the result
+  # at that hold's first sample: a real-time loop then gives the solve a whole hold (a worker
+  # thread, rt.server) instead of the sample's budget. Off: the thesis' solve from the measured
+  # state at each instant (what the published weights were tuned with).
+  solve_ahead: false
   solver: search
 # Published weights (thesis ch. 5 via notes.md), per cylinder and ZOH in ms. hold 1 is ours (both cylinders).
 # The prediction schedule of an entry: `fine_steps` steps of one control period (the hold; 1 ms

@@ -36,6 +36,7 @@ import time
 import pytest
 import yaml
 
+from pneumatic_servo.control.modes import DVMPC_ALLOWED, mode_of
 from pneumatic_servo.graph.node_params import (
     build_daq_config,
     build_plant_config,
@@ -151,13 +152,20 @@ def test_period_records_carry_every_field_and_the_names_once():
     announced = []
     rec = RingRecorder(ring, lambda: 'smc3', lambda ns: ns < 2_000_000,
                        lambda i, v: announced.append((i, v)))
+    rec.intern('smc3')           # at the build, outside the loop: announced at once
+    rec.intern(('s', 'mode'))
+    assert announced == [(0, 'smc3'), (1, ('s', 'mode'))]
     truth = Truth(0.001, 0.2, 0.1, -1.0, 3e5, 4e5, (1.0, 0.0, 0.5, 0.0))
     rec.record(Sample(0.001, 0.2, 3e5, 4e5, 6e5), Reference(0.001, 0.21, 0.3, -2.0),
                (True, False, False, True), {'s': 1.5, 'mode': 3.0}, truth)
     rec.record(Sample(0.002, math.nan, 3e5, 4e5, 6e5), None, HOLD, {}, None)
     big = {f'x{i}': float(i) for i in range(MAX_INTERNALS + 2)}
     rec.record(Sample(0.003, 0.2, 3e5, 4e5, 6e5), Reference(0.003, 0.2), HOLD, big, None)
-    reader = PeriodReader(ring, lambda: reader.names.update(dict(announced)))
+    # the loop announced nothing (no pipe I/O in its thread): the two new names are queued
+    assert len(announced) == 2 and rec.unannounced.qsize() == 2
+    while rec.announce_pending(0.0):   # the announcing thread's work
+        pass
+    reader = PeriodReader(ring, lambda timeout: reader.names.update(dict(announced)))
     (s1, r1, u1, i1, t1, c1, p1), (s2, r2, u2, i2, t2, _, p2), third = reader.read()
     assert (s1, r1, u1, i1, t1, c1, p1) == (
         Sample(0.001, 0.2, 3e5, 4e5, 6e5), Reference(0.001, 0.21, 0.3, -2.0),
@@ -165,9 +173,51 @@ def test_period_records_carry_every_field_and_the_names_once():
     assert math.isnan(s2.y) and r2 is None and u2 == HOLD and i2 == {} and t2 is None
     assert not p2 and not third[6]   # no reference; a reference outside the play
     assert len(third[3]) == MAX_INTERNALS and rec.truncated == 1
-    # each name (the controller, each set of internals) announced once, before its use
-    assert [v for _, v in announced] == [('s', 'mode'), 'smc3', (),
+    # each name (the controller, each set of internals) announced once
+    assert [v for _, v in announced] == ['smc3', ('s', 'mode'), (),
                                          tuple(big)[:MAX_INTERNALS]]
+
+
+def test_a_record_whose_name_is_not_announced_yet_waits_for_it():
+    ring = Ring(PERIOD, 4)
+    announced = []
+    rec = RingRecorder(ring, lambda: 'smc3', lambda ns: True,
+                       lambda i, v: announced.append((i, v)))
+    rec.record(Sample(0.001, 0.2, 3e5, 4e5, 6e5), None, HOLD, {}, None)
+    refreshes = []
+
+    def refresh(timeout: float) -> None:   # the announcement arrives on the second look
+        refreshes.append(timeout)
+        if len(refreshes) == 2:
+            rec.announce_pending(0.0)
+            rec.announce_pending(0.0)
+        reader.names.update(dict(announced))
+
+    reader = PeriodReader(ring, refresh, wait=WAIT_S)
+    (period,) = reader.read()
+    assert period[5] == 'smc3' and period[3] == {} and len(refreshes) == 2
+    assert refreshes[1] > 0.0   # the second look waited
+
+
+def test_the_loops_controllers_are_interned_where_they_are_built():
+    from pneumatic_servo.rt.server import RealtimeProcess
+    sent = []
+
+    class Pipe:
+        def send(self, message):
+            sent.append(message)
+
+    spec = _plant_spec()
+    rt = RealtimeProcess(spec, Ring(PERIOD, 64), [time.monotonic()], Pipe())
+    names = {m[2] for m in sent if m[0] == 'name'}
+    assert {'smc3', (), tuple(rt.core.controller.internal_names)} <= names
+    n = len(sent)
+    rt.loop.run(20)   # 20 periods of the loop: no message, nothing queued
+    assert len(sent) == n and rt.recorder.unannounced.empty() and rt.recorder.recorded == 20
+    rt.core.request(replace(_controller(), controller='smc7'))   # the command thread builds
+    assert 'smc7' in {m[2] for m in sent[n:]}
+    rt.loop.run(20)
+    assert rt.core.controller.name == 'smc7' and rt.recorder.unannounced.empty()
 
 
 # -- the process: swap protocol ------------------------------------------------------------------
@@ -275,3 +325,150 @@ def test_a_dead_or_hung_host_makes_the_real_time_process_end_safe(wide_rig, sign
     finally:
         host.kill()
         host.join(5.0)
+
+
+# -- review fixes: the host's copy of the player, swap acknowledgements, an interrupted start --
+
+class _Refusing:
+    """A link whose real-time process refuses (False) or does not answer (None) every play."""
+
+    def __init__(self, ok):
+        self.ok = ok
+        self.asked = []
+
+    def request(self, kind, payload=None):
+        self.asked.append((kind, payload))
+        return self.ok, 'refused by the real-time side'
+
+
+@pytest.mark.parametrize('ok', [False, None])
+def test_a_play_the_real_time_process_refuses_leaves_the_hosts_copy_as_it_was(ok):
+    from pneumatic_servo.rt.link import ForwardingPlayer
+    first = _play()
+    player = ForwardingPlayer(1e-3)
+    player.schedule(first.trajectory, 0, first.params)   # before the link: here only
+    before = player.status()
+    player.link = _Refusing(ok)
+    with pytest.raises(RuntimeError, match='refused by the real-time side'):
+        player.schedule(first.trajectory, 5_000_000_000, first.params)
+    assert player.status() == before and player.generation == 1
+    assert player.link.asked[0][1].generation == 2   # what it would have been
+    player.link.ok = True                            # accepted: both copies agree
+    player.schedule(first.trajectory, 5_000_000_000, first.params)
+    sent = player.link.asked[-1][1]
+    assert player.generation == sent.generation == 2
+    assert player.status().start_ns == sent.start_ns == 5_000_000_000
+
+
+def test_a_swap_that_ends_while_another_is_requested_is_not_reported_as_the_later_one():
+    import threading
+
+    from pneumatic_servo.control.base import Controller
+    from pneumatic_servo.loop.switching import ControllerCore
+
+    in_reset, release = threading.Event(), threading.Event()
+
+    class Ctl(Controller):
+        def __init__(self, name, block):
+            super().__init__(name, ())
+            self.block = block
+
+        def reset(self):
+            if self.block:          # the loop's swap of A, held after it took A's request
+                in_reset.set()
+                release.wait(WAIT_S)
+
+        def step(self, sample, ref):
+            return HOLD
+
+        def internals(self):
+            return {}
+
+    core = ControllerCore('x', lambda name: Ctl(name, name == 'a'), lambda c: 0)
+    sample, ref = Sample(0.001, 0.2, 3e5, 4e5, 6e5), Reference(0.001, 0.2)
+    a = core.request('a')
+    loop = threading.Thread(target=core.step, args=(sample, ref))
+    loop.start()
+    assert in_reset.wait(WAIT_S)
+    since = len(core.switches)    # what the server notes before asking for B
+    b = core.request('b')         # the command thread, while the loop swaps A in
+    release.set()
+    loop.join(WAIT_S)
+    assert core.switches[-1].controller == 'a' and core.switches[-1].request == a
+    assert core.switch_for(b, since) is None and core.pending == 'b'   # B not lost, not yet
+    core.step(replace(sample, t=0.002), replace(ref, t=0.002))
+    sw = core.switch_for(b, since)
+    assert sw is not None and sw.controller == 'b' and sw.t == 0.002
+
+
+def _threads(name: str) -> list:
+    import threading
+    return [t for t in threading.enumerate() if t.name == name and t.is_alive()]
+
+
+def test_a_failed_start_leaves_no_heartbeat_thread():
+    spec = _plant_spec()
+    bad = replace(spec, plant=replace(spec.plant, run=replace(spec.plant.run, cylinder='nope')))
+    before = len(_threads('rt_heartbeat'))
+    link = RtLink(bad, lambda batch: None, lambda exc: None)
+    with pytest.raises(RuntimeError, match='could not build'):
+        link.start()
+    assert link.exitcode == 1 and len(_threads('rt_heartbeat')) == before
+
+
+def test_ctrl_c_during_the_start_leaves_no_process_and_no_valve_commanded(wide_rig, monkeypatch):
+    card = SimCard(time.monotonic)
+    link = RtLink(_daq_spec(wide_rig, card), lambda batch: None, lambda exc: None)
+    real = RtLink._recv_event
+    seen = []
+
+    def interrupted(self):   # Ctrl-C lands as the built process says `ready`
+        message = real(self)
+        seen.append(message)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(RtLink, '_recv_event', interrupted)
+    before = len(_threads('rt_heartbeat'))
+    with pytest.raises(KeyboardInterrupt):
+        link.start()
+    assert seen and seen[0][0] == 'ready'     # the process was built and serving
+    pid = seen[0][1]['pid']
+    assert link.exitcode == -signal.SIGKILL and _gone(pid)
+    assert len(_threads('rt_heartbeat')) == before
+    assert card.lines == HOLD   # it never ran the loop: no valve commanded
+
+
+# -- DVMPC's solve ahead in the real-time process ----------------------------------------------
+
+def test_dvmpc_solving_ahead_in_its_worker_thread_equals_the_headless_runner():
+    from pneumatic_servo.experiment.runner import RunConfig, simulate
+    params = '{targets: [0.25, 0.2]}'
+    plant = _config(plant_specs(), build_plant_config, lockstep=False, loop_priority=0,
+                    trajectory_params=params)
+    run = _config(trajectory_specs(), build_trajectory_config, trajectory_params=params).run
+    play = Play(build_trajectory(run), 0, params, 1)
+    ctrl = _controller(controller='dvmpc', zoh_ms=5, **{'dvmpc.solve_ahead': True})
+    periods = []
+    link = RtLink(RtSpec('plant', ctrl, plant=plant, play=play), periods.extend,
+                  lambda exc: periods.append(exc))
+    n = len(play.trajectory.sample_arrays(1e-3)[0])
+    link.start()
+    try:
+        assert link.request('go') == (True, 'running')
+        _wait_for(lambda: sum(1 for p in periods if p[6]) >= n, 'the play')
+    finally:
+        final = link.stop('test over')
+    values = dict(final['values'])
+    played = [p for p in periods if p[6]][:n]
+    want = simulate(RunConfig(controller='dvmpc', zoh_ms=5, gains={'solve_ahead': True},
+                              trajectory_params={'targets': [0.25, 0.2]})).run
+    assert len(want.commands) == n and int(values['solves_ahead']) > 0
+    # equal up to the first period that timing could change (none on a quiet machine): a
+    # solve not done at its hold (counted) or an update too late to be written
+    first = next((k for k, p in enumerate(played)
+                  if p[3]['solve_late'] or (p[3]['held'] == 0.0 and
+                                            mode_of(DVMPC_ALLOWED, p[2]) != p[3]['mode'])), n)
+    assert first == n or int(values['solves_ahead_late']) + int(values['late_updates']) > 0
+    assert first > 0
+    assert [p[2] for p in played[:first]] == want.commands[:first]
+    assert [p[0].y for p in played[:first]] == [s.y for s in want.samples[:first]]

@@ -40,17 +40,21 @@ import bisect
 from collections import deque
 import copy
 from dataclasses import dataclass
+from functools import partial
 import math
 import time
 from typing import Any, Mapping
 
 from pneumatic_servo.control.base import Controller, Gain
+from pneumatic_servo.control.dvmpc.ahead import INLINE, Job
 from pneumatic_servo.control.dvmpc.prediction import NominalModel, ValveTables
 from pneumatic_servo.control.dvmpc.solvers import (
     ExhaustiveSolver,
     NomadSolver,
+    predict,
     Problem,
     SearchSolver,
+    Solution,
     Solver,
     warm_up,
 )
@@ -79,6 +83,7 @@ _COMMON_NUM = {
 _COMMON_INT = {'beam_width': (1, 1 << 16), 'per_first_mode': (0, 64),
                'node_budget': (1, 1 << 30), 'refine_budget': (0, 1 << 30),
                'nomad_max_bb_eval': (1, 1 << 20), 'substeps': (1, 100)}
+_COMMON_BOOL = ('valve_delays', 'local_search', 'solve_ahead')
 _WEIGHTS = {'w_v': 's^3/m', 'w_du': 's m', 'w_p': 's^5 m^3 kg^-2', 'w_ps': 's^5 m^3 kg^-2'}
 #: The prediction schedule's bounds (reasons in config/dvmpc.yaml): the longest step and the
 #: longest horizon [s], and the most prediction steps.
@@ -122,6 +127,7 @@ class DvmpcSettings:
     valve_delays: bool
     local_search: bool
     solver: str
+    solve_ahead: bool = False
 
 
 def load_settings(cylinder: str, hold_ms: int, path: str | None = None,
@@ -131,7 +137,8 @@ def load_settings(cylinder: str, hold_ms: int, path: str | None = None,
 
     `overrides` maps any DvmpcSettings field to a replacement value. They replace the values
     in the file's tree, which is then read again by the same checks (the errors then name
-    "dvmpc overrides"); a whole float sets an integer field (the CLI's --gain gives floats),
+    "dvmpc overrides"); a whole float sets an integer field and 0.0 or 1.0 a boolean one (the
+    CLI's --gain gives floats),
     and a new n_p drops the file's blocks when they no longer sum to it.
     """
     file = path or config_path('dvmpc')
@@ -167,9 +174,8 @@ def gain_table(cylinder: str, hold_ms: int) -> tuple[Gain, ...]:
                  low_open=k not in ('time_budget', 'v_threshold'))
             for k, (unit, low, high) in _COMMON_NUM.items()]
     out += [Gain(k, getattr(settings, k), '', low, high) for k, (low, high) in _COMMON_INT.items()]
-    out += [Gain('valve_delays', settings.valve_delays),
-            Gain('local_search', settings.local_search),
-            Gain('solver', settings.solver, choices=SOLVERS)]
+    out += [Gain(k, getattr(settings, k)) for k in _COMMON_BOOL]
+    out += [Gain('solver', settings.solver, choices=SOLVERS)]
     return tuple(out)
 
 
@@ -182,15 +188,15 @@ def _read_settings(doc: Mapping[str, Any], cylinder: str, hold_ms: int,
                    file: str) -> DvmpcSettings:
     check_keys(doc, '', ('common', 'weights'), file)
     check_keys(doc, 'common', tuple(_COMMON_NUM) + tuple(_COMMON_INT) +
-               ('valve_delays', 'local_search', 'solver'), file)
+               _COMMON_BOOL + ('solver',), file)
     values: dict[str, Any] = {}
     for key, (unit, low, high) in _COMMON_NUM.items():
         values[key] = read_quantity(doc, f'common.{key}', unit, low, high, file,
                                     low_open=key != 'time_budget' and key != 'v_threshold')
     for key, (low, high) in _COMMON_INT.items():
         values[key] = read_int(doc, f'common.{key}', low, high, file)
-    values['valve_delays'] = read_bool(doc, 'common.valve_delays', file)
-    values['local_search'] = read_bool(doc, 'common.local_search', file)
+    for key in _COMMON_BOOL:
+        values[key] = read_bool(doc, f'common.{key}', file)
     values['solver'] = read_choice(doc, 'common.solver', SOLVERS, file)
     table = check_keys(doc, 'weights', ('hfc', 'lfc'), file)
     if cylinder not in table:
@@ -261,6 +267,8 @@ def _with_overrides(doc: Mapping[str, Any], cylinder: str, hold_ms: int,
         if (k in _COMMON_INT or k in ('n_p', 'fine_steps')) and isinstance(v, float) and \
                 v.is_integer():
             v = int(v)                                          # --gain values are floats
+        if k in _COMMON_BOOL and isinstance(v, float) and v in (0.0, 1.0):
+            v = bool(v)                                         # --gain solve_ahead=1
         if k == 'blocks':
             weights.pop('blocks', None)
             if v is not None:
@@ -270,7 +278,7 @@ def _with_overrides(doc: Mapping[str, Any], cylinder: str, hold_ms: int,
         elif k in ('fine_steps', 'coarse_step'):
             weights[k] = {**weights.get(k, {'unit': setting_unit(k), 'source': 'override'}),
                           'value': v}
-        elif k in ('valve_delays', 'local_search', 'solver'):
+        elif k in _COMMON_BOOL or k == 'solver':
             common[k] = v
         else:
             common[k] = {**common[k], 'value': v}
@@ -293,14 +301,26 @@ def make_solver(settings: DvmpcSettings, seed: int = 0) -> Solver:
 
 
 class Dvmpc(Controller):
-    """DVMPC; `step` solves at each control instant, `observe` tracks the held samples."""
+    """
+    DVMPC; `step` solves at each control instant, `observe` tracks the held samples.
+
+    With `solve_ahead`, the solve of a control instant starts one control period h earlier:
+    at the instant where the previous command is applied, from the state the model predicts
+    at this instant under that command (`solvers.predict`; the valve switching states
+    replayed, the reference extrapolated with its velocity and acceleration), run by `solves`
+    (`ahead.Inline` at once, by default; the real-time process gives it a worker thread), and
+    taken at this instant. The first instant of a run (no prediction yet) solves at once from
+    the measured state. A solve not done at its instant is a deadline miss (`late_solves`,
+    internal 'solve_late'): the previous plan's next move, the one it predicted for now, is
+    applied and its plan shifted on, without waiting.
+    """
 
     INTERNALS = ('e', 'v_est', 'mode', 'cost', 'constraint_ok', 'lyapunov', 'solve_time',
-                 'nodes', 'exact', 'budget_hit')
+                 'nodes', 'exact', 'budget_hit', 'solve_late')
 
     __slots__ = ('cylinder', 'settings', 'model', 'tables', 'solver', 'hold_steps', 'h',
                  'lengths', '_starts', 'warm_up_time', '_window', '_ys', '_valves', '_inc',
-                 '_cmd', '_plan', '_last')
+                 '_cmd', '_plan', '_last', 'solves', '_ahead', 'late_solves', 'ahead_solves')
 
     def __init__(self, cylinder: CylinderParams, settings: DvmpcSettings, *,
                  model_mass: float | None = None, hold_steps: int = 1,
@@ -326,25 +346,28 @@ class Dvmpc(Controller):
         dt = cylinder.dt
         self._inc = ((dt / va.tau_open, dt / va.tau_close), (dt / va.tau_open, dt / va.tau_close),
                      (dt / vb.tau_open, dt / vb.tau_close), (dt / vb.tau_open, dt / vb.tau_close))
+        #: where the solves ahead run (`ahead.INLINE`: at once; a `Worker` in real time)
+        self.solves = INLINE
         self.reset()
 
     def reset(self) -> None:
-        """Forget the position history, valve states and the previous plan."""
+        """Forget the position history, valve states, the previous plan and any solve ahead."""
         self._ys: deque[float] = deque(maxlen=self._window + 1)
         self._valves = [0.0, 0.0, 0.0, 0.0]
         self._cmd: ValveCommand = DVMPC_ALLOWED[0]
         self._plan: tuple[int, ...] | None = None
         self._last = dict.fromkeys(self.INTERNALS, 0.0)
         self._last['mode'] = 1.0
+        self._ahead: Job | None = None
+        #: solves ahead taken at their instant, and those not done by then (deadline misses)
+        self.ahead_solves = self.late_solves = 0
 
     def _track(self, sample: Sample) -> None:
         self._ys.append(sample.y)
 
     def _apply(self, cmd: ValveCommand) -> None:
         """Advance the replayed valve switching states (3.6.7) by one sample under `cmd`."""
-        for i, u in enumerate(cmd):
-            inc_open, inc_close = self._inc[i]
-            self._valves[i] = valve_state_step(self._valves[i], u, inc_open, inc_close)
+        _replay(self._valves, cmd, self._inc)
 
     def observe(self, sample: Sample, ref: Reference) -> None:
         """Track a held sample: the position, and the valves under the held command."""
@@ -357,52 +380,113 @@ class Dvmpc(Controller):
         n = len(ys) - 1
         return 0.0 if n < 1 else (ys[-1] - ys[0]) / (n * self.cylinder.dt)
 
+    def _shifted(self, plan: tuple[int, ...] | None) -> tuple[int, ...] | None:
+        """Return a per-step plan one control period on (its last mode repeated)."""
+        if plan is None:
+            return None
+        starts = self._starts
+        return tuple(plan[bisect.bisect_right(starts, s + 1) - 1] for s in starts)
+
     def problem(self, sample: Sample, ref: Reference) -> Problem:
         """Build the optimisation problem of this control instant (the sample is tracked)."""
+        return self._problem(sample.y, self.velocity(), sample.pa, sample.pb, ref.y, ref.v,
+                             ref.a, tuple(self._valves), self._cmd, self._plan)
+
+    def _problem(self, y: float, v: float, pa: float, pb: float, y_ref: float, v_ref: float,
+                 a_ref: float, valves: tuple[float, ...], cmd: ValveCommand,
+                 plan: tuple[int, ...] | None) -> Problem:
+        """Build the problem from a state, the reference now, the valves, command and plan."""
         s = self.settings
-        v = self.velocity()
         h, n = self.h, s.n_p
         ts = [h * (t + ell) for t, ell in zip(self._starts, self.lengths, strict=True)]
-        yd = [ref.y + ref.v * t + 0.5 * ref.a * t * t for t in ts]
-        vd = [ref.v + ref.a * t for t in ts]
-        e = sample.y - ref.y
-        w_p = s.w_ps if abs(e) < s.pressure_switch else s.w_p
+        yd = [y_ref + v_ref * t + 0.5 * a_ref * t * t for t in ts]
+        vd = [v_ref + a_ref * t for t in ts]
+        w_p = s.w_ps if abs(y - y_ref) < s.pressure_switch else s.w_p
         blocks = s.blocks or (1,) * n
-        warm = None
-        if self._plan is not None:                      # the plan one control period on
-            warm, i = [], 0
-            for b in blocks:
-                warm.append(self._plan[bisect.bisect_right(self._starts, self._starts[i] + 1)
-                                       - 1])
-                i += b
-        ca = self.tables.state_index('a', self._valves[0], self._valves[1])
-        cb = self.tables.state_index('b', self._valves[2], self._valves[3])
-        return Problem(self.model, self.tables, h, y=sample.y, v=v, pa=sample.pa, pb=sample.pb,
-                       yd=yd, vd=vd, y_ref=ref.y, v_ref=ref.v, w_v=s.w_v, w_du=s.w_du, w_p=w_p,
-                       d=s.d, v_threshold=s.v_threshold, prev_mode=mode_of(DVMPC_ALLOWED,
-                                                                           self._cmd),
+        shifted = self._shifted(plan)           # the warm start: the plan one period on
+        warm = None if shifted is None else [shifted[i] for i in _block_starts(blocks)]
+        ca = self.tables.state_index('a', valves[0], valves[1])
+        cb = self.tables.state_index('b', valves[2], valves[3])
+        return Problem(self.model, self.tables, h, y=y, v=v, pa=pa, pb=pb, yd=yd, vd=vd,
+                       y_ref=y_ref, v_ref=v_ref, w_v=s.w_v, w_du=s.w_du, w_p=w_p, d=s.d,
+                       v_threshold=s.v_threshold, prev_mode=mode_of(DVMPC_ALLOWED, cmd),
                        ca=ca, cb=cb, blocks=blocks, warm=warm, lengths=self.lengths)
 
+    def _solve_next(self, now: Problem, valves: tuple[float, ...], ref: Reference,
+                    cmd: ValveCommand, plan: tuple[int, ...]) -> tuple[Problem, Solution]:
+        """
+        Solve the next control instant's problem: from the state predicted there under `cmd`.
+
+        `now` is this instant's problem (its state), `valves` the replayed valve states now.
+        Runs in the solves' thread: it reads only what is passed in and what never changes.
+        """
+        y, v, pa, pb = predict(now, mode_of(DVMPC_ALLOWED, cmd))
+        after = list(valves)
+        for _ in range(self.hold_steps):         # the valves over the hold, as `observe` will
+            _replay(after, cmd, self._inc)
+        h = self.h
+        prob = self._problem(y, v, pa, pb, ref.y + ref.v * h + 0.5 * ref.a * h * h,
+                             ref.v + ref.a * h, ref.a, tuple(after), cmd, plan)
+        return prob, self.solver.solve(prob)
+
     def step(self, sample: Sample, ref: Reference) -> ValveCommand:
-        """Solve at this control instant and return the first mode's valve command."""
+        """Solve at this control instant (or take the solve ahead) and return the command."""
         self._track(sample)
-        t0 = time.perf_counter()
-        prob = self.problem(sample, ref)
-        sol = self.solver.solve(prob)
-        elapsed = time.perf_counter() - t0
+        e = sample.y - ref.y
+        if not self.settings.solve_ahead:
+            t0 = time.perf_counter()
+            prob = self.problem(sample, ref)
+            self._take(prob, self.solver.solve(prob), time.perf_counter() - t0, e)
+        else:
+            self._step_ahead(sample, ref, e)
+        self._apply(self._cmd)
+        return self._cmd
+
+    def _step_ahead(self, sample: Sample, ref: Reference, e: float) -> None:
+        job = self._ahead
+        now = self.problem(sample, ref)          # the state now, to predict the next from
+        if job is None:                          # the run's first instant: solve here
+            t0 = time.perf_counter()
+            self._take(now, self.solver.solve(now), time.perf_counter() - t0, e)
+        elif job.done:
+            self.ahead_solves += 1
+            prob, sol = job.value
+            self._take(prob, sol, job.elapsed, e)
+        else:                                    # a deadline miss: what the last plan said
+            self.late_solves += 1
+            self._plan = self._shifted(self._plan)
+            self._cmd = DVMPC_ALLOWED[self._plan[0] - 1]
+            self._last = {**self._last, 'e': e, 'mode': float(self._plan[0]),
+                          'solve_late': 1.0}
+        job = self._ahead = Job(partial(self._solve_next, now, tuple(self._valves), ref,
+                                        self._cmd, self._plan))
+        self.solves.submit(job)
+
+    def _take(self, prob: Problem, sol: Solution, elapsed: float, e: float) -> None:
+        """Apply a solution: its plan, its first mode, its figures as internals."""
         self._plan = sol.sequence
         self._cmd = DVMPC_ALLOWED[sol.first - 1]
         self._last = {
-            'e': sample.y - ref.y, 'v_est': prob.v, 'mode': float(sol.first),
-            'cost': sol.cost, 'constraint_ok': float(sol.constraint_ok), 'lyapunov': prob.v0,
+            'e': e, 'v_est': prob.v, 'mode': float(sol.first), 'cost': sol.cost,
+            'constraint_ok': float(sol.constraint_ok), 'lyapunov': prob.v0,
             'solve_time': elapsed, 'nodes': float(sol.nodes), 'exact': float(sol.exact),
-            'budget_hit': float(sol.budget_hit)}
-        self._apply(self._cmd)
-        return self._cmd
+            'budget_hit': float(sol.budget_hit), 'solve_late': 0.0}
 
     def internals(self) -> dict[str, float]:
         """Signals of the last solve (solve time in s, cost J, (4.4.7) held, mode, nodes)."""
         return dict(self._last)
+
+
+def _block_starts(blocks: tuple[int, ...]) -> list[int]:
+    """Return the first prediction step of every decision block."""
+    return [sum(blocks[:i]) for i in range(len(blocks))]
+
+
+def _replay(valves: list[float], cmd: ValveCommand, inc: tuple) -> None:
+    """Advance valve switching states (3.6.7) in place by one sample under `cmd`."""
+    for i, u in enumerate(cmd):
+        inc_open, inc_close = inc[i]
+        valves[i] = valve_state_step(valves[i], u, inc_open, inc_close)
 
 
 def weights_for(cylinder: CylinderParams) -> str:

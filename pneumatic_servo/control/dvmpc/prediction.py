@@ -351,7 +351,7 @@ def integrate(model: NominalModel, dt: float, y, v, a, pa, pb, fwa, vwa, fwb, vw
 
 # --- the compiled scalar kernel (numba): the same equations as `integrate` -------------------
 
-_JIT = {'cache': True, 'error_model': 'numpy'}
+_JIT = {'cache': True, 'error_model': 'numpy', 'nogil': True}
 
 
 @numba.njit(inline='always', **_JIT)

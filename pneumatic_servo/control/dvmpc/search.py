@@ -60,7 +60,9 @@ from pneumatic_servo.control.dvmpc.prediction import (
     N_MODES,
 )
 
-_JIT = {'cache': True, 'error_model': 'numpy'}
+#: nogil: a compiled call releases the interpreter lock, so that a solve in a worker thread
+#: (`dvmpc.ahead`) leaves the loop's thread running; `_now`'s object mode takes it back.
+_JIT = {'cache': True, 'error_model': 'numpy', 'nogil': True}
 
 #: Relative tolerance within which two V_N count as equal when no candidate satisfies (4.4.7).
 TIE_TOLERANCE = 1e-6

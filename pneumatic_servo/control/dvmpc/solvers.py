@@ -209,6 +209,25 @@ def _step_block(p: Problem, state, modes, i0: int, length: int):
     return (y, v, a, pa, pb, ca, cb), cost
 
 
+def predict(p: Problem, mode: int) -> tuple[float, float, float, float]:
+    """
+    Return the model's (y, v, pa, pb) one control period h after `p`'s state, in `mode`.
+
+    The solver's own prediction of a step of one period (valve tables of multiple 1) from the
+    valve switching states (ca, cb) of `p`: the state a solve ahead starts from.
+    """
+    t = p.tables
+    g, m = t.group(1), int(mode) - 1
+    dt = p.h / t.substeps
+    fwa, vwa = t.fill_wa[g, p.ca, m], t.vent_wa[g, p.ca, m]
+    fwb, vwb = t.fill_wb[g, p.cb, m], t.vent_wb[g, p.cb, m]
+    y, v, a, pa, pb = p.y, p.v, p.a, p.pa, p.pb
+    for j in range(t.substeps):
+        y, v, a, pa, pb = integrate(p.model, dt, y, v, a, pa, pb, fwa[j], vwa[j], fwb[j],
+                                    vwb[j])
+    return float(y), float(v), float(pa), float(pb)
+
+
 def _v_end(p: Problem, y, v):
     return np.square(p.yd[-1] - y) + p.d * np.square(p.vd[-1] - v)
 

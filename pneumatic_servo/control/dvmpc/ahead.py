@@ -1,0 +1,113 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Where a solve ahead runs: inline (at once, the headless runner) or in a worker thread.
+
+DVMPC with `solve_ahead` (`dvmpc.controller`) starts, at the sample where a hold's command is
+applied, the solve for the next hold from the state the model predicts at its start, and takes
+the result at that hold's first sample. `Inline` solves at once, so the result is always there
+and a run is deterministic; `Worker` (the real-time process) solves in a thread of its own while
+the loop's thread keeps answering samples: the compiled search releases the interpreter lock
+(numba `nogil`), the Python around it (building the problem, about 0.1 ms) holds it for at most
+the process's switch interval at a time. A job not done at its boundary is the controller's
+deadline miss; the worker takes only the newest job (an older one waiting is dropped: its hold
+has passed).
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from typing import Any, Callable, Optional
+
+
+class Job:
+    """One solve: `run()` sets `value` (the function's result), `elapsed` (s), then `done`."""
+
+    __slots__ = ('fn', 'value', 'elapsed', 'done')
+
+    def __init__(self, fn: Callable[[], Any]):
+        self.fn = fn
+        self.value: Any = None
+        self.elapsed = 0.0
+        self.done = False   # set last: a reader that sees it sees the value
+
+    def run(self) -> None:
+        """Compute the value (the caller's thread)."""
+        t0 = time.perf_counter()
+        self.value = self.fn()
+        self.elapsed = time.perf_counter() - t0
+        self.done = True
+
+
+class Inline:
+    """Run each job at once, in the submitting thread: ready at its boundary by construction."""
+
+    def submit(self, job: Job) -> None:
+        """Run `job` now."""
+        job.run()
+
+
+class Worker:
+    """
+    One daemon thread that runs the newest submitted job; `submit` never blocks.
+
+    `setup()` runs first in the thread (the real-time process gives it SCHED_FIFO just below
+    the loop). A job that raises is reported through `on_error` and never becomes done.
+    """
+
+    def __init__(self, setup: Callable[[], None] = lambda: None,
+                 on_error: Callable[[BaseException], None] = lambda exc: None):
+        self._jobs: queue.SimpleQueue = queue.SimpleQueue()
+        self._setup = setup
+        self._on_error = on_error
+        self._thread: Optional[threading.Thread] = None
+        #: Jobs dropped unrun because a newer one was submitted before they started.
+        self.dropped = 0
+
+    def start(self) -> None:
+        """Start the thread (once)."""
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, name='dvmpc_solve', daemon=True)
+            self._thread.start()
+
+    def submit(self, job: Job) -> None:
+        """Queue `job` (a C-level put: no lock the worker could hold)."""
+        self._jobs.put(job)
+
+    def stop(self) -> None:
+        """End the thread after its current job."""
+        self._jobs.put(None)
+        if self._thread is not None:
+            self._thread.join(5.0)
+
+    def _run(self) -> None:
+        self._setup()
+        while True:
+            job = self._jobs.get()
+            while job is not None and not self._jobs.empty():
+                job = self._jobs.get_nowait()   # the newest only: an older one's hold is over
+                self.dropped += 1
+            if job is None:
+                return
+            try:
+                job.run()
+            except Exception as exc:  # noqa: BLE001 - the controller counts it as a miss
+                self._on_error(exc)
+
+
+#: The runner of every DVMPC that is not given another.
+INLINE = Inline()

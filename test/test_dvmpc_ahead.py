@@ -1,0 +1,138 @@
+# Copyright 2026 pneumatic_servo maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+DVMPC's solve ahead (`solve_ahead`): the next hold's problem from the predicted state.
+
+Hand-checkable: at rest with every valve closed the model predicts no change, so the solve
+ahead starts from the measured state itself; in general it starts from `solvers.predict` of
+the instant's problem and equals a synchronous solve of that problem. A solve not done at its
+instant (a solver held back by the test, in a real worker thread) applies the previous plan's
+next move and is counted, without waiting.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import pytest
+
+from pneumatic_servo.control.dvmpc.ahead import Worker
+from pneumatic_servo.control.dvmpc.controller import Dvmpc, load_settings
+from pneumatic_servo.control.dvmpc.solvers import predict, SearchSolver, Solution
+from pneumatic_servo.control.modes import DVMPC_ALLOWED, mode_of
+from pneumatic_servo.errors import ConfigError
+from pneumatic_servo.model.params import load_cylinder
+from pneumatic_servo.signals import Reference, Sample
+
+HFC = load_cylinder('hfc')
+HOLD = 5
+
+
+def _settings(**overrides):
+    return load_settings('hfc', HOLD, overrides={'solve_ahead': True, **overrides})
+
+
+class Fixed:
+    """A solver that returns a fixed plan and keeps each problem; `gate` can hold it back."""
+
+    name = 'fixed'
+
+    def __init__(self, plan, gate=None):
+        self.plan = tuple(plan)
+        self.gate = gate
+        self.problems = []
+
+    def solve(self, p):
+        self.problems.append(p)
+        if self.gate is not None and len(self.problems) > 1:
+            assert self.gate.wait(60.0), 'the test never released the solver'
+        return Solution(self.plan, 1.0, True, 1, True)
+
+
+def _sample(t, y=0.2, pa=4e5, pb=4e5):
+    return Sample(t, y, pa, pb, HFC.ps)
+
+
+def test_the_setting_is_validated_and_taken_from_gain_floats():
+    assert load_settings('hfc', HOLD).solve_ahead is False   # the thesis' synchronous solve
+    assert load_settings('hfc', HOLD, overrides={'solve_ahead': 1.0}).solve_ahead is True
+    with pytest.raises(ConfigError, match=r'solve_ahead = 0\.5 must be true or false'):
+        load_settings('hfc', HOLD, overrides={'solve_ahead': 0.5})
+
+
+def test_at_rest_with_the_valves_closed_the_solve_ahead_starts_from_the_measured_state():
+    n = _settings().n_p
+    solver = Fixed([1] * n)      # M1: every valve closed, held
+    c = Dvmpc(HFC, _settings(), hold_steps=HOLD, solver=solver)
+    ref = Reference(0.0, 0.2)    # at the reference: no motion, no flow
+    assert c.step(_sample(0.0), ref) == DVMPC_ALLOWED[0]
+    now, ahead = solver.problems        # the instant's own solve, then the one ahead
+    # the model predicts no change: no flow with closed valves, the piston held by friction
+    assert (ahead.y, ahead.v, ahead.pa, ahead.pb) == (now.y, 0.0, 4e5, 4e5)
+    assert (ahead.ca, ahead.cb, ahead.prev_mode) == (0, 0, 1)
+    assert c.ahead_solves == 0 and c._ahead.done   # inline: done at once
+
+
+def test_a_solve_ahead_starts_from_the_predicted_state_and_equals_a_synchronous_solve():
+    settings = _settings()
+    c = Dvmpc(HFC, settings, hold_steps=HOLD)
+    ref = Reference(0.0, 0.25, 0.05, 0.0)   # 50 mm away and moving: valves open
+    first = _sample(0.0, 0.2, 3e5, 5e5)
+    sync = Dvmpc(HFC, load_settings('hfc', HOLD), hold_steps=HOLD)
+    sync._track(first)
+    now = sync.problem(first, ref)           # the instant's state, as the controller sees it
+    u = c.step(first, ref)
+    for k in range(1, HOLD):                 # the rest of its hold
+        c.observe(_sample(k * 1e-3, 0.2 + 1e-4 * k, 3e5 + 1e4 * k, 5e5 - 1e4 * k), ref)
+    job = c._ahead
+    prob, sol = job.value
+    y, v, pa, pb = predict(now, mode_of(DVMPC_ALLOWED, u))
+    assert (prob.y, prob.v, prob.pa, prob.pb) == (y, v, pa, pb)
+    assert prob.y != now.y and prob.pa != now.pa   # it moved: a prediction, not the sample
+    h = HOLD * 1e-3
+    assert prob.yd[-1] == pytest.approx(0.25 + 0.05 * (h + h * settings.n_p))  # ref extrapolated
+    # the valves it starts from are those the controller replays over the hold
+    assert (prob.ca, prob.cb) == (c.tables.state_index('a', *c._valves[:2]),
+                                  c.tables.state_index('b', *c._valves[2:]))
+    again = SearchSolver(settings.beam_width, settings.node_budget, float('inf'),
+                         settings.per_first_mode, settings.local_search,
+                         settings.refine_budget).solve(prob)
+    assert (again.sequence, again.cost) == (sol.sequence, sol.cost)
+    # taken at the next instant: its first mode is what the controller applies
+    nxt = c.step(_sample(HOLD * 1e-3, 0.2006), ref)
+    assert nxt == DVMPC_ALLOWED[sol.first - 1] and c.ahead_solves == 1
+    assert c.internals()['solve_late'] == 0.0
+
+
+def test_a_solve_not_done_at_its_instant_applies_the_last_plans_next_move_without_waiting():
+    n = _settings().n_p
+    gate = threading.Event()
+    plan = [2, 3, 4, 5, 6, 7, 8] + [8] * (n - 7)
+    solver = Fixed(plan, gate)    # the first (synchronous) solve passes, the next ones wait
+    worker = Worker()
+    worker.start()
+    c = Dvmpc(HFC, _settings(), hold_steps=HOLD, solver=solver)
+    c.solves = worker
+    try:
+        assert c.step(_sample(0.0), Reference(0.0, 0.25)) == DVMPC_ALLOWED[1]
+        late = c.step(_sample(HOLD * 1e-3), Reference(HOLD * 1e-3, 0.25))   # solve held back
+        assert late == DVMPC_ALLOWED[2]   # the plan's move one hold on (M3), not waited for
+        assert c.late_solves == 1 and c.ahead_solves == 0
+        assert c.internals()['solve_late'] == 1.0
+        late = c.step(_sample(2 * HOLD * 1e-3), Reference(2 * HOLD * 1e-3, 0.25))
+        assert late == DVMPC_ALLOWED[3] and c.late_solves == 2   # and on along it
+    finally:
+        gate.set()
+        worker.stop()
