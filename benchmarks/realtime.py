@@ -19,6 +19,7 @@ The rig path in real time, through the launch files with `ros2 bag record` runni
     python benchmarks/realtime.py [--repeat 8] [--forms rig,sim,rig-distributed,...]
     python benchmarks/realtime.py --forms rig --cases smc3:0 --soak 1800   # one long run, RSS
     python benchmarks/realtime.py --forms '' --swaps 20                    # swap latency only
+    python benchmarks/realtime.py --forms rt --cases dvmpc:5 --gain solve_ahead=1   # no ROS
 
 For each form (rig_sim and real-time simulation, each a ROS host with the loop in its real-time
 process; both distributed: one process per node; `rt`: the real-time process alone with this
@@ -156,8 +157,19 @@ def _launch(form: str, controller: str, zoh: int, repeat: int, bag: Path, log: P
             return -1
 
 
-def _rt_alone(controller: str, zoh: int, repeat: int, samples: list | None = None
-              ) -> tuple[dict, dict, int]:
+def _gain_values(controller: str, gains: dict) -> dict:
+    """Return `--gain` values as the controller node's parameters (booleans as booleans)."""
+    from pneumatic_servo.graph.node_params import controller_specs
+    kinds = {s.name: type(s.default) for s in controller_specs()}
+    out = {}
+    for name, value in gains.items():
+        key = f'{controller}.{name}'
+        out[key] = bool(value) if kinds.get(key) is bool else value
+    return out
+
+
+def _rt_alone(controller: str, zoh: int, repeat: int, samples: list | None = None,
+              gains: dict | None = None) -> tuple[dict, dict, int]:
     """Run the real-time process (plant) with this process as its host; the bag's figures."""
     import numpy as np
 
@@ -170,8 +182,8 @@ def _rt_alone(controller: str, zoh: int, repeat: int, samples: list | None = Non
     from pneumatic_servo.rt.server import Play, RtSpec
     params = f'{{targets: [{", ".join(f"{t:g}" for t in _targets(repeat))}]}}'
     specs = controller_specs()
-    ctrl = ParamSet(specs, controller_builder(specs), {'controller': controller,
-                                                       'zoh_ms': zoh}).config
+    ctrl = ParamSet(specs, controller_builder(specs), {
+        'controller': controller, 'zoh_ms': zoh, **_gain_values(controller, gains or {})}).config
     plant = ParamSet(plant_specs(), build_plant_config, {
         'lockstep': False, 'trajectory_params': params, 'loop_priority': PRIORITY}).config
     run = ParamSet(trajectory_specs(), build_trajectory_config,
@@ -345,7 +357,9 @@ def _row(form: str, controller: str, zoh: int, loop: dict, final: dict, trips: i
             f'{answered * 100:7.2f}% {_ms(lat[0])} {_ms(lat[1])} {_ms(lat[2])} | {trips:5d} | '
             f'{rmse * 1e3:6.2f}{mark}{want.rmse * 1e3:6.2f} {"ok" if ok_rmse else "NO":>2} '
             f'{sse * 1e3:5.2f} {want.sse * 1e3:5.2f} {"ok" if ok_sse else "NO":>2} | '
-            f'{_floor_text(under, fl or {})} | {loop.get("scheduling", "?")}')
+            f'{_floor_text(under, fl or {})} | {loop.get("scheduling", "?")}'
+            + (f' | solves ahead {loop["solves_ahead"]}, late {loop["solves_ahead_late"]}'
+               if 'solves_ahead' in loop else ''))
 
 
 def _ms(value) -> str:
@@ -371,6 +385,9 @@ def main() -> int:
                         help='one long run of the first form and case, RSS sampled every 10 s')
     parser.add_argument('--swaps', type=int, default=20,
                         help='controller changes timed in a rig run (0: none)')
+    parser.add_argument('--gain', action='append', default=[], metavar='NAME=VALUE',
+                        help='a controller setting for the rt form and the headless runner, '
+                             'e.g. solve_ahead=1 (DVMPC); repeatable')
     parser.add_argument('--floor', type=float, default=0.0, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.floor:   # the floor process itself: one JSON line
@@ -378,6 +395,20 @@ def main() -> int:
         return 0
     forms = [f for f in args.forms.split(',') if f]
     ros = forms != ['rt']
+    gains = {}
+    for text in args.gain:
+        name, sep, value = text.partition('=')
+        try:
+            gains[name] = float(value)
+        except ValueError:
+            sep = ''
+        if not sep or not name:
+            print(f'--gain {text!r}: not NAME=VALUE with a number', file=sys.stderr)
+            return 2
+    if gains and ros:
+        print('--gain applies to the rt form only (the launch files take no gains)',
+              file=sys.stderr)
+        return 2
     if ros and (shutil.which('ros2') is None or subprocess.run(
             ['ros2', 'pkg', 'prefix', 'pneumatic_servo'], capture_output=True).returncode):
         print('benchmarks/realtime.py needs ROS 2 and an installed pneumatic_servo: source '
@@ -404,15 +435,15 @@ def main() -> int:
     if args.soak:
         cases, forms = cases[:1], forms[:1]
     for controller, zoh in cases:
-        want = simulate(RunConfig(controller=controller, zoh_ms=zoh, trajectory_params={
-            'targets': _targets(args.repeat)})).metrics
+        want = simulate(RunConfig(controller=controller, zoh_ms=zoh, gains=gains,
+                                  trajectory_params={'targets': _targets(args.repeat)})).metrics
         for form in forms:
             bag = out / f'{form}_{controller}_{zoh}'
             samples: list = []
             fl = _Floor(seconds + 60.0)   # beside the whole launch (start-up included)
             if form == 'rt':
                 loop, final, trips = _rt_alone(controller, zoh, args.repeat,
-                                               samples if args.soak else None)
+                                               samples if args.soak else None, gains)
                 fl.proc.terminate()
                 if args.soak:
                     _print_soak(samples)

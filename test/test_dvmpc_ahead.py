@@ -29,8 +29,8 @@ import threading
 import pytest
 
 from pneumatic_servo.control.dvmpc.ahead import Worker
-from pneumatic_servo.control.dvmpc.controller import Dvmpc, load_settings
-from pneumatic_servo.control.dvmpc.solvers import predict, SearchSolver, Solution
+from pneumatic_servo.control.dvmpc.controller import Dvmpc, load_settings, make_solver
+from pneumatic_servo.control.dvmpc.solvers import predict, Solution
 from pneumatic_servo.control.modes import DVMPC_ALLOWED, mode_of
 from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.model.params import load_cylinder
@@ -76,11 +76,13 @@ def test_at_rest_with_the_valves_closed_the_solve_ahead_starts_from_the_measured
     n = _settings().n_p
     solver = Fixed([1] * n)      # M1: every valve closed, held
     c = Dvmpc(HFC, _settings(), hold_steps=HOLD, solver=solver)
-    ref = Reference(0.0, 0.2)    # at the reference: no motion, no flow
-    assert c.step(_sample(0.0), ref) == DVMPC_ALLOWED[0]
+    ref = Reference(0.0, 0.2)    # at the reference, both chambers at atmosphere: no force
+    p0 = HFC.gas.p0
+    assert c.step(_sample(0.0, 0.2, p0, p0), ref) == DVMPC_ALLOWED[0]
     now, ahead = solver.problems        # the instant's own solve, then the one ahead
+    assert (now.v, now.a) == (0.0, 0.0)
     # the model predicts no change: no flow with closed valves, the piston held by friction
-    assert (ahead.y, ahead.v, ahead.pa, ahead.pb) == (now.y, 0.0, 4e5, 4e5)
+    assert (ahead.y, ahead.v, ahead.pa, ahead.pb) == (now.y, 0.0, p0, p0)
     assert (ahead.ca, ahead.cb, ahead.prev_mode) == (0, 0, 1)
     assert c.ahead_solves == 0 and c._ahead.done   # inline: done at once
 
@@ -100,15 +102,13 @@ def test_a_solve_ahead_starts_from_the_predicted_state_and_equals_a_synchronous_
     prob, sol = job.value
     y, v, pa, pb = predict(now, mode_of(DVMPC_ALLOWED, u))
     assert (prob.y, prob.v, prob.pa, prob.pb) == (y, v, pa, pb)
-    assert prob.y != now.y and prob.pa != now.pa   # it moved: a prediction, not the sample
+    assert (prob.pa, prob.pb) != (now.pa, now.pb)   # a prediction, not the sample
     h = HOLD * 1e-3
     assert prob.yd[-1] == pytest.approx(0.25 + 0.05 * (h + h * settings.n_p))  # ref extrapolated
     # the valves it starts from are those the controller replays over the hold
     assert (prob.ca, prob.cb) == (c.tables.state_index('a', *c._valves[:2]),
                                   c.tables.state_index('b', *c._valves[2:]))
-    again = SearchSolver(settings.beam_width, settings.node_budget, float('inf'),
-                         settings.per_first_mode, settings.local_search,
-                         settings.refine_budget).solve(prob)
+    again = make_solver(settings).solve(prob)   # a synchronous solve from that state
     assert (again.sequence, again.cost) == (sol.sequence, sol.cost)
     # taken at the next instant: its first mode is what the controller applies
     nxt = c.step(_sample(HOLD * 1e-3, 0.2006), ref)

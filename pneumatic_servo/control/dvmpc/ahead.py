@@ -20,10 +20,10 @@ applied, the solve for the next hold from the state the model predicts at its st
 the result at that hold's first sample. `Inline` solves at once, so the result is always there
 and a run is deterministic; `Worker` (the real-time process) solves in a thread of its own while
 the loop's thread keeps answering samples: the compiled search releases the interpreter lock
-(numba `nogil`), the Python around it (building the problem, about 0.1 ms) holds it for at most
-the process's switch interval at a time. A job not done at its boundary is the controller's
-deadline miss; the worker takes only the newest job (an older one waiting is dropped: its hold
-has passed).
+(numba `nogil`), and the Python around it (the prediction, building the problem) yields it to
+the loop's thread within the process's switch interval. A job not done at its boundary is the
+controller's deadline miss; the worker takes only the newest job (an older one waiting is
+dropped: its hold has passed).
 """
 
 from __future__ import annotations

@@ -412,14 +412,17 @@ class Dvmpc(Controller):
                        v_threshold=s.v_threshold, prev_mode=mode_of(DVMPC_ALLOWED, cmd),
                        ca=ca, cb=cb, blocks=blocks, warm=warm, lengths=self.lengths)
 
-    def _solve_next(self, now: Problem, valves: tuple[float, ...], ref: Reference,
-                    cmd: ValveCommand, plan: tuple[int, ...]) -> tuple[Problem, Solution]:
+    def _solve_next(self, y: float, v: float, pa: float, pb: float, ref: Reference,
+                    valves: tuple[float, ...], cmd: ValveCommand,
+                    plan: tuple[int, ...]) -> tuple[Problem, Solution]:
         """
         Solve the next control instant's problem: from the state predicted there under `cmd`.
 
-        `now` is this instant's problem (its state), `valves` the replayed valve states now.
-        Runs in the solves' thread: it reads only what is passed in and what never changes.
+        (y, v, pa, pb) and `valves` are this instant's measured state and replayed valve
+        states, `cmd` and `plan` what it applies. Runs in the solves' thread: it reads only
+        what is passed in and what never changes.
         """
+        now = self._problem(y, v, pa, pb, ref.y, ref.v, ref.a, valves, cmd, plan)
         y, v, pa, pb = predict(now, mode_of(DVMPC_ALLOWED, cmd))
         after = list(valves)
         for _ in range(self.hold_steps):         # the valves over the hold, as `observe` will
@@ -444,9 +447,10 @@ class Dvmpc(Controller):
 
     def _step_ahead(self, sample: Sample, ref: Reference, e: float) -> None:
         job = self._ahead
-        now = self.problem(sample, ref)          # the state now, to predict the next from
+        valves, v = tuple(self._valves), self.velocity()
         if job is None:                          # the run's first instant: solve here
             t0 = time.perf_counter()
+            now = self.problem(sample, ref)
             self._take(now, self.solver.solve(now), time.perf_counter() - t0, e)
         elif job.done:
             self.ahead_solves += 1
@@ -458,8 +462,9 @@ class Dvmpc(Controller):
             self._cmd = DVMPC_ALLOWED[self._plan[0] - 1]
             self._last = {**self._last, 'e': e, 'mode': float(self._plan[0]),
                           'solve_late': 1.0}
-        job = self._ahead = Job(partial(self._solve_next, now, tuple(self._valves), ref,
-                                        self._cmd, self._plan))
+        # the loop's share: a snapshot; the prediction, the problem and the solve are the job's
+        job = self._ahead = Job(partial(self._solve_next, sample.y, v, sample.pa, sample.pb, ref,
+                                        valves, self._cmd, self._plan))
         self.solves.submit(job)
 
     def _take(self, prob: Problem, sol: Solution, elapsed: float, e: float) -> None:
