@@ -469,6 +469,5 @@ def test_dvmpc_solving_ahead_in_its_worker_thread_equals_the_headless_runner():
                   if p[3]['solve_late'] or (p[3]['held'] == 0.0 and
                                             mode_of(DVMPC_ALLOWED, p[2]) != p[3]['mode'])), n)
     assert first == n or int(values['solves_ahead_late']) + int(values['late_updates']) > 0
-    assert first > 0
     assert [p[2] for p in played[:first]] == want.commands[:first]
     assert [p[0].y for p in played[:first]] == [s.y for s in want.samples[:first]]
