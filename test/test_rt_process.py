@@ -424,8 +424,10 @@ def test_ctrl_c_during_the_start_leaves_no_process_and_no_valve_commanded(wide_r
 
     def interrupted(self):   # Ctrl-C lands as the built process says `ready`
         message = real(self)
-        seen.append(message)
-        raise KeyboardInterrupt
+        if message is not None and message[0] == 'ready':
+            seen.append(message)
+            raise KeyboardInterrupt
+        return message
 
     monkeypatch.setattr(RtLink, '_recv_event', interrupted)
     before = len(_threads('rt_heartbeat'))
