@@ -258,15 +258,6 @@ def test_a_swap_is_acknowledged_at_its_sample_boundary_and_a_refusal_keeps_the_c
     assert {n for k, n in names if k >= k_swap} == {'smc7'}
 
 
-def test_a_build_failure_is_reported_at_start():
-    spec = _plant_spec()
-    bad = replace(spec, plant=replace(spec.plant, run=replace(spec.plant.run, cylinder='nope')))
-    link = RtLink(bad, lambda batch: None, lambda exc: None)
-    with pytest.raises(RuntimeError, match='could not build'):
-        link.start()
-    assert link.exitcode == 1
-
-
 # -- death of either side ---------------------------------------------------------------------
 
 def _commanded(card: SimCard) -> bool:
@@ -406,7 +397,7 @@ def _threads(name: str) -> list:
     return [t for t in threading.enumerate() if t.name == name and t.is_alive()]
 
 
-def test_a_failed_start_leaves_no_heartbeat_thread():
+def test_a_build_failure_is_reported_at_start_and_leaves_no_heartbeat_thread():
     spec = _plant_spec()
     bad = replace(spec, plant=replace(spec.plant, run=replace(spec.plant.run, cylinder='nope')))
     before = len(_threads('rt_heartbeat'))
