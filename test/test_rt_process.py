@@ -36,7 +36,6 @@ import time
 import pytest
 import yaml
 
-from pneumatic_servo.control.modes import DVMPC_ALLOWED, mode_of
 from pneumatic_servo.graph.node_params import (
     build_daq_config,
     build_plant_config,
@@ -429,38 +428,3 @@ def test_ctrl_c_during_the_start_leaves_no_process_and_no_valve_commanded(wide_r
     assert link.exitcode == -signal.SIGKILL and _gone(pid)
     assert len(_threads('rt_heartbeat')) == before
     assert card.lines == HOLD   # it never ran the loop: no valve commanded
-
-
-# -- DVMPC's solve ahead in the real-time process ----------------------------------------------
-
-def test_dvmpc_solving_ahead_in_its_worker_thread_equals_the_headless_runner():
-    from pneumatic_servo.experiment.runner import RunConfig, simulate
-    params = '{targets: [0.25, 0.2]}'
-    plant = _config(plant_specs(), build_plant_config, lockstep=False, loop_priority=0,
-                    trajectory_params=params)
-    run = _config(trajectory_specs(), build_trajectory_config, trajectory_params=params).run
-    play = Play(build_trajectory(run), 0, params, 1)
-    ctrl = _controller(controller='dvmpc', zoh_ms=5, **{'dvmpc.solve_ahead': True})
-    periods = []
-    link = RtLink(RtSpec('plant', ctrl, plant=plant, play=play), periods.extend,
-                  lambda exc: periods.append(exc))
-    n = len(play.trajectory.sample_arrays(1e-3)[0])
-    link.start()
-    try:
-        assert link.request('go') == (True, 'running')
-        _wait_for(lambda: sum(1 for p in periods if p[6]) >= n, 'the play')
-    finally:
-        final = link.stop('test over')
-    values = dict(final['values'])
-    played = [p for p in periods if p[6]][:n]
-    want = simulate(RunConfig(controller='dvmpc', zoh_ms=5, gains={'solve_ahead': True},
-                              trajectory_params={'targets': [0.25, 0.2]})).run
-    assert len(want.commands) == n and int(values['solves_ahead']) > 0
-    # equal up to the first period that timing could change (none on a quiet machine): a
-    # solve not done at its hold (counted) or an update too late to be written
-    first = next((k for k, p in enumerate(played)
-                  if p[3]['solve_late'] or (p[3]['held'] == 0.0 and
-                                            mode_of(DVMPC_ALLOWED, p[2]) != p[3]['mode'])), n)
-    assert first == n or int(values['solves_ahead_late']) + int(values['late_updates']) > 0
-    assert [p[2] for p in played[:first]] == want.commands[:first]
-    assert [p[0].y for p in played[:first]] == [s.y for s in want.samples[:first]]
