@@ -23,7 +23,7 @@ import signal
 import numpy as np
 import pytest
 
-from pneumatic_servo.control.dvmpc.controller import load_settings
+from pneumatic_servo.control.dvmpc.controller import Dvmpc, load_settings
 from pneumatic_servo.control.dvmpc.prediction import (
     advance,
     children_step,
@@ -34,7 +34,7 @@ from pneumatic_servo.control.dvmpc.prediction import (
     OPT_B,
     ValveTables,
 )
-from pneumatic_servo.control.dvmpc.search import _mark_best
+from pneumatic_servo.control.dvmpc.search import _mark_best, _rank
 from pneumatic_servo.control.dvmpc.solvers import (
     evaluate,
     ExhaustiveSolver,
@@ -46,6 +46,7 @@ from pneumatic_servo.control.dvmpc.solvers import (
 from pneumatic_servo.errors import ConfigError
 from pneumatic_servo.model.params import load_cylinder
 from pneumatic_servo.model.valves import valve_state_step
+from pneumatic_servo.signals import Reference, Sample
 
 HFC = load_cylinder('hfc')
 MODEL = NominalModel.from_cylinder(HFC, 2.14)
@@ -540,3 +541,47 @@ def test_long_step_places_the_choke_knee_inside_the_step():
     want = knee + (5e-3 - (knee - pa) / fast) * slow
     assert pa_end[0] == pytest.approx(want, rel=1e-12)
     assert p0 < pa < knee
+
+
+def test_beam_rank_charges_the_rest_by_hand():
+    """The beam's rank: partial cost + sum of ITAE weights x |rest - yd| over the steps left."""
+    rank = getattr(_rank, 'py_func', _rank)             # its Python function (or no JIT)
+    par = MODEL.kernel_params()
+    yd = np.array([0.3005, 0.3005, 0.3005])
+    itae_w = np.array([1e-3, 6e-3 * 10e-3, 6e-3 * 16e-3])
+    ref = np.array((yd, np.zeros(3), itae_w, np.ones(3)))
+    # moving at +0.2 m/s, braked at 20 m/s^2: rests 0.04/40 = 1 mm on, 0.5 mm past yd
+    got = rank(par, ref, 0.01, 0.3, 0.2, 1, 20.0)
+    assert got == pytest.approx(0.01 + (itae_w[1] + itae_w[2]) * 0.0005, rel=1e-12)
+    # at rest the error it keeps is charged; moving away (v < 0) the rest is further still
+    assert rank(par, ref, 0.0, 0.3, 0.0, 0, 20.0) == \
+        pytest.approx(itae_w.sum() * 0.0005, rel=1e-12)
+    assert rank(par, ref, 0.0, 0.3, -0.2, 2, 20.0) == \
+        pytest.approx(itae_w[2] * 0.0015, rel=1e-12)
+    assert rank(par, ref, 0.5, 0.3, 0.2, -1, 20.0) == 0.5    # the leaf: its cost
+
+
+def test_rest_aware_beam_corrects_a_stuck_piston():
+    """
+    HFC 1 ms schedule, model 2.14 kg, piston stuck 3.58 mm above 222 mm (0.95 kg closed loop).
+
+    Ranked by partial cost (beam_decel 0, the default) the beam keeps the plans that wait
+    (they switch least): its plan breaks away at the horizon's end. Ranked with the rest
+    estimate (5 m/s^2) it keeps a plan that moves and brakes, which costs under half and ends
+    near the target (V_N well under V_0).
+    """
+    settings = load_settings('hfc', 1)
+    ctl = Dvmpc(HFC, settings, model_mass=2.14)
+    sample = Sample(t=1.7, y=0.22558, pa=220859.19, pb=335428.09, ps=HFC.ps)
+    ref = Reference(t=1.7, y=0.222)
+    for _ in range(8):
+        ctl.observe(sample, ref)                        # at rest, valves closed, M1
+    p = ctl.problem(sample, ref)
+    assert p.v == 0.0 and p.a == 0.0
+    kw = {'width': settings.beam_width, 'node_budget': settings.node_budget,
+          'per_first_mode': settings.per_first_mode, 'refine_budget': settings.refine_budget}
+    waits = SearchSolver(**kw, beam_decel=0.0).solve(p)
+    moves = SearchSolver(**kw, beam_decel=5.0).solve(p)
+    assert waits.constraint_ok and moves.constraint_ok
+    assert moves.cost < 0.5 * waits.cost
+    assert moves.v_end < 0.01 * p.v0 < waits.v_end

@@ -74,11 +74,13 @@ SOLVERS = ('search', 'exhaustive', 'nomad')
 _COMMON_NUM = {
     'd': ('s^2', 0.0, 10.0), 'v_threshold': ('m^2', 0.0, 1.0),
     'pressure_switch': ('m', 0.0, 1.0), 'velocity_window': ('s', 0.0, 1.0),
-    'time_budget': ('s', 0.0, 10.0),
+    'time_budget': ('s', 0.0, 10.0), 'beam_decel': ('m/s^2', 0.0, 1.0e3),
 }
 _COMMON_INT = {'beam_width': (1, 1 << 16), 'per_first_mode': (0, 64),
                'node_budget': (1, 1 << 30), 'refine_budget': (0, 1 << 30),
                'nomad_max_bb_eval': (1, 1 << 20), 'substeps': (1, 100)}
+#: Settings whose 0 is allowed (it means off, or no threshold).
+_CLOSED_AT_ZERO = ('time_budget', 'v_threshold', 'beam_decel')
 _WEIGHTS = {'w_v': 's^3/m', 'w_du': 's m', 'w_p': 's^5 m^3 kg^-2', 'w_ps': 's^5 m^3 kg^-2'}
 #: The prediction schedule's bounds (reasons in config/dvmpc.yaml): the longest step and the
 #: longest horizon [s], and the most prediction steps.
@@ -117,6 +119,7 @@ class DvmpcSettings:
     node_budget: int
     refine_budget: int
     time_budget: float      # s, 0 = no time budget
+    beam_decel: float       # m/s^2, the beam's rest estimate (search.py `_rank`); 0 = off
     nomad_max_bb_eval: int
     substeps: int
     valve_delays: bool
@@ -164,7 +167,7 @@ def gain_table(cylinder: str, hold_ms: int) -> tuple[Gain, ...]:
            Gain('coarse_step', settings.coarse_step, 's', period, MAX_STEP)]
     out += [Gain(w, getattr(settings, w), unit, 0.0, 1.0) for w, unit in _WEIGHTS.items()]
     out += [Gain(k, getattr(settings, k), unit, low, high,
-                 low_open=k not in ('time_budget', 'v_threshold'))
+                 low_open=k not in _CLOSED_AT_ZERO)
             for k, (unit, low, high) in _COMMON_NUM.items()]
     out += [Gain(k, getattr(settings, k), '', low, high) for k, (low, high) in _COMMON_INT.items()]
     out += [Gain('valve_delays', settings.valve_delays),
@@ -186,7 +189,7 @@ def _read_settings(doc: Mapping[str, Any], cylinder: str, hold_ms: int,
     values: dict[str, Any] = {}
     for key, (unit, low, high) in _COMMON_NUM.items():
         values[key] = read_quantity(doc, f'common.{key}', unit, low, high, file,
-                                    low_open=key != 'time_budget' and key != 'v_threshold')
+                                    low_open=key not in _CLOSED_AT_ZERO)
     for key, (low, high) in _COMMON_INT.items():
         values[key] = read_int(doc, f'common.{key}', low, high, file)
     values['valve_delays'] = read_bool(doc, 'common.valve_delays', file)
@@ -286,7 +289,8 @@ def make_solver(settings: DvmpcSettings, seed: int = 0) -> Solver:
     if settings.solver == 'search':
         return SearchSolver(settings.beam_width, settings.node_budget,
                             settings.time_budget or math.inf, settings.per_first_mode,
-                            settings.local_search, settings.refine_budget)
+                            settings.local_search, settings.refine_budget,
+                            settings.beam_decel)
     if settings.solver == 'exhaustive':
         return ExhaustiveSolver()
     return NomadSolver(settings.nomad_max_bb_eval, seed)

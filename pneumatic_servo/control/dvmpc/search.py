@@ -149,6 +149,25 @@ def _score(par, dts, ns, ref, cost, y, v, a, i_next) -> float:
 
 
 @numba.njit(inline='always', **_JIT)
+def _rank(par, ref, cost, y, v, i_next, decel) -> float:
+    """
+    Beam rank of a child: partial cost plus the ITAE of its estimated rest for the steps left.
+
+    The rest is where the piston would stop if braked at `decel` [m/s^2] from now, y + v|v|/
+    (2 decel); every remaining step is charged its ITAE weight times the distance from there to
+    its reference. Unlike the partial cost, it sees a plan's payoff before it comes: a child
+    that has not moved yet pays the error it keeps, one running past the reference the overshoot
+    it cannot avoid. A ranking only (never a bound): the plans kept are still costed exactly.
+    """
+    if i_next < 0:
+        return cost
+    y_rest = min(max(y + v * abs(v) / (2.0 * decel), par[K_YMIN]), par[K_YMAX])
+    for i in range(i_next, ref.shape[1]):
+        cost += ref[2, i] * abs(y_rest - ref[0, i])
+    return cost
+
+
+@numba.njit(inline='always', **_JIT)
 def _better(ok, cost, vn, tw, b_ok, b_cost, b_vn, b_tw, vth) -> bool:
     """Apply the solvers' rule, pairwise: feasible first, then J; else V_N, ties to the force."""
     if ok != b_ok:
@@ -214,7 +233,7 @@ def _mark_best(score, n, width, heap, keep):
 
 @numba.njit(**_JIT)
 def _beam(par, dts, grp, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts,
-          v0, vth, d, sign, width, per_first, node_budget, warm, deadline, seq):
+          v0, vth, d, sign, width, per_first, node_budget, warm, deadline, seq, decel):
     """
     Phase 1; writes the chosen block modes into seq.
 
@@ -233,6 +252,7 @@ def _beam(par, dts, grp, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0
     chc = np.empty((n_ch, 2), dtype=np.int64)
     chcost = np.empty(n_ch)
     score = np.empty(n_ch)
+    rank = np.empty(n_ch)
     keep = np.zeros(n_ch, dtype=np.bool_)
     heap = np.empty(width, dtype=np.int64)
     parent = np.zeros((nb, keep_max), dtype=np.int64)
@@ -289,6 +309,8 @@ def _beam(par, dts, grp, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0
                 chcost[base + m] = c
                 score[base + m] = _score(par, dts, ns, ref, c, ch[base + m, 0], ch[base + m, 1],
                                          ch[base + m, 2], i_next)
+                rank[base + m] = score[base + m] if decel <= 0.0 else \
+                    _rank(par, ref, c, ch[base + m, 0], ch[base + m, 1], i_next, decel)
         nodes += n * N_MODES * length
         n_all = n * N_MODES
         if k == nb - 1:
@@ -317,7 +339,7 @@ def _beam(par, dts, grp, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0
             keep[:n_all] = True
         else:
             pruned = True
-            _mark_best(score, n_all, width, heap, keep)
+            _mark_best(rank, n_all, width, heap, keep)
             if per_first > 0 and k > 0:
                 n_best[:] = 0
                 for j in range(n_all):
@@ -525,7 +547,7 @@ def _branch_and_bound(par, dts, grp, ns, trans, flow, opt, ref, w, sw, root, ca0
 @numba.njit(**_JIT)
 def search(par, dts, grp, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts,
            v0, vth, d, sign, width, per_first, node_budget, refine_budget, polish, warm, deadline,
-           seq):
+           seq, decel):
     """
     Solve one problem (module docstring); writes the block modes into seq.
 
@@ -533,7 +555,7 @@ def search(par, dts, grp, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev
     """
     nodes, ok, cost, vn, tw, pruned, hit = _beam(
         par, dts, grp, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0, blocks, starts, v0,
-        vth, d, sign, width, per_first, node_budget, warm, deadline, seq)
+        vth, d, sign, width, per_first, node_budget, warm, deadline, seq, decel)
     if not pruned or hit:
         return nodes, ok, cost, vn, not pruned, hit
     if polish:

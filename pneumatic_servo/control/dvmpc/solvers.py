@@ -282,7 +282,9 @@ class SearchSolver:
     bound, each, at most; node_budget: prediction steps evaluated at most per solve (a block
     child of length L counts L), all phases together (past it the beam completes by holding
     each node's last mode, `budget_hit=True`; the later phases get what is left);
-    time_budget [s]: wall time after which the same happens (inf = none, deterministic).
+    time_budget [s]: wall time after which the same happens (inf = none, deterministic);
+    beam_decel [m/s^2]: > 0 ranks the beam's children by partial cost plus the ITAE of their
+    rest if braked at it (`dvmpc_search._rank`), 0 by partial cost and the next position term.
     `exact=True` only when proven: no level pruned, or the branch and bound completed. The
     answer is never worse than the warm start (the previous plan shifted), which the beam
     always keeps, unless the budget stops the beam first.
@@ -292,17 +294,18 @@ class SearchSolver:
 
     def __init__(self, width: int = 16, node_budget: int = 6000,
                  time_budget: float = math.inf, per_first_mode: int = 2, polish: bool = True,
-                 refine_budget: int = 2000):
+                 refine_budget: int = 2000, beam_decel: float = 0.0):
         if width < 1 or node_budget < 1 or per_first_mode < 0 or refine_budget < 0 or \
-                not time_budget > 0.0:
-            raise ValueError('width, node_budget must be >= 1, per_first_mode, refine_budget '
-                             '>= 0 and time_budget > 0')
+                not time_budget > 0.0 or not beam_decel >= 0.0:
+            raise ValueError('width, node_budget must be >= 1, per_first_mode, refine_budget, '
+                             'beam_decel >= 0 and time_budget > 0')
         self.width = int(width)
         self.node_budget = int(node_budget)
         self.time_budget = float(time_budget)
         self.per_first_mode = int(per_first_mode)
         self.polish = bool(polish)
         self.refine_budget = int(refine_budget)
+        self.beam_decel = float(beam_decel)
         self._arrays: dict[tuple[NominalModel, int], tuple] = {}
 
     def _model_arrays(self, p: Problem) -> tuple:
@@ -333,7 +336,8 @@ class SearchSolver:
             np.array((p.yd, p.vd, p.itae_w, p.lengths)),
             (p.w_v, p.w_p, p.p_des), p.w_du * SWITCHES, root, p.ca, p.cb, p.prev_mode - 1,
             blocks, starts, p.v0, p.v_threshold, p.d, sign, self.width, self.per_first_mode,
-            self.node_budget, self.refine_budget, self.polish, warm, deadline, seq)
+            self.node_budget, self.refine_budget, self.polish, warm, deadline, seq,
+            self.beam_decel)
         return Solution(p.expand_blocks((seq + 1).tolist()), float(cost), bool(ok), int(nodes),
                         bool(exact), float(v_end), bool(hit))
 
@@ -349,7 +353,7 @@ def warm_up(model: NominalModel, tables: ValveTables, h: float) -> float:
     p = Problem(model, tables, h, y=y, v=0.0, pa=model.p0, pb=model.p0, yd=[y + 0.01] * 3,
                 vd=[0.0] * 3, y_ref=y + 0.01, v_ref=0.0, w_v=1e-6, w_du=1e-5, w_p=0.0, d=1e-3,
                 v_threshold=1e-7, blocks=(1, 2), warm=(1, 1))
-    SearchSolver(width=2, time_budget=10.0).solve(p)
+    SearchSolver(width=2, time_budget=10.0, beam_decel=10.0).solve(p)
     return time.perf_counter() - t0
 
 
