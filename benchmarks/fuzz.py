@@ -21,13 +21,16 @@ forked child with a 20 s timeout and a 1 GB memory bound (test/bad_inputs.py, th
 the CI fuzz tests use, with other seeds). An outcome is `ok` (exit 0 with finite results, or
 exit 2 with one error line and nothing written) or a defect: traceback, exit code, multi-line
 error, empty error, hang, memory, non-finite result, file left behind.
-Run: `nice python benchmarks/fuzz.py --cases 10000 [--seed 1]`. Exit code 1 if any defect.
+Run: `nice -n 19 python benchmarks/fuzz.py --cases 10000 [--seed 1] [--jobs 2]`; case k's
+mutation is seeded by f'{seed}:{k}' alone, so the outcomes do not depend on --jobs.
+Exit code 1 if any defect.
 """
 
 from __future__ import annotations
 
 import argparse
 from collections import Counter
+import multiprocessing
 from pathlib import Path
 import random
 import shutil
@@ -52,6 +55,34 @@ def _table(counts: dict[str, Counter]) -> None:
     print(f'{"total":<14}' + ''.join(f'{total[k]:>18}' for k in kinds), flush=True)
 
 
+#: What every case of a run shares (set before the workers fork): seeds, timeout, work root.
+_RUN: dict = {}
+
+
+def _case(k: int) -> tuple[int, str, str, list[str], str]:
+    """
+    Run case `k` (its mutation seeded by f'{seed}:{k}' only); return its family and outcome.
+
+    A worker of any --jobs runs it in a directory of its own, so the outcome of case k does
+    not depend on the number of jobs nor on which worker runs it.
+    """
+    rng = random.Random(f'{_RUN["seed"]}:{k}')
+    family = FAMILIES[k % len(FAMILIES)]
+    work = _RUN['tmp'] / f'case{k}'
+    shutil.rmtree(work, ignore_errors=True)
+    work.mkdir()
+    try:
+        argv, outputs = make_case(family, rng, _RUN['seeds'], work)
+        got = outcome(argv, work / 'out', outputs, _RUN['timeout'])
+        if got.kind != 'ok':
+            shutil.copytree(work, Path(tempfile.gettempdir()) / f'fuzz_defect_{_RUN["seed"]}_{k}',
+                            dirs_exist_ok=True)
+        kind = got.kind if got.kind != 'ok' else f'ok (exit {got.code})'
+        return k, family, kind, argv, got.error
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
 def main() -> int:
     """Run the cases; print counts per family and outcome, then up to 30 defects."""
     p = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
@@ -59,33 +90,32 @@ def main() -> int:
     p.add_argument('--seed', type=int, default=1, help='seed of the mutations (default 1; the '
                                                        'CI tests derive theirs from hypothesis)')
     p.add_argument('--timeout', type=float, default=20.0, help='per-case timeout in s')
+    p.add_argument('--jobs', type=int, default=1,
+                   help='cases run at once (default 1; the outcomes do not depend on it)')
     args = p.parse_args()
+    if args.jobs < 1:
+        p.error(f'--jobs {args.jobs} is out of range (at least 1)')
     counts: dict[str, Counter] = {f: Counter() for f in FAMILIES}
     defects: list[str] = []
     start = time.monotonic()
     with tempfile.TemporaryDirectory(prefix='fuzz.') as tmp:
         seeds = make_seeds(Path(tmp) / 'seeds')
         warm_up(seeds)
-        for k in range(args.cases):
-            rng = random.Random(f'{args.seed}:{k}')
-            family = FAMILIES[k % len(FAMILIES)]
-            work = Path(tmp) / 'case'
-            shutil.rmtree(work, ignore_errors=True)
-            work.mkdir()
-            argv, outputs = make_case(family, rng, seeds, work)
-            got = outcome(argv, work / 'out', outputs, args.timeout)
-            kind = got.kind if got.kind != 'ok' else f'ok (exit {got.code})'
-            counts[family][kind] += 1
-            if got.kind != 'ok':
-                defects.append(f'case {k} [{family}] {got.kind}: {" ".join(argv)[:160]} -> '
-                               f'{got.error[:200]}')
-                print(defects[-1], flush=True)
-                shutil.copytree(work, Path(tempfile.gettempdir()) / f'fuzz_defect_{args.seed}_{k}',
-                                dirs_exist_ok=True)
-            if (k + 1) % 1000 == 0 and k + 1 < args.cases:
-                print(f'{k + 1} cases, {len(defects)} defects, {time.monotonic() - start:.0f} s')
-                _table(counts)
-    print(f'{args.cases} cases (seed {args.seed}) in {time.monotonic() - start:.0f} s')
+        _RUN.update(seed=args.seed, tmp=Path(tmp), seeds=seeds, timeout=args.timeout)
+        with multiprocessing.get_context('fork').Pool(args.jobs) as pool:
+            for n, (k, family, kind, argv, error) in enumerate(
+                    pool.imap(_case, range(args.cases)), 1):
+                counts[family][kind] += 1
+                if not kind.startswith('ok'):
+                    defects.append(f'case {k} [{family}] {kind}: {" ".join(argv)[:160]} -> '
+                                   f'{error[:200]}')
+                    print(defects[-1], flush=True)
+                if n % 1000 == 0 and n < args.cases:
+                    print(f'{n} cases, {len(defects)} defects, '
+                          f'{time.monotonic() - start:.0f} s')
+                    _table(counts)
+    print(f'{args.cases} cases (seed {args.seed}, {args.jobs} jobs) in '
+          f'{time.monotonic() - start:.0f} s')
     _table(counts)
     for line in defects[:30]:
         print(line)
