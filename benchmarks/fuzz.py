@@ -41,12 +41,16 @@ import time
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(ROOT / 'test')]
 
-from bad_inputs import DEFECTS, FAMILIES, make_case, make_seeds, outcome, warm_up  # noqa: E402
+import bad_inputs  # noqa: E402,I100,I201 - from test/, found through sys.path
+import independent_inputs  # noqa: E402,I100,I201
+
+#: The mutation sets: the CI tests' (test/bad_inputs.py) and an independent one.
+MUTATIONS = {'tests': bad_inputs, 'independent': independent_inputs}
 
 
 def _table(counts: dict[str, Counter]) -> None:
     """Print the counts per family and outcome."""
-    kinds = ['ok (exit 0)', 'ok (exit 2)', *DEFECTS]
+    kinds = ['ok (exit 0)', 'ok (exit 2)', *bad_inputs.DEFECTS]
     print(f'{"family":<14}' + ''.join(f'{k:>18}' for k in kinds))
     total: Counter = Counter()
     for family, c in counts.items():
@@ -67,15 +71,16 @@ def _case(k: int) -> tuple[int, str, str, list[str], str]:
     not depend on the number of jobs nor on which worker runs it.
     """
     rng = random.Random(f'{_RUN["seed"]}:{k}')
-    family = FAMILIES[k % len(FAMILIES)]
+    mutations = _RUN['mutations']
+    family = mutations.FAMILIES[k % len(mutations.FAMILIES)]
     work = _RUN['tmp'] / f'case{k}'
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir()
     try:
-        argv, outputs = make_case(family, rng, _RUN['seeds'], work)
-        got = outcome(argv, work / 'out', outputs, _RUN['timeout'])
+        argv, outputs = mutations.make_case(family, rng, _RUN['seeds'], work)
+        got = bad_inputs.outcome(argv, work / 'out', outputs, _RUN['timeout'])
         if got.kind != 'ok':
-            shutil.copytree(work, Path(tempfile.gettempdir()) / f'fuzz_defect_{_RUN["seed"]}_{k}',
+            shutil.copytree(work, Path(tempfile.gettempdir()) / f'fuzz_defect_{_RUN["name"]}_{k}',
                             dirs_exist_ok=True)
         kind = got.kind if got.kind != 'ok' else f'ok (exit {got.code})'
         return k, family, kind, argv, got.error
@@ -92,16 +97,22 @@ def main() -> int:
     p.add_argument('--timeout', type=float, default=20.0, help='per-case timeout in s')
     p.add_argument('--jobs', type=int, default=1,
                    help='cases run at once (default 1; the outcomes do not depend on it)')
+    p.add_argument('--mutations', choices=sorted(MUTATIONS), default='tests',
+                   help="the CI tests' mutations (default) or an independent set "
+                        '(test/independent_inputs.py: other seeds and strategies)')
     args = p.parse_args()
     if args.jobs < 1:
         p.error(f'--jobs {args.jobs} is out of range (at least 1)')
-    counts: dict[str, Counter] = {f: Counter() for f in FAMILIES}
+    mutations = MUTATIONS[args.mutations]
+    counts: dict[str, Counter] = {f: Counter() for f in mutations.FAMILIES}
     defects: list[str] = []
     start = time.monotonic()
     with tempfile.TemporaryDirectory(prefix='fuzz.') as tmp:
-        seeds = make_seeds(Path(tmp) / 'seeds')
-        warm_up(seeds)
-        _RUN.update(seed=args.seed, tmp=Path(tmp), seeds=seeds, timeout=args.timeout)
+        seeds = mutations.make_seeds(Path(tmp) / 'seeds')
+        mutations.warm_up(seeds)
+        print(f'seeds and warm-up in {time.monotonic() - start:.0f} s', flush=True)
+        _RUN.update(seed=args.seed, tmp=Path(tmp), seeds=seeds, timeout=args.timeout,
+                    mutations=mutations, name=f'{args.mutations}_{args.seed}')
         with multiprocessing.get_context('fork').Pool(args.jobs) as pool:
             for n, (k, family, kind, argv, error) in enumerate(
                     pool.imap(_case, range(args.cases)), 1):
@@ -114,7 +125,8 @@ def main() -> int:
                     print(f'{n} cases, {len(defects)} defects, '
                           f'{time.monotonic() - start:.0f} s')
                     _table(counts)
-    print(f'{args.cases} cases (seed {args.seed}, {args.jobs} jobs) in '
+    print(f'{args.cases} cases ({args.mutations} mutations, seed {args.seed}, '
+          f'{args.jobs} jobs) in '
           f'{time.monotonic() - start:.0f} s')
     _table(counts)
     for line in defects[:30]:
