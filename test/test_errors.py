@@ -30,7 +30,7 @@ from bad_inputs import alias_bomb, cylinder_doc, outcome, seed_bag, sqlite_exec,
     storage_file, write_doc
 
 from pneumatic_servo.errors import ConfigError
-from pneumatic_servo.resources import MAX_YAML_DEPTH, parse_yaml
+from pneumatic_servo.resources import config_path, MAX_YAML_DEPTH, parse_yaml
 
 
 @pytest.fixture(scope='module')
@@ -205,6 +205,26 @@ def test_9_an_mcap_length_beyond_the_file_names_its_reason(seeds, tmp_path, leng
     assert line.count(str(bag)) == 1 and '()' not in line
 
 
+@pytest.mark.parametrize('length', [2 ** 63 + 1, 2 ** 64 - 1])
+def test_an_mcap_record_length_beyond_2_63_inside_a_chunk_is_corrupt(seeds, tmp_path, length):
+    # found by benchmarks/fuzz.py --cases 10000 --seed 1, case 1507: rosbags' reader (validate,
+    # identify) raised OverflowError reading the first record of a chunk
+    bag = _copy(seeds, tmp_path, 'mbag')
+    file = storage_file(bag)
+    raw = bytearray(file.read_bytes())
+    _, header = struct.unpack_from('<BQ', raw, 8)
+    chunk = 8 + 9 + header
+    assert raw[chunk] == 0x06  # the first record after the header is a chunk
+    (compression,) = struct.unpack_from('<I', raw, chunk + 9 + 28)
+    first = chunk + 9 + 28 + 4 + compression + 8  # the chunk's first record: opcode, length
+    struct.pack_into('<Q', raw, first + 1, length)
+    file.write_bytes(bytes(raw))
+    for argv, outputs in ((['validate', 'hfc', bag], []),
+                          (['identify', bag, '--base', 'hfc', '--out', tmp_path / 'i.yaml',
+                            '--only', 'valves'], [tmp_path / 'i.yaml'])):
+        refused(argv, tmp_path, bag, 'corrupt bag', 'beyond 2**63', outputs=outputs)
+
+
 def test_9_a_corrupt_message_is_named_once(seeds, tmp_path):
     import sqlite3
     bag = _copy(seeds, tmp_path)
@@ -274,6 +294,18 @@ def test_14_values_that_cannot_run_are_out_of_range(tmp_path, field):
     cyl = _cylinder(tmp_path, lambda d: d[group][key].update(value=5e-324))
     refused(['simulate', '--controller', 'smc3', '--cylinder', cyl, '--bag', tmp_path / 'o'],
             tmp_path, cyl, field, 'out of range', outputs=[tmp_path / 'o'])
+
+
+def test_a_gain_whose_surface_cannot_be_computed_is_out_of_range(tmp_path):
+    # found by benchmarks/fuzz.py --cases 10000 --seed 1, case 1311: omega = 2.4e-235 in a
+    # gains file passed (0, 1e4], then SMCI's 1/omega**3 divided by zero
+    import yaml
+    doc = yaml.safe_load(config_path('tuned/smci7_hfc_zoh0_tuned').read_text(encoding='utf-8'))
+    doc['gains']['omega']['value'] = 2.420721539930557e-235
+    gains = write_doc(tmp_path / 'g.yaml', doc)
+    for source in (['--gains', gains], ['--gain', 'omega=1e-200']):
+        refused(['simulate', '--controller', 'smci7', *source, '--bag', tmp_path / 'o'],
+                tmp_path, 'omega', 'out of range [0.1, 10000]', outputs=[tmp_path / 'o'])
 
 
 @pytest.mark.parametrize('flag', ['--mass-kg=nan', '--model-mass-kg=inf', '--gain=eps=nan',

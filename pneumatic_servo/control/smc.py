@@ -54,8 +54,10 @@ from pneumatic_servo.signals import Reference, Sample, Truth, ValveCommand
 SMC_NAMES = ('smc3', 'smc7', 'smci3', 'smci7')
 
 # Gain name -> (unit, low, high, low_open, high_open); the unit of eps/beta depends on the surface.
+# omega from 0.1 rad/s (a 10 s surface time constant, far below any tuning range): the surface's
+# 1/omega**3 must stay finite (omega = 1e-235 made it a division by zero).
 _RANGES: dict[str, tuple[str, float, float, bool, bool]] = {
-    'omega': ('rad/s', 0.0, 1e4, True, False),
+    'omega': ('rad/s', 0.1, 1e4, False, False),
     'zeta': ('1', 0.0, 100.0, True, False),
     'eps': ('', 0.0, 0.1, True, False),
     'beta': ('', 0.0, 0.5, True, False),
