@@ -85,9 +85,11 @@ class BagError(InputError):
 
 #: Largest metadata.yaml read [bytes]: rosbag2 writes a few kB per topic.
 MAX_METADATA_BYTES = 256 * 1024
-#: What a corrupt storage file or message makes rosbags (and the CDR decoder) raise.
+#: What a corrupt storage file or message makes rosbags (and the CDR decoder) raise (an mcap
+#: length beyond 2**63 read by rosbags: OverflowError).
 _CORRUPT = (AnyReaderError, ReaderError, SerdeError, struct.error, IndexError, KeyError,
-            ValueError, UnicodeError, OSError, EOFError, sqlite3.Error, apsw.Error)
+            ValueError, UnicodeError, OSError, EOFError, OverflowError, sqlite3.Error,
+            apsw.Error)
 #: ... and, since rosbags does not check the types of what it reads, inside rosbags' calls only.
 _ROSBAGS_CORRUPT = (*_CORRUPT, AttributeError, TypeError)
 #: The types of the metadata.yaml fields rosbags reads (a dict: a mapping of these; a list of
@@ -539,6 +541,8 @@ def _open(path: Path, info: dict | None = None) -> AnyReader:
 
 def _reason(exc: BaseException) -> str:
     """Return an exception's text on one line, or its type when it has none."""
+    if isinstance(exc, OverflowError):  # rosbags read a declared length as a size
+        return f'a declared length beyond 2**63 bytes: {one_line(exc)}'[:200]
     return one_line(exc)[:200] or type(exc).__name__
 
 
