@@ -23,7 +23,7 @@ exit 2 with one error line and nothing written) or a defect: traceback, exit cod
 error, empty error, hang, memory, non-finite result, file left behind.
 Run: `nice -n 19 python benchmarks/fuzz.py --cases 10000 [--seed 1] [--jobs 2]`; case k's
 mutation is seeded by f'{seed}:{k}' alone, so the outcomes do not depend on --jobs.
-Exit code 1 if any defect.
+Exit code 1 if any defect. SIGINT or SIGTERM stop it with the counts of the cases done.
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ import multiprocessing
 from pathlib import Path
 import random
 import shutil
+import signal
 import sys
 import tempfile
 import time
@@ -107,26 +108,31 @@ def main() -> int:
     counts: dict[str, Counter] = {f: Counter() for f in mutations.FAMILIES}
     defects: list[str] = []
     start = time.monotonic()
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # stop as Ctrl-C does
+    n = 0
     with tempfile.TemporaryDirectory(prefix='fuzz.') as tmp:
         seeds = mutations.make_seeds(Path(tmp) / 'seeds')
         mutations.warm_up(seeds)
         print(f'seeds and warm-up in {time.monotonic() - start:.0f} s', flush=True)
         _RUN.update(seed=args.seed, tmp=Path(tmp), seeds=seeds, timeout=args.timeout,
                     mutations=mutations, name=f'{args.mutations}_{args.seed}')
-        with multiprocessing.get_context('fork').Pool(args.jobs) as pool:
-            for n, (k, family, kind, argv, error) in enumerate(
-                    pool.imap(_case, range(args.cases)), 1):
-                counts[family][kind] += 1
-                if not kind.startswith('ok'):
-                    defects.append(f'case {k} [{family}] {kind}: {" ".join(argv)[:160]} -> '
-                                   f'{error[:200]}')
-                    print(defects[-1], flush=True)
-                if n % 1000 == 0 and n < args.cases:
-                    print(f'{n} cases, {len(defects)} defects, '
-                          f'{time.monotonic() - start:.0f} s')
-                    _table(counts)
-    print(f'{args.cases} cases ({args.mutations} mutations, seed {args.seed}, '
-          f'{args.jobs} jobs) in '
+        try:
+            with multiprocessing.get_context('fork').Pool(args.jobs) as pool:
+                for n, (k, family, kind, argv, error) in enumerate(
+                        pool.imap(_case, range(args.cases)), 1):
+                    counts[family][kind] += 1
+                    if not kind.startswith('ok'):
+                        defects.append(f'case {k} [{family}] {kind}: {" ".join(argv)[:160]} '
+                                       f'-> {error[:200]}')
+                        print(defects[-1], flush=True)
+                    if n % 250 == 0 and n < args.cases:
+                        print(f'{n} cases, {len(defects)} defects, '
+                              f'{time.monotonic() - start:.0f} s', flush=True)
+                    if n % 1000 == 0 and n < args.cases:
+                        _table(counts)
+        except KeyboardInterrupt:
+            print(f'stopped (SIGINT or SIGTERM) after the first {n} cases')
+    print(f'{n} cases ({args.mutations} mutations, seed {args.seed}, {args.jobs} jobs) in '
           f'{time.monotonic() - start:.0f} s')
     _table(counts)
     for line in defects[:30]:

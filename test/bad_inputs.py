@@ -42,8 +42,10 @@ from pneumatic_servo.resources import config_path
 from pneumatic_servo.wire.bag import write_run
 
 ROOT = Path(__file__).resolve().parent.parent
-#: A case that runs longer than this [s] is a hang (the issue's bound).
+#: A case that runs longer than this [s] of its own time is a hang (the issue's bound).
 TIMEOUT_S = 20.0
+#: Wall time [s] after which a case is a hang however long it waited for a CPU.
+WALL_LIMIT_S = 600.0
 #: Address space of a case's process [bytes]: more is a defect (the issue's bound).
 MEMORY_BYTES = 1 << 30
 #: What the outcome of a case can be: `ok`, or one of the defects.
@@ -146,6 +148,9 @@ def _child(argv: Sequence[str], cwd: Path, out: int, err: int) -> None:  # pragm
         os.dup2(err, 2)
         sys.stdout = open(1, 'w', encoding='utf-8', closefd=False)  # noqa: SIM115
         sys.stderr = open(2, 'w', encoding='utf-8', closefd=False)  # noqa: SIM115
+        if sys.platform == 'linux':  # killed with its parent (a stopped fuzz run's worker)
+            import ctypes
+            ctypes.CDLL(None).prctl(1, 9)  # PR_SET_PDEATHSIG, SIGKILL
         limit = _address_space() + MEMORY_BYTES
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
         warnings.simplefilter('error', RuntimeWarning)  # overflow, invalid: a silent inf
@@ -164,6 +169,20 @@ def _child(argv: Sequence[str], cwd: Path, out: int, err: int) -> None:  # pragm
         os._exit(code if 0 <= code < 256 else 1)
 
 
+def _waited_s(pid: int) -> float:
+    """
+    Return how long [s] process `pid` has waited for a CPU (runnable, not running).
+
+    From /proc/<pid>/schedstat (its main thread). A niced case on a loaded machine waits
+    for a CPU most of the time; that waiting is the machine's, not the case's.
+    """
+    try:
+        with open(f'/proc/{pid}/schedstat', encoding='ascii') as f:
+            return int(f.read().split()[1]) * 1e-9
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
 def _address_space() -> int:
     """Return this process's address space [bytes] (VmSize): the bound is on top of it."""
     with open('/proc/self/status', encoding='ascii') as f:
@@ -180,7 +199,9 @@ def outcome(argv: Sequence[str], cwd: Path, outputs: Sequence[Path] = (),
 
     `['load-spec', SPEC]` loads a study spec instead (`load_spec_main`).
     The child starts from this process's imports (milliseconds, not the interpreter's second),
-    may take MEMORY_BYTES beyond this process's address space, and is killed after `timeout`.
+    may take MEMORY_BYTES beyond this process's address space, and is killed (a hang) after
+    `timeout` s of its own time: wall time less the time it waited for a CPU (running or
+    blocked, as on a FIFO, counts; queueing behind other jobs does not), or WALL_LIMIT_S.
     `outputs` are paths the call may write: after a refusal (exit 2) none may exist, nor any
     new entry of `cwd`. With `--json` every stdout line must be JSON with finite numbers; any
     other stdout must hold no nan or inf.
@@ -194,15 +215,16 @@ def outcome(argv: Sequence[str], cwd: Path, outputs: Sequence[Path] = (),
         pid = os.fork()
         if pid == 0:  # pragma: no cover
             _child(argv, cwd, out_f.fileno(), err_f.fileno())
-        deadline = time.monotonic() + timeout
+        start = time.monotonic()
         while True:
             done, status = os.waitpid(pid, os.WNOHANG)
             if done:
                 break
-            if time.monotonic() > deadline:
+            wall = time.monotonic() - start
+            if wall > timeout and (wall - _waited_s(pid) > timeout or wall > WALL_LIMIT_S):
                 os.kill(pid, 9)
                 os.waitpid(pid, 0)
-                return Outcome('hang', None, f'over {timeout:g} s')
+                return Outcome('hang', None, f'over {timeout:g} s ({wall:.0f} s of wall time)')
             time.sleep(0.005)
         code = os.waitstatus_to_exitcode(status)
         out_f.seek(0)
