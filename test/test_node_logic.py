@@ -63,11 +63,12 @@ def test_gain_ranges_come_from_the_controllers_table_and_rules_from_its_loader()
     params = controller_params()
     p = params.propose({'smc3.omega': -1.0})
     assert not p.ok
-    assert 'smc3.omega = -1.0 is out of range (0, 10000] rad/s' in p.reason
-    p = params.propose({'smc3.omega': 0.0})     # the table's open bound
-    assert not p.ok and 'out of range (0, 10000] rad/s' in p.reason
+    assert 'smc3.omega = -1.0 is out of range [0.1, 10000] rad/s' in p.reason
+    p = params.propose({'smc3.omega': 0.05})    # below the table's bound (1/omega**3 finite)
+    assert not p.ok and 'out of range [0.1, 10000] rad/s' in p.reason
+    assert params.propose({'smc3.omega': 0.1}).ok
     spec = {s.name: s for s in npar.controller_specs()}['smc3.omega']
-    assert (spec.low, spec.high, spec.unit) == (0.0, 1e4, 'rad/s')
+    assert (spec.low, spec.high, spec.unit) == (0.1, 1e4, 'rad/s')
     p = params.propose({'smc7.beta': 0.0001})   # below eps = 0.5 mm: beta must enclose eps
     assert not p.ok and 'smc7.beta = 0.0001 m must exceed smc7.eps' in p.reason
 
