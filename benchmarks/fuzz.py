@@ -89,6 +89,12 @@ def _case(k: int) -> tuple[int, str, str, list[str], str]:
         shutil.rmtree(work, ignore_errors=True)
 
 
+def _worker_signals() -> None:
+    """Leave SIGINT to the main process and let SIGTERM (the pool's terminate) end a worker."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def main() -> int:
     """Run the cases; print counts per family and outcome, then up to 30 defects."""
     p = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
@@ -117,7 +123,8 @@ def main() -> int:
         _RUN.update(seed=args.seed, tmp=Path(tmp), seeds=seeds, timeout=args.timeout,
                     mutations=mutations, name=f'{args.mutations}_{args.seed}')
         try:
-            with multiprocessing.get_context('fork').Pool(args.jobs) as pool:
+            with multiprocessing.get_context('fork').Pool(
+                    args.jobs, initializer=_worker_signals) as pool:
                 for n, (k, family, kind, argv, error) in enumerate(
                         pool.imap(_case, range(args.cases)), 1):
                     counts[family][kind] += 1
