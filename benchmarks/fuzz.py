@@ -21,16 +21,20 @@ forked child with a 20 s timeout and a 1 GB memory bound (test/bad_inputs.py, th
 the CI fuzz tests use, with other seeds). An outcome is `ok` (exit 0 with finite results, or
 exit 2 with one error line and nothing written) or a defect: traceback, exit code, multi-line
 error, empty error, hang, memory, non-finite result, file left behind.
-Run: `nice python benchmarks/fuzz.py --cases 10000 [--seed 1]`. Exit code 1 if any defect.
+Run: `nice -n 19 python benchmarks/fuzz.py --cases 10000 [--seed 1] [--jobs 2]`; case k's
+mutation is seeded by f'{seed}:{k}' alone, so the outcomes do not depend on --jobs.
+Exit code 1 if any defect. SIGINT or SIGTERM stop it with the counts of the cases done.
 """
 
 from __future__ import annotations
 
 import argparse
 from collections import Counter
+import multiprocessing
 from pathlib import Path
 import random
 import shutil
+import signal
 import sys
 import tempfile
 import time
@@ -38,18 +42,57 @@ import time
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(ROOT / 'test')]
 
-from bad_inputs import DEFECTS, FAMILIES, make_case, make_seeds, outcome, warm_up  # noqa: E402
+import bad_inputs  # noqa: E402,I100,I201 - from test/, found through sys.path
+import independent_inputs  # noqa: E402,I100,I201
+
+#: The mutation sets: the CI tests' (test/bad_inputs.py) and an independent one.
+MUTATIONS = {'tests': bad_inputs, 'independent': independent_inputs}
 
 
 def _table(counts: dict[str, Counter]) -> None:
     """Print the counts per family and outcome."""
-    kinds = ['ok (exit 0)', 'ok (exit 2)', *DEFECTS]
+    kinds = ['ok (exit 0)', 'ok (exit 2)', *bad_inputs.DEFECTS]
     print(f'{"family":<14}' + ''.join(f'{k:>18}' for k in kinds))
     total: Counter = Counter()
     for family, c in counts.items():
         print(f'{family:<14}' + ''.join(f'{c[k]:>18}' for k in kinds))
         total.update(c)
     print(f'{"total":<14}' + ''.join(f'{total[k]:>18}' for k in kinds), flush=True)
+
+
+#: What every case of a run shares (set before the workers fork): seeds, timeout, work root.
+_RUN: dict = {}
+
+
+def _case(k: int) -> tuple[int, str, str, list[str], str]:
+    """
+    Run case `k` (its mutation seeded by f'{seed}:{k}' only); return its family and outcome.
+
+    A worker of any --jobs runs it in a directory of its own, so the outcome of case k does
+    not depend on the number of jobs nor on which worker runs it.
+    """
+    rng = random.Random(f'{_RUN["seed"]}:{k}')
+    mutations = _RUN['mutations']
+    family = mutations.FAMILIES[k % len(mutations.FAMILIES)]
+    work = _RUN['tmp'] / f'case{k}'
+    shutil.rmtree(work, ignore_errors=True)
+    work.mkdir()
+    try:
+        argv, outputs = mutations.make_case(family, rng, _RUN['seeds'], work)
+        got = bad_inputs.outcome(argv, work / 'out', outputs, _RUN['timeout'])
+        if got.kind != 'ok':
+            shutil.copytree(work, Path(tempfile.gettempdir()) / f'fuzz_defect_{_RUN["name"]}_{k}',
+                            dirs_exist_ok=True)
+        kind = got.kind if got.kind != 'ok' else f'ok (exit {got.code})'
+        return k, family, kind, argv, got.error
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+def _worker_signals() -> None:
+    """Leave SIGINT to the main process and let SIGTERM (the pool's terminate) end a worker."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def main() -> int:
@@ -59,33 +102,45 @@ def main() -> int:
     p.add_argument('--seed', type=int, default=1, help='seed of the mutations (default 1; the '
                                                        'CI tests derive theirs from hypothesis)')
     p.add_argument('--timeout', type=float, default=20.0, help='per-case timeout in s')
+    p.add_argument('--jobs', type=int, default=1,
+                   help='cases run at once (default 1; the outcomes do not depend on it)')
+    p.add_argument('--mutations', choices=sorted(MUTATIONS), default='tests',
+                   help="the CI tests' mutations (default) or an independent set "
+                        '(test/independent_inputs.py: other seeds and strategies)')
     args = p.parse_args()
-    counts: dict[str, Counter] = {f: Counter() for f in FAMILIES}
+    if args.jobs < 1:
+        p.error(f'--jobs {args.jobs} is out of range (at least 1)')
+    mutations = MUTATIONS[args.mutations]
+    counts: dict[str, Counter] = {f: Counter() for f in mutations.FAMILIES}
     defects: list[str] = []
     start = time.monotonic()
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # stop as Ctrl-C does
+    n = 0
     with tempfile.TemporaryDirectory(prefix='fuzz.') as tmp:
-        seeds = make_seeds(Path(tmp) / 'seeds')
-        warm_up(seeds)
-        for k in range(args.cases):
-            rng = random.Random(f'{args.seed}:{k}')
-            family = FAMILIES[k % len(FAMILIES)]
-            work = Path(tmp) / 'case'
-            shutil.rmtree(work, ignore_errors=True)
-            work.mkdir()
-            argv, outputs = make_case(family, rng, seeds, work)
-            got = outcome(argv, work / 'out', outputs, args.timeout)
-            kind = got.kind if got.kind != 'ok' else f'ok (exit {got.code})'
-            counts[family][kind] += 1
-            if got.kind != 'ok':
-                defects.append(f'case {k} [{family}] {got.kind}: {" ".join(argv)[:160]} -> '
-                               f'{got.error[:200]}')
-                print(defects[-1], flush=True)
-                shutil.copytree(work, Path(tempfile.gettempdir()) / f'fuzz_defect_{args.seed}_{k}',
-                                dirs_exist_ok=True)
-            if (k + 1) % 1000 == 0 and k + 1 < args.cases:
-                print(f'{k + 1} cases, {len(defects)} defects, {time.monotonic() - start:.0f} s')
-                _table(counts)
-    print(f'{args.cases} cases (seed {args.seed}) in {time.monotonic() - start:.0f} s')
+        seeds = mutations.make_seeds(Path(tmp) / 'seeds')
+        mutations.warm_up(seeds)
+        print(f'seeds and warm-up in {time.monotonic() - start:.0f} s', flush=True)
+        _RUN.update(seed=args.seed, tmp=Path(tmp), seeds=seeds, timeout=args.timeout,
+                    mutations=mutations, name=f'{args.mutations}_{args.seed}')
+        try:
+            with multiprocessing.get_context('fork').Pool(
+                    args.jobs, initializer=_worker_signals) as pool:
+                for n, (k, family, kind, argv, error) in enumerate(
+                        pool.imap(_case, range(args.cases)), 1):
+                    counts[family][kind] += 1
+                    if not kind.startswith('ok'):
+                        defects.append(f'case {k} [{family}] {kind}: {" ".join(argv)[:160]} '
+                                       f'-> {error[:200]}')
+                        print(defects[-1], flush=True)
+                    if n % 250 == 0 and n < args.cases:
+                        print(f'{n} cases, {len(defects)} defects, '
+                              f'{time.monotonic() - start:.0f} s', flush=True)
+                    if n % 1000 == 0 and n < args.cases:
+                        _table(counts)
+        except KeyboardInterrupt:
+            print(f'stopped (SIGINT or SIGTERM) after the first {n} cases')
+    print(f'{n} cases ({args.mutations} mutations, seed {args.seed}, {args.jobs} jobs) in '
+          f'{time.monotonic() - start:.0f} s')
     _table(counts)
     for line in defects[:30]:
         print(line)
