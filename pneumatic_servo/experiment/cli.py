@@ -50,6 +50,7 @@ from pneumatic_servo.model.params import (
     CYLINDERS,
     load_cylinder,
 )
+from pneumatic_servo.progress import Progress
 from pneumatic_servo.record import RunError
 from pneumatic_servo.resources import parse_yaml
 from pneumatic_servo.wire.bag import (
@@ -347,7 +348,7 @@ def cmd_excite(args: argparse.Namespace) -> int:
         raise UsageError(f'--duration-s = {duration:g} is out of range (0, 600] s')
     cfg = replace(base, controller=kind, gains=settings, trajectory='multistep',
                   trajectory_params=params)
-    result = simulate(cfg)
+    result = simulate(cfg, progress=kind)
     try:
         write_run(bag, result.run, frame=geo.y_a0)
     except BagError as exc:
@@ -439,7 +440,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
     bags = _read_bags([b for b, _ in named], base, [m for _, m in named])
     try:
         result = idf.identify(bags, base, groups=groups, friction_model=args.friction,
-                              cutoff_hz=args.cutoff_hz, strict=args.strict)
+                              cutoff_hz=args.cutoff_hz, strict=args.strict,
+                              progress='identify')
         doc, result = idf.checked_document(base_file, base, result, args.name or out.stem)
         if args.strict and result.missing:
             m = result.missing[-1]
@@ -494,9 +496,16 @@ def cmd_validate(args: argparse.Namespace) -> int:
     # each bag is checked against the cylinder that recorded it: it may be in another frame
     bags = _read_bags(args.bags)
     # A fit against a measurement that never moves is undefined (0/0): N/A, never inf or nan.
-    results = [({k: None if isinstance(v, float) and not math.isfinite(v) else v
-                 for k, v in report.items()}, rep)
-               for report, rep in (validate(cylinder, bag) for bag in bags)]
+    results = []
+    bar = Progress(len(bags), 'validate', unit=' bags')
+    try:
+        for bag in bags:
+            report, rep = validate(cylinder, bag)
+            results.append(({k: None if isinstance(v, float) and not math.isfinite(v) else v
+                             for k, v in report.items()}, rep))
+            bar.update()
+    finally:
+        bar.close()
     if figures is not None:
         try:
             figures.mkdir()

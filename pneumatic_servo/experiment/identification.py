@@ -89,6 +89,7 @@ from pneumatic_servo.model.params import (
     STD_ERROR_KEY,
 )
 from pneumatic_servo.model.sensors import rc_alpha
+from pneumatic_servo.progress import Progress
 from pneumatic_servo.record import Run
 from pneumatic_servo.wire.bag import Bounds, bounds_of_bag, FRAME_KEY, read_run
 
@@ -643,8 +644,13 @@ def _fit_chamber(ch: _Chamber, base: CylinderParams,
 
 
 def identify_valves(bags: Sequence[BagData], base: CylinderParams,
-                    stops: Stops | None = None) -> tuple[list[Estimate], list[Missing]]:
-    """Return the valve coefficients, delays and dead volumes the bags give, and the rest."""
+                    stops: Stops | None = None, bar: Progress | None = None
+                    ) -> tuple[list[Estimate], list[Missing]]:
+    """
+    Return the valve coefficients, delays and dead volumes the bags give, and the rest.
+
+    `bar` counts each chamber's fit as it ends.
+    """
     stops = end_stops(bags, base) if stops is None else stops
     estimates: list[Estimate] = []
     missing: list[Missing] = []
@@ -660,6 +666,8 @@ def identify_valves(bags: Sequence[BagData], base: CylinderParams,
             miss.append(Missing(f'cylinder.dead_volume_{ch.side}', why, RECORD['endstop']))
         estimates += est
         missing += miss
+        if bar is not None:
+            bar.update()
     return estimates, missing
 
 
@@ -1105,12 +1113,13 @@ def _bag_summary(bag: BagData, base: CylinderParams, stops: Stops) -> str:
 def identify(bags: Sequence[BagData], base: CylinderParams, *,
              groups: Sequence[str] = ('friction', 'valves'), friction_model: str = 'hfc',
              cutoff_hz: float = 50.0, v_min: float = 0.005,
-             strict: bool = False) -> Identification:
+             strict: bool = False, progress: str = '') -> Identification:
     """
     Estimate the `groups` of parameters from the bags, starting from the base cylinder.
 
     What the bags cannot give is in `missing` (the base file's value is kept); with `strict`
-    that is an IdentificationError instead, and so is a result with nothing identified.
+    that is an IdentificationError instead, and so is a result with nothing identified. A
+    `progress` label draws a bar of the fits (each chamber's, the friction's) on a terminal.
     """
     unknown = sorted(set(groups) - set(GROUPS))
     if unknown or not groups:
@@ -1130,24 +1139,33 @@ def identify(bags: Sequence[BagData], base: CylinderParams, *,
                          stops=stops)
     out.notes = [_bag_summary(b, base, stops) for b in bags] + [f'end stops: {stops.note}']
     estimates: list[Estimate] = []
-    if 'valves' in groups:
-        est, miss = identify_valves(bags, base, stops)
-        estimates += est
-        out.missing += miss
-    if 'friction' in groups or 'mass' in groups:
-        try:
-            est, miss, out.r2, notes = identify_friction(
-                bags, base, model=friction_model, with_mass='mass' in groups,
-                cutoff_hz=cutoff_hz, v_min=v_min, stops=stops)
-        except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
-            why = f'the friction fit failed ({exc})'
-            keys = _HFC_FIELDS if friction_model == 'hfc' else ('fs', 'fc', 'cv')
-            est, notes = [], []
-            miss = [Missing(f'friction.{k}', why, RECORD['random']) for k in keys
-                    if not k.startswith(('alpha', 'vs'))]
-        estimates += est
-        out.missing += miss
-        out.notes += notes
+    with_friction = 'friction' in groups or 'mass' in groups
+    bar = Progress(2 * ('valves' in groups) + with_friction, progress, unit=' fits') \
+        if progress else None
+    try:
+        if 'valves' in groups:
+            est, miss = identify_valves(bags, base, stops, bar)
+            estimates += est
+            out.missing += miss
+        if with_friction:
+            try:
+                est, miss, out.r2, notes = identify_friction(
+                    bags, base, model=friction_model, with_mass='mass' in groups,
+                    cutoff_hz=cutoff_hz, v_min=v_min, stops=stops)
+            except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
+                why = f'the friction fit failed ({exc})'
+                keys = _HFC_FIELDS if friction_model == 'hfc' else ('fs', 'fc', 'cv')
+                est, notes = [], []
+                miss = [Missing(f'friction.{k}', why, RECORD['random']) for k in keys
+                        if not k.startswith(('alpha', 'vs'))]
+            estimates += est
+            out.missing += miss
+            out.notes += notes
+            if bar is not None:
+                bar.update()
+    finally:
+        if bar is not None:
+            bar.close()
     out.estimates, implausible = plausible(estimates)
     out.missing += implausible
     if not out.estimates:
