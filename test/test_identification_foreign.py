@@ -26,7 +26,6 @@ from __future__ import annotations
 
 from dataclasses import replace
 import math
-import re
 
 import numpy as np
 import pytest
@@ -205,24 +204,3 @@ def test_a_drooping_supply_read_through_its_filter_leaves_the_choked_flow_unbias
     for e in estimates:
         if e.field.endswith('c_choked_fill'):
             assert e.value == pytest.approx(idf.field_value(truth, e.field), rel=5e-4), e.field
-
-
-def test_a_sensor_filter_other_than_the_base_files_is_fitted_and_the_dead_volumes_keep(tmp_path):
-    # the foreign plant with its 100 Hz sensor filter (the base file says 95 Hz) as the only
-    # difference, no noise: the dead volumes' fast transients are mostly the filter's
-    with_noise = load_cylinder(write_cylinder(tmp_path, 'hfc', 'truth', TRUTH))
-    truth = replace(with_noise, sensors=replace(with_noise.sensors, pressure_noise_std=0.0))
-    base = load_cylinder('hfc')
-    only_filter = {'substeps': 1, 'filter_hz': 100.0, 'leak_tau': math.inf, 'droop': 0.0}
-    bags = []
-    for end in ('b', 'a'):
-        program, seconds = at_stop(base, end)
-        mid = truth.geometry.y_a0 + 0.5 * truth.geometry.stroke
-        run = record(truth, base, program, seconds, mid, 10, **only_filter)
-        bags.append(idf.bag_data(f'stop_{end}', run))
-    estimates, _ = idf.identify_valves(bags, base)
-    for e in estimates:
-        if e.field.startswith('cylinder.dead_volume'):
-            assert e.value == pytest.approx(idf.field_value(truth, e.field), rel=1e-3), e.field
-            fitted = float(re.search(r'sensor filter fitted at ([0-9.]+) Hz', e.note).group(1))
-            assert fitted == pytest.approx(100.0, abs=0.5)

@@ -28,11 +28,9 @@ reported (`Identification.missing`, each with its reason and the experiment to r
   plant's own valve and chamber equations (`model.valves`, compiled as they are by numba) from
   the recorded valve commands, the *measured* piston position and the supply during each step
   (`supply_during_steps`: the supply reading through the inverse of its sensor filter), through
-  the chamber sensor's RC filter, and compared with the recorded pressure. Free: c_fill,
+  the base file's sensor filter, and compared with the recorded pressure. Free: c_fill,
   c_choked_fill, c_dis (each only with MIN_FLOWING, MIN_CHOKED samples of its regime) and the
-  dead volume, and the sensor's cut-off (a nuisance parameter, reported in the note: the base
-  file's value is assumed, not measured, and the dead volumes' fast transients are mostly the
-  filter's), all log-parameterised. The opening delay acts in whole samples: the coefficients
+  dead volume (log-parameterised). The opening delay acts in whole samples: the coefficients
   are fitted per sample count, walking downhill from the base file's; then the closing delay
   and the opening delay by grid searches. A delay is only known to the interval of equal fits:
   its centre is the estimate, the interval's uniform standard deviation its standard error (the
@@ -57,10 +55,11 @@ score of block g, blocks BLOCK_S long inside each bag: a block's residuals may b
 in any way, so an error that a fit to perfect data of the wrong model would show counts with
 its real weight. It is floored by the classical s^2 (J^T J)^-1 inflated by the samples per
 independent sample of the filtered signals. The valves' add in quadrature the change of each
-value when the replay may also leak to the atmosphere at a fitted rate (a seal leak the model
-lacks biases the coefficients, while its residuals are absorbed by them). The kinetic
-friction's add the change of each value when the low-pass is FILTER_CHECK times lower (the
-filtering's bias);
+value when the sensor filter's cut-off is FILTER_UNCERTAINTY higher (the base file's filter is
+assumed, not measured, and moves the dead volumes most) and when the replay may also leak to
+the atmosphere at a fitted rate (a seal leak the model lacks biases the coefficients, while
+its residuals are absorbed by them). The kinetic friction's add the
+change of each value when the low-pass is FILTER_CHECK times lower (the filtering's bias);
 the static level's is the standard error of the mean over the breakaways with the bracketing
 pulse's width in quadrature. A value whose standard error exceeds MAX_RELATIVE_SE of it, or
 of the wrong sign, is not written (`plausible`).
@@ -110,6 +109,8 @@ MIN_CHOKED = 20
 #: Delay grid step [s] and range of the grid search.
 DELAY_STEP = 2.5e-4
 DELAY_MAX = 0.02
+#: The relative uncertainty of the base file's sensor filter cut-off (RC parts, +-10 %).
+FILTER_UNCERTAINTY = 0.1
 #: The scale [1/s] of the leak rate in the model-error check's fit.
 LEAK_SCALE = 0.01
 #: Length of the blocks of the cluster-robust standard errors [s].
@@ -471,16 +472,12 @@ def _chambers(bags: Sequence[BagData], base: CylinderParams,
 
 
 def _residuals(ch: _Chamber, base: CylinderParams, c_fill: float, c_choked: float,
-               c_dis: float, dead: float, filter_hz: float, tau_open: float, tau_close: float,
+               c_dis: float, dead: float, tau_open: float, tau_close: float,
                leak: float = 0.0) -> np.ndarray:
-    """
-    Return the recorded minus replayed pressure readings [kPa] of a chamber, all bags.
-
-    `filter_hz` is the chamber sensor's RC cut-off (unused where the base has no sensor model).
-    """
+    """Return the recorded minus replayed pressure readings [kPa] of a chamber, all bags."""
     gas, dt = base.gas, base.dt
     valve = getattr(base.valves, ch.side)
-    alpha = rc_alpha(filter_hz, dt) if base.sensors.enabled else 1.0
+    alpha = sensor_alpha(base)
     parts = []
     for travel, fill, vent, meas, ps in zip(ch.travels, ch.fills, ch.vents, ch.measured,
                                             ch.supplies, strict=True):
@@ -557,12 +554,7 @@ def _fit_chamber(ch: _Chamber, base: CylinderParams,
     else:
         free.append(3)
     dead0 = getattr(base.geometry, f'dead_volume_{side}')
-    # the sensor's cut-off is fitted with them (RC parts vary, and the base file's value is
-    # assumed, not measured): the dead volumes' fast transients are mostly the filter's
-    if base.sensors.enabled:
-        free.append(4)
-    x0_full = np.log([valve.c_fill, valve.c_choked_fill, valve.c_dis, dead0,
-                      base.sensors.pressure_filter_hz])
+    x0_full = np.log([valve.c_fill, valve.c_choked_fill, valve.c_dis, dead0])
     free_idx = np.array(free)
     taus = [valve.tau_open, valve.tau_close]
 
@@ -619,23 +611,27 @@ def _fit_chamber(ch: _Chamber, base: CylinderParams,
     lengths = [m.size for m in ch.measured]
     inflation = max(1.0, 1.0 / (base.dt * 2.0 * base.sensors.pressure_filter_hz))
     se_log = robust_errors(result.jac, result.fun, _blocks(lengths, base.dt), inflation)
-    # add the change when the replay may also leak to the atmosphere at a fitted rate [1/s],
+    # the sensor filter is the base file's, not measured: add the change of each value when its
+    # cut-off is FILTER_UNCERTAINTY higher (it moves the fast dead-volume transients most)
+    sensors = replace(base.sensors, pressure_filter_hz=base.sensors.pressure_filter_hz
+                      * (1.0 + FILTER_UNCERTAINTY))
+    other = replace(base, sensors=sensors)
+    with np.errstate(over='ignore', invalid='ignore'):
+        shifted = optimize.least_squares(
+            lambda x: _residuals(ch, other, *full(x), *taus), result.x, method='lm',
+            diff_step=1e-4)
+    # and the change when the replay may also leak to the atmosphere at a fitted rate [1/s],
     # a freedom the plant model lacks: the model error a fit to perfect data would show
     with np.errstate(over='ignore', invalid='ignore'):
         leaky = optimize.least_squares(
             lambda x: _residuals(ch, base, *full(x[:-1]), *taus, LEAK_SCALE * x[-1]),
             np.append(result.x, 0.0), method='lm', diff_step=1e-4)
-    se_log = np.sqrt(se_log ** 2 + (leaky.x[:-1] - result.x) ** 2)
+    se_log = np.sqrt(se_log ** 2 + (shifted.x - result.x) ** 2 + (leaky.x[:-1] - result.x) ** 2)
     rms = math.sqrt(2.0 * result.cost / result.fun.size)
     note = (f'pressure replay of chamber {side.upper()}, {result.fun.size} samples, '
             f'rms {rms:.2f} kPa')
-    if 4 in free:
-        j = free.index(4)
-        note += (f', its sensor filter fitted at {coeffs[4]:.1f} Hz (standard error '
-                 f'{coeffs[4] * se_log[j]:.1f} Hz; the base file says '
-                 f'{base.sensors.pressure_filter_hz:g} Hz)')
     estimates = []
-    for j, i in enumerate(free[:len(free) - (4 in free)]):
+    for j, i in enumerate(free):
         unit = _COEFFS[i][1]
         estimates.append(Estimate(fields[i], float(coeffs[i]), unit,
                                   float(coeffs[i] * se_log[j]), note))
