@@ -105,14 +105,9 @@ Program = Callable[[int, Sample], ValveCommand]
 
 
 def record(truth: CylinderParams, base: CylinderParams, program: Program, seconds: float,
-           y0: float, seed: int, **differences: float) -> Run:
-    """
-    Run `program(k, reading)` open loop on the foreign plant of `truth`; return its run.
-
-    `differences` override the plant's (leak_tau, droop, substeps, filter_hz), e.g. to see
-    one alone.
-    """
-    plant = ForeignPlant(truth, seed=seed, **differences)
+           y0: float, seed: int) -> Run:
+    """Run `program(k, reading)` open loop on the foreign plant of `truth`; return its run."""
+    plant = ForeignPlant(truth, seed=seed)
     offset = base.geometry.y_a0 - truth.geometry.y_a0
     run = Run(controller='', metadata={FRAME_KEY: repr(base.geometry.y_a0)})
     sample = plant.reset(y0)

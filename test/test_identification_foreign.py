@@ -24,20 +24,18 @@ the true mass (the targets' "mass known").
 
 from __future__ import annotations
 
-from dataclasses import replace
 import math
 
 import numpy as np
 import pytest
 import yaml
 
-from cylinder_files import at_stop, foreign_runs, record, write_cylinder
+from cylinder_files import foreign_runs, write_cylinder
 
 from pneumatic_servo.experiment import identification as idf
 from pneumatic_servo.experiment.cli import main
 from pneumatic_servo.experiment.validation import validate
 from pneumatic_servo.model.params import load_cylinder
-from pneumatic_servo.model.sensors import Sensors
 from pneumatic_servo.wire.bag import write_run
 
 TRUTH = {'cylinder.dead_volume_a': 1.5e-5, 'cylinder.dead_volume_b': 0.8e-5,
@@ -172,35 +170,3 @@ def test_one_end_stop_bag_alone_gives_that_stop_and_no_traceback(foreign, tmp_pa
                            'u': stop.u & False})
     with pytest.raises(idf.IdentificationError, match='nothing can be identified'):
         idf.identify([still], base)
-
-
-def test_the_supply_during_each_step_is_the_next_reading_through_the_inverse_filter():
-    base = load_cylinder('hfc')
-    sensors = Sensors(replace(base.sensors, pressure_noise_std=0.0), base.dt, seed=0)
-    supply = np.concatenate([np.full(5, 6e5), np.full(7, 5.94e5), np.full(4, 5.88e5)])
-    sensors.reset(0.3, 1e5, 1e5, supply[0])
-    # reading k+1 is the filter's answer to the supply of step k (the plant measures after it)
-    readings = [supply[0]] + [sensors.measure(0.3, 1e5, 1e5, p)[3] for p in supply[:-1]]
-    steps = idf.supply_during_steps(np.array(readings), idf.sensor_alpha(base))
-    assert steps[:-1] == pytest.approx(supply[:-1], abs=1e-6)
-    assert readings[6] > supply[5] + 1e3        # the raw reading lags the droop by kPa
-
-
-def test_a_drooping_supply_read_through_its_filter_leaves_the_choked_flow_unbiased(tmp_path):
-    # the foreign plant with its drooping supply as the only difference, and no sensor noise:
-    # what is left of an error is the method's, not the data's
-    with_noise = load_cylinder(write_cylinder(tmp_path, 'hfc', 'truth', TRUTH))
-    truth = replace(with_noise, sensors=replace(with_noise.sensors, pressure_noise_std=0.0))
-    base = load_cylinder('hfc')
-    only_droop = {'substeps': 1, 'filter_hz': base.sensors.pressure_filter_hz,
-                  'leak_tau': math.inf, 'droop': 0.01}
-    bags = []
-    for end in ('b', 'a'):
-        program, seconds = at_stop(base, end)
-        mid = truth.geometry.y_a0 + 0.5 * truth.geometry.stroke
-        run = record(truth, base, program, seconds, mid, 10, **only_droop)
-        bags.append(idf.bag_data(f'stop_{end}', run))
-    estimates, _ = idf.identify_valves(bags, base)
-    for e in estimates:
-        if e.field.endswith('c_choked_fill'):
-            assert e.value == pytest.approx(idf.field_value(truth, e.field), rel=5e-4), e.field

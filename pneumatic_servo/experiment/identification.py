@@ -26,14 +26,13 @@ reported (`Identification.missing`, each with its reason and the experiment to r
   base file's stroke; none, the bags' recorded frame (`wire.bag.FRAME_KEY`) or the base file's.
 - Valves and dead volumes, per chamber (3.6): the chamber's pressure is replayed with the
   plant's own valve and chamber equations (`model.valves`, compiled as they are by numba) from
-  the recorded valve commands, the *measured* piston position and the supply during each step
-  (`supply_during_steps`: the supply reading through the inverse of its sensor filter), through
-  the base file's sensor filter, and compared with the recorded pressure. Free: c_fill,
-  c_choked_fill, c_dis (each only with MIN_FLOWING, MIN_CHOKED samples of its regime) and the
-  dead volume (log-parameterised). The opening delay acts in whole samples: the coefficients
-  are fitted per sample count, walking downhill from the base file's; then the closing delay
-  and the opening delay by grid searches. A delay is only known to the interval of equal fits:
-  its centre is the estimate, the interval's uniform standard deviation its standard error (the
+  the recorded valve commands and the *measured* piston position, through the base file's
+  sensor filter, and compared with the recorded pressure. Free: c_fill, c_choked_fill, c_dis
+  (each only with MIN_FLOWING, MIN_CHOKED samples of its regime) and the dead volume
+  (log-parameterised). The opening delay acts in whole samples: the coefficients are fitted
+  per sample count, walking downhill from the base file's; then the closing delay and the
+  opening delay by grid searches. A delay is only known to the interval of equal fits: its
+  centre is the estimate, the interval's uniform standard deviation its standard error (the
   closing delay shows only where a valve reopens before it has closed). zeta_choked stays the
   base file's.
 - Friction (3.5): the position is filtered with a zero-phase low-pass (scipy.signal.filtfilt,
@@ -427,29 +426,10 @@ class _Chamber:
     area: float
 
 
-def sensor_alpha(base: CylinderParams) -> float:
-    """Return the per-sample gain of the base file's pressure filter (1: no sensor model)."""
-    return rc_alpha(base.sensors.pressure_filter_hz, base.dt) if base.sensors.enabled else 1.0
-
-
-def _inverse_rc(p: np.ndarray, alpha: float) -> np.ndarray:
-    """Undo the sensor's first-order filter: x[k] = (p[k] - (1 - alpha) p[k-1]) / alpha."""
-    x = p.copy()
-    x[1:] = (p[1:] - (1.0 - alpha) * p[:-1]) / alpha
-    return x
-
-
-def supply_during_steps(readings: np.ndarray, alpha: float) -> np.ndarray:
-    """
-    Return the supply pressure [Pa] during each step k -> k+1 from the supply readings.
-
-    The supply sensor sits behind the same RC filter as the chamber sensors, and reading k+1
-    is the filter's answer to the supply of step k: undoing the filter and taking the next
-    reading gives that supply (a drooping supply read through the lagging filter made the
-    choked coefficient absorb the lag, -1 %). The last step repeats the last value.
-    """
-    steps = _inverse_rc(readings, alpha)
-    return np.append(steps[1:], steps[-1]) if steps.size else steps
+def _smooth(x: np.ndarray, n: int = 5) -> np.ndarray:
+    """Return a centred n-sample moving average (the ends averaged over what exists)."""
+    kernel = np.ones(n)
+    return np.convolve(x, kernel, mode='same') / np.convolve(np.ones_like(x), kernel, mode='same')
 
 
 def _chambers(bags: Sequence[BagData], base: CylinderParams,
@@ -457,7 +437,6 @@ def _chambers(bags: Sequence[BagData], base: CylinderParams,
     """Return the replay inputs of chambers A and B, travel from the recorded end stops."""
     geo = base.geometry
     y_a, y_b = stops.y_a, stops.y_b
-    alpha = sensor_alpha(base)
     out = []
     for side, (fi, vi), area, pick, travel in (
             ('a', (0, 1), geo.area_a, 'pa', lambda y: y - y_a),
@@ -467,7 +446,7 @@ def _chambers(bags: Sequence[BagData], base: CylinderParams,
             fills=tuple(b.u[:, fi].copy() for b in bags),
             vents=tuple(b.u[:, vi].copy() for b in bags),
             measured=tuple(getattr(b, pick) for b in bags),
-            supplies=tuple(supply_during_steps(b.ps, alpha) for b in bags), area=area))
+            supplies=tuple(_smooth(b.ps) for b in bags), area=area))
     return out[0], out[1]
 
 
@@ -477,7 +456,7 @@ def _residuals(ch: _Chamber, base: CylinderParams, c_fill: float, c_choked: floa
     """Return the recorded minus replayed pressure readings [kPa] of a chamber, all bags."""
     gas, dt = base.gas, base.dt
     valve = getattr(base.valves, ch.side)
-    alpha = sensor_alpha(base)
+    alpha = rc_alpha(base.sensors.pressure_filter_hz, dt) if base.sensors.enabled else 1.0
     parts = []
     for travel, fill, vent, meas, ps in zip(ch.travels, ch.fills, ch.vents, ch.measured,
                                             ch.supplies, strict=True):
@@ -691,12 +670,19 @@ class SlidingData:
     block: np.ndarray
 
 
+def _inverse_rc(p: np.ndarray, alpha: float) -> np.ndarray:
+    """Undo the sensor's first-order filter: x[k] = (p[k] - (1 - alpha) p[k-1]) / alpha."""
+    x = p.copy()
+    x[1:] = (p[1:] - (1.0 - alpha) * p[:-1]) / alpha
+    return x
+
+
 def sliding_data(bags: Sequence[BagData], base: CylinderParams, cutoff_hz: float,
                  v_min: float, stops: Stops | None = None) -> SlidingData:
     """Return the filtered, differentiated samples of all bags where the piston slides."""
     dt, geo, gas = base.dt, base.geometry, base.gas
     b, a = signal.butter(2, cutoff_hz * 2.0 * dt)
-    alpha = sensor_alpha(base)
+    alpha = rc_alpha(base.sensors.pressure_filter_hz, dt) if base.sensors.enabled else 1.0
     stops = end_stops(bags, base) if stops is None else stops
     y_a, y_b = stops.y_a, stops.y_b
     # an end-stop contact spreads over the filter's response: leave out 2/f_c around it
@@ -787,7 +773,7 @@ def breakaways(bags: Sequence[BagData], base: CylinderParams,
                stops: Stops | None = None) -> Breakaways:
     """Return every breakaway from rest of all bags, each with its rise rate."""
     geo, gas, dt = base.geometry, base.gas, base.dt
-    alpha = sensor_alpha(base)
+    alpha = rc_alpha(base.sensors.pressure_filter_hz, dt) if base.sensors.enabled else 1.0
     res = base.sensors.encoder_resolution
     stops = end_stops(bags, base) if stops is None else stops
     horizon = round(RISE_HORIZON / dt)
