@@ -284,3 +284,16 @@ def test_bags_with_a_known_added_mass_separate_the_mass_on_equal_areas(tmp_path,
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and word in err, err
     assert not (tmp_path / 'b.yaml').exists()
+
+
+@pytest.mark.parametrize('value, std_error', [(1.2e-6, math.inf), (math.nan, 1e-8),
+                                              (math.inf, math.nan)])
+def test_an_undetermined_leaf_is_named_without_a_non_finite_number(value, std_error):
+    # found by benchmarks/fuzz.py --mutations independent --seed 11, case 53: the warning
+    # said 'standard error inf'
+    est = idf.Estimate('valves.b.c_dis', value, 'm^3/(s Pa)', std_error, 'fit')
+    keep, out = idf.plausible([est])
+    assert keep == [] and [m.field for m in out] == ['valves.b.c_dis']
+    text = out[0].reason
+    assert 'not determined' in text
+    assert not any(word in text.lower() for word in ('inf', 'nan'))

@@ -1060,11 +1060,13 @@ def plausible(estimates: Sequence[Estimate]) -> tuple[list[Estimate], list[Missi
     for e in estimates:
         low_ok = e.value >= 0.0 if e.field.startswith(_MAY_BE_ZERO) else e.value > 0.0
         record = RECORD[_experiment_for(e.field)]
-        text = f'identified as {e.value:.4g} {e.unit}'
         if not (math.isfinite(e.value) and math.isfinite(e.std_error)):
-            out.append(Missing(e.field, f'{text} with standard error {e.std_error:.3g}: not '
-                               f'determined', record))
-        elif not low_ok:
+            # no number printed: a non-finite one would say nothing and break --json readers
+            out.append(Missing(e.field, 'not determined (the fit gives no finite value or '
+                               'standard error)', record))
+            continue
+        text = f'identified as {e.value:.4g} {e.unit}'
+        if not low_ok:
             out.append(Missing(e.field, f'{text}: implausible sign', record))
         elif e.std_error > MAX_RELATIVE_SE * abs(e.value) and e.value != 0.0:
             out.append(Missing(e.field, f'{text}, standard error {e.std_error:.3g} {e.unit} '
