@@ -39,6 +39,7 @@ import yaml
 
 from pneumatic_servo.experiment.runner import RunConfig, simulate
 from pneumatic_servo.resources import config_path
+from pneumatic_servo.rt.scheduling import cpu_wait
 from pneumatic_servo.wire.bag import write_run
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -169,20 +170,6 @@ def _child(argv: Sequence[str], cwd: Path, out: int, err: int) -> None:  # pragm
         os._exit(code if 0 <= code < 256 else 1)
 
 
-def _waited_s(pid: int) -> float:
-    """
-    Return how long [s] process `pid` has waited for a CPU (runnable, not running).
-
-    From /proc/<pid>/schedstat (its main thread). A niced case on a loaded machine waits
-    for a CPU most of the time; that waiting is the machine's, not the case's.
-    """
-    try:
-        with open(f'/proc/{pid}/schedstat', encoding='ascii') as f:
-            return int(f.read().split()[1]) * 1e-9
-    except (OSError, IndexError, ValueError):
-        return 0.0
-
-
 def _address_space() -> int:
     """Return this process's address space [bytes] (VmSize): the bound is on top of it."""
     with open('/proc/self/status', encoding='ascii') as f:
@@ -221,7 +208,7 @@ def outcome(argv: Sequence[str], cwd: Path, outputs: Sequence[Path] = (),
             if done:
                 break
             wall = time.monotonic() - start
-            if wall > timeout and (wall - _waited_s(pid) > timeout or wall > WALL_LIMIT_S):
+            if wall > timeout and (wall - cpu_wait(pid) > timeout or wall > WALL_LIMIT_S):
                 os.kill(pid, 9)
                 os.waitpid(pid, 0)
                 return Outcome('hang', None, f'over {timeout:g} s ({wall:.0f} s of wall time)')

@@ -428,3 +428,23 @@ def test_ctrl_c_during_the_start_leaves_no_process_and_no_valve_commanded(wide_r
     assert link.exitcode == -signal.SIGKILL and _gone(pid)
     assert len(_threads('rt_heartbeat')) == before
     assert card.lines == HOLD   # it never ran the loop: no valve commanded
+
+
+def test_a_starved_reader_is_not_a_stalled_one(monkeypatch):
+    from pneumatic_servo.rt import scheduling
+    waits = iter([10.0, 10.0, 11.5, 11.5, 20.0, 20.0])
+    monkeypatch.setattr(scheduling, 'cpu_wait', lambda pid: next(waits))
+    stall = scheduling.OwnStall(1234)
+    assert stall.update(0.0) == 0.0              # no send under way: nothing read
+    assert stall.update(0.1) == 0.1              # the wait begins (CPU wait 10.0 s so far)
+    assert stall.update(2.0) == pytest.approx(0.5)   # 1.5 s of the 2 s: waiting for a CPU
+    assert stall.update(3.0) == pytest.approx(1.5)   # then it had it and took nothing
+    assert stall.update(0.0) == 0.0              # the send went through: a new wait starts anew
+    assert stall.update(4.0) == 4.0              # from a new baseline (20.0)
+
+
+def test_cpu_wait_reads_a_live_process_and_is_zero_for_none():
+    from pneumatic_servo.rt.scheduling import cpu_wait
+    mine = cpu_wait(os.getpid())
+    assert math.isfinite(mine) and mine >= 0.0
+    assert cpu_wait(2 ** 22 + 12345) == 0.0       # beyond pid_max: no such process

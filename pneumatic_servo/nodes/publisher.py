@@ -37,7 +37,8 @@ readers have acknowledged what was published (up to `ACK_WAIT`). The host kills 
 it is still there (so multiprocessing's own exit handler, which joins daemon children after a
 SIGTERM, cannot wait for ever). A period it cannot encode is skipped, counted and the first
 error logged; the host ends the run when this process exits or a send to it stays blocked for
-`STALL_LIMIT` (`nodes.realtime`).
+`STALL_LIMIT` of this process's own time (the time it waited for a CPU on a loaded machine does
+not count; `nodes.realtime`).
 """
 
 from __future__ import annotations
@@ -153,6 +154,11 @@ class PublisherProcess:
             return conn.recv() == 'ready'
         except (EOFError, OSError):
             return False
+
+    @property
+    def pid(self) -> Optional[int]:
+        """Return the process's pid, None before start."""
+        return None if self._process is None else self._process.pid
 
     @property
     def exitcode(self) -> Optional[int]:

@@ -39,8 +39,8 @@ Failure: should the real-time process exit (seen within `WATCH_PERIOD`), the run
 nodes are made safe and this process exits with 1. Should this process die or its executor
 stop turning for `EXECUTOR_STALL`, the heartbeat stops and the real-time process puts the
 hardware in its safe state and exits within its `HOST_TIMEOUT`. Should the publishing process
-exit, or a send to it stay blocked for `STALL_LIMIT` (it is then killed), the run ends too (a
-run that is no longer recorded is not carried on).
+exit, or a send to it stay blocked for `STALL_LIMIT` of its own time (it is then killed), the
+run ends too (a run that is no longer recorded is not carried on).
 """
 
 from __future__ import annotations
@@ -70,11 +70,14 @@ from pneumatic_servo.nodes.publisher import END_TIMEOUT, PublisherProcess
 from pneumatic_servo.nodes.runtime import run, Stoppable
 from pneumatic_servo.nodes.trajectory import TrajectoryNode
 from pneumatic_servo.rt.link import ForwardingPlayer, RtLink
+from pneumatic_servo.rt.scheduling import OwnStall
 from pneumatic_servo.rt.server import RtSpec
 from pneumatic_servo.wire import interface as itf
 
 HARDWARE = ('daq', 'plant')
-#: A send to the publishing process blocked this long means it hangs (s).
+#: A send to the publishing process blocked this long of that process's own time (the wall
+#: time less what it waited for a CPU: a loaded machine starves it, which is not a hang) means
+#: it hangs (s).
 STALL_LIMIT = 2.0
 #: How often the executor checks the two processes (s).
 WATCH_PERIOD = 0.1
@@ -200,12 +203,14 @@ class _Host:
         self.metrics: Optional[MetricsNode] = None
         self.player: Optional[ForwardingPlayer] = None
         self._turn: Optional[float] = None
+        self._stall: Optional[OwnStall] = None
         self._stopping = False
         #: The real-time process's answer to each controller change (when it took over).
         self.swaps: list[dict] = []
 
     def build(self) -> Sequence[Stoppable]:
         self.publisher.start()   # before the nodes: a host that cannot publish never runs
+        self._stall = OwnStall(self.publisher.pid)
         node = self.node = HostedHardware(self.hardware, self.open_link, self.close_link)
         controller = self.controller = ControllerNode(forward=self._swap)
         config: ControllerConfig = controller.params.config
@@ -283,9 +288,10 @@ class _Host:
                           + (f' ({ended[0]})' if ended else ''))
         elif self.publisher.exitcode is not None:
             self._end_run(f'the publishing process exited with code {self.publisher.exitcode}')
-        elif self.forwarder.blocked_for() > STALL_LIMIT:
+        elif self._stall.update(self.forwarder.blocked_for()) > STALL_LIMIT:
             self._end_run(f'the publishing process took nothing for '
-                          f'{self.forwarder.blocked_for():.1f} s; killed')
+                          f'{self.forwarder.blocked_for():.1f} s (over {STALL_LIMIT:g} s of its '
+                          'own time); killed')
             self.publisher.kill()   # the blocked send then fails
 
     def _end_run(self, why: str) -> None:

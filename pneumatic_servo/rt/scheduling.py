@@ -76,6 +76,43 @@ def pin_cpu(cpu: int) -> str:
     return str(cpu)
 
 
+def cpu_wait(pid: int) -> float:
+    """
+    Return how long [s] process `pid`'s main thread has waited for a CPU (runnable, not running).
+
+    From /proc/<pid>/schedstat (0.0 where there is none). What a process waited for a CPU is
+    the machine's load, not the process's own stall: a watchdog on another process subtracts
+    it before it calls that process hung.
+    """
+    try:
+        with open(f'/proc/{pid}/schedstat', encoding='ascii') as f:
+            return int(f.read().split()[1]) * 1e-9
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
+class OwnStall:
+    """
+    How long a wait on process `pid` has lasted, less the time `pid` spent waiting for a CPU.
+
+    `update(waited)` takes the wall time the wait has lasted (0 when none is under way) and
+    returns its own part: a reader that is merely starved by a loaded machine is not hung.
+    """
+
+    def __init__(self, pid: int) -> None:
+        self._pid = pid
+        self._start: float | None = None
+
+    def update(self, waited: float) -> float:
+        """Return the wait's wall time `waited` less `pid`'s CPU wait since it began."""
+        if waited <= 0.0:
+            self._start = None
+            return 0.0
+        if self._start is None:
+            self._start = cpu_wait(self._pid)
+        return max(0.0, waited - (cpu_wait(self._pid) - self._start))
+
+
 class GcTimer:
     """Times every garbage collection from `start()` on (gc.callbacks), in a histogram."""
 
