@@ -20,6 +20,7 @@ Imported only by test modules that have already skipped themselves without rclpy
 
 from __future__ import annotations
 
+from pathlib import Path
 import time
 from typing import Any, Callable
 
@@ -30,6 +31,25 @@ from rclpy.parameter import Parameter
 
 from pneumatic_servo.nodes.messages import MESSAGES, QOS_DATA, QOS_LATCHED
 from pneumatic_servo.wire import interface as itf
+
+
+#: rig_sim's timing guards widened so far that no scheduling stall of a loaded machine trips them
+WIDE_GUARDS = {'watchdog_period': 0.5, 'hardware_watchdog_timeout': 1.0, 'max_overruns': 100000}
+
+
+def wide_guards_rig(directory: Path) -> Path:
+    """Write rig_sim with WIDE_GUARDS into `directory`; return the file's path."""
+    import yaml
+
+    from pneumatic_servo.hardware.config import load_rig
+    from pneumatic_servo.resources import config_path
+    doc = yaml.safe_load(config_path('rig_sim').read_text())
+    for key, value in WIDE_GUARDS.items():
+        doc['safety'][key]['value'] = value
+    rig = Path(directory) / 'rig_sim_wide_guards.yaml'
+    rig.write_text(yaml.safe_dump(doc))
+    assert load_rig(rig).safety.watchdog_period == WIDE_GUARDS['watchdog_period']
+    return rig
 
 
 def overrides(**values: Any) -> list[Parameter]:

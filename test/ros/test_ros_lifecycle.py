@@ -20,10 +20,8 @@ checked through `/<node>/get_state`, on rig_sim (distributed and hosted daq) and
 real-time plant, with a test node that answers every sample with a non-safe command: the valve
 lines are in the safe state in every state but active, and the loop runs only when active. A
 configure that fails leaves the node unconfigured with the reason on /diagnostics. The timing
-guards of rig_sim are widened as in test_ros_realtime.py (function, not timing, is checked).
+guards of rig_sim are widened (ros_harness.wide_guards_rig: function, not timing, is checked).
 """
-
-from pathlib import Path
 
 import pytest
 
@@ -40,7 +38,6 @@ import ros_harness  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.usefixtures('ros_context')]
 
-WIDE_GUARDS = {'watchdog_period': 0.5, 'hardware_watchdog_timeout': 1.0, 'max_overruns': 100000}
 #: What the test's controller answers every sample with (rig_sim's safe state is all closed).
 DRIVE = (True, False, False, True)
 SAFE = (False, False, False, False)
@@ -49,14 +46,7 @@ SAFE = (False, False, False, False)
 @pytest.fixture(scope='module')
 def ros_context(tmp_path_factory):
     """Initialise rclpy: daq and plant unconfigured (autostart false), rig_sim wide guards."""
-    import yaml
-
-    from pneumatic_servo.resources import config_path
-    doc = yaml.safe_load(config_path('rig_sim').read_text())
-    for key, value in WIDE_GUARDS.items():
-        doc['safety'][key]['value'] = value
-    rig = Path(tmp_path_factory.mktemp('rig')) / 'rig_sim_wide_guards.yaml'
-    rig.write_text(yaml.safe_dump(doc))
+    rig = ros_harness.wide_guards_rig(tmp_path_factory.mktemp('rig'))
     rclpy.init(args=['--ros-args', '-p', f'daq:rig:={rig}', '-p', 'daq:autostart:=false',
                      '-p', 'plant:autostart:=false'])
     yield

@@ -49,23 +49,12 @@ pytestmark = [pytest.mark.ros, pytest.mark.usefixtures('ros_context')]
 
 #: A reader history longer than the run (samples)
 HOLD_ALL = QoSProfile(depth=20000, reliability=ReliabilityPolicy.RELIABLE)
-#: rig_sim with timing guards no scheduling stall of a loaded machine reaches
-WIDE_GUARDS = {'watchdog_period': 0.5, 'hardware_watchdog_timeout': 1.0, 'max_overruns': 100000}
 
 
 @pytest.fixture(scope='module')
 def ros_context(tmp_path_factory):
     """Initialise rclpy with the daq node's rig set to rig_sim with wide timing guards."""
-    import yaml
-
-    from pneumatic_servo.hardware.config import load_rig
-    from pneumatic_servo.resources import config_path
-    doc = yaml.safe_load(config_path('rig_sim').read_text())
-    for key, value in WIDE_GUARDS.items():
-        doc['safety'][key]['value'] = value
-    rig = Path(tmp_path_factory.mktemp('rig')) / 'rig_sim_wide_guards.yaml'
-    rig.write_text(yaml.safe_dump(doc))
-    assert load_rig(rig).safety.watchdog_period == WIDE_GUARDS['watchdog_period']
+    rig = ros_harness.wide_guards_rig(tmp_path_factory.mktemp('rig'))
     rclpy.init(args=['--ros-args', '-p', f'daq:rig:={rig}'])
     yield
     rclpy.try_shutdown()
