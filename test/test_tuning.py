@@ -148,7 +148,7 @@ def test_a_gains_file_loads_in_simulate_compare_study_and_the_node(tmp_path, cap
 
 
 @pytest.mark.parametrize('change, words', [
-    ({'omega': {'value': -1.0}}, 'omega = -1.0 rad/s is out of range (0, 10000]'),
+    ({'omega': {'value': -1.0}}, 'omega = -1.0 rad/s is out of range [0.1, 10000]'),
     ({'eps': {'value': 0.5}}, 'eps = 0.5 m is out of range (0, 0.1]'),
     ({'eps': {'unit': 'mm'}}, 'eps'),
     ({'kp': {'value': 1.0, 'unit': '1', 'source': 'x'}}, 'gains.kp is not a numeric gain'),
