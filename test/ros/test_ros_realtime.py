@@ -153,13 +153,15 @@ def test_the_hosted_rig_graph_runs_its_loop_in_a_process_without_rclpy():
     # state names the controller that answered, the swap at its sample
     assert host.forwarder.sent == link.periods and host.forwarder.lost == 0
 
-    def periods(stamps):
+    def periods(stamps, end=k):
         ks = [round(t * 1e3) for t in stamps]
-        assert ks and ks[0] < k_switch and ks == list(range(ks[0], k))
+        assert ks and ks[0] < k_switch and ks == list(range(ks[0], end))
 
     periods(s.t for s in recorder.decoded(itf.TOPIC_SAMPLE, itf.decode_sample))
     periods(t for t, _ in recorder.decoded(itf.TOPIC_VALVE_COMMAND, itf.decode_command))
-    periods(r.t for r in recorder.decoded(itf.TOPIC_REFERENCE, itf.decode_reference))
+    # a reference only for the play's periods: a slow machine runs the loop past its end
+    periods((r.t for r in recorder.decoded(itf.TOPIC_REFERENCE, itf.decode_reference)),
+            end=min(k, host.player.n_samples))
     states = recorder.decoded(itf.TOPIC_CONTROLLER_STATE, itf.decode_controller_state)
     periods(t for t, _, _ in states)
     names = [(round(t * 1e3), name) for t, name, _ in states]
