@@ -14,6 +14,11 @@
 
 """The launch files' ROS-free helpers: argument parsing, override files, recorded topics."""
 
+import os
+from pathlib import Path
+import subprocess
+import sys
+
 import pytest
 import yaml
 
@@ -39,6 +44,20 @@ def test_override_file_names_the_node_so_it_beats_the_wildcard_entry(tmp_path):
     with open(path) as f:
         assert yaml.safe_load(f) == {
             '/controller': {'ros__parameters': {'controller': 'smc7', 'zoh_ms': 5}}}
+
+
+def test_the_launch_files_are_removed_when_the_launch_process_exits(tmp_path):
+    # the launch process writes them for its nodes; every launch left two behind in /tmp
+    code = ('import os, sys; from pneumatic_servo.graph.launch_support import override_file, '
+            'record_command; cmd = record_command("bag", True); '
+            'paths = [override_file({"metrics": {"seed": 1}}), '
+            'cmd[cmd.index("--qos-profile-overrides-path") + 1]]; '
+            'print(*paths) if all(map(os.path.isfile, paths)) else sys.exit(3)')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         check=True, cwd=Path(__file__).parents[1],
+                         env={**os.environ, 'TMPDIR': str(tmp_path)}).stdout.split()
+    assert len(out) == 2 and all(Path(p).parent == tmp_path for p in out)
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_only_the_arguments_given_override_the_params_file(tmp_path):

@@ -24,6 +24,8 @@ them, so the rest is tested without ROS.
 
 from __future__ import annotations
 
+import atexit
+import os
 from pathlib import Path
 import tempfile
 from typing import Any, Callable, Mapping, Sequence
@@ -45,10 +47,28 @@ def override_file(overrides: Mapping[str, Mapping[str, Any]]) -> str:
     """
     doc = {f'/{node}': {'ros__parameters': dict(values)}
            for node, values in overrides.items() if values}
-    fd, path = tempfile.mkstemp(prefix='pneumatic_servo_launch_', suffix='.yaml')
+    return _launch_file('pneumatic_servo_launch_', doc)
+
+
+def _launch_file(prefix: str, doc: Mapping[str, Any]) -> str:
+    """
+    Write doc to a temporary YAML file that lives as long as this process; return its path.
+
+    The launch process outlives the nodes that read the file, so it is removed at its exit
+    rather than left in the temporary directory by every launch.
+    """
+    fd, path = tempfile.mkstemp(prefix=prefix, suffix='.yaml')
+    atexit.register(_remove, path)
     with open(fd, 'w') as f:
-        yaml.safe_dump(doc, f)
+        yaml.safe_dump(dict(doc), f)
     return path
+
+
+def _remove(path: str) -> None:
+    try:
+        os.unlink(path)
+    except FileNotFoundError:
+        pass
 
 
 def given(arguments: Mapping[str, str], names: Mapping[str, Callable[[str], Any]]
@@ -102,10 +122,7 @@ def recorder_qos_file(simulated: bool) -> str:
                                'reliability': 'reliable', 'durability': 'volatile'}
            for t in itf.TOPICS if bag_topic(t.name) in recorded
            and t.qos.reliable and not t.qos.transient_local}
-    fd, path = tempfile.mkstemp(prefix='pneumatic_servo_recorder_qos_', suffix='.yaml')
-    with open(fd, 'w') as f:
-        yaml.safe_dump(doc, f)
-    return path
+    return _launch_file('pneumatic_servo_recorder_qos_', doc)
 
 
 def record_command(bag: str, simulated: bool) -> list[str]:
