@@ -35,10 +35,18 @@ def _as_bag(tmp_path, name, run):
     return read_run(write_run(tmp_path / name, run))
 
 
+#: The thesis multistep's first two steps (2 s, not its 4 s: the lockstep graph answers a
+#: few hundred samples a second on a loaded CI machine, and equality needs no more)
+TWO_STEPS = {'targets': [0.422, 0.222], 'hold': 1.0}
+
+
 def test_lockstep_graph_equals_the_headless_runner(tmp_path):
-    config = replace(RunConfig(), controller='smc7', zoh_ms=5, seed=2)
-    graph = ros_harness.Graph(plant={'seed': 2},
-                              controller={'controller': 'smc7', 'zoh_ms': 5}, metrics=True)
+    config = replace(RunConfig(), controller='smc7', zoh_ms=5, seed=2,
+                     trajectory_params=TWO_STEPS)
+    play = {'trajectory_params': str(TWO_STEPS)}   # the plant and the trajectory node play it
+    graph = ros_harness.Graph(plant={'seed': 2, **play},
+                              controller={'controller': 'smc7', 'zoh_ms': 5}, trajectory=play,
+                              metrics=True)
     try:
         assert graph.run(timeout=600.0), 'the lockstep run did not finish'
         graph.drain()
@@ -48,7 +56,7 @@ def test_lockstep_graph_equals_the_headless_runner(tmp_path):
     finally:
         graph.close()
     want = simulate(config).run
-    assert len(rec.samples) == len(want.samples) == 4000
+    assert len(rec.samples) == len(want.samples) == 2000
     seen = [itf.decode_sample(itf.encode_sample(MESSAGES, s)) for s in want.samples]
     assert rec.samples == seen
     assert [u for _, u in rec.commands] == want.commands
@@ -68,7 +76,9 @@ def test_lockstep_graph_equals_the_headless_runner(tmp_path):
 
 
 def test_runtime_swap_takes_effect_at_the_next_sample_without_a_missed_command():
-    graph = ros_harness.Graph(plant={}, controller={'controller': 'smc3'})
+    # the swap 40 ms after the first step (1 s), then 0.3 s more
+    play = {'trajectory_params': str({**TWO_STEPS, 'hold': [1.0, 0.3]})}
+    graph = ros_harness.Graph(plant=play, controller={'controller': 'smc3'}, trajectory=play)
     switched = []
 
     def maybe_switch():

@@ -56,14 +56,19 @@ def _launch(cmd: list[str], timeout: float) -> str:
 @pytest.mark.skipif(not _installed(), reason='needs ros2 and an installed pneumatic_servo')
 def test_launched_graph_records_the_runners_run(tmp_path):
     bag = tmp_path / 'graph'
+    # the thesis multistep's first step (1 s: a distributed lockstep graph answers a few hundred
+    # samples a second on a loaded CI machine, and equality needs no more)
+    step = {'targets': [0.422], 'hold': 1.0}
     cmd = ['ros2', 'launch', 'pneumatic_servo', 'sim.launch.py', 'controller:=smci7',
-           'zoh_ms:=10', 'seed:=1', f'bag:={bag}', 'end_with_trajectory:=true']
+           'zoh_ms:=10', 'seed:=1', f'trajectory_params:={step}', f'bag:={bag}',
+           'end_with_trajectory:=true']
     log = _launch(cmd, timeout=600)
-    assert 'run complete: 4000 samples; 4000 answered in time, 0 missed, 0 stale' in log, \
+    assert 'run complete: 1000 samples; 1000 answered in time, 0 missed, 0 stale' in log, \
         log[-4000:]
     got = read_run(bag)
-    want = simulate(replace(RunConfig(), controller='smci7', zoh_ms=10, seed=1)).run
-    assert len(got.samples) == 4000
+    want = simulate(replace(RunConfig(), controller='smci7', zoh_ms=10, seed=1,
+                            trajectory_params=step)).run
+    assert len(got.samples) == 1000
     assert got.samples == read_run_of(want, tmp_path).samples
     assert got.commands == want.commands
     assert [(r.y, r.v, r.a) for r in got.references] == \
