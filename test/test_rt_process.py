@@ -31,6 +31,9 @@ import os
 from pathlib import Path
 import signal
 import struct
+import subprocess
+import sys
+import threading
 import time
 
 import pytest
@@ -448,3 +451,30 @@ def test_cpu_wait_reads_a_live_process_and_is_zero_for_none():
     mine = cpu_wait(os.getpid())
     assert math.isfinite(mine) and mine >= 0.0
     assert cpu_wait(2 ** 22 + 12345) == 0.0       # beyond pid_max: no such process
+
+
+def test_what_a_real_time_thread_starts_runs_at_normal_priority():
+    # a node's executor thread at SCHED_FIFO once handed it to every process spawned later
+    # (a test's launches, a DVMPC compile that then held a core at real-time priority)
+    from pneumatic_servo.rt.scheduling import set_realtime_priority
+    seen: dict[str, object] = {}
+
+    def real_time_thread():
+        seen['set'] = set_realtime_priority(10)
+        seen['self'] = os.sched_getscheduler(0)
+        child = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'])
+        seen['child'] = os.sched_getscheduler(child.pid)
+        child.kill()
+        child.wait()
+        inner = threading.Thread(target=lambda: seen.update(thread=os.sched_getscheduler(0)))
+        inner.start()
+        inner.join()
+
+    worker = threading.Thread(target=real_time_thread)
+    worker.start()
+    worker.join()
+    if seen['set'] != 'SCHED_FIFO 10':
+        pytest.skip(f'no real-time priority here: {seen["set"]}')
+    assert seen['self'] & ~os.SCHED_RESET_ON_FORK == os.SCHED_FIFO
+    assert seen['child'] == os.SCHED_OTHER and seen['thread'] == os.SCHED_OTHER
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER   # and the test's own thread never was

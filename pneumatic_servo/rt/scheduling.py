@@ -40,11 +40,15 @@ def set_realtime_priority(priority: int) -> str:
     """
     Give the calling thread SCHED_FIFO at `priority` (1-99), as ros2_control's loop asks.
 
+    With SCHED_RESET_ON_FORK: a process or thread it starts begins at normal priority, so only
+    the threads that ask are real time (a node's executor thread would otherwise hand
+    SCHED_FIFO to everything spawned after it, e.g. a compile that then starves the machine).
     Returns what was set, or why not (no permission: run as root or grant CAP_SYS_NICE /
     an rtprio limit in /etc/security/limits.conf); the loop then runs at normal priority.
     """
     try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK,
+                              os.sched_param(priority))
     except (AttributeError, OSError) as exc:
         return f'normal (SCHED_FIFO {priority} refused: {exc})'
     return f'SCHED_FIFO {priority}'
