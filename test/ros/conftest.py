@@ -12,7 +12,15 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Shared fixture of the rclpy tests: one initialised rclpy context per test module."""
+"""
+Shared fixtures of the rclpy tests: one rclpy context per module, the test thread's priority.
+
+A node's loop puts the thread that starts it (here, the test's) just below the loop's SCHED_FIFO
+priority, as it should in a node's process; in a test process it would stay there for every
+later test (linters included), so each test gets its thread's scheduling back.
+"""
+
+import os
 
 import pytest
 
@@ -25,3 +33,11 @@ def ros_context():
     ros_harness.init()
     yield
     rclpy.try_shutdown()
+
+
+@pytest.fixture(autouse=True)
+def normal_priority_after():
+    """Restore the test thread's scheduling policy and priority after the test."""
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    yield
+    os.sched_setscheduler(0, policy, param)
