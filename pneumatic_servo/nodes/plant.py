@@ -131,8 +131,10 @@ class PlantNode(ManagedHardwareNode):
             loop = ControlLoop(hardware, FreeRunning(), remote, dt=dt, pacer=Pacer(dt))
             mode = f'real time at {1.0 / dt:g} Hz, distributed'
         self.hardware, self.remote, self.loop = hardware, remote, loop
+        # lockstep has no deadline: its loop and executor keep normal priority
         self.thread = LoopThread(loop, self._on_loop_error, self._on_loop_end, n,
-                                 priority=cfg.loop_priority, cpu=cfg.loop_cpu)
+                                 priority=0 if cfg.lockstep else cfg.loop_priority,
+                                 cpu=cfg.loop_cpu)
         self._live = True
         return (f'{cfg.run.cylinder} with {cfg.run.mass:g} kg, seed {cfg.run.seed}, start at '
                 f'{trajectory.initial_position * 1e3:.1f} mm ({cfg.run.trajectory}); {mode}; '

@@ -53,6 +53,7 @@ def test_lockstep_graph_equals_the_headless_runner(tmp_path):
         rec = graph.recorder
         remote = graph.plant.remote
         assert (remote.missed, remote.stale) == (0, 0)
+        assert graph.plant.thread.scheduling == ''   # no deadline: no real-time priority
     finally:
         graph.close()
     want = simulate(config).run
