@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from pneumatic_servo.experiment.gains import GainsFile, write_gains_file
 from pneumatic_servo.resources import config_path
 
 #: libyaml's safe loader and dumper where PyYAML has them (ten times faster).
@@ -104,9 +105,13 @@ def make_seeds(directory: Path) -> Path:
                  '--bag', str(directory / 'ex_sq')])
     assert code == 0
     shutil.copyfile(config_path('lfc'), directory / 'cylinder.yaml')
-    for controller in ('smc7', 'smci3', 'dvmpc'):
+    for controller in ('smc7', 'smci3'):
         shutil.copyfile(config_path(f'tuned/{controller}_hfc_zoh0_tuned'),
                         directory / f'{controller}.gains.yaml')
+    # no tuned DVMPC file ships: the published HFC 5 ms weights, written as a gains file
+    write_gains_file(directory / 'dvmpc.gains.yaml', GainsFile(
+        'dvmpc', 'hfc', 5, {'n_p': 15, 'w_v': 2.0e-6, 'w_du': 5.63e-5, 'w_p': 3.0e-17,
+                            'w_ps': 1.5e-16}), 'config/dvmpc.yaml, HFC ZOH 5 ms (published)')
     shutil.copyfile(config_path('studies/monte_carlo'), directory / 'spec.yaml')
     _seed_table(directory / 'table.csv')
     return directory
@@ -724,8 +729,10 @@ def make_case(family: str, rng: random.Random, seeds: Path,
         controller = rng.choice(('smc7', 'smci3', 'dvmpc'))
         gains = _doc_case(rng, seeds / f'{controller}.gains.yaml', work / 'gains.yaml')
         bag = out / 'b'
-        return (['simulate', '--controller', controller, '--gains', str(gains), '--trajectory',
-                 'sine', '--trajectory-param', 'duration=0.2', '--bag', str(bag)], [bag])
+        zoh_ms = '5' if controller == 'dvmpc' else '0'   # the hold each seed was written for
+        return (['simulate', '--controller', controller, '--gains', str(gains), '--zoh-ms',
+                 zoh_ms, '--trajectory', 'sine', '--trajectory-param', 'duration=0.2', '--bag',
+                 str(bag)], [bag])
     if family == 'spec doc':
         return ['load-spec', str(_doc_case(rng, seeds / 'spec.yaml', work / 'spec.yaml'))], []
     if family == 'yaml text':

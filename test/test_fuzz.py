@@ -63,3 +63,16 @@ def test_a_mutated_input_is_run_or_refused_in_one_line(seeds, family):
         finally:
             shutil.rmtree(work, ignore_errors=True)
     case()
+
+
+def test_the_independent_mutations_seeds_are_valid_inputs(tmp_path):
+    # benchmarks/fuzz.py --mutations independent starts from these: each must run as it is
+    # (a removed tuned file once stopped that run before its first case)
+    from independent_inputs import make_seeds as independent_seeds
+    from pneumatic_servo.experiment.gains import load_gains_file
+    from pneumatic_servo.model.params import load_cylinder
+    seeds = independent_seeds(tmp_path / 'seeds')
+    loaded = {c: load_gains_file(seeds / f'{c}.gains.yaml') for c in ('smc7', 'smci3', 'dvmpc')}
+    assert {c: (g.controller, g.zoh_ms) for c, g in loaded.items()} == {
+        'smc7': ('smc7', 0), 'smci3': ('smci3', 0), 'dvmpc': ('dvmpc', 5)}
+    assert load_cylinder(str(seeds / 'cylinder.yaml')).name
