@@ -193,6 +193,20 @@ def test_8_a_fifo_storage_file_is_refused_not_read(seeds, tmp_path):
     refused(['evaluate', meta], tmp_path, 'metadata.yaml', 'not a regular file')
 
 
+@pytest.mark.parametrize('name', ['bag', 'mbag'])
+@pytest.mark.parametrize('mode', ['message', 'file'])
+def test_a_bag_said_compressed_that_is_not_is_refused_in_one_line(seeds, tmp_path, name, mode):
+    # found by benchmarks/fuzz.py --mutations independent --seed 11 (case 445): metadata
+    # edited to say zstd made rosbags' decompressor raise ZstdError through evaluate/identify
+    bag = _copy(seeds, tmp_path, name)
+    text = (bag / 'metadata.yaml').read_text(encoding='utf-8')
+    _metadata(bag, text.replace("compression_format: ''", 'compression_format: zstd').replace(
+        "compression_mode: ''", f'compression_mode: {mode.upper()}'))
+    for command in (['evaluate', bag], ['validate', 'hfc', bag],
+                    ['identify', bag, '--base', 'hfc', '--out', tmp_path / 'id.yaml']):
+        refused(command, tmp_path, bag, 'Zstandard', outputs=[tmp_path / 'id.yaml'])
+
+
 @pytest.mark.parametrize('length', [2 ** 40, 2 ** 63 - 1])
 def test_9_an_mcap_length_beyond_the_file_names_its_reason(seeds, tmp_path, length):
     bag = _copy(seeds, tmp_path, 'mbag')

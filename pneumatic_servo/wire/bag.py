@@ -43,6 +43,10 @@ from types import TracebackType
 from typing import Callable, Iterator, Mapping, Sequence
 
 import apsw
+try:   # the decompressor rosbags reads a zstd bag with (Python 3.14 has it, before a backport)
+    from compression.zstd import ZstdError
+except ImportError:
+    from backports.zstd import ZstdError
 import numpy as np
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import (
@@ -86,10 +90,11 @@ class BagError(InputError):
 #: Largest metadata.yaml read [bytes]: rosbag2 writes a few kB per topic.
 MAX_METADATA_BYTES = 256 * 1024
 #: What a corrupt storage file or message makes rosbags (and the CDR decoder) raise (an mcap
-#: length beyond 2**63 read by rosbags: OverflowError).
+#: length beyond 2**63 read by rosbags: OverflowError; data that a metadata.yaml says is zstd
+#: but is not: ZstdError).
 _CORRUPT = (AnyReaderError, ReaderError, SerdeError, struct.error, IndexError, KeyError,
             ValueError, UnicodeError, OSError, EOFError, OverflowError, sqlite3.Error,
-            apsw.Error)
+            apsw.Error, ZstdError)
 #: ... and, since rosbags does not check the types of what it reads, inside rosbags' calls only.
 _ROSBAGS_CORRUPT = (*_CORRUPT, AttributeError, TypeError)
 #: The types of the metadata.yaml fields rosbags reads (a dict: a mapping of these; a list of
