@@ -81,8 +81,8 @@ def _case(k: int) -> tuple[int, str, str, list[str], str]:
         argv, outputs = mutations.make_case(family, rng, _RUN['seeds'], work)
         got = bad_inputs.outcome(argv, work / 'out', outputs, _RUN['timeout'])
         if got.kind != 'ok':
-            shutil.copytree(work, Path(tempfile.gettempdir()) / f'fuzz_defect_{_RUN["name"]}_{k}',
-                            dirs_exist_ok=True)
+            bad_inputs.keep_case(
+                work, Path(tempfile.gettempdir()) / f'fuzz_defect_{_RUN["name"]}_{k}')
         kind = got.kind if got.kind != 'ok' else f'ok (exit {got.code})'
         return k, family, kind, argv, got.error
     finally:

@@ -290,7 +290,8 @@ def _swap_latencies(n: int, out: Path) -> list[float]:
         finally:
             node.destroy_node()
             rclpy.try_shutdown()
-            os.killpg(proc.pid, signal.SIGINT)
+            if proc.poll() is None:   # else the run ended first (its swaps are what came back)
+                os.killpg(proc.pid, signal.SIGINT)
 
     repeat = max(2, int(math.ceil((n * 0.6 + 20.0) / 4.0)))
     _launch('rig', 'smc3', 0, repeat, out / 'swaps', out / 'swaps.log', during)

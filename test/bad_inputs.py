@@ -31,6 +31,7 @@ import random
 import re
 import shutil
 import sqlite3
+import stat
 import struct
 import sys
 from typing import Sequence
@@ -260,6 +261,25 @@ def fresh_copy(src: Path, dst: Path) -> Path:
         shutil.copytree(src, dst)
     else:
         shutil.copyfile(src, dst)
+    return dst
+
+
+def keep_case(work: Path, dst: Path) -> Path:
+    """
+    Copy a defect's case directory to `dst` for its reader: links as links, no special file.
+
+    A case's odd paths include a link to /dev/zero and a FIFO: followed, the copy reads
+    forever (it once filled the disk with 79 GB of zeros) or blocks.
+    """
+    def special(directory: str, names: list[str]) -> list[str]:
+        kept = []
+        for name in names:
+            mode = os.lstat(os.path.join(directory, name)).st_mode
+            if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode) or stat.S_ISLNK(mode)):
+                kept.append(name)
+        return kept
+
+    shutil.copytree(work, dst, symlinks=True, ignore=special, dirs_exist_ok=True)
     return dst
 
 

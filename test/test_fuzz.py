@@ -76,3 +76,18 @@ def test_the_independent_mutations_seeds_are_valid_inputs(tmp_path):
     assert {c: (g.controller, g.zoh_ms) for c, g in loaded.items()} == {
         'smc7': ('smc7', 0), 'smci3': ('smci3', 0), 'dvmpc': ('dvmpc', 5)}
     assert load_cylinder(str(seeds / 'cylinder.yaml')).name
+
+
+def test_a_kept_case_copies_links_as_links_and_skips_special_files(tmp_path):
+    # the odd paths of a defect's case once made the copy read /dev/zero until the disk was full
+    import os
+    from bad_inputs import keep_case
+    work = tmp_path / 'case'
+    (work / 'odd').mkdir(parents=True)
+    (work / 'odd' / 'file').write_text('not a bag\n')
+    os.symlink('/dev/zero', work / 'odd' / 'zero')
+    os.mkfifo(work / 'odd' / 'fifo')
+    kept = keep_case(work, tmp_path / 'kept')
+    assert os.readlink(kept / 'odd' / 'zero') == '/dev/zero'
+    assert (kept / 'odd' / 'file').read_text() == 'not a bag\n'
+    assert not os.path.lexists(kept / 'odd' / 'fifo')
