@@ -223,7 +223,7 @@ def _pids(log: Path) -> tuple[int | None, int | None]:
     import re
     text = log.read_text(errors='replace')
     host = re.search(r'\[realtime-\d+\]: process started with pid \[(\d+)\]', text)
-    rt = re.search(r'loop in real-time process (\d+)', text)
+    rt = re.search(r'activate: the loop runs \(real-time process (\d+)\)', text)
     return (int(host.group(1)) if host else None, int(rt.group(1)) if rt else None)
 
 
