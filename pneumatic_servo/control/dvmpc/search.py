@@ -61,15 +61,25 @@ from pneumatic_servo.control.dvmpc.prediction import (
 )
 
 #: nogil: a compiled call releases the interpreter lock, so that a solve in a worker thread
-#: (`dvmpc.ahead`) leaves the loop's thread running; `_now`'s object mode takes it back.
+#: (`dvmpc.ahead`) leaves the loop's thread running. numba's IR-level inlining
+#: (inline='always') is kept for the small helpers and the physics (prediction.py), not for
+#: `_block`, `_expand` and `_rollout`, whose copies at every call site (and in the functions
+#: they are inlined into) made the compilation cost 122 s of CPU against 59 s, for about 10 %
+#: of solve time (docs/benchmarks.md).
 _JIT = {'cache': True, 'error_model': 'numpy', 'nogil': True}
 
 #: Relative tolerance within which two V_N count as equal when no candidate satisfies (4.4.7).
 TIE_TOLERANCE = 1e-6
 
 
-@numba.njit(**_JIT)
+@numba.njit(cache=True)
 def _now() -> float:
+    """
+    Return time.perf_counter() from compiled code.
+
+    Without nogil: the object-mode block takes the interpreter lock itself, and nogil on a
+    function holding one only makes numba warn (the callers keep theirs).
+    """
     with numba.objmode(t='float64'):
         t = time.perf_counter()
     return t
@@ -87,7 +97,7 @@ def _stage(wt, wl, yd, vd, w_v, w_p, p_des, y, v, pa, pb) -> float:
         wl * (w_p * ((pa - p_des) ** 2 + (pb - p_des) ** 2))
 
 
-@numba.njit(inline='always', **_JIT)
+@numba.njit(**_JIT)
 def _block(par, dts, grp, ns, trans, flow, opt, ref, w, s, si, ca, cb, m, i0, length):
     """
     Advance state s[si] = (y, v, a, pa, pb) over prediction steps i0.. in mode m, in place.
@@ -111,7 +121,7 @@ def _block(par, dts, grp, ns, trans, flow, opt, ref, w, s, si, ca, cb, m, i0, le
     return ca, cb, stage
 
 
-@numba.njit(inline='always', **_JIT)
+@numba.njit(**_JIT)
 def _expand(par, dts, grp, ns, trans, flow, opt, ref, w, s, si, ca, cb, i0, length, out, outc, ob,
             stage):
     """Expand node s[si] over one block: children into rows ob.. of out / outc, stage cost."""
@@ -266,7 +276,7 @@ def _beam(par, dts, grp, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0
     cc[0, 0], cc[0, 1] = ca0, cb0
     cost[0], mode[0], first[0] = 0.0, prev0, 0
     n, nodes, pruned, warm_at = 1, 0, False, 0 if warm[0] >= 0 else -1
-    timed = deadline < math.inf
+    timed, ranked = deadline < math.inf, decel > 0.0
     for k in range(nb):
         i0, length = starts[k], blocks[k]
         if nodes + n * N_MODES * length > node_budget or (timed and _now() > deadline):
@@ -311,8 +321,9 @@ def _beam(par, dts, grp, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0
                 chcost[base + m] = c
                 score[base + m] = _score(par, dts, ns, ref, c, ch[base + m, 0], ch[base + m, 1],
                                          ch[base + m, 2], i_next)
-                rank[base + m] = score[base + m] if decel <= 0.0 else \
-                    _rank(par, ref, c, ch[base + m, 0], ch[base + m, 1], i_next, decel)
+                if ranked:                                  # else the rank is the score
+                    rank[base + m] = _rank(par, ref, c, ch[base + m, 0], ch[base + m, 1], i_next,
+                                           decel)
         nodes += n * N_MODES * length
         n_all = n * N_MODES
         if k == nb - 1:
@@ -341,7 +352,7 @@ def _beam(par, dts, grp, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0
             keep[:n_all] = True
         else:
             pruned = True
-            _mark_best(rank, n_all, width, heap, keep)
+            _mark_best(rank if ranked else score, n_all, width, heap, keep)
             if per_first > 0 and k > 0:
                 n_best[:] = 0
                 for j in range(n_all):
@@ -384,7 +395,7 @@ def _beam(par, dts, grp, ns, trans, flow, opt, ref, w, sw, root, ca0, cb0, prev0
     return nodes, False, math.inf, math.inf, -math.inf, pruned, False
 
 
-@numba.njit(inline='always', **_JIT)
+@numba.njit(**_JIT)
 def _rollout(par, dts, grp, ns, trans, flow, opt, ref, w, sw, seq, k0, pre_s, pre_c, pre_j, prev0,
              blocks, starts,
              out_s, out_c, out_j):
