@@ -16,7 +16,7 @@
 The DVMPC kernels compiled into numba's cache before a node starts, said, and interruptible.
 
 The controller node builds every controller at start, DVMPC included, whose compiled search
-takes about three minutes of one core to compile (numba, LLVM; 159 s of CPU measured). Inside
+takes about a minute of one core to compile (numba, LLVM; 59 s of CPU measured). Inside
 LLVM the interpreter runs no signal handler, so a node compiling in its own process ignores
 SIGINT and SIGTERM until it is done. `ensure_compiled` compiles in a child process instead (the
 kernels are `cache=True`: the child's compilation lands in numba's on-disk cache, beside the
@@ -36,7 +36,7 @@ import time
 from typing import Callable
 
 #: What a node says before it waits for the compilation.
-MESSAGE = 'compiling DVMPC kernels once, about three minutes on two cores'
+MESSAGE = 'compiling DVMPC kernels once, about a minute of CPU'
 #: How long [s] loading from the cache may take, once imported, before the compilation is said.
 PATIENCE_S = 5.0
 #: What the child prints once imported: the patience counts from there (imports take seconds).
