@@ -105,9 +105,14 @@ Program = Callable[[int, Sample], ValveCommand]
 
 
 def record(truth: CylinderParams, base: CylinderParams, program: Program, seconds: float,
-           y0: float, seed: int) -> Run:
-    """Run `program(k, reading)` open loop on the foreign plant of `truth`; return its run."""
-    plant = ForeignPlant(truth, seed=seed)
+           y0: float, seed: int, **differences: float) -> Run:
+    """
+    Run `program(k, reading)` open loop on the foreign plant of `truth`; return its run.
+
+    `differences` override the plant's (leak_tau, droop, substeps, filter_hz), e.g. to see
+    one alone.
+    """
+    plant = ForeignPlant(truth, seed=seed, **differences)
     offset = base.geometry.y_a0 - truth.geometry.y_a0
     run = Run(controller='', metadata={FRAME_KEY: repr(base.geometry.y_a0)})
     sample = plant.reset(y0)
@@ -193,27 +198,35 @@ def excite_program(kind: str, base: CylinderParams, seed: int = 0) -> tuple[Prog
 
 
 def excite_runs(truth: CylinderParams, base: CylinderParams,
-                seeds: tuple[int, ...] = (0, 1)) -> list[tuple[str, Run]]:
-    """Return the named runs of `excite`'s experiments on the foreign plant of `truth`."""
+                seed: int = 0) -> list[tuple[str, Run]]:
+    """
+    Return the named runs of `excite`'s experiments on the foreign plant of `truth`.
+
+    `seed` shifts the random experiments' seeds and the plants' (0: the documented figures).
+    """
     geo = truth.geometry
     mid = geo.y_a0 + 0.5 * geo.stroke
     runs = []
-    for kind, seed in [('random', s) for s in seeds] + [('push', 0), ('endstop', 0)]:
-        program, seconds = excite_program(kind, base, seed)
-        runs.append((f'excite_{kind}{seed}', record(truth, base, program, seconds, mid,
-                                                    20 + seed)))
+    for kind, s in (('random', seed), ('random', seed + 1), ('push', 0), ('endstop', 0)):
+        program, seconds = excite_program(kind, base, s)
+        runs.append((f'excite_{kind}{s}', record(truth, base, program, seconds, mid,
+                                                 20 + (s if kind == 'random' else seed))))
     return runs
 
 
 def foreign_runs(truth: CylinderParams, base: CylinderParams,
-                 seeds: tuple[int, ...] = (0, 1, 2)) -> list[tuple[str, Run]]:
-    """Return the named runs of every foreign experiment on the plant of `truth`."""
+                 seed: int = 0) -> list[tuple[str, Run]]:
+    """
+    Return the named runs of every foreign experiment on the plant of `truth`.
+
+    `seed` shifts the random modes' seeds and the plants' (0: the documented figures).
+    """
     geo = truth.geometry
     mid = geo.y_a0 + 0.5 * geo.stroke
     runs = [(f'modes{s}', record(truth, base, random_modes(base, s), 4.0, mid, s))
-            for s in seeds]
+            for s in (seed, seed + 1, seed + 2)]
     for end in ('b', 'a'):
         program, seconds = at_stop(base, end)
-        runs.append((f'stop_{end}', record(truth, base, program, seconds, mid, 10)))
-    runs.append(('pushes', record(truth, base, slow_pushes(base), 8.0, mid, 11)))
+        runs.append((f'stop_{end}', record(truth, base, program, seconds, mid, 10 + seed)))
+    runs.append(('pushes', record(truth, base, slow_pushes(base), 8.0, mid, 11 + seed)))
     return runs

@@ -24,18 +24,21 @@ the true mass (the targets' "mass known").
 
 from __future__ import annotations
 
+from dataclasses import replace
 import math
+import re
 
 import numpy as np
 import pytest
 import yaml
 
-from cylinder_files import foreign_runs, write_cylinder
+from cylinder_files import at_stop, foreign_runs, record, write_cylinder
 
 from pneumatic_servo.experiment import identification as idf
 from pneumatic_servo.experiment.cli import main
 from pneumatic_servo.experiment.validation import validate
 from pneumatic_servo.model.params import load_cylinder
+from pneumatic_servo.model.sensors import Sensors
 from pneumatic_servo.wire.bag import write_run
 
 TRUTH = {'cylinder.dead_volume_a': 1.5e-5, 'cylinder.dead_volume_b': 0.8e-5,
@@ -88,7 +91,7 @@ def test_standard_errors_are_calibrated_on_a_plant_unlike_the_model(foreign):
         elif key.startswith('fs0'):
             assert err <= 0.04, (f, err)           # static friction: 4 %
         elif key.startswith(('c_', 'dead')):
-            assert err <= 0.015, (f, err)          # valves, dead volumes (target 0.5 %)
+            assert err <= 0.005, (f, err)          # valves, dead volumes: 0.5 %
 
 
 def result_value(result, field_path: str) -> float:
@@ -124,8 +127,10 @@ def test_what_the_bags_cannot_give_keeps_the_base_value_and_is_listed(foreign, t
     # the identified dead volume A moves the frame: printed and in the file
     shift = load_cylinder(out).geometry.y_a0 - load_cylinder('hfc').geometry.y_a0
     assert abs(shift) > 1e-3
-    assert f'{shift * 1e3:+.2f} mm in this frame' in printed
-    assert f'{shift * 1e3:+.2f} mm in this frame' in doc['description']
+    # (printed against the bags' A-stop reading, which lies within a count of the base's y_a0)
+    for text in (printed, doc['description']):
+        said = float(re.search(r'([+-][0-9.]+) mm in this frame', text).group(1))
+        assert said == pytest.approx(shift * 1e3, abs=0.02)
     # --strict keeps the all-or-nothing refusal
     other = tmp_path / 'strict.yaml'
     assert main(['identify', *names, '--base', 'hfc', '--out', str(other), '--strict']) == 2
@@ -136,13 +141,13 @@ def test_what_the_bags_cannot_give_keeps_the_base_value_and_is_listed(foreign, t
     assert main(['validate', str(out), *names, '--json']) == 0
     ours = [yaml.safe_load(line) for line in capsys.readouterr().out.splitlines()]
     assert all(r['frame_offset_mm'] == pytest.approx(shift * 1e3) for r in ours)
-    # (target: 2 points; open loop, a changed stick-slip event moves the position: one random
-    # bag's position fit lies 2.2 points below the truth's)
+    # (target: 2 points each; open loop, a changed stick-slip event moves the position: one
+    # random bag's position fit lies 1.8 points below the truth's)
     best = [validate(load_cylinder(truth_file), b)[0] for b in bags]
     for mine, true in zip(ours, best, strict=True):
-        for key, margin in (('fit_y_pct', 2.5), ('fit_pa_pct', 2.0), ('fit_pb_pct', 2.0)):
+        for key in ('fit_y_pct', 'fit_pa_pct', 'fit_pb_pct'):
             if math.isfinite(true[key]):
-                assert mine[key] >= true[key] - margin, (mine['bag'], key, mine[key], true[key])
+                assert mine[key] >= true[key] - 2.0, (mine['bag'], key, mine[key], true[key])
 
 
 def test_a_bag_without_a_frame_record_is_placed_by_its_end_stop(foreign, tmp_path):
@@ -170,3 +175,56 @@ def test_one_end_stop_bag_alone_gives_that_stop_and_no_traceback(foreign, tmp_pa
                            'u': stop.u & False})
     with pytest.raises(idf.IdentificationError, match='nothing can be identified'):
         idf.identify([still], base)
+
+
+def test_the_supply_during_each_step_is_the_next_reading_through_the_inverse_filter():
+    base = load_cylinder('hfc')
+    sensors = Sensors(replace(base.sensors, pressure_noise_std=0.0), base.dt, seed=0)
+    supply = np.concatenate([np.full(5, 6e5), np.full(7, 5.94e5), np.full(4, 5.88e5)])
+    sensors.reset(0.3, 1e5, 1e5, supply[0])
+    # reading k+1 is the filter's answer to the supply of step k (the plant measures after it)
+    readings = [supply[0]] + [sensors.measure(0.3, 1e5, 1e5, p)[3] for p in supply[:-1]]
+    steps = idf.supply_during_steps(np.array(readings), idf.sensor_alpha(base))
+    assert steps[:-1] == pytest.approx(supply[:-1], abs=1e-6)
+    assert readings[6] > supply[5] + 1e3        # the raw reading lags the droop by kPa
+
+
+def test_a_drooping_supply_read_through_its_filter_leaves_the_choked_flow_unbiased(tmp_path):
+    # the foreign plant with its drooping supply as the only difference, and no sensor noise:
+    # what is left of an error is the method's, not the data's
+    with_noise = load_cylinder(write_cylinder(tmp_path, 'hfc', 'truth', TRUTH))
+    truth = replace(with_noise, sensors=replace(with_noise.sensors, pressure_noise_std=0.0))
+    base = load_cylinder('hfc')
+    only_droop = {'substeps': 1, 'filter_hz': base.sensors.pressure_filter_hz,
+                  'leak_tau': math.inf, 'droop': 0.01}
+    bags = []
+    for end in ('b', 'a'):
+        program, seconds = at_stop(base, end)
+        mid = truth.geometry.y_a0 + 0.5 * truth.geometry.stroke
+        run = record(truth, base, program, seconds, mid, 10, **only_droop)
+        bags.append(idf.bag_data(f'stop_{end}', run))
+    estimates, _ = idf.identify_valves(bags, base)
+    for e in estimates:
+        if e.field.endswith('c_choked_fill'):
+            assert e.value == pytest.approx(idf.field_value(truth, e.field), rel=5e-4), e.field
+
+
+def test_a_sensor_filter_other_than_the_base_files_is_fitted_and_the_dead_volumes_keep(tmp_path):
+    # the foreign plant with its 100 Hz sensor filter (the base file says 95 Hz) as the only
+    # difference, no noise: the dead volumes' fast transients are mostly the filter's
+    with_noise = load_cylinder(write_cylinder(tmp_path, 'hfc', 'truth', TRUTH))
+    truth = replace(with_noise, sensors=replace(with_noise.sensors, pressure_noise_std=0.0))
+    base = load_cylinder('hfc')
+    only_filter = {'substeps': 1, 'filter_hz': 100.0, 'leak_tau': math.inf, 'droop': 0.0}
+    bags = []
+    for end in ('b', 'a'):
+        program, seconds = at_stop(base, end)
+        mid = truth.geometry.y_a0 + 0.5 * truth.geometry.stroke
+        run = record(truth, base, program, seconds, mid, 10, **only_filter)
+        bags.append(idf.bag_data(f'stop_{end}', run))
+    estimates, _ = idf.identify_valves(bags, base)
+    for e in estimates:
+        if e.field.startswith('cylinder.dead_volume'):
+            assert e.value == pytest.approx(idf.field_value(truth, e.field), rel=1e-3), e.field
+            fitted = float(re.search(r'sensor filter fitted at ([0-9.]+) Hz', e.note).group(1))
+            assert fitted == pytest.approx(100.0, abs=0.5)

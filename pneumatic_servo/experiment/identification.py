@@ -26,13 +26,16 @@ reported (`Identification.missing`, each with its reason and the experiment to r
   base file's stroke; none, the bags' recorded frame (`wire.bag.FRAME_KEY`) or the base file's.
 - Valves and dead volumes, per chamber (3.6): the chamber's pressure is replayed with the
   plant's own valve and chamber equations (`model.valves`, compiled as they are by numba) from
-  the recorded valve commands and the *measured* piston position, through the base file's
-  sensor filter, and compared with the recorded pressure. Free: c_fill, c_choked_fill, c_dis
-  (each only with MIN_FLOWING, MIN_CHOKED samples of its regime) and the dead volume
-  (log-parameterised). The opening delay acts in whole samples: the coefficients are fitted
-  per sample count, walking downhill from the base file's; then the closing delay and the
-  opening delay by grid searches. A delay is only known to the interval of equal fits: its
-  centre is the estimate, the interval's uniform standard deviation its standard error (the
+  the recorded valve commands, the *measured* piston position and the supply during each step
+  (`supply_during_steps`: the supply reading through the inverse of its sensor filter), through
+  the chamber sensor's RC filter, and compared with the recorded pressure. Free: c_fill,
+  c_choked_fill, c_dis (each only with MIN_FLOWING, MIN_CHOKED samples of its regime) and the
+  dead volume, and the sensor's cut-off (a nuisance parameter, reported in the note: the base
+  file's value is assumed, not measured, and the dead volumes' fast transients are mostly the
+  filter's), all log-parameterised. The opening delay acts in whole samples: the coefficients
+  are fitted per sample count, walking downhill from the base file's; then the closing delay
+  and the opening delay by grid searches. A delay is only known to the interval of equal fits:
+  its centre is the estimate, the interval's uniform standard deviation its standard error (the
   closing delay shows only where a valve reopens before it has closed). zeta_choked stays the
   base file's.
 - Friction (3.5): the position is filtered with a zero-phase low-pass (scipy.signal.filtfilt,
@@ -54,11 +57,10 @@ score of block g, blocks BLOCK_S long inside each bag: a block's residuals may b
 in any way, so an error that a fit to perfect data of the wrong model would show counts with
 its real weight. It is floored by the classical s^2 (J^T J)^-1 inflated by the samples per
 independent sample of the filtered signals. The valves' add in quadrature the change of each
-value when the sensor filter's cut-off is FILTER_UNCERTAINTY higher (the base file's filter is
-assumed, not measured, and moves the dead volumes most) and when the replay may also leak to
-the atmosphere at a fitted rate (a seal leak the model lacks biases the coefficients, while
-its residuals are absorbed by them). The kinetic friction's add the
-change of each value when the low-pass is FILTER_CHECK times lower (the filtering's bias);
+value when the replay may also leak to the atmosphere at a fitted rate (a seal leak the model
+lacks biases the coefficients, while its residuals are absorbed by them). The kinetic
+friction's add the change of each value when the low-pass is FILTER_CHECK times lower (the
+filtering's bias);
 the static level's is the standard error of the mean over the breakaways with the bracketing
 pulse's width in quadrature. A value whose standard error exceeds MAX_RELATIVE_SE of it, or
 of the wrong sign, is not written (`plausible`).
@@ -108,10 +110,11 @@ MIN_CHOKED = 20
 #: Delay grid step [s] and range of the grid search.
 DELAY_STEP = 2.5e-4
 DELAY_MAX = 0.02
-#: The relative uncertainty of the base file's sensor filter cut-off (RC parts, +-10 %).
-FILTER_UNCERTAINTY = 0.1
 #: The scale [1/s] of the leak rate in the model-error check's fit.
 LEAK_SCALE = 0.01
+#: Refits of the input-noise check (`_input_errors`) and the seed of its noise.
+INPUT_REFITS = 8
+INPUT_SEED = 0
 #: Length of the blocks of the cluster-robust standard errors [s].
 BLOCK_S = 0.5
 #: An end-stop contact: the reading at the bag's extreme for this long [s] ...
@@ -424,12 +427,35 @@ class _Chamber:
     measured: tuple[np.ndarray, ...]
     supplies: tuple[np.ndarray, ...]
     area: float
+    #: Each bag's replay starts from this pressure [Pa] (its first reading).
+    starts: tuple[float, ...]
+    #: The std [Pa] of the white noise in the supply inputs (`input_noise`).
+    noise: float
 
 
-def _smooth(x: np.ndarray, n: int = 5) -> np.ndarray:
-    """Return a centred n-sample moving average (the ends averaged over what exists)."""
-    kernel = np.ones(n)
-    return np.convolve(x, kernel, mode='same') / np.convolve(np.ones_like(x), kernel, mode='same')
+def sensor_alpha(base: CylinderParams) -> float:
+    """Return the per-sample gain of the base file's pressure filter (1: no sensor model)."""
+    return rc_alpha(base.sensors.pressure_filter_hz, base.dt) if base.sensors.enabled else 1.0
+
+
+def _inverse_rc(p: np.ndarray, alpha: float) -> np.ndarray:
+    """Undo the sensor's first-order filter: x[k] = (p[k] - (1 - alpha) p[k-1]) / alpha."""
+    x = p.copy()
+    x[1:] = (p[1:] - (1.0 - alpha) * p[:-1]) / alpha
+    return x
+
+
+def supply_during_steps(readings: np.ndarray, alpha: float) -> np.ndarray:
+    """
+    Return the supply pressure [Pa] during each step k -> k+1 from the supply readings.
+
+    The supply sensor sits behind the same RC filter as the chamber sensors, and reading k+1
+    is the filter's answer to the supply of step k: undoing the filter and taking the next
+    reading gives that supply (a drooping supply read through the lagging filter made the
+    choked coefficient absorb the lag, -1 %). The last step repeats the last value.
+    """
+    steps = _inverse_rc(readings, alpha)
+    return np.append(steps[1:], steps[-1]) if steps.size else steps
 
 
 def _chambers(bags: Sequence[BagData], base: CylinderParams,
@@ -437,6 +463,8 @@ def _chambers(bags: Sequence[BagData], base: CylinderParams,
     """Return the replay inputs of chambers A and B, travel from the recorded end stops."""
     geo = base.geometry
     y_a, y_b = stops.y_a, stops.y_b
+    alpha = sensor_alpha(base)
+    noise = input_noise(bags, alpha)
     out = []
     for side, (fi, vi), area, pick, travel in (
             ('a', (0, 1), geo.area_a, 'pa', lambda y: y - y_a),
@@ -446,21 +474,41 @@ def _chambers(bags: Sequence[BagData], base: CylinderParams,
             fills=tuple(b.u[:, fi].copy() for b in bags),
             vents=tuple(b.u[:, vi].copy() for b in bags),
             measured=tuple(getattr(b, pick) for b in bags),
-            supplies=tuple(_smooth(b.ps) for b in bags), area=area))
+            supplies=tuple(supply_during_steps(b.ps, alpha) for b in bags), area=area,
+            starts=tuple(float(getattr(b, pick)[0]) for b in bags), noise=noise))
     return out[0], out[1]
 
 
+def input_noise(bags: Sequence[BagData], alpha: float) -> float:
+    """
+    Return the std [Pa] of the white noise in the replay's supply inputs, from the readings.
+
+    The supply through the inverse filter is the supply plus the transducer's white noise, so
+    its sample-to-sample changes are mostly noise (variance 2 s^2) with a few real steps (a
+    droop as a valve opens): s = 1.4826 MAD(changes) / sqrt(2), robust to those steps.
+    """
+    changes = [np.diff(supply_during_steps(b.ps, alpha)[:-1]) for b in bags]
+    d = np.concatenate(changes) if changes else np.zeros(0)
+    if d.size < 2:
+        return 0.0
+    return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(2.0))
+
+
 def _residuals(ch: _Chamber, base: CylinderParams, c_fill: float, c_choked: float,
-               c_dis: float, dead: float, tau_open: float, tau_close: float,
+               c_dis: float, dead: float, filter_hz: float, tau_open: float, tau_close: float,
                leak: float = 0.0) -> np.ndarray:
-    """Return the recorded minus replayed pressure readings [kPa] of a chamber, all bags."""
+    """
+    Return the recorded minus replayed pressure readings [kPa] of a chamber, all bags.
+
+    `filter_hz` is the chamber sensor's RC cut-off (unused where the base has no sensor model).
+    """
     gas, dt = base.gas, base.dt
     valve = getattr(base.valves, ch.side)
-    alpha = rc_alpha(base.sensors.pressure_filter_hz, dt) if base.sensors.enabled else 1.0
+    alpha = rc_alpha(filter_hz, dt) if base.sensors.enabled else 1.0
     parts = []
-    for travel, fill, vent, meas, ps in zip(ch.travels, ch.fills, ch.vents, ch.measured,
-                                            ch.supplies, strict=True):
-        sim = _replay(travel, fill, vent, float(meas[0]), ch.area, dead, ps, gas.p0,
+    for travel, fill, vent, meas, ps, start in zip(ch.travels, ch.fills, ch.vents, ch.measured,
+                                                   ch.supplies, ch.starts, strict=True):
+        sim = _replay(travel, fill, vent, start, ch.area, dead, ps, gas.p0,
                       gas.K * gas.R * gas.T, gas.K, dt / tau_open, dt / tau_close, c_fill,
                       c_choked, valve.zeta_choked, c_dis, dt, alpha, math.exp(-leak * dt))
         parts.append((meas - sim) * 1e-3)
@@ -500,6 +548,36 @@ def _regimes(ch: _Chamber, base: CylinderParams) -> dict[str, int]:
     return out
 
 
+def _input_errors(ch: _Chamber, base: CylinderParams, x: np.ndarray,
+                  full: Callable[[np.ndarray], np.ndarray], taus: Sequence[float],
+                  alpha: float) -> np.ndarray:
+    """
+    Return the standard errors [log] the noise in the replay's inputs gives the fitted `x`.
+
+    Errors in variables: the supply inputs carry the transducer's white noise (`ch.noise`)
+    and each replay starts from a noisy first reading, and the few samples of a fast
+    transient (choked filling) carry that noise into the values while the fit absorbs it
+    from their residuals. INPUT_REFITS refits, each with fresh noise of the same level added
+    to the inputs, show it: the root mean square of their changes.
+    """
+    if ch.noise <= 0.0:
+        return np.zeros_like(x)
+    rng = np.random.default_rng(INPUT_SEED)
+    start_noise = ch.noise * math.sqrt(alpha / (2.0 - alpha))    # the RC-filtered noise's
+    changes = []
+    for _ in range(INPUT_REFITS):
+        noisy = replace(ch, supplies=tuple(s + ch.noise * rng.standard_normal(s.size)
+                                           for s in ch.supplies),
+                        starts=tuple(p + start_noise * float(rng.standard_normal())
+                                     for p in ch.starts))
+        with np.errstate(over='ignore', invalid='ignore'):
+            refit = optimize.least_squares(
+                lambda z, noisy=noisy: _residuals(noisy, base, *full(z), *taus), x,
+                method='lm', diff_step=1e-4)
+        changes.append(refit.x - x)
+    return np.sqrt(np.mean(np.square(changes), axis=0))
+
+
 def _fit_chamber(ch: _Chamber, base: CylinderParams,
                  stops: Stops) -> tuple[list[Estimate], list[Missing]]:
     """Return the identified and missing valve leaves and dead volume of one chamber."""
@@ -533,7 +611,12 @@ def _fit_chamber(ch: _Chamber, base: CylinderParams,
     else:
         free.append(3)
     dead0 = getattr(base.geometry, f'dead_volume_{side}')
-    x0_full = np.log([valve.c_fill, valve.c_choked_fill, valve.c_dis, dead0])
+    # the sensor's cut-off is fitted with them (RC parts vary, and the base file's value is
+    # assumed, not measured): the dead volumes' fast transients are mostly the filter's
+    if base.sensors.enabled:
+        free.append(4)
+    x0_full = np.log([valve.c_fill, valve.c_choked_fill, valve.c_dis, dead0,
+                      base.sensors.pressure_filter_hz])
     free_idx = np.array(free)
     taus = [valve.tau_open, valve.tau_close]
 
@@ -590,27 +673,24 @@ def _fit_chamber(ch: _Chamber, base: CylinderParams,
     lengths = [m.size for m in ch.measured]
     inflation = max(1.0, 1.0 / (base.dt * 2.0 * base.sensors.pressure_filter_hz))
     se_log = robust_errors(result.jac, result.fun, _blocks(lengths, base.dt), inflation)
-    # the sensor filter is the base file's, not measured: add the change of each value when its
-    # cut-off is FILTER_UNCERTAINTY higher (it moves the fast dead-volume transients most)
-    sensors = replace(base.sensors, pressure_filter_hz=base.sensors.pressure_filter_hz
-                      * (1.0 + FILTER_UNCERTAINTY))
-    other = replace(base, sensors=sensors)
-    with np.errstate(over='ignore', invalid='ignore'):
-        shifted = optimize.least_squares(
-            lambda x: _residuals(ch, other, *full(x), *taus), result.x, method='lm',
-            diff_step=1e-4)
-    # and the change when the replay may also leak to the atmosphere at a fitted rate [1/s],
+    # add the change when the replay may also leak to the atmosphere at a fitted rate [1/s],
     # a freedom the plant model lacks: the model error a fit to perfect data would show
     with np.errstate(over='ignore', invalid='ignore'):
         leaky = optimize.least_squares(
             lambda x: _residuals(ch, base, *full(x[:-1]), *taus, LEAK_SCALE * x[-1]),
             np.append(result.x, 0.0), method='lm', diff_step=1e-4)
-    se_log = np.sqrt(se_log ** 2 + (shifted.x - result.x) ** 2 + (leaky.x[:-1] - result.x) ** 2)
+    se_log = np.sqrt(se_log ** 2 + (leaky.x[:-1] - result.x) ** 2
+                     + _input_errors(ch, base, result.x, full, taus, sensor_alpha(base)) ** 2)
     rms = math.sqrt(2.0 * result.cost / result.fun.size)
     note = (f'pressure replay of chamber {side.upper()}, {result.fun.size} samples, '
             f'rms {rms:.2f} kPa')
+    if 4 in free:
+        j = free.index(4)
+        note += (f', its sensor filter fitted at {coeffs[4]:.1f} Hz (standard error '
+                 f'{coeffs[4] * se_log[j]:.1f} Hz; the base file says '
+                 f'{base.sensors.pressure_filter_hz:g} Hz)')
     estimates = []
-    for j, i in enumerate(free):
+    for j, i in enumerate(free[:len(free) - (4 in free)]):
         unit = _COEFFS[i][1]
         estimates.append(Estimate(fields[i], float(coeffs[i]), unit,
                                   float(coeffs[i] * se_log[j]), note))
@@ -670,19 +750,12 @@ class SlidingData:
     block: np.ndarray
 
 
-def _inverse_rc(p: np.ndarray, alpha: float) -> np.ndarray:
-    """Undo the sensor's first-order filter: x[k] = (p[k] - (1 - alpha) p[k-1]) / alpha."""
-    x = p.copy()
-    x[1:] = (p[1:] - (1.0 - alpha) * p[:-1]) / alpha
-    return x
-
-
 def sliding_data(bags: Sequence[BagData], base: CylinderParams, cutoff_hz: float,
                  v_min: float, stops: Stops | None = None) -> SlidingData:
     """Return the filtered, differentiated samples of all bags where the piston slides."""
     dt, geo, gas = base.dt, base.geometry, base.gas
     b, a = signal.butter(2, cutoff_hz * 2.0 * dt)
-    alpha = rc_alpha(base.sensors.pressure_filter_hz, dt) if base.sensors.enabled else 1.0
+    alpha = sensor_alpha(base)
     stops = end_stops(bags, base) if stops is None else stops
     y_a, y_b = stops.y_a, stops.y_b
     # an end-stop contact spreads over the filter's response: leave out 2/f_c around it
@@ -773,7 +846,7 @@ def breakaways(bags: Sequence[BagData], base: CylinderParams,
                stops: Stops | None = None) -> Breakaways:
     """Return every breakaway from rest of all bags, each with its rise rate."""
     geo, gas, dt = base.geometry, base.gas, base.dt
-    alpha = rc_alpha(base.sensors.pressure_filter_hz, dt) if base.sensors.enabled else 1.0
+    alpha = sensor_alpha(base)
     res = base.sensors.encoder_resolution
     stops = end_stops(bags, base) if stops is None else stops
     horizon = round(RISE_HORIZON / dt)
