@@ -58,7 +58,8 @@ in any way, so an error that a fit to perfect data of the wrong model would show
 its real weight. It is floored by the classical s^2 (J^T J)^-1 inflated by the samples per
 independent sample of the filtered signals. The valves' add in quadrature the change of each
 value when the replay may also leak to the atmosphere at a fitted rate (a seal leak the model
-lacks biases the coefficients, while its residuals are absorbed by them). The kinetic
+lacks biases the coefficients, while its residuals are absorbed by them) and the errors in
+variables (`_input_errors`: the supply inputs carry the transducer's noise). The kinetic
 friction's add the change of each value when the low-pass is FILTER_CHECK times lower (the
 filtering's bias);
 the static level's is the standard error of the mean over the breakaways with the bracketing
