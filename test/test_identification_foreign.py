@@ -189,6 +189,24 @@ def test_the_supply_during_each_step_is_the_next_reading_through_the_inverse_fil
     assert readings[6] > supply[5] + 1e3        # the raw reading lags the droop by kPa
 
 
+def test_the_input_noise_is_the_transducers_own_and_a_droop_does_not_raise_it():
+    # the supply inputs' noise (the errors in variables of the valves' standard errors) is the
+    # transducer's white noise behind its filter, read from the data: a 1 % droop every 50
+    # samples (steps of 6 kPa, nine times the noise) must not move it
+    base = load_cylinder('hfc')
+    sensors = Sensors(base.sensors, base.dt, seed=3)
+    supply = 6e5 * (1.0 - 0.01 * ((np.arange(4000) // 50) % 2))
+    sensors.reset(0.3, 1e5, 1e5, supply[0])
+    readings = [supply[0]] + [sensors.measure(0.3, 1e5, 1e5, p)[3] for p in supply[:-1]]
+    bag = idf.BagData(name='supply', t=np.arange(4000) * base.dt, y=np.full(4000, 0.3),
+                      pa=np.full(4000, 1e5), pb=np.full(4000, 1e5), ps=np.array(readings),
+                      u=np.zeros((4000, 4), dtype=bool), controller='')
+    noise = idf.input_noise([bag], idf.sensor_alpha(base))
+    assert noise == pytest.approx(base.sensors.pressure_noise_std, rel=0.05)
+    # the filtered reading itself varies far less: the inverse filter gives the noise back
+    assert np.std(np.diff(readings[1:50])) < 0.6 * noise
+
+
 def test_a_drooping_supply_read_through_its_filter_leaves_the_choked_flow_unbiased(tmp_path):
     # the foreign plant with its drooping supply as the only difference, and no sensor noise:
     # what is left of an error is the method's, not the data's
