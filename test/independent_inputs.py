@@ -319,7 +319,10 @@ def _read_messages(bag: Path) -> tuple[list, dict[str, str]]:
 def _field_edit(rng: random.Random, msgtype: str, raw: bytes) -> bytes:
     """Return `raw` with one field of its message set to an odd value, re-serialized."""
     from pneumatic_servo.wire.bag import TYPESTORE
-    msg = TYPESTORE.deserialize_cdr(raw, msgtype)
+    try:
+        msg = TYPESTORE.deserialize_cdr(raw, msgtype)
+    except Exception:  # noqa: BLE001 - an earlier edit of this case (type, truncation) broke it
+        return raw
     fields = []
 
     def walk(obj: Any, depth: int = 0) -> None:
@@ -399,7 +402,7 @@ def mutate_messages(rng: random.Random, messages: list) -> list:
         elif op == 'truncate':
             messages[i] = (t, mt, ns, raw[:rng.randrange(len(raw))])
         elif op == 'garbage':
-            messages[i] = (t, mt, ns, raw + os.urandom(rng.randint(1, 64)))
+            messages[i] = (t, mt, ns, raw + rng.randbytes(rng.randint(1, 64)))
         elif op == 'field':
             messages[i] = (t, mt, ns, _field_edit(rng, mt, raw))
         elif op == 'type':

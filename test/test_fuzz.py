@@ -91,3 +91,11 @@ def test_a_kept_case_copies_links_as_links_and_skips_special_files(tmp_path):
     assert os.readlink(kept / 'odd' / 'zero') == '/dev/zero'
     assert (kept / 'odd' / 'file').read_text() == 'not a bag\n'
     assert not os.path.lexists(kept / 'odd' / 'fifo')
+
+
+def test_a_field_edit_of_a_message_an_earlier_edit_broke_leaves_it_as_it_is():
+    # an edit of the topic's type to Float64 before it stopped the independent run (seed 11)
+    import random
+    from independent_inputs import _field_edit
+    raw = b'\x00\x01\x00\x00\x07'
+    assert _field_edit(random.Random(1), 'std_msgs/msg/Float64', raw) == raw
