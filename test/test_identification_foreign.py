@@ -207,21 +207,31 @@ def test_the_input_noise_is_the_transducers_own_and_a_droop_does_not_raise_it():
     assert np.std(np.diff(readings[1:50])) < 0.6 * noise
 
 
-def test_a_drooping_supply_read_through_its_filter_leaves_the_choked_flow_unbiased(tmp_path):
-    # the foreign plant with its drooping supply as the only difference, and no sensor noise:
-    # what is left of an error is the method's, not the data's
+def _valves_with_one_difference(tmp_path, **difference):
+    """
+    Return the noiseless foreign truth and the valves identified from its two end-stop bags.
+
+    The plant differs from the base file's model in `difference` only (substeps, filter_hz,
+    leak_tau, droop), without sensor noise: what is left of an error is the method's.
+    """
     with_noise = load_cylinder(write_cylinder(tmp_path, 'hfc', 'truth', TRUTH))
     truth = replace(with_noise, sensors=replace(with_noise.sensors, pressure_noise_std=0.0))
     base = load_cylinder('hfc')
-    only_droop = {'substeps': 1, 'filter_hz': base.sensors.pressure_filter_hz,
-                  'leak_tau': math.inf, 'droop': 0.01}
+    plant = {'substeps': 1, 'filter_hz': base.sensors.pressure_filter_hz,
+             'leak_tau': math.inf, 'droop': 0.0, **difference}
     bags = []
     for end in ('b', 'a'):
         program, seconds = at_stop(base, end)
         mid = truth.geometry.y_a0 + 0.5 * truth.geometry.stroke
-        run = record(truth, base, program, seconds, mid, 10, **only_droop)
+        run = record(truth, base, program, seconds, mid, 10, **plant)
         bags.append(idf.bag_data(f'stop_{end}', run))
     estimates, _ = idf.identify_valves(bags, base)
+    return truth, estimates
+
+
+def test_a_drooping_supply_read_through_its_filter_leaves_the_choked_flow_unbiased(tmp_path):
+    # the foreign plant with its drooping supply as the only difference
+    truth, estimates = _valves_with_one_difference(tmp_path, droop=0.01)
     for e in estimates:
         if e.field.endswith('c_choked_fill'):
             assert e.value == pytest.approx(idf.field_value(truth, e.field), rel=5e-4), e.field
@@ -229,18 +239,8 @@ def test_a_drooping_supply_read_through_its_filter_leaves_the_choked_flow_unbias
 
 def test_a_sensor_filter_other_than_the_base_files_is_fitted_and_the_dead_volumes_keep(tmp_path):
     # the foreign plant with its 100 Hz sensor filter (the base file says 95 Hz) as the only
-    # difference, no noise: the dead volumes' fast transients are mostly the filter's
-    with_noise = load_cylinder(write_cylinder(tmp_path, 'hfc', 'truth', TRUTH))
-    truth = replace(with_noise, sensors=replace(with_noise.sensors, pressure_noise_std=0.0))
-    base = load_cylinder('hfc')
-    only_filter = {'substeps': 1, 'filter_hz': 100.0, 'leak_tau': math.inf, 'droop': 0.0}
-    bags = []
-    for end in ('b', 'a'):
-        program, seconds = at_stop(base, end)
-        mid = truth.geometry.y_a0 + 0.5 * truth.geometry.stroke
-        run = record(truth, base, program, seconds, mid, 10, **only_filter)
-        bags.append(idf.bag_data(f'stop_{end}', run))
-    estimates, _ = idf.identify_valves(bags, base)
+    # difference: the dead volumes' fast transients are mostly the filter's
+    truth, estimates = _valves_with_one_difference(tmp_path, filter_hz=100.0)
     for e in estimates:
         if e.field.startswith('cylinder.dead_volume'):
             assert e.value == pytest.approx(idf.field_value(truth, e.field), rel=1e-3), e.field
