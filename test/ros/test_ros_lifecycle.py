@@ -62,6 +62,8 @@ class Operator(Node):
         self.change = self.create_client(ChangeState, f'/{target}/change_state')
         self.get = self.create_client(GetState, f'/{target}/get_state')
         self.samples = 0
+        #: The stamp [s] of the newest sample received
+        self.last_t = -1.0
         self.diagnostics = []
         m = MESSAGES
         self.pub = self.create_publisher(m.DynamicJointState, itf.TOPIC_VALVE_COMMAND, QOS_DATA)
@@ -73,6 +75,7 @@ class Operator(Node):
     def _answer(self, msg) -> None:
         self.samples += 1
         t = itf.decode_sample(msg).t
+        self.last_t = max(self.last_t, t)
         self.pub.publish(itf.encode_command(MESSAGES, t, DRIVE))
 
     def call(self, executor, client, request):
@@ -137,10 +140,11 @@ def test_the_distributed_daq_drives_the_card_only_when_active():
         assert op.samples > 0 and daq.loop.k > 0
         loop = daq.loop
         assert op.transition(executor, 'deactivate') and op.state(executor) == 'inactive'
-        k, seen = loop.k, op.samples
+        k = loop.k
         _spin(executor, 0.3)
         assert card.lines == SAFE and loop.k == k        # stopped in the safe state
-        assert op.samples - seen <= 5                    # only those already under way
+        # what arrived after (a loaded machine delivers late) was sampled before the stop
+        assert op.last_t < k * loop.dt + 1e-9
         card = daq.rig.backend.card                      # configured afresh: a new card
         assert card.lines == SAFE and daq.loop is not loop and daq.loop.k == 0
         assert op.transition(executor, 'activate')
