@@ -205,7 +205,9 @@ def test_a_process_killed_in_the_middle_of_a_feed_does_not_wedge_the_card() -> N
     """Check the card expires and answers after its feeder died inside a feed (no lock held)."""
     clock = _ChildStallingClock()
     card = SimCard(clock)
-    card.arm(0.05, HOLD)
+    # 1 s, not the rig's 50 ms: a card that expired before the forked child's first feed (a
+    # loaded CI machine) would refuse every feed, and the test would wait for feeds in vain
+    card.arm(1.0, HOLD)
     child = multiprocessing.get_context('fork').Process(target=_child_feeds, args=(card,),
                                                         daemon=True)
     child.start()
