@@ -128,6 +128,14 @@ class Graph:
             n.destroy_node()
 
 
+def build_hosted(host: Any, executor: SingleThreadedExecutor) -> list[Node]:
+    """Build the hosted graph's nodes (`nodes.realtime._Host`) into executor; return them."""
+    nodes = host.build()
+    for n in nodes:
+        executor.add_node(n)
+    return nodes
+
+
 def init() -> None:
     """rclpy.init for a test module (idempotent)."""
     if not rclpy.ok():

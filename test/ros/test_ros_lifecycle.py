@@ -240,10 +240,8 @@ def test_the_hosted_daq_configures_activates_and_deactivates_its_real_time_proce
     executor = _executor(op)
     nodes = []
     try:
-        nodes = host.build()
+        nodes = ros_harness.build_hosted(host, executor)
         daq = nodes[0]
-        for n in nodes:
-            executor.add_node(n)
         assert op.state(executor) == 'unconfigured' and host.link is None
         assert op.transition(executor, 'configure') and op.state(executor) == 'inactive'
         first = host.link

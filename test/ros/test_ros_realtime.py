@@ -106,12 +106,10 @@ def test_the_hosted_rig_graph_runs_its_loop_in_a_process_without_rclpy():
     executor.add_node(recorder)
     nodes = []
     try:
-        nodes = host.build()
+        nodes = ros_harness.build_hosted(host, executor)
         daq, _, controller, _ = nodes
         link = host.link
         assert Path(daq.params.config.rig).name == 'rig_sim_wide_guards.yaml'
-        for n in nodes:
-            executor.add_node(n)
         ros_harness.spin_until(executor, lambda: link.periods >= 1500, 120.0)
         status = _values(link.request('status')[1])
         assert status['rclpy_imported'] == 'false' and status['scheduling'] != 'not started'
@@ -176,10 +174,8 @@ def _run_until_the_host_ends_it(fault) -> tuple:
     executor = SingleThreadedExecutor()
     nodes = []
     try:
-        nodes = host.build()
+        nodes = ros_harness.build_hosted(host, executor)
         daq = nodes[0]
-        for n in nodes:
-            executor.add_node(n)
         assert ros_harness.spin_until(executor, lambda: host.link.periods >= 500, 120.0)
         assert not daq.done
         fault(host)
