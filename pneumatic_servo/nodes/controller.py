@@ -26,8 +26,9 @@ Distributed (`ros2 run pneumatic_servo controller`, lockstep simulation, or a co
 another machine): subscribes to `sample` keeping only the newest (a late sample is never
 answered after a newer one; the skipped ones are counted), samples its own copy of the
 trajectory (the `trajectory` topic's plays) and answers at once with `valve_command` stamped
-with the sample, then `controller_state` and `reference`. Its compute time and dropped samples
-go to /diagnostics.
+with the sample, then `controller_state` and `reference`; a sample that no play covers yet (its
+play still on the way at start) waits and is answered when the play arrives. Its compute time,
+dropped and unplayed samples go to /diagnostics.
 
 Either way the parameter `controller` (and every gain, `zoh_ms`, `model_mass_kg`,
 `warmup_ms`) can be changed at runtime: the change applies at the next sample, as a whole and
@@ -58,6 +59,7 @@ from pneumatic_servo.loop.switching import ControllerCore
 from pneumatic_servo.model.params import load_cylinder
 from pneumatic_servo.nodes.messages import MESSAGES, QOS_DATA, QOS_LATCHED, QOS_LATEST, stamp_ns
 from pneumatic_servo.nodes.runtime import declare, parameter_set, run, SafeNode
+from pneumatic_servo.signals import Sample
 from pneumatic_servo.wire import interface as itf
 
 #: Diagnostic status name of the distributed controller.
@@ -120,6 +122,8 @@ class ControllerNode(SafeNode):
         self.player = TrajectoryPlayer(self.cylinder.dt)
         self._truth = None
         self._last_sample: Optional[tuple[int, float]] = None
+        #: The newest sample that no play covered yet: answered as soon as a play does.
+        self._waiting: Optional[tuple[int, Sample]] = None
         self._answered = -1
         self.received = 0
         self.skipped = 0
@@ -146,6 +150,11 @@ class ControllerNode(SafeNode):
         self.player.schedule(trajectory, status.start_ns, status.params, status.generation)
         self.get_logger().info(f'playing {status.trajectory} (play {status.generation}) from '
                                f't = {status.start_ns * 1e-9:.3f} s')
+        waiting = self._waiting
+        if waiting is not None and waiting[0] > self._answered:
+            # the play arrived after its first sample (a loaded start): answer it now, or the
+            # lockstep plant waits for that sample's command in vain
+            self._answer(*waiting, time.monotonic())
 
     def _on_truth(self, msg) -> None:
         self._truth = itf.decode_truth(msg)
@@ -161,10 +170,20 @@ class ControllerNode(SafeNode):
             dt_ns = int(round(self.cylinder.dt * 1e9))
             self.skipped += max(0, (ns - self._last_sample[0]) // dt_ns - 1)
         self._last_sample = (ns, sample.t)
+        self._answer(ns, sample, start)
+
+    def _answer(self, ns: int, sample: Sample, start: float) -> None:
+        """Answer the sample stamped ns if a play covers it; else keep it for the next play."""
         ref = self.player.answer(ns, sample.t)
         if ref is None:
-            self.unplayed += 1
+            if self._waiting is None or self._waiting[0] != ns:
+                self.unplayed += 1
+            self._waiting = (ns, sample)
             return
+        if self._waiting is not None:
+            if self._waiting[0] == ns:
+                self.unplayed -= 1   # it waited, and is answered after all
+            self._waiting = None
         truth = self._truth if self._truth is not None and \
             itf.to_nanoseconds(self._truth.t) == ns else None
         u = self.core.step(sample, ref, truth)

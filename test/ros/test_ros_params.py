@@ -102,3 +102,45 @@ def test_a_bad_start_value_stops_the_node_with_its_reason():
     with pytest.raises(ValueError, match='leaves the stroke limits'):
         TrajectoryNode(parameter_overrides=ros_harness.overrides(
             trajectory='sine', trajectory_params='{amplitude: 0.9}'))
+
+
+def test_a_sample_that_came_before_its_play_is_answered_when_the_play_arrives(controller):
+    # a loaded start: the lockstep plant's first sample reaches the controller before the
+    # latched play does; unanswered, the plant would wait for that command in vain
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from pneumatic_servo.experiment.trajectories import make_trajectory
+    from pneumatic_servo.loop.reference import TrajectoryPlayer
+    from pneumatic_servo.nodes.messages import MESSAGES, QOS_DATA, QOS_LATCHED, QOS_LATEST
+    from pneumatic_servo.signals import Sample
+    from pneumatic_servo.wire import interface as itf
+    import ros_harness
+
+    peer = Node('test_peer')
+    commands = []
+    pub_sample = peer.create_publisher(MESSAGES.DynamicJointState, itf.TOPIC_SAMPLE, QOS_LATEST)
+    pub_play = peer.create_publisher(MESSAGES.DiagnosticArray, itf.TOPIC_TRAJECTORY, QOS_LATCHED)
+    peer.create_subscription(MESSAGES.DynamicJointState, itf.TOPIC_VALVE_COMMAND,
+                             lambda msg: commands.append(itf.decode_command(msg)), QOS_DATA)
+    executor = SingleThreadedExecutor()
+    for n in (peer, controller):
+        executor.add_node(n)
+    try:
+        assert ros_harness.spin_until(
+            executor, lambda: peer.count_subscribers(itf.TOPIC_SAMPLE) > 0
+            and peer.count_publishers(itf.TOPIC_VALVE_COMMAND) > 0, 10.0)
+        pub_sample.publish(itf.encode_sample(MESSAGES, Sample(t=0.0, y=0.222, pa=3e5, pb=3e5,
+                                                              ps=6e5)))
+        assert ros_harness.spin_until(executor, lambda: controller.unplayed == 1, 10.0)
+        assert commands == []
+        player = TrajectoryPlayer(controller.cylinder.dt)
+        player.schedule(make_trajectory('multistep', controller.cylinder), 0)
+        pub_play.publish(itf.encode_trajectory(MESSAGES, 0.0, player.status()))
+        assert ros_harness.spin_until(executor, lambda: len(commands) == 1, 10.0)
+        assert commands[0][0] == 0.0               # the waiting sample's stamp
+        assert controller.unplayed == 0            # it waited, and was answered after all
+    finally:
+        for n in (peer, controller):
+            executor.remove_node(n)
+        peer.destroy_node()
