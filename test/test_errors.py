@@ -425,3 +425,17 @@ def test_a_fit_against_a_position_that_never_moves_is_na_not_inf(tmp_path, capsy
     assert cli.main(['validate', 'hfc', str(bag)]) == 0
     row = capsys.readouterr().out.splitlines()[2].split()
     assert row[1] == 'N/A' and 'inf' not in ' '.join(row)
+
+
+def test_a_venting_fit_without_a_finite_standard_error_is_named_without_a_warning(tmp_path):
+    # found by the independent fuzz run (seed 11, case 53): an LFC closed-loop quarter second
+    # identified on the HFC base; chamber B's venting fit had no finite standard error, and its
+    # product with the coefficient printed a RuntimeWarning before the (right) refusal of the leaf
+    from pneumatic_servo.experiment.runner import RunConfig, simulate
+    from pneumatic_servo.wire.bag import write_run
+    run = simulate(RunConfig(controller='smci3', cylinder='lfc', trajectory='sine', seed=3,
+                             trajectory_params={'duration': 0.25})).run
+    bag = write_run(tmp_path / 'lfc_sine', run)
+    got = outcome(['identify', str(bag), '--base', 'hfc', '--out', 'id.yaml'], tmp_path)
+    assert (got.kind, got.code) == ('ok', 0), got
+    assert (tmp_path / 'id.yaml').exists()

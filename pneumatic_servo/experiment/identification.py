@@ -693,8 +693,9 @@ def _fit_chamber(ch: _Chamber, base: CylinderParams,
     estimates = []
     for j, i in enumerate(free[:len(free) - (4 in free)]):
         unit = _COEFFS[i][1]
-        estimates.append(Estimate(fields[i], float(coeffs[i]), unit,
-                                  float(coeffs[i] * se_log[j]), note))
+        with np.errstate(invalid='ignore', over='ignore'):   # not finite: 'not determined'
+            se = float(coeffs[i] * se_log[j])
+        estimates.append(Estimate(fields[i], float(coeffs[i]), unit, se, note))
     for which, name in ((0, delay_fields[0]), (1, delay_fields[1])):
         centre, low, high = intervals[which]
         estimates.append(Estimate(
