@@ -279,7 +279,8 @@ def keep_case(work: Path, dst: Path) -> Path:
                 kept.append(name)
         return kept
 
-    shutil.copytree(work, dst, symlinks=True, ignore=special, dirs_exist_ok=True)
+    shutil.rmtree(dst, ignore_errors=True)   # an earlier run's copy of the same case number
+    shutil.copytree(work, dst, symlinks=True, ignore=special)
     return dst
 
 

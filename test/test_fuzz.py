@@ -91,6 +91,11 @@ def test_a_kept_case_copies_links_as_links_and_skips_special_files(tmp_path):
     assert os.readlink(kept / 'odd' / 'zero') == '/dev/zero'
     assert (kept / 'odd' / 'file').read_text() == 'not a bag\n'
     assert not os.path.lexists(kept / 'odd' / 'fifo')
+    # a later run's defect of the same case number replaces the earlier copy (its links
+    # once stopped the independent run: 'File exists')
+    (work / 'odd' / 'file').write_text('another\n')
+    assert keep_case(work, tmp_path / 'kept') == kept
+    assert (kept / 'odd' / 'file').read_text() == 'another\n'
 
 
 def test_a_field_edit_of_a_message_an_earlier_edit_broke_leaves_it_as_it_is():
