@@ -439,3 +439,10 @@ def test_a_venting_fit_without_a_finite_standard_error_is_named_without_a_warnin
     got = outcome(['identify', str(bag), '--base', 'hfc', '--out', 'id.yaml'], tmp_path)
     assert (got.kind, got.code) == ('ok', 0), got
     assert (tmp_path / 'id.yaml').exists()
+
+
+def test_an_excitation_of_one_sample_is_refused_before_it_runs(tmp_path):
+    # found by the independent fuzz run (seed 11, case 1230): `excite push --duration-s 0.001`
+    # ran one sample, then scoring it raised
+    refused(['excite', 'push', '--bag', 'b', '--duration-s', '0.001'], tmp_path,
+            '--duration-s = 0.001', '[0.002, 600] s', outputs=[tmp_path / 'b'])

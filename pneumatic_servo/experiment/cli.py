@@ -344,8 +344,10 @@ def cmd_excite(args: argparse.Namespace) -> int:
         raise UsageError('--duration-s does not apply to endstop: its settings fix its '
                          f'length ({experiment.duration:g} s)')
     params, duration = run_trajectory(experiment, cylinder, args.duration_s)
-    if kind != 'excite_endstop' and not 0.0 < duration <= 600.0:
-        raise UsageError(f'--duration-s = {duration:g} is out of range (0, 600] s')
+    shortest = 2.0 * cylinder.dt   # a run of one sample has no time base to score
+    if kind != 'excite_endstop' and not shortest <= duration <= 600.0:
+        raise UsageError(f'--duration-s = {duration:g} is out of range [{shortest:g}, 600] s '
+                         '(at least two sample periods)')
     cfg = replace(base, controller=kind, gains=settings, trajectory='multistep',
                   trajectory_params=params)
     result = simulate(cfg, progress=kind)
