@@ -446,3 +446,20 @@ def test_an_excitation_of_one_sample_is_refused_before_it_runs(tmp_path):
     # ran one sample, then scoring it raised
     refused(['excite', 'push', '--bag', 'b', '--duration-s', '0.001'], tmp_path,
             '--duration-s = 0.001', '[0.002, 600] s', outputs=[tmp_path / 'b'])
+
+
+def test_a_path_name_too_long_for_the_system_is_one_line_and_good_bags_still_score(
+        seeds, tmp_path, capsys):
+    # found by the independent fuzz run (seed 11, case 1790): `report <300 x>` raised OSError
+    # (ENAMETOOLONG) from pathlib's checks; evaluate, validate, identify and --cylinder too
+    from pneumatic_servo.experiment import cli
+    long = 'x' * 300
+    for argv in (['report', long], ['evaluate', long], ['validate', 'hfc', long],
+                 ['identify', long, '--base', 'hfc', '--out', 'id.yaml'],
+                 ['simulate', '--controller', 'smc3', '--cylinder', long, '--bag', 'b']):
+        line = refused(argv, tmp_path, 'File name too long')
+        assert '(300 chars)' in line or 'cannot be read' in line, line
+    assert cli.main(['evaluate', long, str(seeds / 'mbag'), '--json']) == 2
+    out, err = capsys.readouterr()
+    assert len(out.splitlines()) == 1 and str(seeds / 'mbag') in out
+    assert len(err.splitlines()) == 1 and 'File name too long' in err

@@ -130,6 +130,8 @@ def _config(args: argparse.Namespace, controller: str) -> RunConfig:
 
 #: What a failed write raises: the file system's errors and sqlite's (a full disk, say).
 _WRITE_ERRORS = (OSError, sqlite3.Error)
+#: Errors of a path's lookup itself (not of its content) that any command may meet first.
+_PATH_ERRNOS = (errno.ENAMETOOLONG, errno.EACCES, errno.EPERM)
 
 
 def _write_error(path: Any, exc: BaseException) -> UsageError:
@@ -912,6 +914,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return args.func(args)
     except InputError as exc:  # UsageError, ConfigError, BagError: the package's own refusals
         print(f'{PROG}: error: {one_line(exc)}', file=sys.stderr)
+        return 2
+    except OSError as exc:
+        # a path the user named that the system cannot even look up (pathlib's checks raise
+        # these where os.path's return False): an input's failure, from wherever it is met
+        if exc.errno not in _PATH_ERRNOS or exc.filename is None:
+            raise
+        name = os.fsdecode(exc.filename)
+        shown = name if len(name) <= 100 else f'{name[:60]}...{name[-20:]} ({len(name)} chars)'
+        print(f'{PROG}: error: {shown}: {exc.strerror} (nothing was written)', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f'{PROG}: interrupted; nothing of the unfinished run was kept', file=sys.stderr)

@@ -416,9 +416,13 @@ def _find(connections: Sequence, suffix: str):
 
 def _metadata(path: Path) -> dict:
     """Return a bag's information from its metadata.yaml; BagError if it is not a bag."""
-    if not path.exists():
-        raise BagError(f'{path}: no such bag')
-    if not path.is_dir():
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        raise BagError(f'{path}: no such bag') from None
+    except OSError as exc:   # a name too long, a directory not searchable, a link loop
+        raise BagError(f'{path}: cannot be read ({exc.strerror})') from None
+    if not stat.S_ISDIR(mode):
         raise BagError(f'{path}: not a bag (a bag is a directory with metadata.yaml)')
     metadata = path / 'metadata.yaml'
     if not os.path.lexists(metadata):
