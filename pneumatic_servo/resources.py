@@ -149,8 +149,25 @@ class _StrictLoader(getattr(yaml, 'CSafeLoader', yaml.SafeLoader)):  # type: ign
                                  f'are accepted')
         return super().construct_yaml_int(node)
 
+    # an explicit tag on a scalar that is not of its kind: PyYAML's own constructors raise
+    # KeyError (`!!bool x`) or AttributeError (`!!timestamp x`) there
+    def construct_yaml_bool(self, node: yaml.ScalarNode) -> bool:
+        value = self.construct_scalar(node)
+        if value.lower() not in self.bool_values:
+            raise _problem(node, f'{value[:40]!r} is not a boolean')
+        return super().construct_yaml_bool(node)
+
+    def construct_yaml_timestamp(self, node: yaml.ScalarNode) -> Any:
+        value = self.construct_scalar(node)
+        if self.timestamp_regexp.match(value) is None:
+            raise _problem(node, f'{value[:40]!r} is not a timestamp')
+        return super().construct_yaml_timestamp(node)
+
 
 _StrictLoader.add_constructor('tag:yaml.org,2002:int', _StrictLoader.construct_yaml_int)
+_StrictLoader.add_constructor('tag:yaml.org,2002:bool', _StrictLoader.construct_yaml_bool)
+_StrictLoader.add_constructor('tag:yaml.org,2002:timestamp',
+                              _StrictLoader.construct_yaml_timestamp)
 _StrictLoader.add_implicit_resolver(
     'tag:yaml.org,2002:float',
     re.compile(r'^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$'),

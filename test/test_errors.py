@@ -463,3 +463,13 @@ def test_a_path_name_too_long_for_the_system_is_one_line_and_good_bags_still_sco
     out, err = capsys.readouterr()
     assert len(out.splitlines()) == 1 and str(seeds / 'mbag') in out
     assert len(err.splitlines()) == 1 and 'File name too long' in err
+
+
+@pytest.mark.parametrize('value, why', [('!!bool x', "'x' is not a boolean"),
+                                        ('!!timestamp smci3', "'smci3' is not a timestamp")])
+def test_an_explicit_tag_on_a_scalar_of_another_kind_is_named_with_its_line(value, why):
+    # found by the independent fuzz run (seed 11, case 1643): `controller: !!timestamp smci3`
+    # in a gains file raised AttributeError inside PyYAML (and `!!bool x` a KeyError)
+    with pytest.raises(ConfigError, match='line 2, column 13') as got:
+        parse_yaml(f'# gains\ncontroller: {value}\n'.encode(), 'g.yaml')
+    assert why in str(got.value) and str(got.value).startswith('g.yaml:')
