@@ -624,7 +624,8 @@ def _fit_chamber(ch: _Chamber, base: CylinderParams,
     def full(x: np.ndarray) -> np.ndarray:
         v = x0_full.copy()
         v[free_idx] = x
-        return np.exp(v)
+        with np.errstate(over='ignore'):   # a diverged fit: infinite, then 'not determined'
+            return np.exp(v)
 
     def fit(x0: np.ndarray) -> Any:
         with np.errstate(over='ignore', invalid='ignore'):   # trial steps may overshoot
