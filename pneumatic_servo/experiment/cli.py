@@ -200,8 +200,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         for name, m in scored:
             for line in _incomplete_notes(name, m):
                 print(line)
-    for text in failed:
-        print(f'{PROG}: error: {text}', file=sys.stderr)
+    for text in failed:   # a line each (a newline in a bag's name too)
+        print(f'{PROG}: error: {one_line(text)}', file=sys.stderr)
     return 2 if failed else 0
 
 

@@ -83,7 +83,8 @@ def read_distribution(doc: Any, where: str) -> Distribution:
     for name in names:
         if name not in doc:
             raise ConfigError(f'{where}: missing field {name}')
-    a, b = (_number(doc[n], f'{where}.{n}') for n in names)
+    # + 0.0: a std of -0.0 is zero (numpy's normal refuses its sign bit)
+    a, b = (_number(doc[n], f'{where}.{n}') + 0.0 for n in names)
     if kind == 'uniform':
         if not 0.0 < a <= b <= MAX_FACTOR:
             raise ConfigError(f'{where}: low = {a!r}, high = {b!r} must satisfy 0 < low <= '
