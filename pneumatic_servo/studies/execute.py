@@ -33,6 +33,7 @@ from pathlib import Path
 import time
 from typing import Any, Iterator, Sequence, TextIO
 
+from pneumatic_servo.errors import one_line
 from pneumatic_servo.experiment.runner import resolved, simulate
 from pneumatic_servo.model.params import CylinderParams, load_cylinder
 from pneumatic_servo.progress import Progress
@@ -92,7 +93,8 @@ def run_task(task: RunTask, bag_dir: str | None = None) -> dict[str, Any]:
     try:
         result = simulate(task.config, plant_cylinder=plant_of(task))   # the model: nominal
     except Exception as exc:  # noqa: BLE001 - recorded in the table, see the docstring
-        row.update(status='error', error=f'{type(exc).__name__}: {exc}'.splitlines()[0])
+        first = f'{type(exc).__name__}: {exc}'.splitlines()[0]
+        row.update(status='error', error=one_line(first))   # no control character: see table
         return row
     row.update(status='ok', error='', wall_time_s=result.wall_time,
                **metric_cells(result.metrics))

@@ -27,7 +27,9 @@ and SPS per controller) with a table of their quantiles.
 from __future__ import annotations
 
 from collections import defaultdict
+import hashlib
 from pathlib import Path
+import re
 from typing import Any, Iterable, Sequence
 
 from matplotlib.figure import Figure
@@ -60,7 +62,18 @@ def _order(names: Iterable[str]) -> list[str]:
 
 
 def _slug(*parts: Any) -> str:
-    return '_'.join(str(p).replace('.', 'p').replace(' ', '-') for p in parts)
+    """
+    Return a figure's file name stem from a group's key (read from the table, so anything).
+
+    Letters, digits, '-' and '_' only, at most 80 characters: a '/' or a NUL byte in a
+    table's cylinder name must not leave the figures' directory or fail the save; a name
+    that had to change gets a hash of the original, so that two groups never share a file.
+    """
+    raw = '_'.join(str(p).replace('.', 'p').replace(' ', '-') for p in parts)
+    safe = re.sub(r'[^A-Za-z0-9_-]', '-', raw)[:80]
+    if safe != raw:
+        safe += '-' + hashlib.sha256(raw.encode('utf-8', 'surrogatepass')).hexdigest()[:8]
+    return safe
 
 
 def _save(fig: Figure, path: Path) -> str:

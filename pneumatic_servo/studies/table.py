@@ -85,6 +85,9 @@ def _parse(row: Mapping[str, Any]) -> dict[str, Any]:
     """Return a row with its numbers parsed; ValueError/KeyError/TypeError if it is not one."""
     if None in row or any(v is None for v in row.values()):
         raise ValueError(f'{len(row)} cells where the header has {len(COLUMNS)}')
+    for key, value in row.items():   # names become figure titles and file names
+        if any(ord(c) < 32 or ord(c) == 127 for c in value):
+            raise ValueError(f'{key} holds a control character')
     out: dict[str, Any] = dict(row)
     for key in _FLOATS:
         out[key] = _number(row, key)
