@@ -455,10 +455,11 @@ def test_a_path_name_too_long_for_the_system_is_one_line_and_good_bags_still_sco
     from pneumatic_servo.experiment import cli
     long = 'x' * 300
     for argv in (['report', long], ['evaluate', long], ['validate', 'hfc', long],
-                 ['identify', long, '--base', 'hfc', '--out', 'id.yaml'],
-                 ['simulate', '--controller', 'smc3', '--cylinder', long, '--bag', 'b']):
+                 ['identify', long, '--base', 'hfc', '--out', 'id.yaml']):
         line = refused(argv, tmp_path, 'File name too long')
         assert '(300 chars)' in line or 'cannot be read' in line, line
+    refused(['simulate', '--controller', 'smc3', '--cylinder', long, '--bag', 'b'], tmp_path,
+            'neither a preset (hfc, lfc) nor an existing cylinder file')
     assert cli.main(['evaluate', long, str(seeds / 'mbag'), '--json']) == 2
     out, err = capsys.readouterr()
     assert len(out.splitlines()) == 1 and str(seeds / 'mbag') in out
@@ -473,3 +474,68 @@ def test_an_explicit_tag_on_a_scalar_of_another_kind_is_named_with_its_line(valu
     with pytest.raises(ConfigError, match='line 2, column 13') as got:
         parse_yaml(f'# gains\ncontroller: {value}\n'.encode(), 'g.yaml')
     assert why in str(got.value) and str(got.value).startswith('g.yaml:')
+
+
+def test_a_valve_fit_that_diverges_is_not_determined_without_a_warning(tmp_path):
+    # found by the independent fuzz run (seed 23, case 1392): the LFC file with valve A's
+    # zeta_choked at 0.029 (not 0.29) as the base of an HFC random excitation: the fit of
+    # chamber A diverged and exp() of it overflowed with a RuntimeWarning
+    import yaml
+    from pneumatic_servo.resources import config_path
+    doc = yaml.safe_load(config_path('lfc').read_text())
+    doc['valves']['a']['zeta_choked']['value'] = 0.029
+    base = tmp_path / 'base.yaml'
+    base.write_text(yaml.safe_dump(doc))
+    assert outcome(['excite', 'random', '--cylinder', 'hfc', '--duration-s', '1', '--seed', '4',
+                    '--bag', 'ex'], tmp_path).code == 0
+    got = outcome(['identify', 'ex', '--base', str(base), '--out', 'id.yaml', '--only',
+                   'valves'], tmp_path)
+    assert (got.kind, got.code) == ('ok', 0), got
+    assert (tmp_path / 'id.yaml').exists()
+
+
+def test_a_normal_std_of_minus_zero_is_zero():
+    # found by the independent fuzz run (seed 23, case 514): `std: -0.0` passed `std >= 0`,
+    # then numpy's normal refused its sign bit (ValueError: scale < 0) when the study drew
+    import numpy as np
+    from pneumatic_servo.studies.perturb import read_distribution
+    d = read_distribution({'distribution': 'normal', 'mean': 1.0, 'std': -0.0}, 'x')
+    assert d.draw(np.random.default_rng(0)) == 1.0
+
+
+def test_a_newline_in_a_bags_name_stays_on_the_error_line(tmp_path):
+    # found by the independent fuzz run (seed 23, case 990): `evaluate 'a<newline>b'` printed
+    # its refusal on two lines
+    refused(['evaluate', 'a\nb'], tmp_path, 'a b: no such bag')
+
+
+def test_a_control_character_in_a_study_table_is_refused_before_a_figure(tmp_path):
+    # found by the independent fuzz run (seed 23, case 1039): a NUL in a row's trajectory went
+    # into a figure's file name (ValueError: embedded null byte) after its folder was made
+    from pneumatic_servo.studies.report import _slug
+    from pneumatic_servo.studies.table import COLUMNS
+    table = tmp_path / 't.csv'
+    cells = dict.fromkeys(COLUMNS, '')
+    cells.update(trajectory='multi\x00step')
+    table.write_text(','.join(COLUMNS) + '\n' + ','.join(cells.values()) + '\n',
+                     encoding='utf-8')
+    refused(['report', table, '--out', tmp_path / 'r.md'], tmp_path,
+            'line 2', 'trajectory holds a control character',
+            outputs=[tmp_path / 'r.md', tmp_path / 'r_figures'])
+    # and a figure's name never leaves its folder, two keys never share one
+    assert _slug('mc', '../x', 'a/b') != _slug('mc', '..-x', 'a-b')
+    assert '/' not in _slug('mc', '../x', 'a/b') and len(_slug('y' * 500)) <= 89
+
+
+def test_a_study_cylinder_name_too_long_for_the_system_is_one_line(tmp_path):
+    # found by the independent fuzz run (seed 23, case 1659): Path.is_file() raised OSError
+    # (ENAMETOOLONG) while the spec was validated
+    spec = tmp_path / 's.yaml'
+    spec.write_text(f'grids: [{{controllers: smc3, cylinders: {"z" * 300}}}]\n',
+                    encoding='utf-8')
+    refused(['load-spec', spec], tmp_path, "cylinder = '", 'neither a preset')
+    gains = tmp_path / 'g.yaml'
+    text = config_path('tuned/smc7_hfc_zoh0_tuned').read_text(encoding='utf-8')
+    gains.write_text(text.replace('cylinder: hfc', f'cylinder: {"z" * 300}'), encoding='utf-8')
+    refused(['simulate', '--controller', 'smc7', '--gains', gains, '--bag', 'b'], tmp_path,
+            'tuned_for.cylinder', 'neither a preset')

@@ -112,7 +112,7 @@ def load_gains_file(path: str | Path) -> GainsFile:
                           f'({", ".join(CYLINDERS)}) or the path of a cylinder file')
     if cylinder not in CYLINDERS:   # a path, relative to the gains file's folder
         path = cylinder_ref(cylinder, file.parent)
-        if not Path(path).is_file():
+        if not os.path.isfile(path):   # False for a name the system refuses
             raise ConfigError(f'{file}: tuned_for.cylinder = {shown(cylinder)} is neither a '
                               f'preset ({", ".join(CYLINDERS)}) nor an existing cylinder file')
         load_cylinder(path)   # ConfigError naming that file, its field, value and range

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, replace
 import math
-from pathlib import Path
+import os
 import time
 from typing import Any, Sequence
 
@@ -76,7 +76,7 @@ class RunConfig:
             raise ValueError(f'cylinder = {self.cylinder!r} must be one of '
                              f'{", ".join(CYLINDERS)} or the path of a cylinder file')
         if self.cylinder not in CYLINDERS:
-            if not Path(self.cylinder).is_file():
+            if not os.path.isfile(self.cylinder):   # False for a name the system refuses
                 raise ValueError(f'cylinder = {self.cylinder!r} is neither a preset '
                                  f'({", ".join(CYLINDERS)}) nor an existing cylinder file')
             load_cylinder(self.cylinder)  # ConfigError naming the file, field, value and range
