@@ -47,6 +47,9 @@ COLUMNS = (*SETTING, 'status', 'error', *METRICS, 'wall_time_s', 'version')
 _FLOATS = ('mass_kg', 'model_mass_kg', *(f'f_{g}' for g in GROUPS), 'rmse_mm', 'sps',
            'sse_mm', 'ts_s', 'os_mm', 'wall_time_s')
 _INTS = ('zoh_ms', 'seed', 'mc_sample')
+#: The largest magnitude a number in a table may have: 1e9 mm is 1000 km, 1e9 s 30 years, so
+#: no run gives one; a larger one (an edited table) would overflow the report's figure axes.
+LIMIT = 1e9
 
 
 def package_version() -> str:
@@ -78,6 +81,8 @@ def _number(row: Mapping[str, str], key: str) -> float | None:
     value = float(row[key])
     if not math.isfinite(value):
         raise ValueError(f'{key} = {row[key][:40]!r} is not a finite number')
+    if abs(value) > LIMIT:
+        raise ValueError(f'{key} = {row[key][:40]} is outside [-{LIMIT:g}, {LIMIT:g}]')
     return value
 
 
