@@ -25,6 +25,8 @@ ConfigError naming the file, and the line and column where there is one.
 
 from __future__ import annotations
 
+import copy
+import functools
 import os
 from pathlib import Path
 import re
@@ -222,6 +224,21 @@ def _check_events(text: str) -> None:
                 sizes[anchor] = size
 
 
+#: Documents up to this size are parsed once per content (`_load_cached`, 32 of them): the
+#: node's parameter checks read the same gains files at every `ros2 param set`, and parsing
+#: them is most of a swap's validation (about 3 ms a file in pure-Python YAML).
+MAX_CACHED_BYTES = 256 * 1024
+
+
+def _load(text: str) -> Any:
+    _check_events(text)
+    return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader subclass
+
+
+#: Keyed by the text itself, so an edited file is parsed again; an error is never cached.
+_load_cached = functools.lru_cache(maxsize=32)(_load)
+
+
 def parse_yaml(data: bytes, file: object) -> Any:
     """Return the one YAML document in `data` (read from `file`); ConfigError naming file."""
     if len(data) > MAX_YAML_BYTES:
@@ -234,8 +251,9 @@ def parse_yaml(data: bytes, file: object) -> Any:
         raise ConfigError(f'{file}: not UTF-8 text (byte 0x{data[exc.start]:02x} at line '
                           f'{line}, column {column})') from None
     try:
-        _check_events(text)
-        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader subclass
+        if len(data) > MAX_CACHED_BYTES:
+            return _load(text)
+        return copy.deepcopy(_load_cached(text))   # callers may edit what they get
     except yaml.YAMLError as exc:
         raise ConfigError(yaml_error_line(file, exc)) from None
     except (ValueError, OverflowError) as exc:  # a constructor's, e.g. a date 2026-13-45

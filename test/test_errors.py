@@ -401,6 +401,22 @@ def test_aliases_within_the_bound_read_as_shared_values():
     assert doc == {'a': [1, 2], 'b': [1, 2]}
 
 
+def test_a_document_parsed_once_is_still_each_callers_own(tmp_path):
+    # the reader parses a text once (a parameter swap re-reads the gains files): an edit of
+    # what one caller got never reaches the next, and an edited file is read afresh
+    from pneumatic_servo.resources import read_yaml
+    path = tmp_path / 'g.yaml'
+    path.write_text('smc3: {k: [1.0, 2.0]}\n', encoding='utf-8')
+    first = read_yaml(path)
+    first['smc3']['k'].append(3.0)
+    assert read_yaml(path) == {'smc3': {'k': [1.0, 2.0]}}
+    path.write_text('smc3: {k: [4.0]}\n', encoding='utf-8')
+    assert read_yaml(path) == {'smc3': {'k': [4.0]}}
+    path.write_text('smc3: {k: [4.0]\n', encoding='utf-8')   # an error is never cached
+    with pytest.raises(ConfigError, match='g.yaml'):
+        read_yaml(path)
+
+
 def test_the_yaml_reader_reads_what_the_package_ships():
     root = Path(__file__).parent.parent / 'config'
     for path in sorted(root.rglob('*.yaml')):
