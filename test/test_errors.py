@@ -543,17 +543,26 @@ def test_a_control_character_in_a_study_table_is_refused_before_a_figure(tmp_pat
     assert '/' not in _slug('mc', '../x', 'a/b') and len(_slug('y' * 500)) <= 89
 
 
-def test_a_study_table_number_beyond_any_run_is_refused_before_a_figure(tmp_path):
+def test_a_study_table_number_beyond_any_run_or_an_empty_setting_is_refused(tmp_path):
     # found by the independent fuzz run (seed 37, case 527): `sse_mm = 1e308`, finite, overflowed
     # the report's figure axes (RuntimeWarning in matplotlib's tick locator)
     from pneumatic_servo.studies.table import COLUMNS
     table = tmp_path / 't.csv'
     cells = dict.fromkeys(COLUMNS, '')
+    cells.update({c: '1.0' for c in COLUMNS if c.startswith('f_') or c.endswith('mass_kg')})
     cells.update(zoh_ms='5', seed='0', mc_sample='0', sse_mm='1e308')
     table.write_text(','.join(COLUMNS) + '\n' + ','.join(cells.values()) + '\n',
                      encoding='utf-8')
     refused(['report', table, '--out', tmp_path / 'r.md'], tmp_path,
             'line 2', 'sse_mm = 1e308 is outside [-1e+09, 1e+09]',
+            outputs=[tmp_path / 'r.md', tmp_path / 'r_figures'])
+    # (seed 41, case 2663) a setting is never empty: an empty payload mass failed the report's
+    # Monte Carlo title (TypeError formatting None)
+    cells.update(sse_mm='3.0', mass_kg='')
+    table.write_text(','.join(COLUMNS) + '\n' + ','.join(cells.values()) + '\n',
+                     encoding='utf-8')
+    refused(['report', table, '--out', tmp_path / 'r.md'], tmp_path,
+            'line 2', 'mass_kg is empty (every run has one)',
             outputs=[tmp_path / 'r.md', tmp_path / 'r_figures'])
 
 

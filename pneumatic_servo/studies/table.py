@@ -43,9 +43,10 @@ SETTING = ('run_id', 'grid', 'cylinder', 'controller', 'zoh_ms', 'mass_kg', 'mod
            'trajectory', 'seed', 'mc_sample', *(f'f_{g}' for g in GROUPS), 'gains')
 METRICS = ('rmse_mm', 'sps', 'sse_mm', 'ts_s', 'os_mm', 'steps')
 COLUMNS = (*SETTING, 'status', 'error', *METRICS, 'wall_time_s', 'version')
-#: Columns read back as numbers (empty = None) and as integers.
-_FLOATS = ('mass_kg', 'model_mass_kg', *(f'f_{g}' for g in GROUPS), 'rmse_mm', 'sps',
-           'sse_mm', 'ts_s', 'os_mm', 'wall_time_s')
+#: Columns read back as numbers: a setting's always has one, a result's may be empty (N/A,
+#: or a run that failed); and as integers.
+_SETTING_FLOATS = ('mass_kg', 'model_mass_kg', *(f'f_{g}' for g in GROUPS))
+_FLOATS = ('rmse_mm', 'sps', 'sse_mm', 'ts_s', 'os_mm', 'wall_time_s')
 _INTS = ('zoh_ms', 'seed', 'mc_sample')
 #: The largest magnitude a number in a table may have: 1e9 mm is 1000 km, 1e9 s 30 years, so
 #: no run gives one; a larger one (an edited table) would overflow the report's figure axes.
@@ -75,8 +76,10 @@ def _cell(value: Any) -> str:
     return str(value)
 
 
-def _number(row: Mapping[str, str], key: str) -> float | None:
+def _number(row: Mapping[str, str], key: str, required: bool = False) -> float | None:
     if row[key] == '':
+        if required:
+            raise ValueError(f'{key} is empty (every run has one)')
         return None
     value = float(row[key])
     if not math.isfinite(value):
@@ -94,6 +97,8 @@ def _parse(row: Mapping[str, Any]) -> dict[str, Any]:
         if any(ord(c) < 32 or ord(c) == 127 for c in value):
             raise ValueError(f'{key} holds a control character')
     out: dict[str, Any] = dict(row)
+    for key in _SETTING_FLOATS:
+        out[key] = _number(row, key, required=True)
     for key in _FLOATS:
         out[key] = _number(row, key)
     for key in _INTS:
