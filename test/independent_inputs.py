@@ -87,7 +87,9 @@ def _seed_table(path: Path) -> None:
     from pneumatic_servo.studies.spec import load_spec
     from pneumatic_servo.studies.table import Table
     spec = load_spec(config_path('studies/monte_carlo'))
-    rows = [run_task(task) for task in spec.tasks[:2]]
+    # a fixed wall time, so that the seed's bytes, and every case's edit of them, are the
+    # same in every run of a seed
+    rows = [dict(run_task(task), wall_time_s=0.125) for task in spec.tasks[:2]]
     failed = dict(rows[1], status='failed', error='a failure, for the report', rmse_mm=None)
     Table(path).append([*rows, failed])
 

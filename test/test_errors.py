@@ -566,6 +566,17 @@ def test_a_study_table_number_beyond_any_run_or_an_empty_setting_is_refused(tmp_
             outputs=[tmp_path / 'r.md', tmp_path / 'r_figures'])
 
 
+def test_a_study_table_row_of_the_wrong_length_says_how_many_cells_it_has(tmp_path):
+    # (seed 37) a short row was reported as '26 cells where the header has 26'
+    from pneumatic_servo.studies.table import COLUMNS
+    table = tmp_path / 't.csv'
+    for cells, n in ((['x'] * 3, 3), (['x'] * (len(COLUMNS) + 2), len(COLUMNS) + 2)):
+        table.write_text(','.join(COLUMNS) + '\n' + ','.join(cells) + '\n', encoding='utf-8')
+        refused(['report', table, '--out', tmp_path / 'r.md'], tmp_path,
+                f'line 2 is not a row of a study table ({n} cells where the header has '
+                f'{len(COLUMNS)})', outputs=[tmp_path / 'r.md'])
+
+
 def test_a_study_cylinder_name_too_long_for_the_system_is_one_line(tmp_path):
     # found by the independent fuzz run (seed 23, case 1659): Path.is_file() raised OSError
     # (ENAMETOOLONG) while the spec was validated

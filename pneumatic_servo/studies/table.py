@@ -91,8 +91,10 @@ def _number(row: Mapping[str, str], key: str, required: bool = False) -> float |
 
 def _parse(row: Mapping[str, Any]) -> dict[str, Any]:
     """Return a row with its numbers parsed; ValueError/KeyError/TypeError if it is not one."""
-    if None in row or any(v is None for v in row.values()):
-        raise ValueError(f'{len(row)} cells where the header has {len(COLUMNS)}')
+    if None in row or any(v is None for v in row.values()):   # csv's extra or missing cells
+        cells = len(row) - 1 + len(row[None]) if None in row else \
+            sum(v is not None for v in row.values())
+        raise ValueError(f'{cells} cells where the header has {len(COLUMNS)}')
     for key, value in row.items():   # names become figure titles and file names
         if any(ord(c) < 32 or ord(c) == 127 for c in value):
             raise ValueError(f'{key} holds a control character')
