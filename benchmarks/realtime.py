@@ -20,6 +20,7 @@ The rig path in real time, through the launch files with `ros2 bag record` runni
     python benchmarks/realtime.py --forms rig --cases smc3:0 --soak 1800   # one long run, RSS
     python benchmarks/realtime.py --forms '' --swaps 20                    # swap latency only
     python benchmarks/realtime.py --forms rt --cases dvmpc:5 --gain solve_ahead=1   # no ROS
+    python benchmarks/realtime.py --forms rig,sim --cases dvmpc:5 --gain solve_ahead=1
 
 For each form (rig_sim and real-time simulation, each a ROS host with the loop in its real-time
 process; both distributed: one process per node; `rt`: the real-time process alone with this
@@ -131,18 +132,35 @@ class _Floor:
             return {}
 
 
-def _command(form: str, controller: str, zoh: int, repeat: int, bag: Path) -> list[str]:
+def _params_file(form: str, controller: str, gains: dict, out: Path) -> Path:
+    """Write the launch file's own params file with `--gain` values for the controller node."""
+    import yaml
+
+    from pneumatic_servo.resources import config_path, read_yaml
+    name = 'rig_params' if FORMS[form][0].startswith('rig') else 'sim_params'
+    doc = read_yaml(config_path(name))
+    params = doc.setdefault('controller', {}).setdefault('ros__parameters', {})
+    params.setdefault(controller, {}).update(
+        {k.split('.', 1)[1]: v for k, v in _gain_values(controller, gains).items()})
+    path = out / f'{name}_{controller}_gains.yaml'
+    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding='utf-8')
+    return path
+
+
+def _command(form: str, controller: str, zoh: int, repeat: int, bag: Path,
+             params_file: Path | None = None) -> list[str]:
     file, extra = FORMS[form]
     targets = ', '.join(f'{t:g}' for t in _targets(repeat))
     return ['ros2', 'launch', 'pneumatic_servo', file, f'controller:={controller}',
             f'zoh_ms:={zoh}', f'trajectory_params:={{targets: [{targets}]}}', f'bag:={bag}',
-            'end_with_trajectory:=true', *extra]
+            'end_with_trajectory:=true', *extra,
+            *([f'params_file:={params_file}'] if params_file else [])]
 
 
 def _launch(form: str, controller: str, zoh: int, repeat: int, bag: Path, log: Path,
-            during=None) -> int:
+            during=None, params_file: Path | None = None) -> int:
     """Launch one run and wait for its end; `during(proc, log)` runs meanwhile (this thread)."""
-    cmd = _command(form, controller, zoh, repeat, bag)
+    cmd = _command(form, controller, zoh, repeat, bag, params_file)
     with open(log, 'w') as out:
         proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT,
                                 start_new_session=True, env={**os.environ,
@@ -387,8 +405,9 @@ def main() -> int:
     parser.add_argument('--swaps', type=int, default=20,
                         help='controller changes timed in a rig run (0: none)')
     parser.add_argument('--gain', action='append', default=[], metavar='NAME=VALUE',
-                        help='a controller setting for the rt form and the headless runner, '
-                             'e.g. solve_ahead=1 (DVMPC); repeatable')
+                        help='a controller setting for every form (a launched one gets it '
+                             'in a copy of its params file) and the headless runner, e.g. '
+                             'solve_ahead=1 (DVMPC); repeatable')
     parser.add_argument('--floor', type=float, default=0.0, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.floor:   # the floor process itself: one JSON line
@@ -406,10 +425,6 @@ def main() -> int:
         if not sep or not name:
             print(f'--gain {text!r}: not NAME=VALUE with a number', file=sys.stderr)
             return 2
-    if gains and ros:
-        print('--gain applies to the rt form only (the launch files take no gains)',
-              file=sys.stderr)
-        return 2
     if ros and (shutil.which('ros2') is None or subprocess.run(
             ['ros2', 'pkg', 'prefix', 'pneumatic_servo'], capture_output=True).returncode):
         print('benchmarks/realtime.py needs ROS 2 and an installed pneumatic_servo: source '
@@ -452,7 +467,8 @@ def main() -> int:
                       flush=True)
                 continue
             code = _launch(form, controller, zoh, args.repeat, bag, out / f'{bag.name}.log',
-                           _soak_sampler(samples) if args.soak else None)
+                           _soak_sampler(samples) if args.soak else None,
+                           _params_file(form, controller, gains, out) if gains else None)
             fl.proc.terminate()
             floor_result = fl.result()
             if args.soak:
