@@ -32,7 +32,9 @@ and the share of periods under 1.5 ms, the share of samples answered within thei
 the sample-to-command latency in the loop (hosted: read to command; distributed: sample sent to
 command received), watchdog trips; and the play's metrics (the metrics node's final report in
 the bag; `*`: none, the bag scored as `evaluate` scores it) beside the headless runner's for the
-same scenario, with the targets' verdicts.
+same scenario, with the targets' verdicts (`ok`: a sliding-mode run's RMSE and SSE the
+runner's, DVMPC's within 1 % and 0.1 mm; tables made before 2026-12-22 11:40 allowed 5 % and
+0.3 mm).
 
 The machine's floor, in the same invocation: beside every run a bare reference process runs a
 `Pacer` alone at the same SCHED_FIFO priority (no ROS, no controller, no hardware), and its
@@ -368,8 +370,11 @@ def _row(form: str, controller: str, zoh: int, loop: dict, final: dict, trips: i
         from pneumatic_servo.wire.bag import read_arrays
         m = score_arrays(*read_arrays(bag))
         rmse, sse, mark = m.rmse, m.sse if m.sse is not None else float('nan'), '*'
-    ok_rmse = abs(rmse - want.rmse) <= 0.05 * want.rmse
-    ok_sse = abs(sse - want.sse) <= 3e-4
+    # the issue's bar: the sliding-mode runs identical to the runner's, DVMPC within 1 % RMSE
+    # and 0.1 mm SSE (its solve ahead may be late where the runner's never is)
+    rel, sse_tol = (0.01, 1e-4) if controller == 'dvmpc' else (1e-6, 1e-7)
+    ok_rmse = abs(rmse - want.rmse) <= rel * want.rmse
+    ok_sse = abs(sse - want.sse) <= sse_tol
     return (f'{form:<16} {controller:<6} {zoh:>3} | {f.get("loop_rate_hz", 0):7.1f} '
             f'{f.get("period_p50_ms", 0):5.2f} {f.get("period_p99_ms", 0):5.2f} '
             f'{f.get("period_max_ms", 0):6.2f} {overruns:6.0f} {under * 100:7.2f}% | '
