@@ -122,6 +122,26 @@ def test_an_update_over_budget_is_counted_and_the_last_command_held():
     assert loop.stats().update_max == pytest.approx(2e-3)
 
 
+def test_a_late_first_update_is_recorded_with_what_the_hardware_holds():
+    # a rig's loop has no idle command (it holds its safe state): a first update over budget
+    # (DVMPC's first solve, found on the hosted rig) left its sample out of the record
+    clock = FakeClock()
+    hw = LogHardware(clock)
+    hw.outputs = ALL_CLOSED
+    run = []
+
+    class Keep:
+        def record(self, sample, ref, command, internals, truth):
+            run.append((sample.t, command))
+
+    loop = ControlLoop(hw, Always(), Scripted(clock, [PUSH, BRAKE], cost={0: 2e-3}),
+                       [Keep()], dt=1e-3, budget=1e-3, clock=clock)
+    loop.run(2)
+    assert [e for e in hw.log if e[0] == 'write'] == [('write', None), ('write', BRAKE)]
+    assert loop.late_updates == 1
+    assert [c for _, c in run] == [ALL_CLOSED, BRAKE] and len({t for t, _ in run}) == 2
+
+
 def test_long_periods_count_as_overruns_and_consecutive_ones_are_tracked():
     clock = FakeClock()
     hw = LogHardware(clock, read_cost=1e-3)

@@ -32,7 +32,9 @@ Per period k:
    last command written is held (`hardware.write(None)`, which feeds a rig's watchdog with
    no fresh command), and the late update is counted;
 5. each recorder gets (sample, ref, the command the hardware now holds, internals, truth), in
-   the loop's thread: a recorder that publishes must only enqueue (`loop.recording`).
+   the loop's thread: a recorder that publishes must only enqueue (`loop.recording`). Before
+   the first write that is the idle command, or a rig's `outputs` (its safe state), so that a
+   late first update still leaves its sample in the record.
 
 Times come from one injected monotonic clock; nothing here reads another.
 """
@@ -256,6 +258,8 @@ class ControlLoop:
         if command is not None:
             self.applied = command
         applied = self.applied
+        if applied is None:   # nothing written yet: what the hardware holds (a rig: safe)
+            applied = getattr(self.hardware, 'outputs', None)
         if applied is not None:
             for recorder in self.recorders:
                 recorder.record(sample, ref, applied, internals, truth)
