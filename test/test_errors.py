@@ -525,16 +525,21 @@ def test_a_newline_in_a_bags_name_stays_on_the_error_line(tmp_path):
     refused(['evaluate', 'a\nb'], tmp_path, 'a b: no such bag')
 
 
+def _study_table(path: Path, cells) -> Path:
+    """Write a study table of the package's header and one row of `cells` (in its order)."""
+    from pneumatic_servo.studies.table import COLUMNS
+    path.write_text(','.join(COLUMNS) + '\n' + ','.join(cells) + '\n', encoding='utf-8')
+    return path
+
+
 def test_a_control_character_in_a_study_table_is_refused_before_a_figure(tmp_path):
     # found by the independent fuzz run (seed 23, case 1039): a NUL in a row's trajectory went
     # into a figure's file name (ValueError: embedded null byte) after its folder was made
     from pneumatic_servo.studies.report import _slug
     from pneumatic_servo.studies.table import COLUMNS
-    table = tmp_path / 't.csv'
     cells = dict.fromkeys(COLUMNS, '')
     cells.update(trajectory='multi\x00step')
-    table.write_text(','.join(COLUMNS) + '\n' + ','.join(cells.values()) + '\n',
-                     encoding='utf-8')
+    table = _study_table(tmp_path / 't.csv', cells.values())
     refused(['report', table, '--out', tmp_path / 'r.md'], tmp_path,
             'line 2', 'trajectory holds a control character',
             outputs=[tmp_path / 'r.md', tmp_path / 'r_figures'])
@@ -547,20 +552,17 @@ def test_a_study_table_number_beyond_any_run_or_an_empty_setting_is_refused(tmp_
     # found by the independent fuzz run (seed 37, case 527): `sse_mm = 1e308`, finite, overflowed
     # the report's figure axes (RuntimeWarning in matplotlib's tick locator)
     from pneumatic_servo.studies.table import COLUMNS
-    table = tmp_path / 't.csv'
     cells = dict.fromkeys(COLUMNS, '')
     cells.update({c: '1.0' for c in COLUMNS if c.startswith('f_') or c.endswith('mass_kg')})
     cells.update(zoh_ms='5', seed='0', mc_sample='0', sse_mm='1e308')
-    table.write_text(','.join(COLUMNS) + '\n' + ','.join(cells.values()) + '\n',
-                     encoding='utf-8')
+    table = _study_table(tmp_path / 't.csv', cells.values())
     refused(['report', table, '--out', tmp_path / 'r.md'], tmp_path,
             'line 2', 'sse_mm = 1e308 is outside [-1e+09, 1e+09]',
             outputs=[tmp_path / 'r.md', tmp_path / 'r_figures'])
     # (seed 41, case 2663) a setting is never empty: an empty payload mass failed the report's
     # Monte Carlo title (TypeError formatting None)
     cells.update(sse_mm='3.0', mass_kg='')
-    table.write_text(','.join(COLUMNS) + '\n' + ','.join(cells.values()) + '\n',
-                     encoding='utf-8')
+    _study_table(table, cells.values())
     refused(['report', table, '--out', tmp_path / 'r.md'], tmp_path,
             'line 2', 'mass_kg is empty (every run has one)',
             outputs=[tmp_path / 'r.md', tmp_path / 'r_figures'])
@@ -571,7 +573,7 @@ def test_a_study_table_row_of_the_wrong_length_says_how_many_cells_it_has(tmp_pa
     from pneumatic_servo.studies.table import COLUMNS
     table = tmp_path / 't.csv'
     for cells, n in ((['x'] * 3, 3), (['x'] * (len(COLUMNS) + 2), len(COLUMNS) + 2)):
-        table.write_text(','.join(COLUMNS) + '\n' + ','.join(cells) + '\n', encoding='utf-8')
+        _study_table(table, cells)
         refused(['report', table, '--out', tmp_path / 'r.md'], tmp_path,
                 f'line 2 is not a row of a study table ({n} cells where the header has '
                 f'{len(COLUMNS)})', outputs=[tmp_path / 'r.md'])
