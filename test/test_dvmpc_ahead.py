@@ -17,14 +17,17 @@ DVMPC's solve ahead (`solve_ahead`): the next hold's problem from the predicted 
 
 Hand-checkable: at rest with every valve closed the model predicts no change, so the solve
 ahead starts from the measured state itself; in general it starts from `solvers.predict` of
-the instant's problem and equals a synchronous solve of that problem. A solve not done at its
-instant (a solver held back by the test, in a real worker thread) applies the previous plan's
-next move and is counted, without waiting.
+the instant's problem and equals a synchronous solve of that problem. The first instant of a
+run or a swap solves nothing in its sample: it holds the command applied (closed, or the one
+a swap hands over) and solves ahead for the next. A solve not done at its instant (a solver
+held back by the test, in a real worker thread) applies the previous plan's next move, or
+with no plan yet holds the command, and is counted, without waiting.
 """
 
 from __future__ import annotations
 
 import threading
+import time
 
 import pytest
 
@@ -49,14 +52,15 @@ class Fixed:
 
     name = 'fixed'
 
-    def __init__(self, plan, gate=None):
+    def __init__(self, plan, gate=None, free=1):
         self.plan = tuple(plan)
         self.gate = gate
+        self.free = free           # solves that pass before the gate holds the others back
         self.problems = []
 
     def solve(self, p):
         self.problems.append(p)
-        if self.gate is not None and len(self.problems) > 1:
+        if self.gate is not None and len(self.problems) > self.free:
             assert self.gate.wait(60.0), 'the test never released the solver'
         return Solution(self.plan, 1.0, True, 1, True)
 
@@ -78,13 +82,13 @@ def test_at_rest_with_the_valves_closed_the_solve_ahead_starts_from_the_measured
     c = Dvmpc(HFC, _settings(), hold_steps=HOLD, solver=solver)
     ref = Reference(0.0, 0.2)    # at the reference, both chambers at atmosphere: no force
     p0 = HFC.gas.p0
-    assert c.step(_sample(0.0, 0.2, p0, p0), ref) == DVMPC_ALLOWED[0]
-    now, ahead = solver.problems        # the instant's own solve, then the one ahead
-    assert (now.v, now.a) == (0.0, 0.0)
+    assert c.step(_sample(0.0, 0.2, p0, p0), ref) == DVMPC_ALLOWED[0]   # held, not solved
+    (ahead,) = solver.problems          # no solve for the instant itself: only the one ahead
     # the model predicts no change: no flow with closed valves, the piston held by friction
-    assert (ahead.y, ahead.v, ahead.pa, ahead.pb) == (now.y, 0.0, p0, p0)
+    assert (ahead.y, ahead.v, ahead.pa, ahead.pb) == (0.2, 0.0, p0, p0)
     assert (ahead.ca, ahead.cb, ahead.prev_mode) == (0, 0, 1)
     assert c.ahead_solves == 0 and c._ahead.done   # inline: done at once
+    assert c.internals()['mode'] == 1.0 and c.internals()['solve_late'] == 0.0
 
 
 def test_a_solve_ahead_starts_from_the_predicted_state_and_equals_a_synchronous_solve():
@@ -92,10 +96,14 @@ def test_a_solve_ahead_starts_from_the_predicted_state_and_equals_a_synchronous_
     c = Dvmpc(HFC, settings, hold_steps=HOLD)
     ref = Reference(0.0, 0.25, 0.05, 0.0)   # 50 mm away and moving: valves open
     first = _sample(0.0, 0.2, 3e5, 5e5)
+    push = DVMPC_ALLOWED[5]                  # M6, handed over by a swap
     sync = Dvmpc(HFC, load_settings('hfc', HOLD), hold_steps=HOLD)
+    sync.applied(push)
     sync._track(first)
     now = sync.problem(first, ref)           # the instant's state, as the controller sees it
+    c.applied(push)
     u = c.step(first, ref)
+    assert u == push                         # the first instant holds the command handed over
     for k in range(1, HOLD):                 # the rest of its hold
         c.observe(_sample(k * 1e-3, 0.2 + 1e-4 * k, 3e5 + 1e4 * k, 5e5 - 1e4 * k), ref)
     job = c._ahead
@@ -120,19 +128,41 @@ def test_a_solve_not_done_at_its_instant_applies_the_last_plans_next_move_withou
     n = _settings().n_p
     gate = threading.Event()
     plan = [2, 3, 4, 5, 6, 7, 8] + [8] * (n - 7)
-    solver = Fixed(plan, gate)    # the first (synchronous) solve passes, the next ones wait
+    solver = Fixed(plan, gate)    # the first solve ahead passes, the next ones wait
     worker = Worker()
     worker.start()
     c = Dvmpc(HFC, _settings(), hold_steps=HOLD, solver=solver)
     c.solves = worker
     try:
-        assert c.step(_sample(0.0), Reference(0.0, 0.25)) == DVMPC_ALLOWED[1]
-        late = c.step(_sample(HOLD * 1e-3), Reference(HOLD * 1e-3, 0.25))   # solve held back
+        assert c.step(_sample(0.0), Reference(0.0, 0.25)) == DVMPC_ALLOWED[0]   # held
+        while not c._ahead.done:      # the worker solves the next instant meanwhile
+            time.sleep(1e-3)
+        assert c.step(_sample(HOLD * 1e-3), Reference(0.0, 0.25)) == DVMPC_ALLOWED[1]
+        assert c.ahead_solves == 1
+        late = c.step(_sample(2 * HOLD * 1e-3), Reference(0.0, 0.25))   # solve held back
         assert late == DVMPC_ALLOWED[2]   # the plan's move one hold on (M3), not waited for
-        assert c.late_solves == 1 and c.ahead_solves == 0
+        assert c.late_solves == 1 and c.ahead_solves == 1
         assert c.internals()['solve_late'] == 1.0
-        late = c.step(_sample(2 * HOLD * 1e-3), Reference(2 * HOLD * 1e-3, 0.25))
+        late = c.step(_sample(3 * HOLD * 1e-3), Reference(0.0, 0.25))
         assert late == DVMPC_ALLOWED[3] and c.late_solves == 2   # and on along it
+    finally:
+        gate.set()
+        worker.stop()
+
+
+def test_a_first_solve_not_done_at_the_next_instant_holds_the_command():
+    gate = threading.Event()
+    solver = Fixed([2] * _settings().n_p, gate, free=0)   # every solve waits for the test
+    worker = Worker()
+    worker.start()
+    c = Dvmpc(HFC, _settings(), hold_steps=HOLD, solver=solver)
+    c.solves = worker
+    try:
+        c.applied(DVMPC_ALLOWED[6])                      # M7 handed over by a swap
+        assert c.step(_sample(0.0), Reference(0.0, 0.25)) == DVMPC_ALLOWED[6]
+        late = c.step(_sample(HOLD * 1e-3), Reference(0.0, 0.25))
+        assert late == DVMPC_ALLOWED[6] and c.late_solves == 1   # no plan yet: held
+        assert c.internals()['solve_late'] == 1.0 and c.internals()['mode'] == 7.0
     finally:
         gate.set()
         worker.stop()

@@ -217,8 +217,8 @@ def test_nodes_disagreeing_on_the_cylinder_are_refused():
 # ------------------------------------------------------------------------------------------
 
 def _make(cfg):
-    name, hold = cfg
-    return make_controller(name, HFC, hold_ms=hold)
+    name, hold, *overrides = cfg     # (name, hold_ms[, gain overrides])
+    return make_controller(name, HFC, hold_ms=hold, overrides=overrides[0] if overrides else None)
 
 
 def _moving_samples(n):
@@ -276,6 +276,22 @@ def test_last_request_before_the_boundary_wins_and_hold_phase_restarts():
         held.append(core.internals()['held'])
     # computes at the boundary, holds 9 samples, computes again 10 samples later
     assert held == [0.0] + [1.0] * 9 + [0.0]
+
+
+def test_a_dvmpc_solving_ahead_takes_over_with_the_command_applied_and_its_valve_states():
+    samples = _moving_samples(300)
+    ref = Reference(0.0, 0.45)     # 130 mm ahead of the piston: SMC3 pushes
+    core = ControllerCore(('smc3', 0), _make, warmup=lambda cfg: 100)
+    for s in samples[:200]:
+        last = core.step(s, ref)
+    assert last == (True, False, False, True)
+    core.request(('dvmpc', 5, {'solve_ahead': True}))
+    assert core.step(samples[200], ref) == last     # bumpless: the push held, not re-solved
+    inner = core.controller.inner
+    # the valve states replayed under the 100 pushes it observed: A's inlet and B's outlet
+    # open (state 1 after 4 ms of opening delay), the others closed
+    assert inner._valves == [1.0, 0.0, 0.0, 1.0]
+    assert inner.ahead_solves == 0 and inner.late_solves == 0 and inner._ahead.done
 
 
 def test_a_request_that_cannot_be_built_raises_and_leaves_nothing_pending():

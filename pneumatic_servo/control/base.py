@@ -88,6 +88,15 @@ class Controller(abc.ABC):
         The default does nothing; controllers with estimators or integrators update them here.
         """
 
+    def applied(self, command: ValveCommand) -> None:
+        """
+        Be told the command that answered the next observed sample, chosen by another controller.
+
+        A swap's warm-up (`loop.switching`) calls it before each `observe`, so the last call
+        names the command still applied when this controller takes over. The default ignores
+        it; DVMPC replays its valve states under it and, solving ahead, holds it first.
+        """
+
     def observe_truth(self, truth: Truth) -> None:
         """
         Receive the simulated plant's true state for the coming sample (simulation only).

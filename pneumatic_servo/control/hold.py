@@ -58,6 +58,10 @@ class ZeroOrderHold(Controller):
         """Forward the plant's truth to the inner controller."""
         self.inner.observe_truth(truth)
 
+    def applied(self, command: ValveCommand) -> None:
+        """Forward another controller's command to the inner controller."""
+        self.inner.applied(command)
+
     def observe(self, sample: Sample, ref: Reference) -> None:
         """Forward a sample that is not answered at all to the inner controller."""
         self.inner.observe(sample, ref)

@@ -30,7 +30,10 @@ Bumpless transfer (the swap must not kick the piston):
   to 1e-9; without this it would start 'at rest' (v = a = 0) and the first sliding variable
   would be wrong by c1*v + c2*a, i.e. a wrong mode at speed.
 - Carried over: the valve command. The last command stays applied until the new controller's
-  first one, which answers the boundary sample itself, so no sample goes unanswered.
+  first one, which answers the boundary sample itself, so no sample goes unanswered. The
+  warm-up tells the new controller which command answered each sample it observes
+  (`Controller.applied`): DVMPC replays its valve states under them and, solving ahead, holds
+  the last one for its first hold while it solves the next.
 - Restarts: the integral of e (SMCI) starts from the window's integral, not the old
   controller's: the old one belongs to another surface (SMC has none; another e_limit bounds it
   differently), and starting it afresh avoids carrying a wound-up value into new gains.
@@ -86,7 +89,8 @@ class ControllerCore(Generic[C]):
         #: the previous one is never lost.
         self._pending: list[tuple[C, Controller, int]] = []
         self._numbers = itertools.count(1)
-        self._history: deque[tuple[Sample, Reference, Truth | None]] = deque(maxlen=history)
+        self._history: deque[tuple[Sample, Reference, Truth | None, ValveCommand]] = \
+            deque(maxlen=history)
         self.switches: list[Switch[C]] = []
         self._first_name = self.controller.name
 
@@ -123,7 +127,7 @@ class ControllerCore(Generic[C]):
         if truth is not None and controller.needs_truth:
             controller.observe_truth(truth)
         u = controller.step(sample, ref)
-        self._history.append((sample, ref, truth))
+        self._history.append((sample, ref, truth, u))
         return u
 
     def internals(self) -> dict[str, float]:
@@ -151,11 +155,12 @@ class ControllerCore(Generic[C]):
         controller.reset()
         n = min(self._warmup(config), len(self._history))
         past = list(self._history)[len(self._history) - n:]
-        for sample, ref, truth in past:
+        for sample, ref, truth, u in past:
             if controller.needs_truth:
                 if truth is None:
                     continue
                 controller.observe_truth(truth)
+            controller.applied(u)
             controller.observe(sample, ref)
         self.switches.append(Switch(t, self.config, config, n, controller.name, number))
         self.config = config

@@ -313,10 +313,14 @@ class Dvmpc(Controller):
     at this instant under that command (`solvers.predict`; the valve switching states
     replayed, the reference extrapolated with its velocity and acceleration), run by `solves`
     (`ahead.Inline` at once, by default; the real-time process gives it a worker thread), and
-    taken at this instant. The first instant of a run (no prediction yet) solves at once from
-    the measured state. A solve not done at its instant is a deadline miss (`late_solves`,
-    internal 'solve_late'): the previous plan's next move, the one it predicted for now, is
-    applied and its plan shifted on, without waiting.
+    taken at this instant. The first instant of a run or of a swap has nothing solved for it:
+    it holds the command applied (all valves closed at a run's start; the previous
+    controller's last at a swap, `applied`) and solves ahead for the next, so that a solve
+    never runs inside a sample and the runner's `Inline` and the real-time process's worker
+    decide the same commands. A solve not done at its instant is a deadline miss
+    (`late_solves`, internal 'solve_late'): the previous plan's next move, the one it predicted
+    for now, is applied and its plan shifted on (with no plan yet, the command held), without
+    waiting.
     """
 
     INTERNALS = ('e', 'v_est', 'mode', 'cost', 'constraint_ok', 'lyapunov', 'solve_time',
@@ -372,6 +376,11 @@ class Dvmpc(Controller):
     def _apply(self, cmd: ValveCommand) -> None:
         """Advance the replayed valve switching states (3.6.7) by one sample under `cmd`."""
         _replay(self._valves, cmd, self._inc)
+
+    def applied(self, command: ValveCommand) -> None:
+        """Take the command another controller applied as this one's (a swap's warm-up)."""
+        if command in DVMPC_ALLOWED:      # every sliding-mode command is one of M1-M8
+            self._cmd = command
 
     def observe(self, sample: Sample, ref: Reference) -> None:
         """Track a held sample: the position, and the valves under the held command."""
@@ -452,20 +461,19 @@ class Dvmpc(Controller):
     def _step_ahead(self, sample: Sample, ref: Reference, e: float) -> None:
         job = self._ahead
         valves, v = tuple(self._valves), self.velocity()
-        if job is None:                          # the run's first instant: solve here
-            t0 = time.perf_counter()
-            now = self.problem(sample, ref)
-            self._take(now, self.solver.solve(now), time.perf_counter() - t0, e)
-        elif job.done:
+        if job is not None and job.done:
             self.ahead_solves += 1
             prob, sol = job.value
             self._take(prob, sol, job.elapsed, e)
-        else:                                    # a deadline miss: what the last plan said
-            self.late_solves += 1
-            self._plan = self._shifted(self._plan)
-            self._cmd = DVMPC_ALLOWED[self._plan[0] - 1]
-            self._last = {**self._last, 'e': e, 'mode': float(self._plan[0]),
-                          'solve_late': 1.0}
+        else:     # the first instant (hold the command) or a deadline miss (the plan's move)
+            if job is not None:
+                self.late_solves += 1
+                if self._plan is not None:
+                    self._plan = self._shifted(self._plan)
+                    self._cmd = DVMPC_ALLOWED[self._plan[0] - 1]
+            self._last = {**self._last, 'e': e, 'v_est': v,
+                          'mode': float(mode_of(DVMPC_ALLOWED, self._cmd)),
+                          'solve_late': float(job is not None)}
         # the loop's share: a snapshot; the prediction, the problem and the solve are the job's
         job = self._ahead = Job(partial(self._solve_next, sample.y, v, sample.pa, sample.pb, ref,
                                         valves, self._cmd, self._plan))
