@@ -32,7 +32,8 @@ and the share of periods under 1.5 ms, the share of samples answered within thei
 the sample-to-command latency in the loop (hosted: read to command; distributed: sample sent to
 command received), watchdog trips; and the play's metrics (the metrics node's final report in
 the bag; `*`: none, the bag scored as `evaluate` scores it) beside the headless runner's for the
-same scenario, with the targets' verdicts (`ok`: a sliding-mode run's RMSE and SSE the
+same scenario and settings (the form's params file's and `--gain`: the rig's DVMPC solves
+ahead), with the targets' verdicts (`ok`: a sliding-mode run's RMSE and SSE the
 runner's, DVMPC's within 1 % and 0.1 mm; tables made before 2026-12-22 11:40 allowed 5 % and
 0.3 mm).
 
@@ -134,12 +135,30 @@ class _Floor:
             return {}
 
 
+def _params_name(form: str) -> str:
+    """Return the params file a form launches with (`rt`: the plant's, sim_params)."""
+    return 'rig_params' if FORMS[form][0].startswith('rig') else 'sim_params'
+
+
+def _form_gains(form: str, controller: str, gains: dict) -> dict:
+    """
+    Return the controller's settings a form runs with: its params file's, then `--gain`.
+
+    So the headless runner it is compared with runs the same settings (the rig's params file
+    has DVMPC solve ahead; the offline default does not).
+    """
+    from pneumatic_servo.resources import config_path, read_yaml
+    doc = read_yaml(config_path(_params_name(form)))
+    own = doc.get('controller', {}).get('ros__parameters', {}).get(controller, {})
+    return {**{k: float(v) for k, v in own.items()}, **gains}
+
+
 def _params_file(form: str, controller: str, gains: dict, out: Path) -> Path:
     """Write the launch file's own params file with `--gain` values for the controller node."""
     import yaml
 
     from pneumatic_servo.resources import config_path, read_yaml
-    name = 'rig_params' if FORMS[form][0].startswith('rig') else 'sim_params'
+    name = _params_name(form)
     doc = read_yaml(config_path(name))
     params = doc.setdefault('controller', {}).setdefault('ros__parameters', {})
     params.setdefault(controller, {}).update(
@@ -455,10 +474,16 @@ def main() -> int:
           f'{"mm":>5} {"mm":>5}    | {"<1.5ms":>8} {"ms":>6} {"pts":>6}')
     if args.soak:
         cases, forms = cases[:1], forms[:1]
+    runner: dict = {}
     for controller, zoh in cases:
-        want = simulate(RunConfig(controller=controller, zoh_ms=zoh, gains=gains,
-                                  trajectory_params={'targets': _targets(args.repeat)})).metrics
         for form in forms:
+            settings = _form_gains(form, controller, gains)
+            key = (controller, zoh, *sorted(settings.items()))
+            if key not in runner:
+                runner[key] = simulate(RunConfig(
+                    controller=controller, zoh_ms=zoh, gains=settings,
+                    trajectory_params={'targets': _targets(args.repeat)})).metrics
+            want = runner[key]
             bag = out / f'{form}_{controller}_{zoh}'
             samples: list = []
             fl = _Floor(seconds + 60.0)   # beside the whole launch (start-up included)

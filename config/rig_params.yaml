@@ -27,6 +27,12 @@ controller:
     model_mass_kg: 0.0          # 0 = the cylinder file's mass
     estimator: filtered         # a rig has no truth: only filtered
     warmup_ms: 100
+    dvmpc:
+      solve_ahead: true         # a rig must answer every sample in its period: DVMPC's solve
+                                # (about the 1 ms period's length here) runs beside the loop,
+                                # a hold ahead, not inside a sample (off in config/dvmpc.yaml:
+                                # the thesis' solve at the sample, of the offline comparison;
+                                # docs/interface.md has the figures of both)
 
 metrics:
   ros__parameters:

@@ -340,3 +340,9 @@ def test_rig_params_file_loads_for_every_rig_node():
         assert gparams.ParamSet(specs(), builder, values[node]).config is not None
     from pneumatic_servo.hardware.config import load_rig
     assert values['controller']['cylinder'] == load_rig(values['daq']['rig']).cylinder.name
+    # a rig's DVMPC solves a hold ahead, beside the loop; the offline default does not
+    rig = gparams.ParamSet(npar.controller_specs(),
+                           npar.controller_builder(npar.controller_specs()),
+                           {**values['controller'], 'controller': 'dvmpc'}).config
+    assert rig.overrides() == {'solve_ahead': True}
+    assert controller_params({'controller': 'dvmpc'}).config.overrides() == {}
