@@ -40,9 +40,10 @@ runner's, DVMPC's within 1 % and 0.1 mm; tables made before 2026-12-22 11:40 all
 The machine's floor, in the same invocation: beside every run a bare reference process runs a
 `Pacer` alone at the same SCHED_FIFO priority (no ROS, no controller, no hardware), and its
 share of periods under 1.5 ms, its longest period and the form's shortfall against it in points
-are printed on the run's row, with the floor's stalls over 5 ms (when) beside the watchdog
-trips. `--soak SECONDS`: one long run of the first form and case with the RSS of the host and of
-the real-time process sampled every 10 s (growth after the first minute). `--swaps N`: a rig
+are printed on the run's row, with the floor's stalls over 5 ms beside the loop's own (`loop
+stalls`: how many, the last as ms, `m` on one the floor saw at the same time: the machine's).
+`--soak SECONDS`: one long run of the first form and case with the RSS of the host and of the
+real-time process sampled every 10 s (growth after the first minute). `--swaps N`: a rig
 run with N controller changes (smc3 <-> smc7) through the controller's set_parameters service,
 each timed from the call to its answer, which comes only after the real-time process has swapped
 the new controller in (so: an upper bound of the time to the new controller's first sample).
@@ -369,6 +370,25 @@ def _floor_text(form_under: float, fl: dict) -> str:
             f'[{stalls}]')
 
 
+def _stall_text(loop: dict, fl: dict) -> str:
+    """
+    Return the loop's stalls over 5 ms (its status's last 16) as ms, `m` where the floor.
+
+    `m`: the floor process had a stall overlapping it (within 1 ms, on the machine's one
+    monotonic clock): the machine's, not the loop's own.
+    """
+    floor_stalls = [(t - p, t) for t, p in fl.get('stalls', [])]
+    out = []
+    for item in str(loop.get('stalls_ms_at_s', '')).split():
+        ms, _, at = item.partition('@')
+        end = float(at)
+        begin = end - float(ms) * 1e-3
+        machine = any(b - 1e-3 <= end and begin <= e + 1e-3 for b, e in floor_stalls)
+        out.append(f'{float(ms):.1f}{"m" if machine else ""}')
+    count = loop.get('stalls_over_5ms', '?')
+    return f'{count} [{",".join(out[-6:])}]'
+
+
 def _row(form: str, controller: str, zoh: int, loop: dict, final: dict, trips: int,
          want, bag: Path | None = None, fl: dict | None = None) -> str:
     f = {k: float(v) for k, v in loop.items() if _is_number(v)}
@@ -400,7 +420,8 @@ def _row(form: str, controller: str, zoh: int, loop: dict, final: dict, trips: i
             f'{answered * 100:7.2f}% {_ms(lat[0])} {_ms(lat[1])} {_ms(lat[2])} | {trips:5d} | '
             f'{rmse * 1e3:6.2f}{mark}{want.rmse * 1e3:6.2f} {"ok" if ok_rmse else "NO":>2} '
             f'{sse * 1e3:5.2f} {want.sse * 1e3:5.2f} {"ok" if ok_sse else "NO":>2} | '
-            f'{_floor_text(under, fl or {})} | {loop.get("scheduling", "?")}'
+            f'{_floor_text(under, fl or {})} | {_stall_text(loop, fl or {}):>12} | '
+            f'{loop.get("scheduling", "?")}'
             + (f' | solves ahead {loop["solves_ahead"]}, late {loop["solves_ahead_late"]}'
                if 'solves_ahead' in loop else ''))
 
@@ -468,7 +489,7 @@ def main() -> int:
           f'{"max":>6} {"overr":>6} {"<1.5ms":>8} | {"in-prd":>8} {"lat50":>6} {"lat99":>6} '
           f'{"latmx":>6} | {"trips":>5} | {"RMSE":>6} {"runner":>6} {"":>2} {"SSE":>5} '
           f'{"runnr":>5} {"":>2} | {"floor":>8} {"flmax":>6} {"short":>6} [stalls ms] | '
-          'scheduling')
+          f'{"loop stalls":>12} | scheduling')
     print(f'{"":<27} | {"Hz":>7} {"ms":>5} {"ms":>5} {"ms":>6} {"":>6} {"":>8} | '
           f'{"":>8} {"ms":>6} {"ms":>6} {"ms":>6} | {"":>5} | {"mm":>6} {"mm":>6} {"":>2} '
           f'{"mm":>5} {"mm":>5}    | {"<1.5ms":>8} {"ms":>6} {"pts":>6}')

@@ -156,6 +156,25 @@ def test_long_periods_count_as_overruns_and_consecutive_ones_are_tracked():
     loop.run(1)
     assert (loop.overruns, loop.consecutive_overruns) == (2, 0)
     assert loop.stats().period_max == pytest.approx(2e-3)
+    assert loop.report()['stalls_over_5ms'] == 0 and loop.report()['stalls_ms_at_s'] == ''
+
+
+def test_a_stall_is_counted_with_the_time_it_ended_and_only_the_last_ones_are_kept():
+    from pneumatic_servo.loop.control_loop import STALLS_KEPT
+    clock = FakeClock()
+    hw = LogHardware(clock, read_cost=1e-3)
+    n = STALLS_KEPT + 3
+    loop = ControlLoop(hw, Always(), Scripted(clock, [PUSH] * (2 * n + 2),
+                                              cost={2 * k: 5e-3 for k in range(n)}),
+                       dt=1e-3, clock=clock)
+    loop.run(2 * n + 1)                # every even update takes 5 ms: its next period is 6 ms
+    report = loop.report()
+    assert report['stalls_over_5ms'] == n == loop.stall_count
+    kept = report['stalls_ms_at_s'].split()
+    assert len(kept) == STALLS_KEPT
+    period, at = kept[-1].split('@')   # the last: it ended one 1 ms period before the last read
+    assert float(period) == pytest.approx(6.0)
+    assert float(at) == pytest.approx(loop._last_start - 1e-3, abs=1e-4)
 
 
 def test_a_rig_measures_the_periods_once_and_the_loop_counts_its_measurement():

@@ -41,6 +41,7 @@ Times come from one injected monotonic clock; nothing here reads another.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 import math
 import time
@@ -52,6 +53,11 @@ from pneumatic_servo.signals import Reference, Sample, Truth, ValveCommand
 
 #: A period longer than this many nominal periods counts as an overrun.
 OVERRUN_FACTOR = 1.5
+#: A period longer than this is a stall [s]: counted, and the last `STALLS_KEPT` kept with the
+#: time they ended on the loop's clock (CLOCK_MONOTONIC, one for every process of the
+#: machine), so a benchmark can tell the loop's own stalls from those a process beside it saw.
+STALL_S = 5e-3
+STALLS_KEPT = 16
 #: The pacer sleeps until this long before the deadline, then spins on the clock [s]: a
 #: spin holds the GIL that the recording thread needs, and at SCHED_FIFO a sleep wakes
 #: within tens of microseconds.
@@ -217,6 +223,9 @@ class ControlLoop:
         #: Whole-run histograms: the period between reads, and read-to-command time.
         self.periods = Histogram()
         self.updates = Histogram()
+        #: Periods over STALL_S: how many, and the last STALLS_KEPT as (end time [s], period [s]).
+        self.stall_count = 0
+        self.stalls: deque[tuple[float, float]] = deque(maxlen=STALLS_KEPT)
         self._no_internals: dict[str, float] = {}
         #: A hardware that measures its own periods (the rig: `last_period`, for its overrun
         #: trip) is the one measure; others are timed here, on the loop's clock.
@@ -238,6 +247,9 @@ class ControlLoop:
                 self.consecutive_overruns += 1
             else:
                 self.consecutive_overruns = 0
+            if period > STALL_S:
+                self.stall_count += 1
+                self.stalls.append((start, period))
         self._last_start = start
         if self.k == 0:
             self._first_start = start
@@ -287,8 +299,12 @@ class ControlLoop:
             update_p50=u.percentile(50.0), update_p99=u.percentile(99.0), update_max=u.max,
             skipped_periods=self.pacer.skipped if self.pacer is not None else 0)
 
-    def report(self) -> dict[str, float | int]:
-        """Return the statistics as status values: counts, and times in ms."""
+    def report(self) -> dict[str, float | int | str]:
+        """
+        Return the statistics as status values: counts, and times in ms.
+
+        `stalls_ms_at_s` lists the last stalls as `<period ms>@<end time s>`, on the loop's clock.
+        """
         st = self.stats()
         span = self._last_start - self._first_start
         rate = (st.periods - 1) / span if st.periods > 1 and span > 0.0 else math.nan
@@ -297,4 +313,6 @@ class ControlLoop:
                 'period_max_ms': st.period_max * 1e3,
                 'overruns': st.overruns, 'late_updates': st.late_updates,
                 'update_p50_ms': st.update_p50 * 1e3, 'update_p99_ms': st.update_p99 * 1e3,
-                'update_max_ms': st.update_max * 1e3, 'skipped_periods': st.skipped_periods}
+                'update_max_ms': st.update_max * 1e3, 'skipped_periods': st.skipped_periods,
+                'stalls_over_5ms': self.stall_count,
+                'stalls_ms_at_s': ' '.join(f'{p * 1e3:.2f}@{t:.4f}' for t, p in self.stalls)}
