@@ -422,7 +422,8 @@ def _row(form: str, controller: str, zoh: int, loop: dict, final: dict, trips: i
             f'{sse * 1e3:5.2f} {want.sse * 1e3:5.2f} {"ok" if ok_sse else "NO":>2} | '
             f'{_floor_text(under, fl or {})} | {_stall_text(loop, fl or {}):>12} | '
             f'{loop.get("scheduling", "?")}'
-            + (f' | solves ahead {loop["solves_ahead"]}, late {loop["solves_ahead_late"]}'
+            + (f' | solves ahead {loop["solves_ahead"]}, late {loop["solves_ahead_late"]} '
+               f'(taken stale {loop.get("solves_ahead_stale", "?")})'
                if 'solves_ahead' in loop else ''))
 
 

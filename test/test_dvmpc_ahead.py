@@ -87,7 +87,7 @@ def test_at_rest_with_the_valves_closed_the_solve_ahead_starts_from_the_measured
     # the model predicts no change: no flow with closed valves, the piston held by friction
     assert (ahead.y, ahead.v, ahead.pa, ahead.pb) == (0.2, 0.0, p0, p0)
     assert (ahead.ca, ahead.cb, ahead.prev_mode) == (0, 0, 1)
-    assert c.ahead_solves == 0 and c._ahead.done   # inline: done at once
+    assert c.ahead_solves == 0 and c._jobs[-1][1].done   # inline: done at once
     assert c.internals()['mode'] == 1.0 and c.internals()['solve_late'] == 0.0
 
 
@@ -106,7 +106,7 @@ def test_a_solve_ahead_starts_from_the_predicted_state_and_equals_a_synchronous_
     assert u == push                         # the first instant holds the command handed over
     for k in range(1, HOLD):                 # the rest of its hold
         c.observe(_sample(k * 1e-3, 0.2 + 1e-4 * k, 3e5 + 1e4 * k, 5e5 - 1e4 * k), ref)
-    job = c._ahead
+    job = c._jobs[-1][1]
     prob, sol = job.value
     y, v, pa, pb = predict(now, mode_of(DVMPC_ALLOWED, u))
     assert (prob.y, prob.v, prob.pa, prob.pb) == (y, v, pa, pb)
@@ -135,7 +135,7 @@ def test_a_solve_not_done_at_its_instant_applies_the_last_plans_next_move_withou
     c.solves = worker
     try:
         assert c.step(_sample(0.0), Reference(0.0, 0.25)) == DVMPC_ALLOWED[0]   # held
-        while not c._ahead.done:      # the worker solves the next instant meanwhile
+        while not c._jobs[-1][1].done:      # the worker solves the next instant meanwhile
             time.sleep(1e-3)
         assert c.step(_sample(HOLD * 1e-3), Reference(0.0, 0.25)) == DVMPC_ALLOWED[1]
         assert c.ahead_solves == 1
@@ -166,3 +166,38 @@ def test_a_first_solve_not_done_at_the_next_instant_holds_the_command():
     finally:
         gate.set()
         worker.stop()
+
+
+class Manual:
+    """Runs the solves ahead when the test says: a worker whose timing the test controls."""
+
+    def __init__(self):
+        self.jobs = []
+
+    def submit(self, job):
+        self.jobs.append(job)
+
+
+def test_a_late_solve_done_by_a_later_instant_is_taken_there_with_its_plan_shifted_on():
+    n = _settings().n_p
+    solver = Fixed([2, 3, 4] + [5] * (n - 3))
+    solves = Manual()
+    c = Dvmpc(HFC, _settings(), hold_steps=HOLD, solver=solver)
+    c.solves = solves
+    ref = Reference(0.0, 0.25)
+    assert c.step(_sample(0.0), ref) == DVMPC_ALLOWED[0]            # instant 1: held
+    assert c.step(_sample(5e-3), ref) == DVMPC_ALLOWED[0]           # 2: its solve not run
+    assert (c.late_solves, c.stale_takes) == (1, 0)
+    solves.jobs[0].run()                  # the solve for instant 2 ends during instant 2
+    # instant 3: its own solve is not done, instant 2's is: its plan one period on (M3)
+    assert c.step(_sample(10e-3), ref) == DVMPC_ALLOWED[2]
+    assert (c.late_solves, c.stale_takes, c.ahead_solves) == (2, 1, 0)
+    assert c.internals()['solve_late'] == 1.0 and c.internals()['mode'] == 3.0
+    solves.jobs[2].run()                  # instant 4's in time (instant 3's never ran)
+    assert c.step(_sample(15e-3), ref) == DVMPC_ALLOWED[1]          # its own plan's M2
+    assert (c.late_solves, c.stale_takes, c.ahead_solves) == (2, 1, 1)
+    assert c.internals()['solve_late'] == 0.0
+    solves.jobs[1].run()                  # instant 3's ends now: older than what was taken
+    solves.jobs[3].run()
+    assert c.step(_sample(20e-3), ref) == DVMPC_ALLOWED[1]          # instant 5's, not 3's
+    assert (c.late_solves, c.stale_takes, c.ahead_solves) == (2, 1, 2)

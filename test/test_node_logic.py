@@ -291,7 +291,7 @@ def test_a_dvmpc_solving_ahead_takes_over_with_the_command_applied_and_its_valve
     # the valve states replayed under the 100 pushes it observed: A's inlet and B's outlet
     # open (state 1 after 4 ms of opening delay), the others closed
     assert inner._valves == [1.0, 0.0, 0.0, 1.0]
-    assert inner.ahead_solves == 0 and inner.late_solves == 0 and inner._ahead.done
+    assert inner.ahead_solves == 0 and inner.late_solves == 0 and inner._jobs[-1][1].done
 
 
 def test_a_request_that_cannot_be_built_raises_and_leaves_nothing_pending():

@@ -377,11 +377,12 @@ class RealtimeProcess:
             self.recorder.announce_pending(0.1)
 
     def _ahead_report(self) -> dict[str, int]:
-        """Return the active DVMPC's solves ahead: taken in time, and deadline misses."""
+        """Return the active DVMPC's solves ahead: taken in time, deadline misses, taken late."""
         ahead = _solving_ahead(self.core.controller)
         if ahead is None:
             return {}
-        return {'solves_ahead': ahead.ahead_solves, 'solves_ahead_late': ahead.late_solves}
+        return {'solves_ahead': ahead.ahead_solves, 'solves_ahead_late': ahead.late_solves,
+                'solves_ahead_stale': ahead.stale_takes}
 
     def status(self) -> dict[str, Any]:
         """Return the status as diagnostic fields: the hardware's, the loop's, this process's."""

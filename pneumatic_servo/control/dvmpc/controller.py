@@ -84,6 +84,9 @@ _COMMON_INT = {'beam_width': (1, 1 << 16), 'per_first_mode': (0, 64),
                'node_budget': (1, 1 << 30), 'refine_budget': (0, 1 << 30),
                'nomad_max_bb_eval': (1, 1 << 20), 'substeps': (1, 100)}
 _COMMON_BOOL = ('valve_delays', 'local_search', 'solve_ahead')
+#: Solves ahead kept until taken (the newest last): a worker more than this many control
+#: periods behind has nothing left worth taking from the oldest.
+MAX_PENDING = 4
 #: Settings whose 0 is allowed (it means off, or no threshold).
 _CLOSED_AT_ZERO = ('time_budget', 'v_threshold', 'beam_decel')
 _WEIGHTS = {'w_v': 's^3/m', 'w_du': 's m', 'w_p': 's^5 m^3 kg^-2', 'w_ps': 's^5 m^3 kg^-2'}
@@ -318,9 +321,12 @@ class Dvmpc(Controller):
     controller's last at a swap, `applied`) and solves ahead for the next, so that a solve
     never runs inside a sample and the runner's `Inline` and the real-time process's worker
     decide the same commands. A solve not done at its instant is a deadline miss
-    (`late_solves`, internal 'solve_late'): the previous plan's next move, the one it predicted
-    for now, is applied and its plan shifted on (with no plan yet, the command held), without
-    waiting.
+    (`late_solves`, internal 'solve_late'), never waited for: the newest solve done since,
+    one made for an earlier instant, is taken with its plan shifted on to now (`stale_takes`;
+    a solve a little longer than the period then still steers, one period old, instead of
+    every later one starting late and the loop replaying one plan open loop); with none, the
+    previous plan's next move, the one it predicted for now (with no plan yet, the command
+    held).
     """
 
     INTERNALS = ('e', 'v_est', 'mode', 'cost', 'constraint_ok', 'lyapunov', 'solve_time',
@@ -328,7 +334,8 @@ class Dvmpc(Controller):
 
     __slots__ = ('cylinder', 'settings', 'model', 'tables', 'solver', 'hold_steps', 'h',
                  'lengths', '_starts', 'warm_up_time', '_window', '_ys', '_valves', '_inc',
-                 '_cmd', '_plan', '_last', 'solves', '_ahead', 'late_solves', 'ahead_solves')
+                 '_cmd', '_plan', '_last', 'solves', '_jobs', '_instant', 'late_solves',
+                 'ahead_solves', 'stale_takes')
 
     def __init__(self, cylinder: CylinderParams, settings: DvmpcSettings, *,
                  model_mass: float | None = None, hold_steps: int = 1,
@@ -366,9 +373,12 @@ class Dvmpc(Controller):
         self._plan: tuple[int, ...] | None = None
         self._last = dict.fromkeys(self.INTERNALS, 0.0)
         self._last['mode'] = 1.0
-        self._ahead: Job | None = None
-        #: solves ahead taken at their instant, and those not done by then (deadline misses)
-        self.ahead_solves = self.late_solves = 0
+        #: the solves ahead not yet taken, newest last, each with the instant it is for
+        self._jobs: deque[tuple[int, Job]] = deque(maxlen=MAX_PENDING)
+        self._instant = 0
+        #: solves ahead taken at their instant, those not done by then (deadline misses), and
+        #: late ones taken at a later instant, shifted
+        self.ahead_solves = self.late_solves = self.stale_takes = 0
 
     def _track(self, sample: Sample) -> None:
         self._ys.append(sample.y)
@@ -459,24 +469,38 @@ class Dvmpc(Controller):
         return self._cmd
 
     def _step_ahead(self, sample: Sample, ref: Reference, e: float) -> None:
-        job = self._ahead
+        self._instant += 1
+        now, jobs = self._instant, self._jobs
         valves, v = tuple(self._valves), self.velocity()
-        if job is not None and job.done:
-            self.ahead_solves += 1
+        late = bool(jobs) and not (jobs[-1][0] == now and jobs[-1][1].done)
+        done = next((k for k in range(len(jobs) - 1, -1, -1) if jobs[k][1].done), None)
+        if done is not None:
+            target, job = jobs[done]
+            for _ in range(done + 1):            # it, and the older ones: never taken now
+                jobs.popleft()
             prob, sol = job.value
             self._take(prob, sol, job.elapsed, e)
-        else:     # the first instant (hold the command) or a deadline miss (the plan's move)
-            if job is not None:
-                self.late_solves += 1
-                if self._plan is not None:
+            if target == now:
+                self.ahead_solves += 1
+            else:                                # made for an earlier instant: shift it on
+                self.stale_takes += 1
+                for _ in range(now - target):
                     self._plan = self._shifted(self._plan)
-                    self._cmd = DVMPC_ALLOWED[self._plan[0] - 1]
+                self._cmd = DVMPC_ALLOWED[self._plan[0] - 1]
+                self._last['mode'] = float(self._plan[0])
+        elif self._plan is not None:             # nothing done since: the plan's next move
+            self._plan = self._shifted(self._plan)
+            self._cmd = DVMPC_ALLOWED[self._plan[0] - 1]
+        if late:
+            self.late_solves += 1
+        if done is None:       # the first instant (the command held) or a miss with no result
             self._last = {**self._last, 'e': e, 'v_est': v,
-                          'mode': float(mode_of(DVMPC_ALLOWED, self._cmd)),
-                          'solve_late': float(job is not None)}
+                          'mode': float(mode_of(DVMPC_ALLOWED, self._cmd))}
+        self._last['solve_late'] = float(late)
         # the loop's share: a snapshot; the prediction, the problem and the solve are the job's
-        job = self._ahead = Job(partial(self._solve_next, sample.y, v, sample.pa, sample.pb, ref,
-                                        valves, self._cmd, self._plan))
+        job = Job(partial(self._solve_next, sample.y, v, sample.pa, sample.pb, ref, valves,
+                          self._cmd, self._plan))
+        jobs.append((now + 1, job))
         self.solves.submit(job)
 
     def _take(self, prob: Problem, sol: Solution, elapsed: float, e: float) -> None:
