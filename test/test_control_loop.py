@@ -241,6 +241,9 @@ class _Wrap:
     def observe(self, sample, ref):
         pass
 
+    def applied(self, command):
+        pass
+
     def step(self, sample, ref):
         return self.scripted.step(sample, ref)
 

@@ -26,6 +26,7 @@ with no plan yet holds the command, and is counted, without waiting.
 
 from __future__ import annotations
 
+import bisect
 import threading
 import time
 
@@ -135,7 +136,9 @@ def test_a_solve_not_done_at_its_instant_applies_the_last_plans_next_move_withou
     c.solves = worker
     try:
         assert c.step(_sample(0.0), Reference(0.0, 0.25)) == DVMPC_ALLOWED[0]   # held
+        end = time.monotonic() + 60.0
         while not c._jobs[-1][1].done:      # the worker solves the next instant meanwhile
+            assert time.monotonic() < end, 'the worker never solved'
             time.sleep(1e-3)
         assert c.step(_sample(HOLD * 1e-3), Reference(0.0, 0.25)) == DVMPC_ALLOWED[1]
         assert c.ahead_solves == 1
@@ -201,3 +204,64 @@ def test_a_late_solve_done_by_a_later_instant_is_taken_there_with_its_plan_shift
     solves.jobs[3].run()
     assert c.step(_sample(20e-3), ref) == DVMPC_ALLOWED[1]          # instant 5's, not 3's
     assert (c.late_solves, c.stale_takes, c.ahead_solves) == (2, 1, 2)
+
+
+def test_a_solve_slower_than_the_pending_limit_is_still_taken_shifted_by_its_age():
+    from pneumatic_servo.control.dvmpc.controller import MAX_PENDING
+    n = _settings().n_p
+    plan = list(range(2, 9)) + [8] * (n - 7)           # M2, M3, ... M8: each step its own
+    solves = Manual()
+    c = Dvmpc(HFC, _settings(), hold_steps=HOLD, solver=Fixed(plan))
+    c.solves = solves
+    ref = Reference(0.0, 0.25)
+    slow = MAX_PENDING + 2
+    for k in range(slow):                               # instants 1 .. slow: nothing done
+        assert c.step(_sample(k * 5e-3), ref) == DVMPC_ALLOWED[0]
+    assert len(c._jobs) == MAX_PENDING and c._jobs[0][0] == 2   # the oldest is kept
+    solves.jobs[0].run()                                # instant 2's, done during instant slow
+    # taken at instant slow + 1: its plan's move for slow - 1 periods after its instant
+    assert c.step(_sample(slow * 5e-3), ref) == DVMPC_ALLOWED[plan[slow - 1] - 1]
+    assert c.stale_takes == 1 and c.late_solves == slow
+
+
+def test_a_missed_instant_applies_the_plans_move_for_its_age_across_longer_steps():
+    settings = load_settings('hfc', 1, overrides={'solve_ahead': True})
+    lengths = Dvmpc(HFC, settings, hold_steps=1).lengths
+    starts = [sum(lengths[:i]) for i in range(len(lengths))]
+    assert max(lengths) > 1                             # the 1 ms schedule's coarse steps
+    plan = list(range(1, 9)) * 3
+    plan = plan[:settings.n_p]
+    solves = Manual()
+    c = Dvmpc(HFC, settings, hold_steps=1, solver=Fixed(plan))
+    c.solves = solves
+    ref = Reference(0.0, 0.25)
+    c.step(_sample(0.0), ref)
+    solves.jobs[0].run()
+    got = [c.step(_sample(1e-3), ref)]                  # instant 2: the plan taken, age 0
+    for k in range(2, 30):                              # then no solve is ever done
+        got.append(c.step(_sample(k * 1e-3), ref))
+    want = [DVMPC_ALLOWED[plan[bisect.bisect_right(starts, age) - 1] - 1] for age in range(29)]
+    assert got == want
+    assert len(set(got[6:])) > 1            # it moves on past the first long step
+
+
+def test_a_worker_that_is_always_in_time_decides_what_the_runner_decides():
+    settings = _settings()
+    inline = Dvmpc(HFC, settings, hold_steps=HOLD)
+    threaded = Dvmpc(HFC, settings, hold_steps=HOLD)
+    worker = Worker()
+    worker.start()
+    threaded.solves = worker
+    ref = Reference(0.0, 0.25, 0.02, 0.0)
+    try:
+        for k in range(12):
+            s = _sample(k * 5e-3, 0.2 + 2e-4 * k, 3e5 + 1e4 * k, 5e5 - 1e4 * k)
+            assert threaded.step(s, ref) == inline.step(s, ref)
+            end = time.monotonic() + 60.0
+            while not threaded._jobs[-1][1].done:      # in time: done before the next instant
+                assert time.monotonic() < end, 'the worker never solved'
+                time.sleep(1e-3)
+        assert (threaded.ahead_solves, threaded.late_solves) == (11, 0)
+        assert inline.internals()['cost'] == threaded.internals()['cost']
+    finally:
+        worker.stop()

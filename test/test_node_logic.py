@@ -292,6 +292,12 @@ def test_a_dvmpc_solving_ahead_takes_over_with_the_command_applied_and_its_valve
     # open (state 1 after 4 ms of opening delay), the others closed
     assert inner._valves == [1.0, 0.0, 0.0, 1.0]
     assert inner.ahead_solves == 0 and inner.late_solves == 0 and inner._jobs[-1][1].done
+    # without a warm-up too: the command still applied is held
+    cold = ControllerCore(('smc3', 0), _make, warmup=lambda cfg: 0)
+    for s in samples[:200]:
+        cold.step(s, ref)
+    cold.request(('dvmpc', 5, {'solve_ahead': True}))
+    assert cold.step(samples[200], ref) == last
 
 
 def test_a_request_that_cannot_be_built_raises_and_leaves_nothing_pending():

@@ -162,6 +162,8 @@ class ControllerCore(Generic[C]):
                 controller.observe_truth(truth)
             controller.applied(u)
             controller.observe(sample, ref)
+        if self._history:        # the command still applied, warm-up or not
+            controller.applied(self._history[-1][3])
         self.switches.append(Switch(t, self.config, config, n, controller.name, number))
         self.config = config
         self.controller = controller

@@ -84,8 +84,8 @@ _COMMON_INT = {'beam_width': (1, 1 << 16), 'per_first_mode': (0, 64),
                'node_budget': (1, 1 << 30), 'refine_budget': (0, 1 << 30),
                'nomad_max_bb_eval': (1, 1 << 20), 'substeps': (1, 100)}
 _COMMON_BOOL = ('valve_delays', 'local_search', 'solve_ahead')
-#: Solves ahead kept until taken (the newest last): a worker more than this many control
-#: periods behind has nothing left worth taking from the oldest.
+#: Solves ahead kept until taken: the oldest (the one a worker that fell behind is running)
+#: and the newest; one between them is dropped past this many (the worker never runs it).
 MAX_PENDING = 4
 #: Settings whose 0 is allowed (it means off, or no threshold).
 _CLOSED_AT_ZERO = ('time_budget', 'v_threshold', 'beam_decel')
@@ -324,9 +324,9 @@ class Dvmpc(Controller):
     (`late_solves`, internal 'solve_late'), never waited for: the newest solve done since,
     one made for an earlier instant, is taken with its plan shifted on to now (`stale_takes`;
     a solve a little longer than the period then still steers, one period old, instead of
-    every later one starting late and the loop replaying one plan open loop); with none, the
-    previous plan's next move, the one it predicted for now (with no plan yet, the command
-    held).
+    every later one starting late and the loop replaying one plan open loop; not one older
+    than the horizon); with none, the previous plan's move for now, the one it predicted
+    (with no plan yet, the command held).
     """
 
     INTERNALS = ('e', 'v_est', 'mode', 'cost', 'constraint_ok', 'lyapunov', 'solve_time',
@@ -334,8 +334,8 @@ class Dvmpc(Controller):
 
     __slots__ = ('cylinder', 'settings', 'model', 'tables', 'solver', 'hold_steps', 'h',
                  'lengths', '_starts', 'warm_up_time', '_window', '_ys', '_valves', '_inc',
-                 '_cmd', '_plan', '_last', 'solves', '_jobs', '_instant', 'late_solves',
-                 'ahead_solves', 'stale_takes')
+                 '_cmd', '_plan', '_age', '_horizon', '_last', 'solves', '_jobs', '_instant',
+                 'late_solves', 'ahead_solves', 'stale_takes')
 
     def __init__(self, cylinder: CylinderParams, settings: DvmpcSettings, *,
                  model_mass: float | None = None, hold_steps: int = 1,
@@ -352,6 +352,8 @@ class Dvmpc(Controller):
                                   settings.valve_delays, tuple(sorted(set(self.lengths) | {1})))
         #: each prediction step's start, in control periods from now (the warm start's clock)
         self._starts = tuple(sum(self.lengths[:i]) for i in range(settings.n_p))
+        #: the horizon in control periods: a plan older than this has no move left for now
+        self._horizon = sum(self.lengths)
         self.solver = solver if solver is not None else make_solver(settings)
         #: seconds spent compiling (or loading from numba's cache) the search at construction
         self.warm_up_time = warm_up(self.model, self.tables, self.h) \
@@ -370,11 +372,14 @@ class Dvmpc(Controller):
         self._ys: deque[float] = deque(maxlen=self._window + 1)
         self._valves = [0.0, 0.0, 0.0, 0.0]
         self._cmd: ValveCommand = DVMPC_ALLOWED[0]
+        #: the last plan taken, as solved (its step 0 at its own instant), and its age: the
+        #: control periods since that instant (a miss applies the plan's move for its age)
         self._plan: tuple[int, ...] | None = None
+        self._age = 0
         self._last = dict.fromkeys(self.INTERNALS, 0.0)
         self._last['mode'] = 1.0
         #: the solves ahead not yet taken, newest last, each with the instant it is for
-        self._jobs: deque[tuple[int, Job]] = deque(maxlen=MAX_PENDING)
+        self._jobs: deque[tuple[int, Job]] = deque()
         self._instant = 0
         #: solves ahead taken at their instant, those not done by then (deadline misses), and
         #: late ones taken at a later instant, shifted
@@ -403,21 +408,25 @@ class Dvmpc(Controller):
         n = len(ys) - 1
         return 0.0 if n < 1 else (ys[-1] - ys[0]) / (n * self.cylinder.dt)
 
-    def _shifted(self, plan: tuple[int, ...] | None) -> tuple[int, ...] | None:
-        """Return a per-step plan one control period on (its last mode repeated)."""
+    def _shifted(self, plan: tuple[int, ...] | None, k: int) -> tuple[int, ...] | None:
+        """Return a per-step plan `k` control periods on (its last mode repeated)."""
         if plan is None:
             return None
         starts = self._starts
-        return tuple(plan[bisect.bisect_right(starts, s + 1) - 1] for s in starts)
+        return tuple(plan[bisect.bisect_right(starts, s + k) - 1] for s in starts)
+
+    def _move(self, plan: tuple[int, ...], age: int) -> int:
+        """Return the mode `plan` chose for `age` control periods after its instant."""
+        return plan[bisect.bisect_right(self._starts, age) - 1]
 
     def problem(self, sample: Sample, ref: Reference) -> Problem:
         """Build the optimisation problem of this control instant (the sample is tracked)."""
         return self._problem(sample.y, self.velocity(), sample.pa, sample.pb, ref.y, ref.v,
-                             ref.a, tuple(self._valves), self._cmd, self._plan)
+                             ref.a, tuple(self._valves), self._cmd, self._plan, self._age)
 
     def _problem(self, y: float, v: float, pa: float, pb: float, y_ref: float, v_ref: float,
                  a_ref: float, valves: tuple[float, ...], cmd: ValveCommand,
-                 plan: tuple[int, ...] | None) -> Problem:
+                 plan: tuple[int, ...] | None, age: int) -> Problem:
         """Build the problem from a state, the reference now, the valves, command and plan."""
         s = self.settings
         h, n = self.h, s.n_p
@@ -426,7 +435,7 @@ class Dvmpc(Controller):
         vd = [v_ref + a_ref * t for t in ts]
         w_p = s.w_ps if abs(y - y_ref) < s.pressure_switch else s.w_p
         blocks = s.blocks or (1,) * n
-        shifted = self._shifted(plan)           # the warm start: the plan one period on
+        shifted = self._shifted(plan, age + 1)  # the warm start: the plan one period on
         warm = None if shifted is None else [shifted[i] for i in _block_starts(blocks)]
         ca = self.tables.state_index('a', valves[0], valves[1])
         cb = self.tables.state_index('b', valves[2], valves[3])
@@ -437,22 +446,22 @@ class Dvmpc(Controller):
 
     def _solve_next(self, y: float, v: float, pa: float, pb: float, ref: Reference,
                     valves: tuple[float, ...], cmd: ValveCommand,
-                    plan: tuple[int, ...]) -> tuple[Problem, Solution]:
+                    plan: tuple[int, ...] | None, age: int) -> tuple[Problem, Solution]:
         """
         Solve the next control instant's problem: from the state predicted there under `cmd`.
 
         (y, v, pa, pb) and `valves` are this instant's measured state and replayed valve
-        states, `cmd` and `plan` what it applies. Runs in the solves' thread: it reads only
-        what is passed in and what never changes.
+        states, `cmd` what it applies, `plan` and `age` the plan it comes from. Runs in the
+        solves' thread: it reads only what is passed in and what never changes.
         """
-        now = self._problem(y, v, pa, pb, ref.y, ref.v, ref.a, valves, cmd, plan)
+        now = self._problem(y, v, pa, pb, ref.y, ref.v, ref.a, valves, cmd, plan, age)
         y, v, pa, pb = predict(now, mode_of(DVMPC_ALLOWED, cmd))
         after = list(valves)
         for _ in range(self.hold_steps):         # the valves over the hold, as `observe` will
             _replay(after, cmd, self._inc)
         h = self.h
         prob = self._problem(y, v, pa, pb, ref.y + ref.v * h + 0.5 * ref.a * h * h,
-                             ref.v + ref.a * h, ref.a, tuple(after), cmd, plan)
+                             ref.v + ref.a * h, ref.a, tuple(after), cmd, plan, age)
         return prob, self.solver.solve(prob)
 
     def step(self, sample: Sample, ref: Reference) -> ValveCommand:
@@ -472,8 +481,11 @@ class Dvmpc(Controller):
         self._instant += 1
         now, jobs = self._instant, self._jobs
         valves, v = tuple(self._valves), self.velocity()
-        late = bool(jobs) and not (jobs[-1][0] == now and jobs[-1][1].done)
-        done = next((k for k in range(len(jobs) - 1, -1, -1) if jobs[k][1].done), None)
+        # the newest done (each `done` read once: the worker may set it meanwhile), unless it
+        # is older than a horizon
+        done = next((k for k in range(len(jobs) - 1, -1, -1) if jobs[k][1].done
+                     and now - jobs[k][0] < self._horizon), None)
+        late = bool(jobs) and (done is None or jobs[done][0] != now)
         if done is not None:
             target, job = jobs[done]
             for _ in range(done + 1):            # it, and the older ones: never taken now
@@ -482,15 +494,15 @@ class Dvmpc(Controller):
             self._take(prob, sol, job.elapsed, e)
             if target == now:
                 self.ahead_solves += 1
-            else:                                # made for an earlier instant: shift it on
+            else:                                # made for an earlier instant: its move now
                 self.stale_takes += 1
-                for _ in range(now - target):
-                    self._plan = self._shifted(self._plan)
-                self._cmd = DVMPC_ALLOWED[self._plan[0] - 1]
-                self._last['mode'] = float(self._plan[0])
+                self._age = now - target
+                mode = self._move(self._plan, self._age)
+                self._cmd = DVMPC_ALLOWED[mode - 1]
+                self._last['mode'] = float(mode)
         elif self._plan is not None:             # nothing done since: the plan's next move
-            self._plan = self._shifted(self._plan)
-            self._cmd = DVMPC_ALLOWED[self._plan[0] - 1]
+            self._age += 1
+            self._cmd = DVMPC_ALLOWED[self._move(self._plan, self._age) - 1]
         if late:
             self.late_solves += 1
         if done is None:       # the first instant (the command held) or a miss with no result
@@ -499,13 +511,15 @@ class Dvmpc(Controller):
         self._last['solve_late'] = float(late)
         # the loop's share: a snapshot; the prediction, the problem and the solve are the job's
         job = Job(partial(self._solve_next, sample.y, v, sample.pa, sample.pb, ref, valves,
-                          self._cmd, self._plan))
+                          self._cmd, self._plan, self._age))
+        if len(jobs) >= MAX_PENDING:
+            del jobs[1]          # keep the oldest (it may be running) and the newer ones
         jobs.append((now + 1, job))
         self.solves.submit(job)
 
     def _take(self, prob: Problem, sol: Solution, elapsed: float, e: float) -> None:
         """Apply a solution: its plan, its first mode, its figures as internals."""
-        self._plan = sol.sequence
+        self._plan, self._age = sol.sequence, 0
         self._cmd = DVMPC_ALLOWED[sol.first - 1]
         self._last = {
             'e': e, 'v_est': prob.v, 'mode': float(sol.first), 'cost': sol.cost,
