@@ -248,6 +248,23 @@ def test_swap_happens_at_the_next_sample_and_is_warmed_up():
     assert got['s'] == pytest.approx(want['s'], rel=1e-9)
 
 
+def test_the_warm_up_history_gives_the_garbage_collector_nothing_to_traverse():
+    import gc
+    samples = _moving_samples(3000)
+    ref = Reference(0.0, 0.35)
+    core = ControllerCore(('smc3', 0), _make, warmup=lambda cfg: 100)
+    for s in samples[:1000]:
+        core.step(s, ref)
+    gc.collect()
+    before = len(gc.get_objects())
+    for s in samples[1000:]:          # 2 000 more samples kept
+        core.step(s, ref)
+    gc.collect()
+    # Sample and Reference objects would be 4 000 more tracked objects (each full collection
+    # of a real-time process traverses them); flat tuples of floats are untracked
+    assert len(gc.get_objects()) - before < 100
+
+
 def test_swap_without_warmup_starts_at_rest():
     samples = _moving_samples(300)
     ref = Reference(0.0, 0.35)
