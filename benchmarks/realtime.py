@@ -151,7 +151,8 @@ def _form_gains(form: str, controller: str, gains: dict) -> dict:
     from pneumatic_servo.resources import config_path, read_yaml
     doc = read_yaml(config_path(_params_name(form)))
     own = doc.get('controller', {}).get('ros__parameters', {}).get(controller, {})
-    return {**{k: float(v) for k, v in own.items()}, **gains}
+    return {**{k: float(v) if isinstance(v, (bool, int, float)) else v
+               for k, v in own.items()}, **gains}
 
 
 def _params_file(form: str, controller: str, gains: dict, out: Path) -> Path:
@@ -511,7 +512,7 @@ def main() -> int:
             fl = _Floor(seconds + 60.0)   # beside the whole launch (start-up included)
             if form == 'rt':
                 loop, final, trips = _rt_alone(controller, zoh, args.repeat,
-                                               samples if args.soak else None, gains)
+                                               samples if args.soak else None, settings)
                 fl.proc.terminate()
                 if args.soak:
                     _print_soak(samples)

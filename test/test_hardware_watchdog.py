@@ -254,3 +254,13 @@ def test_shutdown_after_an_unnoticed_expiry_reports_the_card_safe() -> None:
     status = rig.status()
     assert backend.lines == HOLD and status.values['outputs_confirmed'] is True
     assert status.values['exceptions'] == 0 and status.fault == 'shutdown'
+
+
+def test_the_simulated_backend_keeps_only_its_last_output_changes():
+    from pneumatic_servo.hardware.sim import LINE_CHANGES_KEPT
+    backend = SimBackend(load_rig('rig_sim'))
+    pattern = [(True, False, False, True), (False, True, True, False)]
+    for k in range(LINE_CHANGES_KEPT + 10):        # every write a change
+        backend.write(pattern[k % 2])
+    assert len(backend.line_changes) == LINE_CHANGES_KEPT   # bounded: no growth in a soak
+    assert backend.line_changes[-1][2] == pattern[(LINE_CHANGES_KEPT + 9) % 2]

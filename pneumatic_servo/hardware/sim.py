@@ -30,6 +30,7 @@ daemon thread (`timer_period`) or any reader of its lines makes it expire, never
 
 from __future__ import annotations
 
+from collections import deque
 import math
 import multiprocessing
 import threading
@@ -41,6 +42,9 @@ from pneumatic_servo.hardware.config import RigConfig
 from pneumatic_servo.model.plant import Plant
 from pneumatic_servo.signals import ALL_CLOSED, Truth, ValveCommand
 
+
+#: Output changes the simulated backend keeps (for benchmarks/daq_loop.py's latencies).
+LINE_CHANGES_KEPT = 4096
 
 # Slots of the card's shared state (doubles); the safe state and the lines are bit masks.
 _ARMED, _TIMEOUT, _FED, _EXPIRED, _EXPIRED_AT, _FEEDS, _SAFE, _LINES = range(8)
@@ -197,8 +201,10 @@ class SimBackend(HardwareBackend):
         self._written: ValveCommand = ALL_CLOSED
         self._open = False
         self._k = -1
-        #: (sample index, clock time, lines) at every change of the outputs.
-        self.line_changes: list[tuple[int, float, ValveCommand]] = []
+        #: (sample index, clock time, lines) at the last LINE_CHANGES_KEPT changes of the
+        #: outputs (bounded: a soak's valves change some 50 000 times an hour).
+        self.line_changes: deque[tuple[int, float, ValveCommand]] = \
+            deque(maxlen=LINE_CHANGES_KEPT)
         self.clear_faults()
 
     @property
