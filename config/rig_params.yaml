@@ -32,7 +32,9 @@ controller:
                                 # (about the 1 ms period's length here) runs beside the loop,
                                 # a hold ahead, not inside a sample (off in config/dvmpc.yaml:
                                 # the thesis' solve at the sample, of the offline comparison;
-                                # docs/interface.md has the figures of both)
+                                # docs/interface.md has the figures of both). distributed:=true
+                                # has no solve thread: the controller node solves ahead in its
+                                # callback, no sooner; set it false there
 
 metrics:
   ros__parameters:
