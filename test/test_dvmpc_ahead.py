@@ -265,3 +265,32 @@ def test_a_worker_that_is_always_in_time_decides_what_the_runner_decides():
         assert inline.internals()['cost'] == threaded.internals()['cost']
     finally:
         worker.stop()
+
+
+def test_a_saturated_worker_rests_after_a_solve_and_an_idle_one_does_not():
+    from pneumatic_servo.control.dvmpc.ahead import Job, REST
+    rests = []
+    worker = Worker(sleep=rests.append)
+    worker.start()
+    release, started = threading.Event(), threading.Event()
+
+    def slow():
+        started.set()
+        assert release.wait(60.0)
+        time.sleep(0.02)
+    try:
+        first = Job(slow)
+        worker.submit(first)
+        assert started.wait(60.0)
+        second = Job(lambda: None)
+        worker.submit(second)              # the next job waits while the first still runs
+        release.set()
+        end = time.monotonic() + 60.0
+        while not second.done:
+            assert time.monotonic() < end, 'the worker never ran the second job'
+            time.sleep(1e-3)
+        # one rest, after the first (saturated), of REST of its time; none after the second
+        assert worker.rests == 1 and len(rests) == 1
+        assert REST * 0.02 <= rests[0] < REST * 1.0
+    finally:
+        worker.stop()

@@ -377,12 +377,12 @@ class RealtimeProcess:
             self.recorder.announce_pending(0.1)
 
     def _ahead_report(self) -> dict[str, int]:
-        """Return the active DVMPC's solves ahead: taken in time, deadline misses, taken late."""
+        """Return the active DVMPC's solves ahead (in time, late, taken late) and rests."""
         ahead = _solving_ahead(self.core.controller)
         if ahead is None:
             return {}
         return {'solves_ahead': ahead.ahead_solves, 'solves_ahead_late': ahead.late_solves,
-                'solves_ahead_stale': ahead.stale_takes}
+                'solves_ahead_stale': ahead.stale_takes, 'solve_thread_rests': self.solves.rests}
 
     def status(self) -> dict[str, Any]:
         """Return the status as diagnostic fields: the hardware's, the loop's, this process's."""

@@ -23,7 +23,12 @@ the loop's thread keeps answering samples: the compiled search releases the inte
 (numba `nogil`), and the Python around it (the prediction, building the problem) yields it to
 the loop's thread within the process's switch interval. A job not done at its boundary is the
 controller's deadline miss; the worker takes only the newest job (an older one waiting is
-dropped: its hold has passed).
+dropped: its hold has passed). A worker that is never idle (each solve ending after the next
+was submitted: a solve longer than the period) rests `REST` of each solve's time before the
+next, so that a real-time thread stays under the kernel's real-time budget (95 % of a CPU per
+second by default): on this machine a saturated solve thread at SCHED_FIFO had the kernel
+throttle every real-time thread of its CPU, and the loop stalled 37 ms and tripped the rig's
+watchdog.
 """
 
 from __future__ import annotations
@@ -32,6 +37,10 @@ import queue
 import threading
 import time
 from typing import Any, Callable, Optional
+
+#: The rest of a saturated worker after each solve, as a share of that solve's time: at most
+#: 1 / (1 + REST) = 80 % busy.
+REST = 0.25
 
 
 class Job:
@@ -65,15 +74,22 @@ class Worker:
     """
     One daemon thread that runs the newest submitted job; `submit` never blocks.
 
+    It rests `REST` of a job's time after it when the next job was already waiting (saturated),
+    so that it is never busy for long without a pause (the module's docstring says why).
+
     `setup()` runs first in the thread (the real-time process gives it SCHED_FIFO just below
     the loop). A job that raises is reported through `on_error` and never becomes done.
     """
 
     def __init__(self, setup: Callable[[], None] = lambda: None,
-                 on_error: Callable[[BaseException], None] = lambda exc: None):
+                 on_error: Callable[[BaseException], None] = lambda exc: None,
+                 sleep: Callable[[float], None] = time.sleep):
         self._jobs: queue.SimpleQueue = queue.SimpleQueue()
         self._setup = setup
         self._on_error = on_error
+        self._sleep = sleep
+        #: Rests taken because the next job was already waiting (the worker saturated).
+        self.rests = 0
         self._thread: Optional[threading.Thread] = None
         #: Jobs dropped unrun because a newer one was submitted before they started.
         self.dropped = 0
@@ -103,10 +119,14 @@ class Worker:
                 self.dropped += 1
             if job is None:
                 return
+            t0 = time.perf_counter()
             try:
                 job.run()
             except Exception as exc:  # noqa: BLE001 - the controller counts it as a miss
                 self._on_error(exc)
+            if not self._jobs.empty():     # saturated: the next one came while this ran
+                self.rests += 1
+                self._sleep(REST * (time.perf_counter() - t0))
 
 
 #: The runner of every DVMPC that is not given another.
