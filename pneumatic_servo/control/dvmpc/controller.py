@@ -408,16 +408,15 @@ class Dvmpc(Controller):
         n = len(ys) - 1
         return 0.0 if n < 1 else (ys[-1] - ys[0]) / (n * self.cylinder.dt)
 
+    def _move(self, plan: tuple[int, ...], age: int) -> int:
+        """Return the mode `plan` chose for `age` control periods after its instant."""
+        return plan[bisect.bisect_right(self._starts, age) - 1]
+
     def _shifted(self, plan: tuple[int, ...] | None, k: int) -> tuple[int, ...] | None:
         """Return a per-step plan `k` control periods on (its last mode repeated)."""
         if plan is None:
             return None
-        starts = self._starts
-        return tuple(plan[bisect.bisect_right(starts, s + k) - 1] for s in starts)
-
-    def _move(self, plan: tuple[int, ...], age: int) -> int:
-        """Return the mode `plan` chose for `age` control periods after its instant."""
-        return plan[bisect.bisect_right(self._starts, age) - 1]
+        return tuple(self._move(plan, s + k) for s in self._starts)
 
     def problem(self, sample: Sample, ref: Reference) -> Problem:
         """Build the optimisation problem of this control instant (the sample is tracked)."""
