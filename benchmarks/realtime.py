@@ -141,6 +141,12 @@ def _params_name(form: str) -> str:
     return 'rig_params' if FORMS[form][0].startswith('rig') else 'sim_params'
 
 
+def _controller_section(doc: dict, controller: str) -> dict:
+    """Return (made if absent) a params file's mapping of the controller node's `controller`."""
+    params = doc.setdefault('controller', {}).setdefault('ros__parameters', {})
+    return params.setdefault(controller, {})
+
+
 def _form_gains(form: str, controller: str, gains: dict) -> dict:
     """
     Return the controller's settings a form runs with: its params file's, then `--gain`.
@@ -149,8 +155,7 @@ def _form_gains(form: str, controller: str, gains: dict) -> dict:
     has DVMPC solve ahead; the offline default does not).
     """
     from pneumatic_servo.resources import config_path, read_yaml
-    doc = read_yaml(config_path(_params_name(form)))
-    own = doc.get('controller', {}).get('ros__parameters', {}).get(controller, {})
+    own = _controller_section(read_yaml(config_path(_params_name(form))), controller)
     return {**{k: float(v) if isinstance(v, (bool, int, float)) else v
                for k, v in own.items()}, **gains}
 
@@ -162,8 +167,7 @@ def _params_file(form: str, controller: str, gains: dict, out: Path) -> Path:
     from pneumatic_servo.resources import config_path, read_yaml
     name = _params_name(form)
     doc = read_yaml(config_path(name))
-    params = doc.setdefault('controller', {}).setdefault('ros__parameters', {})
-    params.setdefault(controller, {}).update(
+    _controller_section(doc, controller).update(
         {k.split('.', 1)[1]: v for k, v in _gain_values(controller, gains).items()})
     path = out / f'{name}_{controller}_gains.yaml'
     path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding='utf-8')
