@@ -226,12 +226,19 @@ def _moving_samples(n):
     return [Sample(k * 1e-3, 0.3 + 0.1 * k * 1e-3, 4e5, 3e5, 6e5) for k in range(n)]
 
 
+def _core_after(samples, ref, warmup, first=('smc3', 0)):
+    """Return a core that ran `first` on `samples` (warm-up `warmup`), and its last command."""
+    core = ControllerCore(first, _make, warmup=lambda cfg: warmup)
+    last = None
+    for s in samples:
+        last = core.step(s, ref)
+    return core, last
+
+
 def test_swap_happens_at_the_next_sample_and_is_warmed_up():
     samples = _moving_samples(400)
     ref = Reference(0.0, 0.35)
-    core = ControllerCore(('smc3', 0), _make, warmup=lambda cfg: 100)
-    for s in samples[:200]:
-        core.step(s, ref)
+    core, _ = _core_after(samples[:200], ref, 100)
     core.request(('smc7', 0))
     assert core.pending == ('smc7', 0) and core.controller.name == 'smc3'
     core.step(samples[200], ref)
@@ -252,9 +259,7 @@ def test_the_warm_up_history_gives_the_garbage_collector_nothing_to_traverse():
     import gc
     samples = _moving_samples(3000)
     ref = Reference(0.0, 0.35)
-    core = ControllerCore(('smc3', 0), _make, warmup=lambda cfg: 100)
-    for s in samples[:1000]:
-        core.step(s, ref)
+    core, _ = _core_after(samples[:1000], ref, 100)
     gc.collect()
     before = len(gc.get_objects())
     for s in samples[1000:]:          # 2 000 more samples kept
@@ -268,9 +273,7 @@ def test_the_warm_up_history_gives_the_garbage_collector_nothing_to_traverse():
 def test_swap_without_warmup_starts_at_rest():
     samples = _moving_samples(300)
     ref = Reference(0.0, 0.35)
-    core = ControllerCore(('smc3', 0), _make, warmup=lambda cfg: 0)
-    for s in samples[:200]:
-        core.step(s, ref)
+    core, _ = _core_after(samples[:200], ref, 0)
     core.request(('smc7', 0))
     core.step(samples[200], ref)
     assert core.internals()['v_est'] == 0.0   # the first sample of a fresh estimator
@@ -279,9 +282,7 @@ def test_swap_without_warmup_starts_at_rest():
 def test_last_request_before_the_boundary_wins_and_hold_phase_restarts():
     samples = _moving_samples(50)
     ref = Reference(0.0, 0.35)
-    core = ControllerCore(('smc3', 5), _make, warmup=lambda cfg: 10)
-    for s in samples[:12]:
-        core.step(s, ref)
+    core, _ = _core_after(samples[:12], ref, 10, first=('smc3', 5))
     core.request(('smc7', 0))
     core.request(('smci3', 10))
     core.step(samples[12], ref)
@@ -298,9 +299,7 @@ def test_last_request_before_the_boundary_wins_and_hold_phase_restarts():
 def test_a_dvmpc_solving_ahead_takes_over_with_the_command_applied_and_its_valve_states():
     samples = _moving_samples(300)
     ref = Reference(0.0, 0.45)     # 130 mm ahead of the piston: SMC3 pushes
-    core = ControllerCore(('smc3', 0), _make, warmup=lambda cfg: 100)
-    for s in samples[:200]:
-        last = core.step(s, ref)
+    core, last = _core_after(samples[:200], ref, 100)
     assert last == (True, False, False, True)
     core.request(('dvmpc', 5, {'solve_ahead': True}))
     assert core.step(samples[200], ref) == last     # bumpless: the push held, not re-solved
@@ -310,9 +309,7 @@ def test_a_dvmpc_solving_ahead_takes_over_with_the_command_applied_and_its_valve
     assert inner._valves == [1.0, 0.0, 0.0, 1.0]
     assert inner.ahead_solves == 0 and inner.late_solves == 0 and inner._jobs[-1][1].done
     # without a warm-up too: the command still applied is held
-    cold = ControllerCore(('smc3', 0), _make, warmup=lambda cfg: 0)
-    for s in samples[:200]:
-        cold.step(s, ref)
+    cold, _ = _core_after(samples[:200], ref, 0)
     cold.request(('dvmpc', 5, {'solve_ahead': True}))
     assert cold.step(samples[200], ref) == last
 
