@@ -66,6 +66,14 @@ class Fixed:
         return Solution(self.plan, 1.0, True, 1, True)
 
 
+def _wait_done(job, what):
+    """Wait (at most 60 s) until the worker has finished `job`."""
+    end = time.monotonic() + 60.0
+    while not job.done:
+        assert time.monotonic() < end, f'the worker never {what}'
+        time.sleep(1e-3)
+
+
 def _sample(t, y=0.2, pa=4e5, pb=4e5):
     return Sample(t, y, pa, pb, HFC.ps)
 
@@ -136,10 +144,7 @@ def test_a_solve_not_done_at_its_instant_applies_the_last_plans_next_move_withou
     c.solves = worker
     try:
         assert c.step(_sample(0.0), Reference(0.0, 0.25)) == DVMPC_ALLOWED[0]   # held
-        end = time.monotonic() + 60.0
-        while not c._jobs[-1][1].done:      # the worker solves the next instant meanwhile
-            assert time.monotonic() < end, 'the worker never solved'
-            time.sleep(1e-3)
+        _wait_done(c._jobs[-1][1], 'solved')   # the worker solves the next instant meanwhile
         assert c.step(_sample(HOLD * 1e-3), Reference(0.0, 0.25)) == DVMPC_ALLOWED[1]
         assert c.ahead_solves == 1
         late = c.step(_sample(2 * HOLD * 1e-3), Reference(0.0, 0.25))   # solve held back
@@ -257,10 +262,7 @@ def test_a_worker_that_is_always_in_time_decides_what_the_runner_decides():
         for k in range(12):
             s = _sample(k * 5e-3, 0.2 + 2e-4 * k, 3e5 + 1e4 * k, 5e5 - 1e4 * k)
             assert threaded.step(s, ref) == inline.step(s, ref)
-            end = time.monotonic() + 60.0
-            while not threaded._jobs[-1][1].done:      # in time: done before the next instant
-                assert time.monotonic() < end, 'the worker never solved'
-                time.sleep(1e-3)
+            _wait_done(threaded._jobs[-1][1], 'solved')   # in time: before the next instant
         assert (threaded.ahead_solves, threaded.late_solves) == (11, 0)
         assert inline.internals()['cost'] == threaded.internals()['cost']
     finally:
@@ -285,10 +287,7 @@ def test_a_saturated_worker_rests_after_a_solve_and_an_idle_one_does_not():
         second = Job(lambda: None)
         worker.submit(second)              # the next job waits while the first still runs
         release.set()
-        end = time.monotonic() + 60.0
-        while not second.done:
-            assert time.monotonic() < end, 'the worker never ran the second job'
-            time.sleep(1e-3)
+        _wait_done(second, 'ran the second job')
         # one rest, after the first (saturated), of REST of its time; none after the second
         assert worker.rests == 1 and len(rests) == 1
         assert REST * 0.02 <= rests[0] < REST * 1.0
