@@ -147,6 +147,23 @@ def test_a_gains_file_loads_in_simulate_compare_study_and_the_node(tmp_path, cap
     assert controller_builder(specs)({**defaults, **values}).overrides() == g.gains
 
 
+def test_a_dvmpc_gains_file_keeps_counts_as_integers_and_names_what_was_fixed(tmp_path):
+    # tune gets --gain values as floats; rclpy refuses a double for an integer parameter
+    path, params = tmp_path / 'dvmpc.yaml', tmp_path / 'dvmpc.params.yaml'
+    g = GainsFile('dvmpc', 'hfc', 0, {'node_budget': 4200.0, 'beam_decel': 5.0, 'w_du': 2e-3})
+    fixed = {'node_budget': 'fixed: x', 'beam_decel': 'fixed: x'}
+    write_gains_file(path, g, 'tuned: x', sources=fixed)
+    write_params_file(params, g)
+    doc = yaml.safe_load(path.read_text())['gains']
+    assert doc['node_budget']['value'] == 4200 and type(doc['node_budget']['value']) is int
+    assert type(doc['beam_decel']['value']) is float and type(doc['w_du']['value']) is float
+    assert [doc[k]['source'] for k in ('node_budget', 'beam_decel', 'w_du')] == \
+        ['fixed: x', 'fixed: x', 'tuned: x']
+    node = yaml.safe_load(params.read_text())['controller']['ros__parameters']['dvmpc']
+    assert type(node['node_budget']) is int and node['node_budget'] == 4200
+    assert load_gains_file(path).gains == {'node_budget': 4200, 'beam_decel': 5.0, 'w_du': 2e-3}
+
+
 @pytest.mark.parametrize('change, words', [
     ({'omega': {'value': -1.0}}, 'omega = -1.0 rad/s is out of range [0.1, 10000]'),
     ({'eps': {'value': 0.5}}, 'eps = 0.5 m is out of range (0, 0.1]'),
@@ -193,17 +210,21 @@ def test_tune_writes_a_gains_file_and_its_held_out_comparison(tmp_path, capsys):
                                    'mc_seed': 0},
                         'held_out': {'mass_kg': [3.0], 'seeds': [1], 'mc_samples': 0,
                                      'mc_seed': 0}}
+    del doc['space']['smc3']['eps']                 # eps fixed by --gain below, not tuned
     config = tmp_path / 'tuning.yaml'
     config.write_text(yaml.safe_dump(doc))
     out = tmp_path / 'smc3_tuned.yaml'
     assert main(['tune', '--controller', 'smc3', '--trials', '3', '--workers', '1',
                  '--tuning-config', str(config), '--optuna-storage', f'sqlite:///{tmp_path}/t.db',
-                 '--out', str(out)]) == 0
+                 '--gain', 'eps=0.001', '--out', str(out)]) == 0
     printed = capsys.readouterr().out
     assert '| default |' in printed and '| tuned |' in printed
     assert '| default |' in out.read_text()        # the held-out table heads the file
     g = load_gains_file(out)
     assert set(g.gains) == {'omega', 'zeta', 'eps'} and g.command.startswith('pneumatic-servo')
+    sources = {k: v['source'] for k, v in yaml.safe_load(out.read_text())['gains'].items()}
+    assert g.gains['eps'] == 0.001 and sources['eps'].startswith('fixed (--gain, not tuned): ')
+    assert sources['omega'].startswith('tuned: ') and sources['zeta'].startswith('tuned: ')
     assert Path(str(out).replace('.yaml', '.params.yaml')).is_file()
     assert main(['tune', '--controller', 'smc3', '--trials', '3', '--out', str(out)]) == 2
 

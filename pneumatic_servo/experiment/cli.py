@@ -686,7 +686,9 @@ def cmd_tune(args: argparse.Namespace) -> int:
               f'{n_done} trials ({args.sampler}); best tuning objective '
               f'{study.best_value:.3f}. Held-out scenarios ({tuning.held_out.describe()}):\n'
               f'{table}')
-    write_gains_file(out, gains, f'tuned: {command}', header)
+    write_gains_file(out, gains, f'tuned: {command}', header,
+                     {g: f'fixed (--gain, not tuned): {command}' for g in base.gains
+                      if g not in study.best_params})
     params = out.with_name(out.stem + '.params.yaml')
     write_params_file(params, gains)
     print(f'tuned {base.controller} on {label} ZOH {base.zoh_ms} ms: {ran} trials run '

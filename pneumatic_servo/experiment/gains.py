@@ -136,9 +136,26 @@ def load_gains_file(path: str | Path) -> GainsFile:
     return GainsFile(controller, cylinder, zoh_ms, gains, str(doc.get('command', '')))
 
 
+def _typed(controller: str, gain: str, value: float) -> float | int:
+    """
+    Return a whole value of a count setting (unit '1', e.g. DVMPC's node_budget) as an int.
+
+    The loaders read it back either way, but a ROS 2 parameter declared as an integer refuses
+    a double, so the params file must carry 4200, not 4200.0.
+    """
+    if _unit(controller, gain) == '1' and float(value).is_integer():
+        return int(value)
+    return value
+
+
 def write_gains_file(path: str | Path, gains: GainsFile, source: str,
-                     header: str = '') -> None:
-    """Write `gains` as a gains file (each leaf's source is `source`), after checking them."""
+                     header: str = '', sources: Mapping[str, str] | None = None) -> None:
+    """
+    Write `gains` as a gains file after checking them.
+
+    Each leaf's source is `source`, or its entry in `sources` (tune: the gains the command
+    fixed with --gain, which were not tuned).
+    """
     check_gains(gains.controller, gains.cylinder, gains.zoh_ms, gains.gains, str(path))
     cylinder = gains.cylinder
     if cylinder not in CYLINDERS:   # relative: the file and its cylinder may move together
@@ -147,7 +164,8 @@ def write_gains_file(path: str | Path, gains: GainsFile, source: str,
         'controller': gains.controller,
         'tuned_for': {'cylinder': cylinder, 'zoh_ms': gains.zoh_ms},
         'command': gains.command,
-        'gains': {g: {'value': v, 'unit': _unit(gains.controller, g), 'source': source}
+        'gains': {g: {'value': _typed(gains.controller, g, v), 'unit': _unit(gains.controller, g),
+                      'source': (sources or {}).get(g, source)}
                   for g, v in gains.gains.items()},
     }
     comment = ''.join(f'# {line}\n' for line in header.splitlines())
@@ -160,7 +178,8 @@ def params_document(gains: GainsFile) -> dict[str, Any]:
         '/**': {'ros__parameters': {'cylinder': gains.cylinder}},
         'controller': {'ros__parameters': {
             'controller': gains.controller, 'zoh_ms': gains.zoh_ms,
-            gains.controller: dict(gains.gains)}},
+            gains.controller: {g: _typed(gains.controller, g, v)
+                               for g, v in gains.gains.items()}}},
     }
 
 
