@@ -218,8 +218,8 @@ def test_tune_writes_a_gains_file_and_its_held_out_comparison(tmp_path, capsys):
                  '--tuning-config', str(config), '--optuna-storage', f'sqlite:///{tmp_path}/t.db',
                  '--gain', 'eps=0.001', '--out', str(out)]) == 0
     printed = capsys.readouterr().out
-    assert '| default |' in printed and '| tuned |' in printed
-    assert '| default |' in out.read_text()        # the held-out table heads the file
+    assert '| default + --gain |' in printed and '| tuned |' in printed   # eps fixed in both
+    assert '| default + --gain |' in out.read_text()   # the held-out table heads the file
     g = load_gains_file(out)
     assert set(g.gains) == {'omega', 'zeta', 'eps'} and g.command.startswith('pneumatic-servo')
     sources = {k: v['source'] for k, v in yaml.safe_load(out.read_text())['gains'].items()}

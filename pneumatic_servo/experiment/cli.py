@@ -676,7 +676,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
         held = [(which, client.gather([client.submit(run_task, t, pure=False) for t in
                                        scenario_tasks(base, tuning.held_out,
                                                       tuning.perturbations, g, 'held out')]))
-                for which, g in (('default', dict(base.gains)), ('tuned', best))]
+                for which, g in (('default + --gain' if base.gains else 'default',
+                                  dict(base.gains)), ('tuned', best))]
     table = _held_out_table(held, objective)
     command = f'{PROG} ' + ' '.join(args.argv)
     gains = GainsFile(base.controller, base.cylinder, base.zoh_ms, best, command)
