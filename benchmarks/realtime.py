@@ -203,13 +203,15 @@ def _launch(form: str, controller: str, zoh: int, repeat: int, bag: Path, log: P
 
 
 def _gain_values(controller: str, gains: dict) -> dict:
-    """Return `--gain` values as the controller node's parameters (booleans as booleans)."""
+    """Return `--gain` values as the controller node's parameters (booleans, integers kept)."""
     from pneumatic_servo.graph.node_params import controller_specs
     kinds = {s.name: type(s.default) for s in controller_specs()}
     out = {}
     for name, value in gains.items():
         key = f'{controller}.{name}'
-        out[key] = bool(value) if kinds.get(key) is bool else value
+        kind = kinds.get(key)
+        out[key] = bool(value) if kind is bool else \
+            int(value) if kind is int and float(value).is_integer() else value
     return out
 
 
