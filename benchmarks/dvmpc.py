@@ -43,7 +43,8 @@ wall time). Comparison order: a sequence satisfying (4.4.7) beats one that does 
 satisfying ones the lower J wins, among the others the lower V_N (the solvers' own fallback rule).
 
 Usage: python benchmarks/dvmpc.py [--states 60] [--nomad-evals 200] [--seed 0] [--case N ...]
-                                  [--no-nomad-default] [--sequences 10]
+                                  [--no-nomad-default] [--sequences 10] [--gains FILE ...]
+`--gains FILE` adds the setting of a DVMPC gains file (config/tuned/) as a case of its own.
 """
 
 from __future__ import annotations
@@ -69,8 +70,9 @@ from pneumatic_servo.control.dvmpc.solvers import (
     warm_up,
 )
 from pneumatic_servo.control.modes import DVMPC_ALLOWED
+from pneumatic_servo.experiment.gains import load_gains_file
 from pneumatic_servo.experiment.runner import build, RunConfig
-from pneumatic_servo.model.params import load_cylinder
+from pneumatic_servo.model.params import cylinder_label, load_cylinder
 from pneumatic_servo.signals import Reference
 
 #: The thesis's NOMAD solve times on the rig's PC (notes.md): case label -> (mean, max) in ms.
@@ -314,16 +316,28 @@ def main() -> None:
     parser.add_argument('--case', type=int, action='append', choices=range(1, len(CASES) + 1),
                         help='run only case N (1-based, repeatable): ' +
                         '; '.join(f'{i} {c[0]}' for i, c in enumerate(CASES, 1)))
+    parser.add_argument('--gains', action='append', default=[], metavar='FILE',
+                        help='a DVMPC gains file (e.g. config/tuned/dvmpc_hfc_zoh0_tuned.yaml): '
+                             'one more case, its setting with its gains and solver settings '
+                             '(repeatable; with it, only the --case cases named run besides)')
     args = parser.parse_args()
+    cases = [(label, config, i - 1 in PREDICTION_CASES) for i, (label, config)
+             in enumerate(CASES, 1) if i in (args.case or ([] if args.gains else [i]))]
+    for path in args.gains:
+        g = load_gains_file(path)
+        if g.controller != 'dvmpc':
+            parser.error(f'--gains {path}: gains of {g.controller}, not of dvmpc')
+        hold = f'hold {g.zoh_ms} ms' if g.zoh_ms else '1 ms'
+        cases.append((f'{cylinder_label(g.cylinder).upper()} {hold}, {os.path.basename(path)}',
+                      RunConfig(cylinder=g.cylinder, controller='dvmpc', zoh_ms=g.zoh_ms,
+                                gains=g.gains), False))
     cylinder = load_cylinder('hfc')
     model = NominalModel.from_cylinder(cylinder, 2.14)
     seconds = warm_up(model, ValveTables(model, 5, 1, True), 0.005)
     print(f'warm-up (numba compile or cache load) {seconds:.2f} s ({_load()})')
-    for i, (label, config) in enumerate(CASES, 1):
-        if args.case and i not in args.case:
-            continue
+    for label, config, replay in cases:
         problems, loop_times, cut, plants = collect(config, args.states, args.seed,
-                                                    plants=i - 1 in PREDICTION_CASES)
+                                                    plants=replay)
         settings = load_settings(config.cylinder, config.zoh_ms, overrides=config.gains)
         default = make_solver(settings)
         solvers = {'search': default,
