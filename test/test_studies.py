@@ -299,6 +299,26 @@ def test_the_shipped_monte_carlo_spec_compares_controllers_on_the_same_plants():
     assert len({f['dead_volumes'] for f in plants['smc3']}) == 50
 
 
+def test_the_shipped_1_ms_dvmpc_spec_runs_the_tuned_gains_on_the_monte_carlo_plants():
+    from pneumatic_servo.experiment.gains import load_gains_file
+    from pneumatic_servo.resources import config_path
+    mc = [t.factors for t in load_spec(config_path('studies/monte_carlo')).tasks
+          if t.config.controller == 'dvmpc']
+    tasks = load_spec(config_path('studies/dvmpc_1ms')).tasks
+    assert len(tasks) == 200
+    grids: dict = {}
+    for t in tasks:
+        grids.setdefault(t.grid, []).append(t)
+    assert len(grids) == 4 and all([t.factors for t in g] == mc for g in grids.values())
+    for grid in grids.values():
+        c = grid[0].config
+        if c.zoh_ms == 5:
+            assert c.gains == {}                            # the published weights
+        else:
+            tuned = load_gains_file(config_path(f'tuned/dvmpc_{c.cylinder}_zoh0_tuned'))
+            assert c.zoh_ms == 0 and c.gains == tuned.gains
+
+
 def test_a_cylinder_file_in_a_spec_is_found_beside_the_spec_from_any_directory(
         tmp_path, monkeypatch):
     folder = tmp_path / 'study'
