@@ -173,6 +173,24 @@ def test_valve_tables_follow_the_plant_valve_model():
     assert ValveTables(MODEL, 5, 1, True).fill_wa[0, 0, fill_mode, 0] == pytest.approx(2 / 5)
 
 
+def test_the_valve_tables_remember_a_state_index_and_a_schedule_as_first_computed():
+    """A memo must not change an answer: a warm table agrees with a fresh one everywhere."""
+    warm, rng = ValveTables(MODEL, 1, 1, True), np.random.default_rng(3)
+    keys = [(side, float(f), float(v)) for side in 'ab' for f, v in rng.random((40, 2))]
+    keys += [(side, *st) for side, states in (('a', warm.states_a), ('b', warm.states_b))
+             for st in states]
+    first = [warm.state_index(*k) for k in keys]
+    assert [warm.state_index(*k) for k in keys] == first          # from the memo
+    fresh = ValveTables(MODEL, 1, 1, True)
+    assert [fresh.state_index(*k) for k in reversed(keys)] == first[::-1]
+    assert [warm.state_index('a', *st) for st in warm.states_a] == list(range(len(warm.states_a)))
+    t = ValveTables(MODEL, 1, 1, True, multiples=(1, 6))
+    group, itae = t.schedule((1, 1, 6, 6), 1e-3)
+    assert t.schedule((1, 1, 6, 6), 1e-3)[0] is group                 # shared, not rebuilt
+    np.testing.assert_array_equal(group, [[0, 0], [0, 0], [1, 1], [1, 1]])
+    np.testing.assert_allclose(itae, [1e-3, 2e-3, 6 * 8e-3, 6 * 14e-3])   # l_i * t_i
+
+
 @pytest.mark.parametrize('n', [1, 2, 3])
 def test_exhaustive_equals_brute_force(n):
     rng = np.random.default_rng(10 + n)

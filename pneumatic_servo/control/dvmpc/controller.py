@@ -47,11 +47,11 @@ from typing import Any, Mapping
 
 from pneumatic_servo.control.base import Controller, Gain
 from pneumatic_servo.control.dvmpc.ahead import INLINE, Job
-from pneumatic_servo.control.dvmpc.prediction import NominalModel, ValveTables
+from pneumatic_servo.control.dvmpc.prediction import initial_accel, NominalModel, ValveTables
 from pneumatic_servo.control.dvmpc.solvers import (
     ExhaustiveSolver,
     NomadSolver,
-    predict,
+    predict_state,
     Problem,
     SearchSolver,
     Solution,
@@ -453,8 +453,11 @@ class Dvmpc(Controller):
         states, `cmd` what it applies, `plan` and `age` the plan it comes from. Runs in the
         solves' thread: it reads only what is passed in and what never changes.
         """
-        now = self._problem(y, v, pa, pb, ref.y, ref.v, ref.a, valves, cmd, plan, age)
-        y, v, pa, pb = predict(now, mode_of(DVMPC_ALLOWED, cmd))
+        y, v, pa, pb = float(y), float(v), float(pa), float(pb)
+        y, v, pa, pb = predict_state(
+            self.model, self.tables, self.h, y, v, initial_accel(self.model, v, pa, pb), pa, pb,
+            self.tables.state_index('a', valves[0], valves[1]),
+            self.tables.state_index('b', valves[2], valves[3]), mode_of(DVMPC_ALLOWED, cmd))
         after = list(valves)
         for _ in range(self.hold_steps):         # the valves over the hold, as `observe` will
             _replay(after, cmd, self._inc)

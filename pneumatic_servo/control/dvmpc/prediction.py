@@ -55,6 +55,8 @@ from pneumatic_servo.control.modes import DVMPC_ALLOWED
 from pneumatic_servo.model.params import CylinderParams
 from pneumatic_servo.model.valves import valve_state_step
 
+#: Most arguments `ValveTables.state_index` and `ValveTables.schedule` remember.
+MEMO_SIZE = 4096
 #: Chamber options of a valve pair: 0 closed, 1 fills from the supply, 2 vents.
 CLOSED, FILL, VENT = 0, 1, 2
 
@@ -150,7 +152,7 @@ class ValveTables:
 
     __slots__ = ('delays', 'hold_samples', 'substeps', 'multiples', 'states_a', 'states_b',
                  'trans_a', 'trans_b', 'fill_wa', 'vent_wa', 'fill_wb', 'vent_wb', 'trans_opt',
-                 'fill_opt', 'vent_opt', '__weakref__')
+                 'fill_opt', 'vent_opt', '_indices', '_schedules', '__weakref__')
 
     def __init__(self, model: NominalModel, hold_samples: int, substeps: int, delays: bool,
                  multiples: tuple[int, ...] = (1,)):
@@ -173,6 +175,11 @@ class ValveTables:
         self.trans_opt = (a[1], b[1])
         self.fill_opt = (a[2], b[2])
         self.vent_opt = (a[3], b[3])
+        #: what `state_index` and `schedule` computed, by their arguments: every control
+        #: instant asks again for the same few, and the Python around a solve ahead shares
+        #: the interpreter with the real-time loop (at most MEMO_SIZE entries each)
+        self._indices: dict[tuple, int] = {}
+        self._schedules: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 
     def group(self, multiple: int) -> int:
         """Return the table group of a prediction step of `multiple` control periods."""
@@ -245,11 +252,33 @@ class ValveTables:
         """Return the table index of a chamber's (fill, vent) valve switching states."""
         if not self.delays:
             return 0
-        states = self.states_a if side == 'a' else self.states_b
-        key = (round(fill_state, 9), round(vent_state, 9))
-        best = min(range(len(states)), key=lambda i: abs(states[i][0] - key[0]) +
-                   abs(states[i][1] - key[1]))
+        key = (side, round(fill_state, 9), round(vent_state, 9))
+        best = self._indices.get(key)
+        if best is None:
+            states = self.states_a if side == 'a' else self.states_b
+            best = min(range(len(states)), key=lambda i: abs(states[i][0] - key[1]) +
+                       abs(states[i][1] - key[2]))
+            if len(self._indices) < MEMO_SIZE:
+                self._indices[key] = best
         return best
+
+    def schedule(self, lengths: tuple[int, ...], h: float) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Return a horizon's per-step (table group, split) rows and ITAE weights l_i * t_i.
+
+        `lengths`: each prediction step's length in control periods h (each one of
+        `multiples`); split = 1 where a step is longer than h (`integrate`'s knee). The
+        arrays are shared by every problem of that horizon: read them, never write them.
+        """
+        key = (lengths, h)
+        hit = self._schedules.get(key)
+        if hit is None:
+            group = np.array([(self.group(m), m > 1) for m in lengths], dtype=np.int64)
+            ell = np.array(lengths, dtype=float)
+            hit = (group, h * np.cumsum(ell) * ell)
+            if len(self._schedules) < MEMO_SIZE:
+                self._schedules[key] = hit
+        return hit
 
 
 def fill_rate(p, ps: float, coeffs: tuple[float, float, float]):

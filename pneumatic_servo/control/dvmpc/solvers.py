@@ -125,10 +125,9 @@ class Problem:
             raise ValueError(f'lengths {self.lengths} must give N_p = {n} step lengths, each '
                              f"one of the valve tables' {tables.multiples}")
         #: per step: (valve-table group, 1 if the step is longer than h: the fill flow's
-        #: choked/unchoked switch is then placed inside it, `prediction.integrate`)
-        self.group = np.array([(tables.group(m), m > 1) for m in self.lengths], dtype=np.int64)
-        ell = np.array(self.lengths, dtype=float)
-        self.itae_w = self.h * np.cumsum(ell) * ell            # l_i * t_i
+        #: choked/unchoked switch is then placed inside it, `prediction.integrate`), and the
+        #: ITAE weights l_i * t_i (shared by the problems of this horizon: read only)
+        self.group, self.itae_w = tables.schedule(self.lengths, self.h)
 
     @property
     def n_steps(self) -> int:
@@ -216,14 +215,19 @@ def predict(p: Problem, mode: int) -> tuple[float, float, float, float]:
     The solver's own prediction of a step of one period (valve tables of multiple 1) from the
     valve switching states (ca, cb) of `p`: the state a solve ahead starts from.
     """
-    t = p.tables
-    g, m = t.group(1), int(mode) - 1
-    dt = p.h / t.substeps
-    fwa, vwa = t.fill_wa[g, p.ca, m], t.vent_wa[g, p.ca, m]
-    fwb, vwb = t.fill_wb[g, p.cb, m], t.vent_wb[g, p.cb, m]
-    y, v, a, pa, pb = p.y, p.v, p.a, p.pa, p.pb
-    for j in range(t.substeps):
-        y, v, a, pa, pb = integrate(p.model, dt, y, v, a, pa, pb, fwa[j], vwa[j], fwb[j],
+    return predict_state(p.model, p.tables, p.h, p.y, p.v, p.a, p.pa, p.pb, p.ca, p.cb, mode)
+
+
+def predict_state(model: NominalModel, tables: ValveTables, h: float, y: float, v: float,
+                  a: float, pa: float, pb: float, ca: int, cb: int,
+                  mode: int) -> tuple[float, float, float, float]:
+    """Return `predict`'s (y, v, pa, pb) from a state, without building a Problem."""
+    g, m = tables.group(1), int(mode) - 1
+    dt = h / tables.substeps
+    fwa, vwa = tables.fill_wa[g, ca, m], tables.vent_wa[g, ca, m]
+    fwb, vwb = tables.fill_wb[g, cb, m], tables.vent_wb[g, cb, m]
+    for j in range(tables.substeps):
+        y, v, a, pa, pb = integrate(model, dt, y, v, a, pa, pb, fwa[j], vwa[j], fwb[j],
                                     vwb[j])
     return float(y), float(v), float(pa), float(pb)
 
