@@ -161,6 +161,10 @@ def test_a_dvmpc_gains_file_keeps_counts_as_integers_and_names_what_was_fixed(tm
         ['fixed: x', 'fixed: x', 'tuned: x']
     node = yaml.safe_load(params.read_text())['controller']['ros__parameters']['dvmpc']
     assert type(node['node_budget']) is int and node['node_budget'] == 4200
+    smc = GainsFile('smci3', 'hfc', 0, {'zeta': 5.0, 'omega': 5.0, 'eps': 5e-3})
+    write_params_file(params, smc)         # SMC's zeta (unit 1) is a float parameter
+    node = yaml.safe_load(params.read_text())['controller']['ros__parameters']['smci3']
+    assert type(node['zeta']) is float and type(node['omega']) is float
     assert load_gains_file(path).gains == {'node_budget': 4200, 'beam_decel': 5.0, 'w_du': 2e-3}
 
 
@@ -218,12 +222,13 @@ def test_tune_writes_a_gains_file_and_its_held_out_comparison(tmp_path, capsys):
                  '--tuning-config', str(config), '--optuna-storage', f'sqlite:///{tmp_path}/t.db',
                  '--gain', 'eps=0.001', '--out', str(out)]) == 0
     printed = capsys.readouterr().out
-    assert '| default + --gain |' in printed and '| tuned |' in printed   # eps fixed in both
-    assert '| default + --gain |' in out.read_text()   # the held-out table heads the file
+    assert '| default + fixed |' in printed and '| tuned |' in printed   # eps fixed in both
+    assert '| default + fixed |' in out.read_text()   # the held-out table heads the file
     g = load_gains_file(out)
     assert set(g.gains) == {'omega', 'zeta', 'eps'} and g.command.startswith('pneumatic-servo')
     sources = {k: v['source'] for k, v in yaml.safe_load(out.read_text())['gains'].items()}
-    assert g.gains['eps'] == 0.001 and sources['eps'].startswith('fixed (--gain, not tuned): ')
+    assert g.gains['eps'] == 0.001
+    assert sources['eps'].startswith('fixed (--gain or --gains, not tuned): ')
     assert sources['omega'].startswith('tuned: ') and sources['zeta'].startswith('tuned: ')
     assert Path(str(out).replace('.yaml', '.params.yaml')).is_file()
     assert main(['tune', '--controller', 'smc3', '--trials', '3', '--out', str(out)]) == 2

@@ -676,7 +676,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         held = [(which, client.gather([client.submit(run_task, t, pure=False) for t in
                                        scenario_tasks(base, tuning.held_out,
                                                       tuning.perturbations, g, 'held out')]))
-                for which, g in (('default + --gain' if base.gains else 'default',
+                for which, g in (('default + fixed' if base.gains else 'default',
                                   dict(base.gains)), ('tuned', best))]
     table = _held_out_table(held, objective)
     command = f'{PROG} ' + ' '.join(args.argv)
@@ -688,7 +688,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
               f'{study.best_value:.3f}. Held-out scenarios ({tuning.held_out.describe()}):\n'
               f'{table}')
     write_gains_file(out, gains, f'tuned: {command}', header,
-                     {g: f'fixed (--gain, not tuned): {command}' for g in base.gains
+                     {g: f'fixed (--gain or --gains, not tuned): {command}' for g in base.gains
                       if g not in study.best_params})
     params = out.with_name(out.stem + '.params.yaml')
     write_params_file(params, gains)

@@ -138,13 +138,13 @@ def load_gains_file(path: str | Path) -> GainsFile:
 
 def _typed(controller: str, gain: str, value: float) -> float | int:
     """
-    Return a whole value of a count setting (unit '1', e.g. DVMPC's node_budget) as an int.
+    Return a whole value of a DVMPC count setting (unit '1', e.g. node_budget) as an int.
 
     The loaders read it back either way, but a ROS 2 parameter declared as an integer refuses
     a double, so the params file must carry 4200, not 4200.0.
     """
-    if _unit(controller, gain) == '1' and float(value).is_integer():
-        return int(value)
+    if controller == 'dvmpc' and _unit(controller, gain) == '1' and float(value).is_integer():
+        return int(value)               # DVMPC's counts; SMC's dimensionless zeta is a float
     return value
 
 
