@@ -3,8 +3,8 @@
 # ranges), on both cylinders, 200 runs:
 #   pneumatic-servo study config/studies/dvmpc_1ms.yaml --table dvmpc_1ms.csv
 # The 1 ms DVMPC runs the tuned gains of config/tuned/ (their headers say how they were made);
-# the 5 ms one the published weights. The report's SSE p50 and p90 per grid are the figures of
-# the README's DVMPC at 1 ms section.
+# the 5 ms one the published weights. The report's SSE p50 and p90 per grid are the Monte Carlo
+# figures of docs/results.md ("The tuned 1 ms DVMPC").
 name: dvmpc_1ms
 grids:
   - name: hfc dvmpc zoh 5 ms published

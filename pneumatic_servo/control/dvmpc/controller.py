@@ -451,7 +451,8 @@ class Dvmpc(Controller):
 
         (y, v, pa, pb) and `valves` are this instant's measured state and replayed valve
         states, `cmd` what it applies, `plan` and `age` the plan it comes from. Runs in the
-        solves' thread: it reads only what is passed in and what never changes.
+        solves' thread: it reads only what is passed in and what never changes, and the valve
+        tables' memos (one dict get or set at a time, atomic under the GIL).
         """
         y, v, pa, pb = float(y), float(v), float(pa), float(pb)
         y, v, pa, pb = predict_state(
