@@ -204,15 +204,10 @@ def _launch(form: str, controller: str, zoh: int, repeat: int, bag: Path, log: P
 
 def _gain_values(controller: str, gains: dict) -> dict:
     """Return `--gain` values as the controller node's parameters (booleans, integers kept)."""
-    from pneumatic_servo.graph.node_params import controller_specs
-    kinds = {s.name: type(s.default) for s in controller_specs()}
-    out = {}
-    for name, value in gains.items():
-        key = f'{controller}.{name}'
-        kind = kinds.get(key)
-        out[key] = bool(value) if kind is bool else \
-            int(value) if kind is int and float(value).is_integer() else value
-    return out
+    from pneumatic_servo.experiment.gains import typed_gains
+    from pneumatic_servo.graph.node_params import DEFAULTS
+    return {f'{controller}.{name}': value for name, value in
+            typed_gains(controller, DEFAULTS.cylinder, DEFAULTS.zoh_ms, gains).items()}
 
 
 def _rt_alone(controller: str, zoh: int, repeat: int, samples: list | None = None,

@@ -31,7 +31,7 @@ from typing import Any, Mapping
 
 import yaml
 
-from pneumatic_servo.control.registry import available_controllers
+from pneumatic_servo.control.registry import available_controllers, gain_table
 from pneumatic_servo.errors import ConfigError, shown
 from pneumatic_servo.model.params import (
     check_keys,
@@ -136,16 +136,23 @@ def load_gains_file(path: str | Path) -> GainsFile:
     return GainsFile(controller, cylinder, zoh_ms, gains, str(doc.get('command', '')))
 
 
-def _typed(controller: str, gain: str, value: float) -> float | int:
+def typed_gains(controller: str, cylinder: str, zoh_ms: int,
+                gains: Mapping[str, float]) -> dict[str, float | int | bool]:
     """
-    Return a whole value of a DVMPC count setting (unit '1', e.g. node_budget) as an int.
+    Return `gains` typed as the controller's own table types them (`registry.gain_table`).
 
-    The loaders read it back either way, but a ROS 2 parameter declared as an integer refuses
-    a double, so the params file must carry 4200, not 4200.0.
+    The table's defaults are what the controller node declares its parameters with, and a
+    ROS 2 parameter refuses another type: a count (DVMPC's node_budget) must be 4500, not the
+    4500.0 that --gain gives, a flag a bool, and SMC's dimensionless zeta stays a float.
     """
-    if controller == 'dvmpc' and _unit(controller, gain) == '1' and float(value).is_integer():
-        return int(value)               # DVMPC's counts; SMC's dimensionless zeta is a float
-    return value
+    kinds = {g.name: type(g.default)
+             for g in gain_table(controller, load_cylinder(cylinder), zoh_ms)}
+    out: dict[str, float | int | bool] = {}
+    for name, value in gains.items():
+        kind = kinds.get(name)
+        out[name] = bool(value) if kind is bool else \
+            int(value) if kind is int and float(value).is_integer() else value
+    return out
 
 
 def write_gains_file(path: str | Path, gains: GainsFile, source: str,
@@ -164,9 +171,10 @@ def write_gains_file(path: str | Path, gains: GainsFile, source: str,
         'controller': gains.controller,
         'tuned_for': {'cylinder': cylinder, 'zoh_ms': gains.zoh_ms},
         'command': gains.command,
-        'gains': {g: {'value': _typed(gains.controller, g, v), 'unit': _unit(gains.controller, g),
+        'gains': {g: {'value': v, 'unit': _unit(gains.controller, g),
                       'source': (sources or {}).get(g, source)}
-                  for g, v in gains.gains.items()},
+                  for g, v in typed_gains(gains.controller, gains.cylinder, gains.zoh_ms,
+                                          gains.gains).items()},
     }
     comment = ''.join(f'# {line}\n' for line in header.splitlines())
     Path(path).write_text(comment + yaml.safe_dump(doc, sort_keys=False, width=10_000))
@@ -178,8 +186,8 @@ def params_document(gains: GainsFile) -> dict[str, Any]:
         '/**': {'ros__parameters': {'cylinder': gains.cylinder}},
         'controller': {'ros__parameters': {
             'controller': gains.controller, 'zoh_ms': gains.zoh_ms,
-            gains.controller: {g: _typed(gains.controller, g, v)
-                               for g, v in gains.gains.items()}}},
+            gains.controller: typed_gains(gains.controller, gains.cylinder, gains.zoh_ms,
+                                          gains.gains)}},
     }
 
 
