@@ -167,7 +167,8 @@ class ControllerCore(Generic[C]):
             controller.applied(u)
             controller.observe(Sample(*values[:5]), Reference(*values[5:]))
         if self._history:        # the command still applied, warm-up or not
-            controller.applied(self._history[-1][9])
+            *_, last, _ = self._history[-1]
+            controller.applied(last)
         self.switches.append(Switch(t, self.config, config, n, controller.name, number))
         self.config = config
         self.controller = controller
